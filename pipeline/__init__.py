@@ -1,0 +1,1 @@
+"""nanodrum pipeline: raw AFM files -> calibrated curves -> fits -> reports."""
