@@ -1,0 +1,293 @@
+"""Linear (small-gradient, Monge-gauge) theory of the indented nanodrum.
+
+Scope: the closed-form solution of ∇²(∇² − λ⁻²) h = 0 on c ≤ ρ ≤ R_pore with the
+five boundary conditions of the paper (eq. 7),
+
+    h(R_pore) = 0,  h'(R_pore) = 0,  h(c) = −h0 + c²/2,  h'(c) = c,
+    h''(c) = 1 − √w̃                                  (scaled: R_tip = 1),
+
+for the contact radius c, the indentation h0, the force from the rim stress
+f̃ = −2 R̃_pore (∇²h)'(R̃_pore) (paper eq. 8, K = −∇²h), the energy and the profile.
+All quantities are scaled as in :mod:`nanodrum.scaling`.
+
+Method.  For a given contact radius the five conditions are *linear* in the
+unknowns (h1, h2/r_c², a3, a4, h0) of h = h1 + h2 ln r + a3 B3 + a4 B4, so each
+contact radius gives one 5×5 solve (vectorised over many contact radii).  The
+basis (:mod:`nanodrum._bessel_basis`) is chosen so that the solve stays well
+conditioned for R_pore/λ up to 10³ and beyond, for σ̃ = 0 exactly, and for
+contact radii far below the smallest double: the contact radius is carried as
+``log_c`` = ln c̃ throughout (at f̃ = 10⁻⁶ and σ̃ = 1, c̃ ≈ e^{−4·10⁶}).
+f̃(h0) and h0(f̃) are found by bracketing root search in ``log_c``.
+
+Energy (units of πκ, relative to the flat membrane), constant-indentation
+ensemble: Ẽ = Ẽ_free + Ẽ_bound with
+Ẽ_free = ∫_c^{R_pore} [(∇²h)² + σ̃ h'²] ρ dρ  and
+Ẽ_bound = (4 − w̃) c²/2 + σ̃ c⁴/4  (the bound cap in the same small-gradient
+approximation).  Ẽ_free is evaluated by the exact boundary identity
+Ẽ_free = −c ∇²h(c) h'(c) + h(c) C,  C = ρ[(∇²h)' − σ̃ h'] = −f̃/2
+(integration by parts with the shape equation); tests check it against
+quadrature and check f̃ = dẼ/dh̃0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+from scipy import optimize
+
+from .errors import InputError, check_nonnegative, check_positive, check_finite
+from ._bessel_basis import Basis
+
+__all__ = [
+    "LinearSolution",
+    "LinearProblem",
+    "linear_force",
+    "linear_indentation",
+    "tension_only_indentation",
+    "zero_tension_spring_constant",
+    "linear_spring_constant",
+]
+
+
+def _check_problem(sigma, w, pore):
+    sigma = check_nonnegative("sigma", sigma)
+    w = check_nonnegative("w", w)
+    pore = check_positive("pore", pore)
+    if not pore > 1.0:
+        raise InputError(f"pore: expected R_pore/R_tip > 1, got {pore!r}")
+    return sigma, w, pore
+
+
+@dataclass(frozen=True)
+class LinearSolution:
+    """One stationary linear profile (all quantities scaled, R_tip = 1).
+
+    ``stable`` is the local stability against contact-point variations in the
+    constant-indentation ensemble (sign of dh0/dlog c; see :class:`LinearProblem`).
+    """
+
+    sigma: float
+    w: float
+    pore: float
+    log_c: float
+    h0: float
+    f: float
+    energy: float  # constant-indentation ensemble Ẽ^h
+    coefficients: tuple  # (h1, h2/r_c², a3, a4)
+    dh0_dlogc: float
+    stable: bool
+    condition_number: float
+    success: bool = True
+    status: int = 0
+    message: str = "closed-form solution"
+
+    @property
+    def contact_radius(self) -> float:
+        return math.exp(self.log_c)
+
+    @property
+    def energy_force_ensemble(self) -> float:
+        """Ẽ^F = Ẽ^h − f̃ h̃0."""
+        return self.energy - self.f * self.h0
+
+    def profile(self, rho=None, n: int = 200, derivatives: bool = False):
+        """(ρ, h) on c ≤ ρ ≤ R_pore (free membrane only); with ``derivatives``
+        also h' and h'' (d/dρ)."""
+        prob = LinearProblem(self.sigma, self.w, self.pore)
+        if rho is None:
+            lo = max(self.log_c, math.log(self.pore) - 40.0)
+            rho = np.exp(np.linspace(lo, math.log(self.pore), n))
+            rho[0] = max(rho[0], math.exp(self.log_c))
+        rho = np.asarray(rho, dtype=float)
+        basis = prob.basis(self.log_c)
+        e = basis.eval(np.log(rho / self.pore))
+        coef = np.array(self.coefficients)
+        rc2 = math.exp(2.0 * (self.log_c - math.log(self.pore)))
+        scale = np.array([1.0, rc2, 1.0, 1.0])
+        h = e["v"] @ (coef * scale)
+        if not derivatives:
+            return rho, h
+        dh = e["d1"] @ (coef * scale) / self.pore
+        d2h = e["d2"] @ (coef * scale) / self.pore**2
+        return rho, h, dh, d2h
+
+    def to_dict(self) -> dict:
+        return {
+            "sigma": self.sigma, "w": self.w, "pore": self.pore,
+            "h0": self.h0, "f": self.f, "alpha": math.atan(self.contact_radius),
+            "contact_radius": self.contact_radius, "log_contact_radius": self.log_c,
+            "energy": self.energy, "energy_force_ensemble": self.energy_force_ensemble,
+            "stable": self.stable, "success": self.success, "status": self.status,
+            "message": self.message, "model": "linear",
+        }
+
+
+class LinearProblem:
+    """Linear theory for one (σ̃, w̃, R̃_pore)."""
+
+    def __init__(self, sigma: float, w: float, pore: float):
+        self.sigma, self.w, self.pore = _check_problem(sigma, w, pore)
+        self.xp = self.pore * math.sqrt(self.sigma)
+        self.log_pore = math.log(self.pore)
+
+    def basis(self, log_c: float) -> Basis:
+        return Basis(self.xp, log_c - self.log_pore)
+
+    # ------------------------------------------------------------------ core
+    def _system(self, log_c: float):
+        """Matrix and right-hand side of the five boundary conditions at one c."""
+        Rp = self.pore
+        lrc = log_c - self.log_pore
+        b = self.basis(log_c)
+        ec = b.eval(np.array([lrc]))
+        er = b.eval(np.array([0.0]))
+        rc2 = math.exp(2.0 * lrc)
+        c2 = math.exp(2.0 * log_c)
+        A = np.zeros((5, 5))
+        y = np.zeros(5)
+        # unknowns: h1, eta = h2 / rc^2, a3, a4, h0
+        # (1) h(c) + h0 = c²/2
+        A[0, :4] = [1.0, rc2 * lrc, ec["v"][0, 2], ec["v"][0, 3]]
+        A[0, 4] = 1.0
+        y[0] = 0.5 * c2
+        # (2) h'(c)/c = 1  <=>  (dh/dr)/r at r_c = Rp²
+        A[1, :4] = [0.0, 1.0, ec["d1r"][0, 2], ec["d1r"][0, 3]]
+        y[1] = Rp**2
+        # (3) h''(c) = 1 − √w  <=>  d²h/dr² = Rp² (1 − √w)
+        A[2, :4] = [0.0, -1.0, ec["d2"][0, 2], ec["d2"][0, 3]]
+        y[2] = Rp**2 * (1.0 - math.sqrt(self.w))
+        # (4) h(Rp) = 0
+        A[3, :4] = [1.0, 0.0, er["v"][0, 2], er["v"][0, 3]]
+        # (5) h'(Rp) = 0
+        A[4, :4] = [0.0, rc2, er["d1"][0, 2], er["d1"][0, 3]]
+        return A, y, er, ec
+
+    def _solve_one(self, log_c: float):
+        A, y, er, ec = self._system(log_c)
+        # column equilibration
+        s = np.max(np.abs(A), axis=0)
+        s[s == 0] = 1.0
+        As = A / s
+        x = np.linalg.solve(As, y) / s
+        cond = np.linalg.cond(As)
+        h1, eta, a3, a4, h0 = x
+        Rp = self.pore
+        lap1_rim = a3 * er["lap1"][0, 2] + a4 * er["lap1"][0, 3]
+        f = -2.0 * lap1_rim / Rp**2
+        return h0, f, (h1, eta, a3, a4), cond
+
+    def solve_contact(self, log_c: float) -> LinearSolution:
+        """The stationary profile whose contact radius is exp(log_c)."""
+        log_c = check_finite("log_c", log_c)
+        if not log_c < self.log_pore:
+            raise InputError(f"log_c: expected ln c < ln R_pore = {self.log_pore!r}, got {log_c!r}")
+        h0, f, coef, cond = self._solve_one(log_c)
+        d = 1e-6 * max(1.0, abs(log_c))
+        up = min(log_c + d, 0.5 * (log_c + self.log_pore))
+        dh0 = (self._solve_one(up)[0] - self._solve_one(log_c - d)[0]) / (up - (log_c - d))
+        c = math.exp(log_c)
+        c2 = c * c
+        # energy: exact boundary identity
+        sw = math.sqrt(self.w)
+        lap_c = (1.0 - sw) + 1.0  # ∇²h(c) = h'' + h'/c
+        e_free = -c2 * lap_c + (-h0 + 0.5 * c2) * (-0.5 * f)
+        e_bound = (4.0 - self.w) * c2 / 2.0 + self.sigma * c2 * c2 / 4.0
+        ok = bool(np.isfinite(h0) and np.isfinite(f) and cond < 1e13)
+        return LinearSolution(
+            sigma=self.sigma, w=self.w, pore=self.pore, log_c=log_c, h0=float(h0), f=float(f),
+            energy=float(e_free + e_bound), coefficients=tuple(float(v) for v in coef),
+            dh0_dlogc=float(dh0), stable=bool(dh0 > 0), condition_number=float(cond),
+            success=ok, status=0 if ok else 2,
+            message="closed-form solution" if ok else f"ill-conditioned boundary system (cond={cond:.3g})",
+        )
+
+    def h0_f_of_logc(self, log_c):
+        """Vectorised (h0, f) for an array of ln c."""
+        log_c = np.atleast_1d(np.asarray(log_c, dtype=float))
+        out = np.array([self._solve_one(l)[:2] for l in log_c])
+        return out[:, 0], out[:, 1]
+
+    # --------------------------------------------------------------- queries
+    def _logc_grid(self, n: int = 400):
+        top = self.log_pore - 1e-9
+        # dense near the pore scale, geometric in |ln c| far below
+        near = np.linspace(top - 12.0, top, n)
+        far = -np.logspace(np.log10(12.0 - self.log_pore + 1e-9), 8, n // 2)[::-1]
+        return np.unique(np.concatenate([far, near]))
+
+    def _roots(self, target: float, which: int, n: int = 400):
+        """All ln c where h0 (which=0) or f (which=1) equals target."""
+        grid = self._logc_grid(n)
+        vals = np.array([self._solve_one(l)[which] for l in grid]) - target
+        roots = []
+        for i in range(len(grid) - 1):
+            a, b = vals[i], vals[i + 1]
+            if not (np.isfinite(a) and np.isfinite(b)):
+                continue
+            if a == 0.0:
+                roots.append(grid[i])
+            elif a * b < 0:
+                fun = lambda l: self._solve_one(l)[which] - target
+                roots.append(optimize.brentq(fun, grid[i], grid[i + 1], xtol=1e-14, rtol=1e-15, maxiter=200))
+        return roots
+
+    def solutions_at_h0(self, h0: float) -> list[LinearSolution]:
+        """All stationary profiles with indentation h0 (one for w̃ = 0)."""
+        h0 = check_finite("h0", h0)
+        if h0 == 0.0:
+            return []
+        return [self.solve_contact(l) for l in self._roots(h0, 0)]
+
+    def solutions_at_force(self, f: float) -> list[LinearSolution]:
+        """All stationary profiles at force f (one for w̃ = 0)."""
+        f = check_finite("f", f)
+        if f == 0.0:
+            return []
+        return [self.solve_contact(l) for l in self._roots(f, 1)]
+
+
+def linear_force(sigma: float, w: float, pore: float, h0: float) -> float:
+    """f̃(h̃0) of the linear theory (w̃ = 0: unique; otherwise the stable root of lowest energy)."""
+    sols = LinearProblem(sigma, w, pore).solutions_at_h0(h0)
+    if not sols:
+        return 0.0 if h0 == 0 else math.nan
+    best = min(sols, key=lambda s: s.energy)
+    return best.f
+
+
+def linear_indentation(sigma: float, w: float, pore: float, f: float) -> float:
+    """h̃0(f̃) of the linear theory (lowest force-ensemble energy if several)."""
+    sols = LinearProblem(sigma, w, pore).solutions_at_force(f)
+    if not sols:
+        return 0.0 if f == 0 else math.nan
+    return min(sols, key=lambda s: s.energy_force_ensemble).h0
+
+
+def linear_spring_constant(sigma: float, pore: float) -> float:
+    """Small-force scaled spring constant K̃ = df̃/dh̃0 at h̃0 → 0, w̃ = 0.
+
+    At vanishing force the contact radius vanishes (exponentially for
+    σ̃ R̃_pore² ≲ 1, like c ~ exp(−4/f̃)), and f̃/h̃0 converges to K̃ with
+    corrections of order c²: the ratio is evaluated at ln c = −10⁴.
+    """
+    prob = LinearProblem(sigma, 0.0, pore)
+    h0, f = prob._solve_one(-1e4)[:2]
+    return f / h0
+
+
+def tension_only_indentation(f_over_sigma, pore: float):
+    """Paper eq. (17), the σ̃ → ∞ limit: h̃0 = (f̃/σ̃)/4 [1 − ln((f̃/σ̃)/(2 R̃_pore²))]."""
+    g = np.asarray(f_over_sigma, dtype=float)
+    return g / 4.0 * (1.0 - np.log(g / (2.0 * pore**2)))
+
+
+def zero_tension_spring_constant(pore: float) -> float:
+    """K̃ at σ̃ = 0 and h̃0 → 0: point force on a clamped plate of radius R̃_pore.
+
+    w(r) = F R²/(16 π κ) [1 − r² + 2 r² ln r]  ⇒  h0 = F R_p²/(16 π κ),
+    K̃ = 16 / R̃_pore².
+    """
+    pore = check_positive("pore", pore)
+    return 16.0 / pore**2
