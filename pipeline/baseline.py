@@ -1,0 +1,187 @@
+"""Baseline correction: offset and tilt of the non-contact part of the approach.
+
+Scope: a robust straight line ``F_base(h) = offset + slope * (h - h_ref)``
+(force vs piezo height) fitted to the part of the approach far from the
+sample, subtracted from the whole curve; optionally a separate constant offset
+of the retraction (hydrodynamic drag shifts approach and retraction in opposite
+directions); the baseline noise (robust standard deviation, N).
+
+Algorithm
+---------
+1. Preliminary Huber fit (IRLS, MAD scale) on the farthest
+   ``prelim_fraction`` of the approach height range.
+2. Rough contact: the last approach point (in time) whose residual is below
+   ``k_sigma`` times the preliminary noise; everything closer to the sample is
+   taken as contact.  No point above the threshold at the end of the approach
+   means no contact: the whole approach is baseline.
+3. Final Huber fit on the approach points farther than the rough contact plus
+   ``margin_fraction`` of the height range (robust to spikes and to an adhesion
+   / snap-on dip near contact, which is excluded by the margin or down-weighted).
+
+Steps 1-3 are equivariant: adding ``a + b*h`` to the raw signal leaves the
+corrected force unchanged (up to rounding).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from nanodrum.errors import check_positive
+
+from .curve import Curve
+from .errors import BaselineError, CurveDataError
+from .segments import segment_mask
+
+__all__ = ["robust_scale", "huber_line", "BaselineRecord", "correct_baseline"]
+
+_MAD_TO_SIGMA = 1.482602218505602
+
+
+def robust_scale(residuals) -> float:
+    """Robust standard deviation: 1.4826 * median absolute deviation from the median."""
+    r = np.asarray(residuals, dtype=float)
+    if r.size == 0:
+        return float("nan")
+    return float(_MAD_TO_SIGMA * np.median(np.abs(r - np.median(r))))
+
+
+def huber_line(x, y, c: float = 1.345, max_iter: int = 100, rtol: float = 1e-12):
+    """Huber M-estimate of ``y = a + b*x`` by iteratively reweighted least squares.
+
+    Returns ``(a, b, scale, weights, iterations, converged)``; ``scale`` is the
+    robust std of the final residuals.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.size < 3:
+        raise BaselineError(f"need >= 3 points for a line fit, got {x.size}")
+    A = np.column_stack([np.ones_like(x), x])
+    w = np.ones_like(x)
+    coef = np.linalg.lstsq(A, y, rcond=None)[0]
+    converged = False
+    it = 0
+    for it in range(1, max_iter + 1):
+        r = y - A @ coef
+        scale = robust_scale(r)
+        if not scale > 0:
+            scale = float(np.std(r)) or np.finfo(float).tiny
+        ar = np.abs(r)
+        w = np.where(ar <= c * scale, 1.0, c * scale / np.maximum(ar, np.finfo(float).tiny))
+        sw = np.sqrt(w)
+        new = np.linalg.lstsq(A * sw[:, None], y * sw, rcond=None)[0]
+        yscale = max(float(np.max(np.abs(y))), np.finfo(float).tiny)
+        xscale = max(float(np.max(np.abs(x))), np.finfo(float).tiny)
+        done = abs(new[0] - coef[0]) <= rtol * yscale and abs(new[1] - coef[1]) * xscale <= rtol * yscale
+        coef = new
+        if done:
+            converged = True
+            break
+    r = y - A @ coef
+    return float(coef[0]), float(coef[1]), robust_scale(r), w, it, converged
+
+
+@dataclass(frozen=True)
+class BaselineRecord:
+    """What :func:`correct_baseline` did (forces in N, heights in m)."""
+
+    stage: str
+    method: str
+    offset_N: float
+    slope_N_per_m: float
+    reference_height_m: float
+    noise_N: float
+    n_points: int
+    n_downweighted: int
+    region_m: tuple
+    rough_contact_height_m: float | None
+    drag_offset_N: float
+    iterations: int
+    converged: bool
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["region_m"] = list(self.region_m)
+        return d
+
+    def line(self, height_m) -> np.ndarray:
+        """The fitted baseline at ``height_m`` (N)."""
+        return self.offset_N + self.slope_N_per_m * (np.asarray(height_m, dtype=float) - self.reference_height_m)
+
+
+def correct_baseline(curve: Curve, prelim_fraction: float = 0.3, margin_fraction: float = 0.05,
+                     k_sigma: float = 5.0, min_points: int = 20, correct_drag: bool = False,
+                     drag_fraction: float = 0.3) -> tuple[Curve, BaselineRecord]:
+    """Fit and subtract the baseline; adds ``baseline_N``, ``force_corrected_N``
+    (and ``deflection_corrected_m`` when the spring constant is known).
+
+    Needs a calibrated (``force_N``) and segmented curve.
+    """
+    check_positive("prelim_fraction", prelim_fraction)
+    check_positive("k_sigma", k_sigma)
+    if "force_N" not in curve.derived:
+        raise CurveDataError(f"{curve.label}: calibrate the curve before the baseline correction")
+    app = segment_mask(curve, "approach")
+    h_all = np.asarray(curve["height_m"], dtype=float)
+    f_all = np.asarray(curve.derived["force_N"], dtype=float)
+    h, f = h_all[app], f_all[app]
+    h_max, h_min = float(np.max(h)), float(np.min(h))
+    span = h_max - h_min
+    if not span > 0:
+        raise BaselineError(f"{curve.label}: the approach has no height range")
+    h_ref = float(np.median(h))
+    # 1. preliminary fit on the far part
+    far = h >= h_max - prelim_fraction * span
+    if np.count_nonzero(far) < min_points:
+        raise BaselineError(f"{curve.label}: only {np.count_nonzero(far)} far approach points (need {min_points})")
+    a0, b0, s0, *_ = huber_line(h[far] - h_ref, f[far])
+    # 2. rough contact from the contact end of the approach
+    r = f - (a0 + b0 * (h - h_ref))
+    thr = k_sigma * s0
+    order = np.argsort(-h, kind="stable")  # far -> near
+    rs = r[order]
+    below = np.flatnonzero(rs <= thr)
+    if below.size and below[-1] < rs.size - 1:
+        rough = float(h[order][below[-1]])
+        region = h > rough + margin_fraction * span
+    else:
+        rough = None
+        region = np.ones_like(h, dtype=bool)
+    n_region = int(np.count_nonzero(region))
+    if n_region < min_points:
+        raise BaselineError(
+            f"{curve.label}: only {n_region} non-contact approach points (need {min_points}); "
+            "contact starts too early in the approach")
+    # 3. final fit
+    a, b, noise, w, it, conv = huber_line(h[region] - h_ref, f[region])
+    base_all = a + b * (h_all - h_ref)
+    corrected = f_all - base_all
+    drag = 0.0
+    if correct_drag:
+        ret = segment_mask(curve, "retract")
+        hr = h_all[ret]
+        far_r = hr >= np.max(hr) - drag_fraction * (np.max(hr) - np.min(hr))
+        if np.count_nonzero(far_r) >= min_points:
+            drag = float(np.median(corrected[ret][far_r]))
+            corrected = corrected - np.where(ret, drag, 0.0)
+    rec = BaselineRecord(
+        stage="baseline",
+        method="huber-irls",
+        offset_N=a,
+        slope_N_per_m=b,
+        reference_height_m=h_ref,
+        noise_N=noise,
+        n_points=n_region,
+        n_downweighted=int(np.count_nonzero(w < 1.0)),
+        region_m=(float(np.min(h[region])), float(np.max(h[region]))),
+        rough_contact_height_m=rough,
+        drag_offset_N=drag,
+        iterations=it,
+        converged=conv,
+    )
+    cols = {"baseline_N": base_all, "force_corrected_N": corrected}
+    k = curve.metadata.spring_constant_N_per_m
+    if k is not None:
+        cols["deflection_corrected_m"] = corrected / k
+    return curve.with_derived(rec.to_dict(), **cols), rec

@@ -1,0 +1,263 @@
+"""Contact point of the approach, three methods, each with an uncertainty.
+
+Scope: on the baseline-corrected approach force ``F(h)`` (N) versus piezo
+height ``h`` (m; larger = farther from the sample) and the baseline noise
+``sigma`` (N), locate the height ``h_c`` where the force starts to rise.  All
+positions and uncertainties are in metres, never sample indices.
+
+Methods (``method=``):
+
+``"threshold"``
+    Last crossing (walking from the far side toward the sample) of
+    ``k_sigma * sigma``, linearly interpolated, then moved back to ``F = 0``
+    along the local slope ``s`` of the contact branch: ``h_c = h_t +
+    k_sigma*sigma/|s|``.  Uncertainty: that shift (combined with the sampling
+    step).
+``"piecewise"``
+    Least squares of ``F = b0`` (h >= h_c), ``F = b0 + a1 (h_c - h) + a2 (h_c -
+    h)^2`` (h < h_c, ``a1, a2 >= 0``: a rising, convex onset) on a window around
+    the crossing (contact side up to ``10 k_sigma sigma``, far side twice as long); ``h_c`` is profiled on a
+    grid (chi-square profile, inner problem linear).  Uncertainty: half width of
+    the interval where ``chi2 <= chi2_min + max(1, chi2_min/dof)``.
+``"gradient"``
+    ``-dF/dh`` from a Savitzky-Golay derivative on a uniform height grid
+    (window ``window_m``); the contact is where this gradient, followed from the
+    crossing toward the far side, falls below ``k_sigma`` times its own noise
+    (measured on the far part).  Uncertainty: half the window plus one step.
+
+No contact (the closest points of the approach are not significantly above the
+baseline) gives ``status == "no_contact"`` and ``height_m = None``; a method
+that cannot run gives ``status == "failed"`` with a message.  There is no
+silent fallback.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+from nanodrum.errors import check_positive
+
+from .baseline import robust_scale
+from .curve import Curve
+from .errors import CurveDataError
+from .segments import segment_mask
+
+__all__ = ["CONTACT_METHODS", "ContactResult", "contact_point", "find_contact"]
+
+CONTACT_METHODS = ("threshold", "piecewise", "gradient")
+
+
+@dataclass(frozen=True)
+class ContactResult:
+    """Contact point of one method.  ``status``: 'contact', 'no_contact' or 'failed'."""
+
+    stage: str
+    method: str
+    status: str
+    height_m: float | None
+    uncertainty_m: float | None
+    index: int | None = None
+    message: str = ""
+    details: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "contact"
+
+
+def _result(method, status, h=None, u=None, msg="", **details):
+    return ContactResult(stage="contact", method=method, status=status,
+                         height_m=None if h is None else float(h),
+                         uncertainty_m=None if u is None else float(u), message=msg, details=details)
+
+
+def _crossing(h, f, thr):
+    """Far->near sorted arrays: index j of the last point <= thr (before the final run above), height."""
+    below = np.flatnonzero(f <= thr)
+    if below.size == 0:
+        return None, None
+    j = int(below[-1])
+    if j >= f.size - 1:
+        return None, None
+    # interpolate between j (<= thr) and j+1 (> thr)
+    t = (thr - f[j]) / (f[j + 1] - f[j]) if f[j + 1] != f[j] else 0.0
+    return j, float(h[j] + t * (h[j + 1] - h[j]))
+
+
+def _threshold(h, f, sigma, k_sigma, step):
+    thr = k_sigma * sigma
+    j, h_t = _crossing(h, f, thr)
+    if j is None:
+        return _result("threshold", "failed", msg="no threshold crossing"), None
+    # local slope of the contact branch: points between thr and ~3 thr (at least 5)
+    lo = j + 1
+    hi = lo
+    while hi < f.size and (f[hi] <= 3 * thr or hi - lo < 5):
+        hi += 1
+    hs, fs = h[lo:hi], f[lo:hi]
+    if hs.size >= 2 and np.ptp(hs) > 0:
+        slope = float(np.polyfit(hs, fs, 1)[0])
+    else:
+        slope = float("nan")
+    if not (np.isfinite(slope) and slope < 0):
+        return _result("threshold", "failed", msg="contact branch has no negative slope dF/dh"), (j, h_t)
+    shift = thr / abs(slope)
+    u = float(np.hypot(shift, step))
+    return _result("threshold", "contact", h_t + shift, u, crossing_height_m=h_t,
+                   threshold_N=thr, slope_N_per_m=slope), (j, h_t)
+
+
+def _window(h, f, sigma, k_sigma, j, step):
+    """Indices (far->near) of the fit window around crossing index j."""
+    fmax = float(np.max(f[j:]))
+    f_lim = min(fmax, 10 * k_sigma * sigma)
+    end = j + 1
+    while end < f.size and f[end] <= f_lim:
+        end += 1
+    end = min(end + 1, f.size)
+    contact_len = max(h[j] - h[end - 1], 10 * step)
+    start_h = h[j] + 2 * contact_len
+    start = int(np.searchsorted(-h, -start_h, side="left"))
+    return start, end
+
+
+def _profile_sse(h, f, hc):
+    """Least squares of the piecewise model at fixed ``hc`` with ``a1, a2 >= 0`` (exact active set)."""
+    d = np.clip(hc - h, 0.0, None)
+    one = np.ones_like(h)
+    best = None
+    for cols in ((one, d, d * d), (one, d), (one, d * d), (one,)):
+        A = np.column_stack(cols)
+        coef, *_ = np.linalg.lstsq(A, f, rcond=None)
+        if np.any(coef[1:] < 0):
+            continue
+        r = f - A @ coef
+        sse = float(r @ r)
+        if best is None or sse < best:
+            best = sse
+    return best
+
+
+def _piecewise(h, f, sigma, k_sigma, j, step, n_grid=300):
+    start, end = _window(h, f, sigma, k_sigma, j, step)
+    hw, fw = h[start:end], f[start:end]
+    if hw.size < 8:
+        return _result("piecewise", "failed", msg=f"fit window has only {hw.size} points")
+    lo, hi = float(np.min(hw)), float(np.max(hw))
+    grid = np.linspace(lo, hi, n_grid)
+    sse = np.array([_profile_sse(hw, fw, g) for g in grid])
+    i = int(np.argmin(sse))
+    g_lo, g_hi = grid[max(i - 2, 0)], grid[min(i + 2, n_grid - 1)]
+    fine = np.linspace(g_lo, g_hi, 201)
+    sse_f = np.array([_profile_sse(hw, fw, g) for g in fine])
+    i_f = int(np.argmin(sse_f))
+    hc = float(fine[i_f])
+    dof = max(hw.size - 4, 1)
+    chi2 = sse / sigma**2
+    chi2_min = float(np.min(sse_f) / sigma**2)
+    delta = max(1.0, chi2_min / dof)
+    inside = grid[chi2 <= chi2_min + delta]
+    inside_f = fine[sse_f / sigma**2 <= chi2_min + delta]
+    lo_u = min(inside.min() if inside.size else hc, inside_f.min())
+    hi_u = max(inside.max() if inside.size else hc, inside_f.max())
+    u = max(0.5 * (hi_u - lo_u), 0.5 * (fine[1] - fine[0]), 0.5 * step)
+    return _result("piecewise", "contact", hc, u, chi2_min=chi2_min, dof=int(dof),
+                   window_m=[lo, hi], n_points=int(hw.size))
+
+
+def _gradient(h, f, sigma, k_sigma, j, h_t, step, window_m):
+    asc = slice(None, None, -1)  # far->near reversed = ascending height
+    ha, fa = h[asc], f[asc]
+    if np.any(np.diff(ha) <= 0):
+        ha, idx = np.unique(ha, return_index=True)
+        fa = fa[idx]
+    n_grid = int(np.ceil((ha[-1] - ha[0]) / step)) + 1
+    if n_grid < 15:
+        return _result("gradient", "failed", msg="too few points")
+    grid = np.linspace(ha[0], ha[-1], n_grid)
+    dg = grid[1] - grid[0]
+    fg = np.interp(grid, ha, fa)
+    win = int(round(window_m / dg)) if window_m else 0
+    win = max(win, 11)
+    win += (win + 1) % 2
+    if win >= n_grid:
+        return _result("gradient", "failed", msg="smoothing window longer than the approach")
+    g = -savgol_filter(fg, win, 2, deriv=1, delta=dg)
+    far = grid > h_t + 2 * win * dg
+    if np.count_nonzero(far) < 10:
+        return _result("gradient", "failed", msg="too few far points to estimate the gradient noise")
+    g_noise = robust_scale(g[far])
+    g_thr = float(np.median(g[far])) + k_sigma * g_noise
+    i = int(np.searchsorted(grid, h_t))
+    i = min(max(i, 0), n_grid - 1)
+    if g[i] <= g_thr:
+        # walk toward the sample until the gradient is significant
+        while i > 0 and g[i] <= g_thr:
+            i -= 1
+        if g[i] <= g_thr:
+            return _result("gradient", "failed", msg="gradient never significant")
+    while i < n_grid - 1 and g[i + 1] > g_thr:
+        i += 1
+    if i < n_grid - 1:
+        t = (g[i] - g_thr) / (g[i] - g[i + 1]) if g[i] != g[i + 1] else 0.0
+        hc = grid[i] + t * dg
+    else:
+        hc = grid[i]
+    u = 0.5 * win * dg + step
+    return _result("gradient", "contact", hc, u, window_m=float(win * dg), gradient_noise_N_per_m=g_noise)
+
+
+def contact_point(height_m, force_N, noise_N: float, method: str = "piecewise", k_sigma: float = 5.0,
+                  window_m: float | None = None) -> ContactResult:
+    """Contact point of an approach given as arrays (baseline-corrected force)."""
+    if method not in CONTACT_METHODS:
+        raise CurveDataError(f"unknown contact method {method!r}; known: {', '.join(CONTACT_METHODS)}")
+    sigma = check_positive("noise_N", noise_N)
+    k_sigma = check_positive("k_sigma", k_sigma)
+    h = np.asarray(height_m, dtype=float)
+    f = np.asarray(force_N, dtype=float)
+    order = np.argsort(-h, kind="stable")
+    h, f = h[order], f[order]
+    if h.size < 10:
+        return _result(method, "failed", msg=f"approach has only {h.size} points")
+    step = float(np.median(np.abs(np.diff(h))))
+    if not step > 0:
+        step = float(np.ptp(h)) / max(h.size - 1, 1)
+    n_end = max(5, h.size // 50)
+    end_force = float(np.median(f[-n_end:]))
+    if end_force <= k_sigma * sigma:
+        return _result(method, "no_contact", msg=(
+            f"force at the end of the approach ({end_force:.3g} N) is not above "
+            f"{k_sigma:g} x noise ({k_sigma * sigma:.3g} N)"), end_force_N=end_force)
+    thr_res, cross = _threshold(h, f, sigma, k_sigma, step)
+    if method == "threshold" or cross is None:
+        return thr_res if method == "threshold" else _result(method, "failed", msg=thr_res.message)
+    j, h_t = cross
+    if method == "piecewise":
+        return _piecewise(h, f, sigma, k_sigma, j, step)
+    return _gradient(h, f, sigma, k_sigma, j, h_t, step, window_m or 0.01 * float(np.ptp(h)))
+
+
+def find_contact(curve: Curve, noise_N: float, method: str = "piecewise", k_sigma: float = 5.0,
+                 window_m: float | None = None) -> tuple[Curve, ContactResult]:
+    """Stage: contact point of the curve's approach (needs ``force_corrected_N``).
+
+    The result's ``index`` is the index (in the full curve) of the approach point
+    nearest to the contact height.
+    """
+    if "force_corrected_N" not in curve.derived:
+        raise CurveDataError(f"{curve.label}: correct the baseline before locating the contact")
+    app = segment_mask(curve, "approach")
+    h = np.asarray(curve["height_m"], dtype=float)
+    res = contact_point(h[app], curve.derived["force_corrected_N"][app], noise_N, method, k_sigma, window_m)
+    if res.ok:
+        idx_app = np.flatnonzero(app)
+        i = int(idx_app[np.argmin(np.abs(h[app] - res.height_m))])
+        res = ContactResult(**{**asdict(res), "index": i})
+    return curve.with_derived(res.to_dict()), res

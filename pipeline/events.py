@@ -1,0 +1,185 @@
+"""Adhesion events: snap-on on the approach, snap-off / rupture on the retraction.
+
+Scope: on the baseline-corrected force (N) with baseline noise ``sigma`` (N):
+
+* **jumps**: a step detector compares the means of ``window_points`` points
+  before and after each index; ``z = (after - before) / (sigma * sqrt(2/w))``.
+  Local extrema with ``|z| >= k_sigma`` (at least ``w`` points apart) are jumps.
+* **snap-off events** (retraction, time order): upward jumps whose preceding
+  force minimum lies below ``-k_sigma * sigma``.  Each event reports the
+  adhesion peak just before the jump (position, force < 0) and the size of the
+  jump.  Several events per curve (membrane tethers) are kept.
+* **snap-on** (approach): downward jumps that end below ``-k_sigma * sigma``
+  (jump to contact); the minimum after the jump is reported.
+* **pull-off force**: the most negative corrected force on the retraction
+  (``pull_off_force_N`` < 0, attractive); ``None`` unless below
+  ``-k_sigma * sigma``.
+* **adhesion work** (J, >= 0): ``-integral min(F, 0) dz`` over the retraction
+  dip, from where the force first turns negative after contact to where it
+  returns to zero after the pull-off point and the last event; ``z`` is the
+  tip-sample separation when known, else the piezo height (``distance_column``).
+
+Nothing is reported that is not significant against the noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.signal import find_peaks
+
+from nanodrum.errors import check_positive
+
+from .curve import Curve
+from .errors import CurveDataError
+from .segments import segment_mask
+
+__all__ = ["AdhesionEvent", "EventsRecord", "step_scores", "detect_jumps", "find_events"]
+
+
+@dataclass(frozen=True)
+class AdhesionEvent:
+    """One event.  ``kind``: 'snap_on' or 'snap_off'.  Forces relative to the baseline."""
+
+    kind: str
+    index: int
+    height_m: float
+    separation_m: float | None
+    force_N: float
+    step_N: float
+    significance: float
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class EventsRecord:
+    """What :func:`find_events` found."""
+
+    stage: str
+    noise_N: float
+    k_sigma: float
+    window_points: int
+    distance_column: str
+    snap_on: list = field(default_factory=list)
+    snap_off: list = field(default_factory=list)
+    pull_off_force_N: float | None = None
+    pull_off_height_m: float | None = None
+    pull_off_separation_m: float | None = None
+    min_retract_force_N: float | None = None
+    adhesion_work_J: float = 0.0
+
+    @property
+    def n_events(self) -> int:
+        return len(self.snap_off)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["n_events"] = self.n_events
+        return d
+
+
+def step_scores(force_N, noise_N: float, window_points: int) -> np.ndarray:
+    """z-score of a step at each index (mean of w after minus mean of w before); NaN near the ends."""
+    y = np.asarray(force_N, dtype=float)
+    w = int(window_points)
+    z = np.full(y.size, np.nan)
+    if y.size < 2 * w:
+        return z
+    c = np.concatenate([[0.0], np.cumsum(y)])
+    i = np.arange(w, y.size - w + 1)
+    before = (c[i] - c[i - w]) / w
+    after = (c[i + w] - c[i]) / w
+    z[i] = (after - before) / (noise_N * np.sqrt(2.0 / w))
+    return z
+
+
+def detect_jumps(force_N, noise_N: float, window_points: int = 5, k_sigma: float = 5.0,
+                 direction: int = +1) -> list[tuple[int, float]]:
+    """Indices (first point after the step) and z of significant steps up (+1) or down (-1)."""
+    z = step_scores(force_N, noise_N, window_points)
+    s = np.nan_to_num(direction * z, nan=-np.inf)
+    peaks, props = find_peaks(s, height=k_sigma, distance=max(int(window_points), 1))
+    return [(int(p), float(direction * z[p])) for p in peaks]
+
+
+def _dist_at(dist, i):
+    return None if dist is None else float(dist[i])
+
+
+def find_events(curve: Curve, noise_N: float, k_sigma: float = 5.0,
+                window_points: int = 5) -> tuple[Curve, EventsRecord]:
+    """Stage: snap-on, snap-off events, pull-off force and adhesion work (needs ``force_corrected_N``)."""
+    sigma = check_positive("noise_N", noise_N)
+    k_sigma = check_positive("k_sigma", k_sigma)
+    w = int(window_points)
+    if w < 1:
+        raise CurveDataError("window_points must be >= 1")
+    if "force_corrected_N" not in curve.derived:
+        raise CurveDataError(f"{curve.label}: correct the baseline before detecting events")
+    f_all = np.asarray(curve.derived["force_corrected_N"], dtype=float)
+    h_all = np.asarray(curve["height_m"], dtype=float)
+    sep_all = np.asarray(curve.derived["separation_m"], dtype=float) if "separation_m" in curve.derived else None
+    thr = k_sigma * sigma
+
+    # snap-on on the approach
+    app_idx = np.flatnonzero(segment_mask(curve, "approach"))
+    fa = f_all[app_idx]
+    snap_on = []
+    for p, z in detect_jumps(fa, sigma, w, k_sigma, direction=-1):
+        seg = fa[p:p + 2 * w]
+        j = p + int(np.argmin(seg))
+        if fa[j] < -thr:
+            gi = int(app_idx[j])
+            snap_on.append(AdhesionEvent("snap_on", gi, float(h_all[gi]), _dist_at(sep_all, gi), float(fa[j]),
+                                         float(np.mean(fa[p:p + w]) - np.mean(fa[max(p - w, 0):p])), z).to_dict())
+
+    # snap-off on the retraction (time order)
+    ret_idx = np.flatnonzero(segment_mask(curve, "retract"))
+    fr = f_all[ret_idx]
+    snap_off = []
+    for p, z in detect_jumps(fr, sigma, w, k_sigma, direction=+1):
+        lo = max(p - 2 * w, 0)
+        j = lo + int(np.argmin(fr[lo:p]))
+        if fr[j] < -thr:
+            gi = int(ret_idx[j])
+            step = float(np.mean(fr[p:p + w]) - np.mean(fr[max(p - w, 0):p]))
+            snap_off.append(AdhesionEvent("snap_off", gi, float(h_all[gi]), _dist_at(sep_all, gi), float(fr[j]),
+                                          step, z).to_dict())
+
+    # pull-off force and adhesion work
+    j_min = int(np.argmin(fr))
+    f_min = float(fr[j_min])
+    pull, pull_h, pull_s, work = None, None, None, 0.0
+    dist_name = "separation_m" if sep_all is not None else "height_m"
+    z_all = sep_all if sep_all is not None else h_all
+    if f_min < -thr:
+        gi = int(ret_idx[j_min])
+        pull, pull_h, pull_s = f_min, float(h_all[gi]), _dist_at(sep_all, gi)
+        # dip: from the last non-negative point before the minimum to the first
+        # non-negative point after the minimum and after the last event
+        last_event = max([j_min] + [int(np.searchsorted(ret_idx, e["index"])) for e in snap_off])
+        nonneg = np.flatnonzero(fr[:j_min] >= 0)
+        start = int(nonneg[-1]) if nonneg.size else 0
+        after = np.flatnonzero(fr[last_event:] >= 0)
+        stop = last_event + int(after[0]) if after.size else fr.size - 1
+        zr = z_all[ret_idx][start:stop + 1]
+        neg = np.minimum(fr[start:stop + 1], 0.0)
+        work = float(abs(np.trapezoid(-neg, zr)))
+    rec = EventsRecord(
+        stage="events",
+        noise_N=sigma,
+        k_sigma=k_sigma,
+        window_points=w,
+        distance_column=dist_name,
+        snap_on=snap_on,
+        snap_off=snap_off,
+        pull_off_force_N=pull,
+        pull_off_height_m=pull_h,
+        pull_off_separation_m=pull_s,
+        min_retract_force_N=f_min,
+        adhesion_work_J=work,
+    )
+    return curve.with_derived(rec.to_dict()), rec
