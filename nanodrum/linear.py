@@ -170,7 +170,10 @@ class LinearProblem:
         s = np.max(np.abs(A), axis=0)
         s[s == 0] = 1.0
         As = A / s
-        x = np.linalg.solve(As, y) / s
+        try:
+            x = np.linalg.solve(As, y) / s
+        except np.linalg.LinAlgError:  # c -> R_pore: the boundary conditions degenerate
+            return math.nan, math.nan, (math.nan,) * 4, math.inf
         cond = np.linalg.cond(As)
         h1, eta, a3, a4, h0 = x
         Rp = self.pore
@@ -203,6 +206,49 @@ class LinearProblem:
             message="closed-form solution" if ok else f"ill-conditioned boundary system (cond={cond:.3g})",
         )
 
+    def inner_state(self, log_c: float, f: float, rho_m: float):
+        """Linear solution near the contact point, matched to a nonlinear outer part.
+
+        For contact radius c = exp(log_c) and force f, the linear profile on
+        c ≤ ρ ≤ rho_m that satisfies the two contact conditions h'(c) = c,
+        h''(c) = 1 − √w̃ and carries the force f (flux ρ[(∇²h)' − σ̃h'] = −f/2).
+        Returns (h'(ρm), h''(ρm), h(ρm) − h(c), E_inner) where E_inner is the
+        linear free energy ∫_c^{ρm} [(∇²h)² + σ̃h'²] ρ dρ from the boundary identity.
+        Valid where all slopes on [c, ρm] are small (the caller keeps ρm ≪ 1, λ).
+        """
+        Rp = self.pore
+        lrc = log_c - self.log_pore
+        lrm = math.log(rho_m) - self.log_pore
+        b = self.basis(log_c)
+        ec = b.eval(np.array([lrc]))
+        em = b.eval(np.array([lrm]))
+        rc2 = math.exp(2.0 * lrc)
+        rm = math.exp(lrm)
+        A = np.zeros((3, 3))
+        y = np.zeros(3)
+        A[0] = [1.0, ec["d1r"][0, 2], ec["d1r"][0, 3]]
+        y[0] = Rp**2
+        A[1] = [-1.0, ec["d2"][0, 2], ec["d2"][0, 3]]
+        y[1] = Rp**2 * (1.0 - math.sqrt(self.w))
+        # flux at rho_m: rho [(lap h)' - sigma h'] = -f/2   (rho = rm Rp, d/drho = d/dr / Rp)
+        A[2] = [-self.sigma * rc2 / rm * rm, rm * (em["lap1"][0, 2] / Rp**2 - self.sigma * em["d1"][0, 2]),
+                rm * (em["lap1"][0, 3] / Rp**2 - self.sigma * em["d1"][0, 3])]
+        y[2] = -0.5 * f
+        sc = np.max(np.abs(A), axis=0)
+        sc[sc == 0] = 1.0
+        eta, a3, a4 = np.linalg.solve(A / sc, y) / sc
+        coef = np.array([0.0, eta * rc2, a3, a4])
+        hm = em["v"][0] @ coef
+        hc = ec["v"][0] @ coef
+        d1 = em["d1"][0] @ coef / Rp
+        d2 = em["d2"][0] @ coef / Rp**2
+        lap_m = em["lap"][0] @ coef / Rp**2
+        c = math.exp(log_c)
+        lap_c = 2.0 - math.sqrt(self.w)
+        # E = [rho u h']_c^m - C [h]_c^m with C = -f/2
+        e_in = rho_m * lap_m * d1 - c * lap_c * c + 0.5 * f * (hm - hc)
+        return float(d1), float(d2), float(hm - hc), float(e_in)
+
     def h0_f_of_logc(self, log_c):
         """Vectorised (h0, f) for an array of ln c."""
         log_c = np.atleast_1d(np.asarray(log_c, dtype=float))
@@ -211,7 +257,7 @@ class LinearProblem:
 
     # --------------------------------------------------------------- queries
     def _logc_grid(self, n: int = 400):
-        top = self.log_pore - 1e-9
+        top = self.log_pore - 1e-6
         # dense near the pore scale, geometric in |ln c| far below
         near = np.linspace(top - 12.0, top, n)
         far = -np.logspace(np.log10(12.0 - self.log_pore + 1e-9), 8, n // 2)[::-1]
