@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
-from .io import read_curves, supported_suffixes
+from .reading import read_curves, supported_suffixes
 from .process import ProcessOptions, process_curve
 
 __all__ = ["CurveReport", "collect_inputs", "run_batch"]

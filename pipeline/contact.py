@@ -11,14 +11,17 @@ Methods (``method=``):
     Last crossing (walking from the far side toward the sample) of
     ``k_sigma * sigma``, linearly interpolated, then moved back to ``F = 0``
     along the local slope ``s`` of the contact branch: ``h_c = h_t +
-    k_sigma*sigma/|s|``.  Uncertainty: that shift (combined with the sampling
-    step).
+    k_sigma*sigma/|s|``.  Uncertainty: twice that shift (a convex onset, up to
+    ``F ~ d^2``, lies farther than the linear extrapolation) combined with the
+    sampling step.
 ``"piecewise"``
-    Least squares of ``F = b0`` (h >= h_c), ``F = b0 + a1 (h_c - h) + a2 (h_c -
-    h)^2`` (h < h_c, ``a1, a2 >= 0``: a rising, convex onset) on a window around
+    Least squares of ``F = b0`` (h >= h_c), ``F = b0 + a1 d + a15 d^1.5 + a2 d^2``
+    with ``d = h_c - h`` (h < h_c; ``a >= 0``: a rising onset, linear as for a
+    tense membrane, Hertzian or quadratic) on a window around
     the crossing (contact side up to ``10 k_sigma sigma``, far side twice as long); ``h_c`` is profiled on a
     grid (chi-square profile, inner problem linear).  Uncertainty: half width of
-    the interval where ``chi2 <= chi2_min + max(1, chi2_min/dof)``.
+    the interval where ``chi2 <= chi2_min + 4 max(1, chi2_min/dof)`` (about two
+    standard deviations), at least one sampling step.
 ``"gradient"``
     ``-dF/dh`` from a Savitzky-Golay derivative on a uniform height grid
     (window ``window_m``); the contact is where this gradient, followed from the
@@ -48,6 +51,7 @@ from .segments import segment_mask
 __all__ = ["CONTACT_METHODS", "ContactResult", "contact_point", "find_contact"]
 
 CONTACT_METHODS = ("threshold", "piecewise", "gradient")
+_DELTA_CHI2 = 4.0  # profile interval (about 2 sigma): chi2 <= chi2_min + 4 max(1, chi2_min/dof)
 
 
 @dataclass(frozen=True)
@@ -108,7 +112,7 @@ def _threshold(h, f, sigma, k_sigma, step):
     if not (np.isfinite(slope) and slope < 0):
         return _result("threshold", "failed", msg="contact branch has no negative slope dF/dh"), (j, h_t)
     shift = thr / abs(slope)
-    u = float(np.hypot(shift, step))
+    u = float(np.hypot(2.0 * shift, step))
     return _result("threshold", "contact", h_t + shift, u, crossing_height_m=h_t,
                    threshold_N=thr, slope_N_per_m=slope), (j, h_t)
 
@@ -127,13 +131,18 @@ def _window(h, f, sigma, k_sigma, j, step):
     return start, end
 
 
+_SUBSETS = ((1, 1.5, 2), (1, 1.5), (1, 2), (1.5, 2), (1,), (1.5,), (2,), ())
+
+
 def _profile_sse(h, f, hc):
-    """Least squares of the piecewise model at fixed ``hc`` with ``a1, a2 >= 0`` (exact active set)."""
+    """Least squares of the piecewise model at fixed ``hc`` with non-negative
+    onset coefficients (exact active set over the subsets of the basis)."""
     d = np.clip(hc - h, 0.0, None)
     one = np.ones_like(h)
+    powers = {1: d, 1.5: d * np.sqrt(d), 2: d * d}
     best = None
-    for cols in ((one, d, d * d), (one, d), (one, d * d), (one,)):
-        A = np.column_stack(cols)
+    for sub in _SUBSETS:
+        A = np.column_stack([one] + [powers[p] for p in sub])
         coef, *_ = np.linalg.lstsq(A, f, rcond=None)
         if np.any(coef[1:] < 0):
             continue
@@ -161,12 +170,12 @@ def _piecewise(h, f, sigma, k_sigma, j, step, n_grid=300):
     dof = max(hw.size - 4, 1)
     chi2 = sse / sigma**2
     chi2_min = float(np.min(sse_f) / sigma**2)
-    delta = max(1.0, chi2_min / dof)
+    delta = _DELTA_CHI2 * max(1.0, chi2_min / dof)
     inside = grid[chi2 <= chi2_min + delta]
     inside_f = fine[sse_f / sigma**2 <= chi2_min + delta]
     lo_u = min(inside.min() if inside.size else hc, inside_f.min())
     hi_u = max(inside.max() if inside.size else hc, inside_f.max())
-    u = max(0.5 * (hi_u - lo_u), 0.5 * (fine[1] - fine[0]), 0.5 * step)
+    u = max(0.5 * (hi_u - lo_u), fine[1] - fine[0], step)
     return _result("piecewise", "contact", hc, u, chi2_min=chi2_min, dof=int(dof),
                    window_m=[lo, hi], n_points=int(hw.size))
 

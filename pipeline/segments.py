@@ -6,7 +6,8 @@ approach, last = retraction, any in between = dwell) or, when the file has a
 single segment, from the turning point of the piezo height (its minimum: the
 height grows away from the sample).  Points at the turning point whose height is
 within ``dwell_tolerance_m`` of the minimum form the dwell when there are at
-least two of them.
+least ``min_dwell_points`` (3) of them (a turning point written twice is not a
+dwell).
 
 The labels partition the points and preserve their order: they are
 non-decreasing in time (approach, then dwell, then retraction).  An approach or
@@ -59,12 +60,12 @@ def labels_from_file_segments(segment_file) -> np.ndarray | None:
     return labels
 
 
-def labels_from_turning_point(height_m, dwell_tolerance_m: float = 0.0) -> np.ndarray:
+def labels_from_turning_point(height_m, dwell_tolerance_m: float = 0.0, min_dwell_points: int = 3) -> np.ndarray:
     """Split at the minimum of the piezo height (closest approach to the sample).
 
     The run of points around the minimum whose height is within
-    ``dwell_tolerance_m`` of it is the dwell if it has >= 2 points; otherwise the
-    turning point itself ends the approach.
+    ``dwell_tolerance_m`` of it is the dwell if it has >= ``min_dwell_points``
+    points; otherwise the (first) turning point ends the approach.
     """
     h = np.asarray(height_m, dtype=float)
     tol = check_nonnegative("dwell_tolerance_m", dwell_tolerance_m)
@@ -79,7 +80,7 @@ def labels_from_turning_point(height_m, dwell_tolerance_m: float = 0.0) -> np.nd
     while stop < h.size - 1 and near[stop + 1]:
         stop += 1
     labels = np.empty(h.size, dtype=np.int8)
-    if stop > start:
+    if stop - start + 1 >= max(int(min_dwell_points), 2):
         labels[:start] = APPROACH
         labels[start:stop + 1] = DWELL
         labels[stop + 1:] = RETRACT
