@@ -5,12 +5,15 @@ Scope: on the baseline-corrected force (N) with baseline noise ``sigma`` (N):
 * **jumps**: a step detector compares the means of ``window_points`` points
   before and after each index; ``z = (after - before) / (sigma * sqrt(2/w))``.
   Local extrema with ``|z| >= k_sigma`` (at least ``w`` points apart) are jumps.
-* **snap-off events** (retraction, time order): upward jumps whose preceding
-  force minimum lies below ``-k_sigma * sigma``.  Each event reports the
-  adhesion peak just before the jump (position, force < 0) and the size of the
-  jump.  Several events per curve (membrane tethers) are kept.
+* **snap-off events** (retraction, time order): upward jumps preceded (within
+  ``w`` points) by a force below ``-k_sigma * sigma``.  Each event reports the
+  adhesion peak = the last point before the jump (position, force < 0; for a
+  ramp this is the force minimum, for a tether plateau its end) and the size of the
+  jump (``step_N`` > 0: mean force of the ``w`` points after the jump minus the
+  peak force).  Several events per curve (membrane tethers) are kept.
 * **snap-on** (approach): downward jumps that end below ``-k_sigma * sigma``
-  (jump to contact); the minimum after the jump is reported.
+  (jump to contact); the minimum after the jump is reported, ``step_N`` < 0
+  is that minimum minus the mean of the ``w`` points before the jump.
 * **pull-off force**: the most negative corrected force on the retraction
   (``pull_off_force_N`` < 0, attractive); ``None`` unless below
   ``-k_sigma * sigma``.
@@ -133,19 +136,20 @@ def find_events(curve: Curve, noise_N: float, k_sigma: float = 5.0,
         j = p + int(np.argmin(seg))
         if fa[j] < -thr:
             gi = int(app_idx[j])
+            step = float(fa[j] - np.mean(fa[max(p - w, 0):p]))
             snap_on.append(AdhesionEvent("snap_on", gi, float(h_all[gi]), _dist_at(sep_all, gi), float(fa[j]),
-                                         float(np.mean(fa[p:p + w]) - np.mean(fa[max(p - w, 0):p])), z).to_dict())
+                                         step, z).to_dict())
 
     # snap-off on the retraction (time order)
     ret_idx = np.flatnonzero(segment_mask(curve, "retract"))
     fr = f_all[ret_idx]
     snap_off = []
     for p, z in detect_jumps(fr, sigma, w, k_sigma, direction=+1):
-        lo = max(p - 2 * w, 0)
-        j = lo + int(np.argmin(fr[lo:p]))
-        if fr[j] < -thr:
+        j = p - 1  # rupture: last point before the jump
+        lo = max(p - w, 0)
+        if np.min(fr[lo:p]) < -thr:
             gi = int(ret_idx[j])
-            step = float(np.mean(fr[p:p + w]) - np.mean(fr[max(p - w, 0):p]))
+            step = float(np.mean(fr[p:p + w]) - fr[j])
             snap_off.append(AdhesionEvent("snap_off", gi, float(h_all[gi]), _dist_at(sep_all, gi), float(fr[j]),
                                           step, z).to_dict())
 
