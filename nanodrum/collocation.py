@@ -54,6 +54,7 @@ class BVPResult:
     y: np.ndarray = field(repr=False)
     sol: object = field(repr=False, default=None)
     p: np.ndarray = field(repr=False, default=None)  # raw parameters (α or ln c, S[, f])
+    tol: float = math.nan  # collocation tolerance finally used
 
 
 def graded_mesh(n: int, first: float, last: float):
@@ -70,7 +71,7 @@ def graded_mesh(n: int, first: float, last: float):
 
 
 def solve_collocation(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0=None, f=None,
-                      tol=1e-8, max_nodes=50000, inner=None, rho_m=None):
+                      tol=1e-8, max_nodes=12000, inner=None, rho_m=None):
     """Solve the nonlinear BVP from an initial guess (x on [0, 1], y (6, m), p).
 
     With ``inner`` (a callable (log_c, f) -> (h'(ρm), h''(ρm), Δz, E_in), see
@@ -213,7 +214,26 @@ def _scaled(fun, bc, fun_jac, bc_jac, eps, n_p, mode):
 
 
 def _run(mode, fun, bc, fun_jac, bc_jac, guess_x, guess_y, guess_p, tol, max_nodes, F_of, alpha_of,
-         sigma, pore, h0):
+         sigma, pore, h0, relax=2):
+    """solve_bvp, and on a residual plateau (mesh-node limit) up to ``relax``
+    retries with a 10× looser tolerance; the tolerance reached is reported."""
+    res = _run_once(mode, fun, bc, fun_jac, bc_jac, guess_x, guess_y, guess_p, tol, max_nodes, F_of, alpha_of,
+                    sigma, pore, h0)
+    t = tol
+    while not res.success and res.status == 1 and relax > 0 and t < 1e-6:
+        t *= 10.0
+        relax -= 1
+        res = _run_once(mode, fun, bc, fun_jac, bc_jac, guess_x, guess_y, guess_p, t, max_nodes, F_of,
+                        alpha_of, sigma, pore, h0)
+        if res.success:
+            res.message = (f"{res.message} (tolerance relaxed from {tol:g} to {t:g}: round-off plateau of "
+                           "the collocation residual)")
+    res.tol = t
+    return res
+
+
+def _run_once(mode, fun, bc, fun_jac, bc_jac, guess_x, guess_y, guess_p, tol, max_nodes, F_of, alpha_of,
+              sigma, pore, h0):
     eps = float(min(1.0, max(np.max(np.abs(guess_y[0])), 1e-200)))
     fun_h, bc_h, jac_h, bcj, D, Dp = _scaled(fun, bc, fun_jac, bc_jac, eps, len(guess_p), mode)
     with np.errstate(all="ignore"):

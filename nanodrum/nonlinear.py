@@ -15,13 +15,14 @@ Methods (chosen by name through :data:`METHODS`):
   R̃_pore/λ from 0 to > 10³; used with continuation in h̃0 along a curve.
 * ``"shooting"``: the paper's single shooting (:mod:`nanodrum.shooting`), fixed
   force only, refused beyond R̃_pore/λ = 30.
-* ``"linear-asymptotic"``: used automatically when the contact radius of the
-  linear solution is below ``C_MIN`` (it is exponentially small at tiny forces,
-  c ~ exp(−4/f̃) for σ̃ R̃_pore² ≲ 1, and not representable for f̃ ≲ 10⁻²).
-  There all slopes are tiny and the nonlinear correction to f̃ at fixed h̃0 is
-  bounded by the measured estimate stored in ``error_estimate`` (relative
-  difference nonlinear/linear ≈ 0.3 h̃0² ... see the accuracy report); the
-  result is labelled with this method, never silently.
+
+Tiny contact radii.  At small forces the contact radius is exponentially small
+(c ~ exp(−4/f̃) for σ̃ R̃_pore² ≲ 1: c = e^{−4·10⁶} at f̃ = 10⁻⁶), far below any
+mesh.  When c < 10⁻⁴ min(1, λ) the collocation starts at ρm = 10⁻³ min(1, λ)
+and is matched there to the exact *linear* solution on c ≤ ρ ≤ ρm
+(:meth:`nanodrum.linear.LinearProblem.inner_state`), carrying ln c as the
+unknown; on that inner annulus all slopes are O(f̃ ρm ln ρm), so the neglected
+nonlinear terms are far below the collocation tolerance.
 """
 
 from __future__ import annotations
@@ -37,11 +38,9 @@ from .shape import bound_energy, hamiltonian, rhs
 from .collocation import solve_collocation, graded_mesh
 from . import shooting as _shooting
 
-__all__ = ["NonlinearSolution", "NonlinearProblem", "METHODS", "C_MIN"]
+__all__ = ["NonlinearSolution", "NonlinearProblem", "METHODS"]
 
-METHODS = ("collocation", "shooting", "linear-asymptotic")
-#: smallest contact radius the collocation solver is asked to resolve
-C_MIN = 1e-8
+METHODS = ("collocation", "shooting")
 
 
 def _check(sigma, w, pore):
@@ -73,7 +72,7 @@ class NonlinearSolution:
     collocation_residual: float  # max rms residual of the collocation (0 for closed forms)
     n_nodes: int
     n_iterations: int  # Newton iterations (collocation) or RHS evaluations (shooting)
-    error_estimate: float = math.nan  # relative, where a model error is known
+    tolerance: float = math.nan  # collocation tolerance reached (relative residual)
     s: np.ndarray = field(repr=False, default=None)
     psi: np.ndarray = field(repr=False, default=None)
     rho: np.ndarray = field(repr=False, default=None)
@@ -100,7 +99,7 @@ class NonlinearSolution:
             "status": self.status, "message": self.message, "method": self.method, "model": "nonlinear",
             "rim_residual": self.rim_residual, "hamiltonian_residual": self.hamiltonian_residual,
             "collocation_residual": self.collocation_residual, "n_nodes": self.n_nodes,
-            "n_iterations": self.n_iterations, "error_estimate": self.error_estimate,
+            "n_iterations": self.n_iterations, "tolerance": self.tolerance,
             "overhang": self.overhang,
         }
         if profile and self.rho is not None:
@@ -179,19 +178,8 @@ class NonlinearProblem:
         return NonlinearSolution(
             self.sigma, self.w, self.pore, r.f, r.h0, r.alpha, float(energy), True, 0,
             f"converged: {r.message}", method, float(rim), r.hamiltonian_residual, r.max_residual, r.n_nodes,
-            r.niter, math.nan, r.x * r.arclength, y[0].copy(), y[1].copy(), y[2].copy(),
+            r.niter, r.tol, r.x * r.arclength, y[0].copy(), y[1].copy(), y[2].copy(),
             (r.x, r.y, np.array([r.p[0], r.arclength, r.f]), rho_m))
-
-    def _asymptotic(self, lin: LinearSolution) -> NonlinearSolution:
-        # the nonlinear correction is of relative order (max slope)^2; bound it by that
-        rho, h, dh, _ = lin.profile(derivatives=True, n=400)
-        slope = float(np.max(np.abs(dh)))
-        est = 10.0 * slope**2
-        return NonlinearSolution(
-            self.sigma, self.w, self.pore, lin.f, lin.h0, math.atan(lin.contact_radius), lin.energy, True, 0,
-            f"contact radius {lin.contact_radius:.3g} < C_MIN={C_MIN:g}: linear solution, nonlinear correction "
-            f"<= {est:.2g} relative", "linear-asymptotic", 0.0, 0.0, 0.0, 0, 0, est,
-            None, None, None, None)
 
     # ----------------------------------------------------------------- solves
     def solve_h0(self, h0: float, guess=None, tol: float = 1e-8) -> NonlinearSolution:
@@ -257,11 +245,12 @@ class NonlinearProblem:
 
     # ---------------------------------------------------------------- curves
     def curve_h0(self, h0_values, tol: float = 1e-8, max_step: float | None = None):
-        """Constant-indentation curve: one solution per requested h0, by continuation.
+        """Constant-indentation curve: one solution per requested h0.
 
-        The requested values are solved in increasing order; each solve starts
-        from the previous solution, with intermediate steps inserted (and the
-        step halved on failure) so that continuation never jumps too far.
+        Each value is first solved from the linear solution as initial guess; where
+        that fails, by continuation in h0 from the nearest solved neighbour below
+        (steps halved on failure).  A value that cannot be reached is returned as
+        a failed solution with its reason, never as a number.
         """
         h0_values = np.asarray(h0_values, dtype=float)
         hmax = 0.5 * self.pore**2
@@ -271,46 +260,41 @@ class NonlinearProblem:
                 raise InputError(f"h0: expected 0 < h0 < R_pore^2/2 = {hmax!r}, got {v!r}")
         order = np.argsort(h0_values)
         results = [None] * len(h0_values)
-        max_step = max_step or 0.05 * hmax
+        max_step = max_step or 0.1 * hmax
         prev = None
-        prev_h = 0.0
         for i in order:
-            target = h0_values[i]
-            sol = None
-            if prev is None or prev.method == "linear-asymptotic":
-                sol = self.solve_h0(target, tol=tol)
-                if sol.success:
-                    results[i] = sol
-                    prev, prev_h = sol, target
-                    continue
-                if prev is None:  # march up from a small linear start
-                    start = min(target, 0.05)
+            target = float(h0_values[i])
+            sol = self.solve_h0(target, tol=tol)
+            if not sol.success:
+                if prev is None:
+                    start = min(0.5 * target, 1e-3 * hmax)
                     prev = self.solve_h0(start, tol=tol)
-                    prev_h = start
                     if not prev.success:
-                        results[i] = prev
+                        results[i] = sol
                         prev = None
                         continue
-            # continuation from prev towards target
-            h = prev_h
-            step = min(max_step, target - h) if target > h else target - h
-            fails = 0
-            cur = prev
-            while abs(target - h) > 1e-15 and fails < 12:
-                nxt = h + step
-                if (step > 0 and nxt > target) or (step < 0 and nxt < target):
-                    nxt = target
-                trial = self.solve_h0(nxt, guess=cur._guess, tol=tol)
-                if trial.success:
-                    cur, h = trial, nxt
-                    step = step * 1.5 if fails == 0 else step
-                    fails = 0
-                else:
-                    step *= 0.5
-                    fails += 1
-            if abs(target - h) <= 1e-15:
-                results[i] = cur
-                prev, prev_h = cur, h
-            else:
-                results[i] = _failure(self, f"continuation to h0={target!r} stalled at h0={h!r}", 7, h0=target)
+                sol = self._continue(prev, target, tol, max_step) or sol
+            results[i] = sol
+            if sol.success:
+                prev = sol
         return results
+
+    def _continue(self, cur, target, tol, max_step, max_fail=6):
+        """Continuation in h0 from solution ``cur`` to ``target`` (None on failure)."""
+        h = cur.h0
+        step = min(max_step, 0.2 * h, target - h)
+        fails = 0
+        while target - h > 1e-14 * max(1.0, target) and fails < max_fail:
+            nxt = min(h + step, target)
+            trial = self.solve_h0(nxt, guess=cur._guess, tol=tol)
+            if trial.success:
+                cur, h = trial, nxt
+                step = min(1.5 * step, max_step, 0.3 * h)
+                fails = 0
+            else:
+                step *= 0.5
+                fails += 1
+        if target - h > 1e-14 * max(1.0, target):
+            return _failure(self, f"continuation to h0={target!r} stalled at h0={h!r} ({fails} failed steps)", 7,
+                            h0=target)
+        return cur
