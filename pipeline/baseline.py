@@ -10,10 +10,12 @@ Algorithm
 ---------
 1. Preliminary Huber fit (IRLS, MAD scale) on the farthest
    ``prelim_fraction`` of the approach height range.
-2. Rough contact: the last approach point (in time) whose residual is below
-   ``k_sigma`` times the preliminary noise; everything closer to the sample is
-   taken as contact.  No point above the threshold at the end of the approach
-   means no contact: the whole approach is baseline.
+2. Rough contact: walking from the closest point of the approach toward the
+   far side, the contact (and an attractive dip next to it) goes on while the
+   residual or its moving average lies outside ``k_sigma`` times its noise; it
+   ends at the first sustained stretch inside the noise band.  No significant
+   force at the end of the approach means no contact: the whole approach is
+   baseline.
 3. Final Huber fit on the approach points farther than the rough contact plus
    ``margin_fraction`` of the height range (robust to spikes and to an adhesion
    / snap-on dip near contact, which is excluded by the margin or down-weighted).
@@ -82,6 +84,36 @@ def huber_line(x, y, c: float = 1.345, max_iter: int = 100, rtol: float = 1e-12)
     return float(coef[0]), float(coef[1]), robust_scale(r), w, it, converged
 
 
+def _rough_contact(r, scale: float, k_sigma: float) -> int | None:
+    """Index (far->near ordered residuals) where the non-baseline part begins, or None.
+
+    Walking from the near end toward the far side, the non-baseline part goes on
+    while the residual, or its moving average over ``w`` points, deviates by more
+    than ``k_sigma`` times the noise (of a point, resp. of the average) in either
+    direction; it ends at the first stretch of ``3 w`` points inside the noise
+    band, so that an attractive dip next to the contact is excluded too.
+    """
+    n = r.size
+    if not scale > 0:
+        scale = float(np.std(r)) or np.finfo(float).tiny
+    if r[-1] <= k_sigma * scale and np.mean(r[-max(5, n // 50):]) <= k_sigma * scale / np.sqrt(max(5, n // 50)):
+        return None
+    w = max(5, n // 100)
+    rs = np.convolve(r, np.ones(w) / w, mode="same")
+    outside = (np.abs(r) > k_sigma * scale) | (np.abs(rs) > k_sigma * scale / np.sqrt(w))
+    run = 0
+    last_out = n - 1
+    for i in range(n - 1, -1, -1):
+        if outside[i]:
+            last_out = i
+            run = 0
+        else:
+            run += 1
+            if run >= 3 * w:
+                break
+    return last_out
+
+
 @dataclass(frozen=True)
 class BaselineRecord:
     """What :func:`correct_baseline` did (forces in N, heights in m)."""
@@ -138,15 +170,12 @@ def correct_baseline(curve: Curve, prelim_fraction: float = 0.3, margin_fraction
     a0, b0, s0, *_ = huber_line(h[far] - h_ref, f[far])
     # 2. rough contact from the contact end of the approach
     r = f - (a0 + b0 * (h - h_ref))
-    thr = k_sigma * s0
     order = np.argsort(-h, kind="stable")  # far -> near
-    rs = r[order]
-    below = np.flatnonzero(rs <= thr)
-    if below.size and below[-1] < rs.size - 1:
-        rough = float(h[order][below[-1]])
+    rough = _rough_contact(r[order], s0, k_sigma)
+    if rough is not None:
+        rough = float(h[order][rough])
         region = h > rough + margin_fraction * span
     else:
-        rough = None
         region = np.ones_like(h, dtype=bool)
     n_region = int(np.count_nonzero(region))
     if n_region < min_points:
