@@ -11,6 +11,7 @@ Tree::
         ├── ReadError                 file cannot be read / parsed
         │   └── UnsupportedFormatError  no reader for this file
         ├── TextFormatError (also ConfigError)  bad generic-text reader config
+        ├── MetadataOverrideError (also ConfigError)  unknown / invalid override
         ├── MissingMetadataError      a required metadata key is unknown
         ├── SegmentError              empty / too short / inconsistent segment
         ├── BaselineError             too few non-contact points to fit a baseline
@@ -26,6 +27,7 @@ __all__ = [
     "ReadError",
     "UnsupportedFormatError",
     "TextFormatError",
+    "MetadataOverrideError",
     "MissingMetadataError",
     "SegmentError",
     "BaselineError",
@@ -52,6 +54,10 @@ class UnsupportedFormatError(ReadError):
 
 class TextFormatError(PipelineError, ConfigError):
     """The configuration of the generic delimited-text reader is invalid."""
+
+
+class MetadataOverrideError(PipelineError, ConfigError):
+    """A metadata override given by the caller has an unknown key or an invalid value."""
 
 
 class MissingMetadataError(PipelineError):

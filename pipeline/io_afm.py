@@ -62,17 +62,20 @@ _PASS_THROUGH = (KeyboardInterrupt, SystemExit, GeneratorExit)
 
 def normalize_overrides(overrides: Mapping[str, Any] | None) -> dict[str, float]:
     """Check caller overrides: known keys only, positive finite floats; ``None`` values dropped."""
-    from nanodrum.errors import check_positive
+    from nanodrum.errors import InputError, check_positive
 
-    from .errors import TextFormatError
+    from .errors import MetadataOverrideError
 
     out: dict[str, float] = {}
     for key, value in dict(overrides or {}).items():
         if key not in _OVERRIDE_KEYS:
-            raise TextFormatError(f"unknown metadata override {key!r}; known: {', '.join(_OVERRIDE_KEYS)}")
+            raise MetadataOverrideError(f"unknown metadata override {key!r}; known: {', '.join(_OVERRIDE_KEYS)}")
         if value is None:
             continue
-        out[key] = check_positive(key, value)
+        try:
+            out[key] = check_positive(key, value)
+        except InputError as exc:
+            raise MetadataOverrideError(str(exc)) from None
     return out
 
 
@@ -87,6 +90,20 @@ def _is_missing_meta(exc: BaseException) -> bool:
     import afmformats
 
     return isinstance(exc, afmformats.errors.MissingMetaDataError)
+
+
+def _is_ntmdt(path: Path) -> bool:
+    """True when afmformats reads ``path`` with its NT-MDT Nova text recipe."""
+    import afmformats
+
+    if path.suffix != ".txt":
+        return False
+    try:
+        return afmformats.formats.get_recipe(path).descr == "exported by NT-MDT Nova"
+    except _PASS_THROUGH:
+        raise
+    except BaseException:  # afmformats errors derive from BaseException
+        return False
 
 
 def _load(path: Path, meta_override: dict) -> list[dict]:
@@ -152,7 +169,7 @@ def read_afm(path, overrides: Mapping[str, Any] | None = None) -> list[Curve]:
                 absent[0], path, f"the file has no {names}; supply {' and '.join(absent)} as override(s)", keys=absent
             ) from None
         meta_override = {AFMFORMATS_KEYS[k]: ov[k] for k in missing}
-        if path.suffix == ".txt" and "sensitivity" in meta_override:  # NT-MDT: see module docstring
+        if "sensitivity" in meta_override and _is_ntmdt(path):  # see module docstring
             meta_override["sensitivity"] = meta_override["sensitivity"] * 1e9
         datasets = _load(path, meta_override)
         provenance = {k: "override" for k in missing}
@@ -184,7 +201,7 @@ def _to_curve(path: Path, index: int, ds: dict, ov: dict, provenance: dict) -> C
             raise ReadError(path, f"curve {index}: column {name} has non-finite values")
     k = md.get("spring constant")
     s = md.get("sensitivity")
-    if path.suffix == ".txt" and s is not None and provenance.get("sensitivity_m_per_V") == "override":
+    if s is not None and provenance.get("sensitivity_m_per_V") == "override" and _is_ntmdt(path):
         s = s * 1e-9
     prov = {
         "spring_constant_N_per_m": provenance.get("spring_constant_N_per_m", "file" if k is not None else "unknown"),

@@ -79,3 +79,17 @@ def test_round_trip_through_the_stage(k, s, seed):
     cal, _ = calibrate(c)
     np.testing.assert_allclose(meters_to_volts(newtons_to_meters(cal["force_N"], k), s), v, rtol=1e-12,
                                atol=1e-15)
+
+
+def test_bad_overrides_are_config_errors():
+    from nanodrum.errors import ConfigError, NanodrumError
+
+    from pipeline.errors import MetadataOverrideError
+
+    c, _ = make_curve(n=50)
+    with pytest.raises(MetadataOverrideError, match="spring_constant"):
+        calibrate(c, {"spring_constant": 0.1})
+    with pytest.raises(MetadataOverrideError, match="> 0"):
+        calibrate(c, {"spring_constant_N_per_m": -1.0})
+    assert issubclass(MetadataOverrideError, ConfigError) and issubclass(MetadataOverrideError, NanodrumError)
+    assert issubclass(MissingMetadataError, Exception)  # never BaseException-only

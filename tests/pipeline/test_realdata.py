@@ -243,3 +243,29 @@ def test_no_contact_curves_have_explicit_status(processed):
     assert pc.contact.status in ("contact", "no_contact")
     if pc.contact.status == "no_contact":
         assert pc.contact.height_m is None and pc.contact.message
+
+
+def test_batch_over_the_real_folder(data_dir):
+    import hashlib
+
+    from pipeline.batch import run_batch
+
+    def digest():
+        return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(data_dir.iterdir())}
+
+    before = digest()
+    reports = run_batch(data_dir)
+    by_file = {}
+    for r in reports:
+        by_file.setdefault(Path(r.source_path).name, []).append(r)
+    # files without calibration are recorded with the missing key; the rest go on
+    for name in OVERRIDES:
+        (r,) = by_file[name]
+        assert r.status == "error" and r.error_type == "MissingMetadataError" and "spring_constant_N_per_m" in r.message
+    lic = by_file["LICENSE-afmformats-MIT.txt"][0]
+    assert lic.status == "error" and lic.error_type == "ReadError"
+    assert len(by_file["fmt-jpk-fd_map2x2_extracted.jpk-force-map"]) == 4  # one record per map curve
+    for name in set(FILES) - set(OVERRIDES):
+        for r in by_file[name]:
+            assert r.status in ("ok", "no_contact"), (name, r.message)
+    assert digest() == before  # inputs untouched
