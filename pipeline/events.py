@@ -4,7 +4,9 @@ Scope: on the baseline-corrected force (N) with baseline noise ``sigma`` (N):
 
 * **jumps**: a step detector compares the means of ``window_points`` points
   before and after each index; ``z = (after - before) / (sigma * sqrt(2/w))``.
-  Local extrema with ``|z| >= k_sigma`` (at least ``w`` points apart) are jumps.
+  Local extrema with ``|z| >= k_sigma * c`` (at least ``w`` points apart) are
+  jumps; ``c`` (``step_score_scale``, >= 1) is the robust spread of ``z`` on the
+  baseline part of the approach when its range is given, else 1.
 * **snap-off events** (retraction, time order): upward jumps preceded (within
   ``w`` points) by a force below ``-k_sigma * sigma``.  Each event reports the
   adhesion peak = the last point before the jump (position, force < 0; for a
@@ -34,11 +36,12 @@ from scipy.signal import find_peaks
 
 from nanodrum.errors import check_positive
 
+from .baseline import robust_scale
 from .curve import Curve
 from .errors import CurveDataError
 from .segments import segment_mask
 
-__all__ = ["AdhesionEvent", "EventsRecord", "step_scores", "detect_jumps", "find_events"]
+__all__ = ["AdhesionEvent", "EventsRecord", "step_scores", "detect_jumps", "null_scale", "find_events"]
 
 
 @dataclass(frozen=True)
@@ -66,6 +69,7 @@ class EventsRecord:
     k_sigma: float
     window_points: int
     distance_column: str
+    step_score_scale: float
     snap_on: list = field(default_factory=list)
     snap_off: list = field(default_factory=list)
     pull_off_force_N: float | None = None
@@ -112,9 +116,32 @@ def _dist_at(dist, i):
     return None if dist is None else float(dist[i])
 
 
-def find_events(curve: Curve, noise_N: float, k_sigma: float = 5.0,
-                window_points: int = 5) -> tuple[Curve, EventsRecord]:
-    """Stage: snap-on, snap-off events, pull-off force and adhesion work (needs ``force_corrected_N``)."""
+def null_scale(curve: Curve, noise_N: float, window_points: int, region_m) -> float:
+    """Robust std of the step scores on the baseline part of the approach (>= 1).
+
+    For white noise it is 1; correlated noise or a periodic disturbance makes it
+    larger, and dividing the scores by it keeps the false-event rate in check.
+    """
+    app = np.flatnonzero(segment_mask(curve, "approach"))
+    h = np.asarray(curve["height_m"], dtype=float)[app]
+    sel = (h >= region_m[0]) & (h <= region_m[1])
+    f = np.asarray(curve.derived["force_corrected_N"], dtype=float)[app][sel]
+    z = step_scores(f, noise_N, window_points)
+    z = z[np.isfinite(z)]
+    if z.size < 20:
+        return 1.0
+    return max(1.0, robust_scale(z))
+
+
+def find_events(curve: Curve, noise_N: float, k_sigma: float = 5.0, window_points: int = 5,
+                baseline_region_m=None) -> tuple[Curve, EventsRecord]:
+    """Stage: snap-on, snap-off events, pull-off force and adhesion work (needs ``force_corrected_N``).
+
+    ``baseline_region_m`` (height range of the baseline fit, e.g.
+    ``BaselineRecord.region_m``): when given, the step scores are calibrated
+    against their spread there (:func:`null_scale`), so that correlated noise
+    does not produce events.
+    """
     sigma = check_positive("noise_N", noise_N)
     k_sigma = check_positive("k_sigma", k_sigma)
     w = int(window_points)
@@ -126,12 +153,14 @@ def find_events(curve: Curve, noise_N: float, k_sigma: float = 5.0,
     h_all = np.asarray(curve["height_m"], dtype=float)
     sep_all = np.asarray(curve.derived["separation_m"], dtype=float) if "separation_m" in curve.derived else None
     thr = k_sigma * sigma
+    zscale = null_scale(curve, sigma, w, baseline_region_m) if baseline_region_m is not None else 1.0
+    z_k = k_sigma * zscale
 
     # snap-on on the approach
     app_idx = np.flatnonzero(segment_mask(curve, "approach"))
     fa = f_all[app_idx]
     snap_on = []
-    for p, z in detect_jumps(fa, sigma, w, k_sigma, direction=-1):
+    for p, z in detect_jumps(fa, sigma, w, z_k, direction=-1):
         seg = fa[p:p + 2 * w]
         j = p + int(np.argmin(seg))
         if fa[j] < -thr:
@@ -144,7 +173,7 @@ def find_events(curve: Curve, noise_N: float, k_sigma: float = 5.0,
     ret_idx = np.flatnonzero(segment_mask(curve, "retract"))
     fr = f_all[ret_idx]
     snap_off = []
-    for p, z in detect_jumps(fr, sigma, w, k_sigma, direction=+1):
+    for p, z in detect_jumps(fr, sigma, w, z_k, direction=+1):
         j = p - 1  # rupture: last point before the jump
         lo = max(p - w, 0)
         if np.min(fr[lo:p]) < -thr:
@@ -178,6 +207,7 @@ def find_events(curve: Curve, noise_N: float, k_sigma: float = 5.0,
         k_sigma=k_sigma,
         window_points=w,
         distance_column=dist_name,
+        step_score_scale=zscale,
         snap_on=snap_on,
         snap_off=snap_off,
         pull_off_force_N=pull,

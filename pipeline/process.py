@@ -66,5 +66,6 @@ def process_curve(curve: Curve, options: ProcessOptions | None = None) -> Proces
     c, con = find_contact(c, base.noise_N, method=opt.contact_method, k_sigma=opt.k_sigma)
     if "deflection_corrected_m" in c.derived:
         c, _ = add_separation(c, con.height_m if con.ok else None)
-    c, ev = find_events(c, base.noise_N, k_sigma=opt.k_sigma, window_points=opt.event_window_points)
+    c, ev = find_events(c, base.noise_N, k_sigma=opt.k_sigma, window_points=opt.event_window_points,
+                        baseline_region_m=base.region_m)
     return ProcessedCurve(c, cal, seg, base, con, ev)

@@ -86,3 +86,26 @@ def test_step_scores_and_jumps():
     jumps = detect_jumps(y, 1.0, 5, 5.0, +1)
     assert len(jumps) == 1 and abs(jumps[0][0] - 200) <= 1
     assert detect_jumps(y, 1.0, 5, 5.0, -1) == []
+
+
+def test_step_score_scale_is_calibrated_on_the_baseline(prep):
+    """White noise: scale ~ 1 and the true events are still found; correlated
+    (AR(1)) noise: scale > 1 (fewer false events from correlated noise)."""
+    from scipy.signal import lfilter
+
+    from pipeline.curve import Curve
+    from pipeline.events import null_scale
+    from synthcurves import K, SENS
+
+    c, t = make_curve(seed=21)
+    cc, rec = prep(c)
+    _, ev = find_events(cc, rec.noise_N, baseline_region_m=rec.region_m)
+    assert 1.0 <= ev.step_score_scale < 1.2 and ev.n_events == 2
+
+    c, _ = make_curve(seed=22, noise=1e-13, peak1_N=0.0, tether_N=0.0)
+    phi = 0.8
+    e = np.random.default_rng(22).normal(0, 5e-12 * np.sqrt(1 - phi**2), c.n_points)
+    ar = lfilter([1.0], [1.0, -phi], e)
+    c = Curve(raw={**c.raw, "deflection_V": c.raw["deflection_V"] + ar / (K * SENS)}, metadata=c.metadata)
+    cc, rec = prep(c)
+    assert null_scale(cc, rec.noise_N, 5, rec.region_m) > 1.3
