@@ -16,10 +16,10 @@ Methods (``method=``):
     sampling step.
 ``"piecewise"``
     Least squares of ``F = b0`` (h >= h_c), ``F = b0 + a1 d + a15 d^1.5 + a2 d^2``
-    with ``d = h_c - h`` (h < h_c; ``a >= 0``: a rising onset, linear as for a
-    tense membrane, Hertzian or quadratic) on a window around
-    the crossing (contact side up to ``10 k_sigma sigma``, far side twice as long); ``h_c`` is profiled on a
-    grid (chi-square profile, inner problem linear).  Uncertainty: half width of
+    with ``d = h_c - h`` (h < h_c; all ``a >= 0``: a rising onset, linear as for
+    a tense membrane, Hertzian or quadratic) on a window around the crossing
+    (contact side up to ``10 k_sigma sigma``, far side twice as long); ``h_c`` is
+    profiled on a grid (chi-square profile, inner problem linear).  Uncertainty: half width of
     the interval where ``chi2 <= chi2_min + 4 max(1, chi2_min/dof)`` (about two
     standard deviations), at least one sampling step.
 ``"gradient"``
