@@ -233,7 +233,7 @@ def test_contact_where_force_starts_to_rise(processed, method):
 def test_adhesion_peak_sign_and_magnitude(processed, name):
     ev = processed[(name, 0)].events
     assert ev.pull_off_force_N is not None and ev.pull_off_force_N < 0  # attractive
-    assert abs(ev.pull_off_force_N) == pytest.approx(ADHESION[name], rel=0.35)
+    assert abs(ev.pull_off_force_N) == pytest.approx(ADHESION[name], rel=0.2)
     assert ev.adhesion_work_J > 0
     assert ev.distance_column == "separation_m"
 
