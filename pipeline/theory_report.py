@@ -1,0 +1,304 @@
+"""Theory report: the paper's figures and numbers recomputed, hard cases, and the solver benchmark.
+
+Data first: every number goes to ``theory_results.json`` (``bench_results.json``);
+the Markdown tables and PNG figures are rendered from those records.  Outputs are
+written into a temporary folder and moved into place at the end, so a report
+folder is complete or absent.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from nanodrum.linear import LinearProblem, linear_spring_constant, tension_only_indentation
+from nanodrum.nonlinear import NonlinearProblem
+from nanodrum.scaling import Scales
+
+SIGMAS = [1 / 16, 1 / 4, 1.0, 4.0, 16.0, 64.0]
+
+
+def _atomic_write(path: Path, text: str):
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def paper_numbers(tol=1e-9):
+    P = NonlinearProblem(1.0, 0.0, 3.0)
+    rows = []
+    for h0, fp in [(0.3, 0.81), (1.0, 2.45), (2.0, 4.27)]:
+        s = P.solve_h0(h0, tol=tol)
+        rows.append({"quantity": f"f(h0={h0}) sigma=1 R_pore=3", "paper": fp, "ours": s.f, "success": s.success})
+    ks = []
+    for sg in SIGMAS:
+        K = linear_spring_constant(sg, 3.0)
+        ks.append({"sigma": sg, "K": K, "empirical": 1.76 + sg**0.89, "rel_dev": K / (1.76 + sg**0.89) - 1})
+    return rows, ks
+
+
+def experiment(tol=1e-8):
+    """The paper's experiment: R_pore = 90 nm, R_tip = 20 nm, kappa = 1e-19 J, sigma = 1.1 mN/m."""
+    sc = Scales(20e-9, 1e-19)
+    sigma, pore = sc.sigma(1.1e-3), 90e-9 / 20e-9
+    K0 = linear_spring_constant(sigma, pore)
+    P = NonlinearProblem(sigma, 0.0, pore)
+    h_nm = np.array([10, 20, 40, 60, 80, 100, 120, 150.0])
+    sols = P.curve_h0(h_nm * 1e-9 / 20e-9, tol=tol)
+    F = np.array([sc.force_N(s.f) for s in sols])
+    ok = all(s.success for s in sols)
+    def slope(upto_nm):
+        m = h_nm <= upto_nm
+        hh = np.concatenate([[0.0], h_nm[m] * 1e-9])
+        ff = np.concatenate([[0.0], F[m]])
+        return float(np.polyfit(hh, ff, 1)[0])
+    return {
+        "sigma_scaled": sigma, "pore_scaled": pore,
+        "small_force_slope_N_per_m": sc.spring_constant_N_per_m(K0),
+        "slope_0_40nm_N_per_m": slope(40), "slope_0_100nm_N_per_m": slope(100), "slope_0_150nm_N_per_m": slope(150),
+        "measured_slope_N_per_m": 3.9e-3, "h0_nm": h_nm.tolist(), "force_nN": (F * 1e9).tolist(), "success": ok,
+    }
+
+
+def hard_cases():
+    cases = [
+        ("R_pore=20, sigma=1000, h0=1", 1000.0, 20.0, 1.0),
+        ("R_pore=40, sigma=100, h0=1", 100.0, 40.0, 1.0),
+        ("sigma=0, R_pore=3, h0=1", 0.0, 3.0, 1.0),
+        ("R_pore=1.2, sigma=1, h0=0.5", 1.0, 1.2, 0.5),
+    ]
+    rows = []
+    for name, sg, rp, h0 in cases:
+        P = NonlinearProblem(sg, 0.0, rp)
+        t = time.perf_counter()
+        a = P.solve_h0(h0, tol=1e-8)
+        dt = time.perf_counter() - t
+        b = P.solve_h0(h0, tol=1e-10)
+        rows.append({"case": name, "R_pore_over_lambda": rp * math.sqrt(sg), "f": a.f, "f_tight": b.f,
+                     "rel_error": abs(a.f / b.f - 1) if a.success and b.success else None, "time_s": dt,
+                     "success": a.success, "message": a.message, "H_residual": a.hamiltonian_residual})
+    # tiny force (matched inner solution) against linear theory
+    P = NonlinearProblem(1.0, 0.0, 3.0)
+    t = time.perf_counter()
+    a = P.solve_force(1e-6)
+    dt = time.perf_counter() - t
+    lin = P.linear.solutions_at_force(1e-6)[0]
+    rows.append({"case": "f=1e-6, sigma=1, R_pore=3 (vs linear)", "R_pore_over_lambda": 3.0, "f": 1e-6,
+                 "h0": a.h0, "h0_linear": lin.h0, "rel_error": abs(a.h0 / lin.h0 - 1), "time_s": dt,
+                 "success": a.success, "message": a.message, "log_contact_radius": lin.log_c})
+    # near-maximal indentation by continuation, vs a 100x tighter tolerance
+    t = time.perf_counter()
+    c = P.curve_h0([4.0, 4.3, 0.99 * 4.5])[-1]
+    dt = time.perf_counter() - t
+    tight = P.solve_h0(c.h0, guess=c._guess, tol=1e-10)
+    rows.append({"case": "h0 = 99% of max, sigma=1, R_pore=3", "R_pore_over_lambda": 3.0, "f": c.f, "f_tight": tight.f,
+                 "rel_error": abs(c.f / tight.f - 1), "time_s": dt, "success": c.success, "message": c.message})
+    return rows
+
+
+def curves(quick=False):
+    """Force–indentation curves for the figures (nonlinear, linear, sigma=0)."""
+    n = 8 if quick else 16
+    out = {}
+    hmax = 4.5
+    h = np.geomspace(0.01, 0.97 * hmax, n)
+    for sg in SIGMAS + [0.0]:
+        P = NonlinearProblem(sg, 0.0, 3.0)
+        nl = P.curve_h0(h)
+        lin = [P.linear.solutions_at_h0(x)[0].f for x in h]
+        out[str(sg)] = {"sigma": sg, "h0": h.tolist(), "f_nonlinear": [s.f if s.success else None for s in nl],
+                        "f_linear": lin}
+    return out
+
+
+def _plots(out: Path, data):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    # profiles
+    P = NonlinearProblem(1.0, 0.0, 3.0)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    rr = np.linspace(0, 3, 300)
+    for h0, col in [(0.3, "C0"), (1.0, "C1"), (2.0, "C2")]:
+        s = P.solve_h0(h0)
+        lin = P.linear.solutions_at_h0(h0)[0]
+        rho, hl = lin.profile()
+        ax.plot(s.rho, s.z, color=col, label=f"h0={h0}: nonlinear (f={s.f:.2f})")
+        ax.plot(rho, hl, color=col, ls="--", label=f"h0={h0}: linear")
+        tip = -h0 + rr**2 / 2
+        ax.fill_between(rr[tip < 0.3], tip[tip < 0.3], 0.3, color=col, alpha=0.15)
+    ax.set_xlabel("rho / R_tip")
+    ax.set_ylabel("z / R_tip")
+    ax.set_ylim(-2.2, 0.3)
+    ax.set_title("Profiles, sigma~=1, R_pore=3 (tips shaded)")
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(out / "profiles_sigma1.png", dpi=120)
+    plt.close(fig)
+
+    cv = data["curves"]
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for key, c in cv.items():
+        f = np.array([np.nan if v is None else v for v in c["f_nonlinear"]])
+        style = "-." if c["sigma"] == 0 else "-"
+        ax.loglog(f, c["h0"], style, label=f"sigma~={c['sigma']:.4g}")
+    ax.axhline(4.5, color="k", ls="--", lw=0.8, label="h0,max = R_pore^2/2")
+    ax.set_xlabel("f~")
+    ax.set_ylabel("h0~")
+    ax.legend(fontsize=7)
+    ax.set_title("Force-indentation, w=0, R_pore=3 (nonlinear)")
+    fig.tight_layout()
+    fig.savefig(out / "force_indentation_loglog.png", dpi=120)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for key, c in cv.items():
+        if c["sigma"] == 0:
+            continue
+        f = np.array([np.nan if v is None else v for v in c["f_nonlinear"]]) / c["sigma"]
+        fl = np.array(c["f_linear"]) / c["sigma"]
+        l, = ax.loglog(f, c["h0"], label=f"sigma~={c['sigma']:.4g}")
+        ax.loglog(fl, c["h0"], ":", color=l.get_color())
+    g = np.geomspace(1e-4, 10, 100)
+    ax.loglog(g, tension_only_indentation(g, 3.0), "k-.", label="sigma -> inf (linear, eq. 17)")
+    ax.set_xlabel("f~ / sigma~")
+    ax.set_ylabel("h0~")
+    ax.set_ylim(1e-3, 10)
+    ax.legend(fontsize=7)
+    ax.set_title("Tension scaled out (solid nonlinear, dotted linear)")
+    fig.tight_layout()
+    fig.savefig(out / "force_indentation_tension_scaled.png", dpi=120)
+    plt.close(fig)
+
+    ks = data["spring_constants"]
+    fig, ax = plt.subplots(figsize=(5, 4))
+    sg = np.array([k["sigma"] for k in ks])
+    ax.loglog(sg, [k["K"] for k in ks], "o", label="ours (small-force limit)")
+    ss = np.geomspace(1e-2, 100, 100)
+    ax.loglog(ss, 1.76 + ss**0.89, "k--", label="1.76 + sigma^0.89 (paper)")
+    ax.set_xlabel("sigma~")
+    ax.set_ylabel("K~")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "spring_constant.png", dpi=120)
+    plt.close(fig)
+
+
+def _render_md(d) -> str:
+    L = ["# Theory report (w = 0)", "", f"Generated by `nanodrum theory-report` ({d['generated']}).", "",
+         "## Paper numbers against ours", "", "| quantity | paper | ours |", "|---|---|---|"]
+    for r in d["paper_numbers"]:
+        L.append(f"| {r['quantity']} | {r['paper']} | {r['ours']:.6f} |")
+    L += ["", "Small-force spring constant at R_pore = 3 against the paper's empirical law K ≈ 1.76 + σ̃^0.89:", "",
+          "| σ̃ | K̃ ours | 1.76 + σ̃^0.89 | deviation |", "|---|---|---|---|"]
+    for k in d["spring_constants"]:
+        L.append(f"| {k['sigma']:.4g} | {k['K']:.5f} | {k['empirical']:.5f} | {100 * k['rel_dev']:+.2f} % |")
+    e = d["experiment"]
+    L += ["", "## The paper's experiment (R_pore = 90 nm, R_tip = 20 nm, κ = 1e-19 J, σ = 1.1 mN/m)", "",
+          f"σ̃ = {e['sigma_scaled']:.4g}, R̃_pore = {e['pore_scaled']:.4g}.", "",
+          "| slope | mN/m |", "|---|---|",
+          f"| small-force (linear theory) | {1e3 * e['small_force_slope_N_per_m']:.3f} |",
+          f"| secant fit 0–40 nm (nonlinear) | {1e3 * e['slope_0_40nm_N_per_m']:.3f} |",
+          f"| secant fit 0–100 nm (nonlinear) | {1e3 * e['slope_0_100nm_N_per_m']:.3f} |",
+          f"| secant fit 0–150 nm (nonlinear) | {1e3 * e['slope_0_150nm_N_per_m']:.3f} |",
+          "| measured (paper) | 3.9 |", "",
+          "## Hard cases (collocation at tol 1e-8 against an independent check)", "",
+          "| case | R_pore/λ | result | rel. error | time [s] | status |", "|---|---|---|---|---|---|"]
+    for r in d["hard_cases"]:
+        res = f"f={r['f']:.8g}" if "h0" not in r else f"h0={r['h0']:.8g}"
+        err = "—" if r["rel_error"] is None else f"{r['rel_error']:.2e}"
+        L.append(f"| {r['case']} | {r['R_pore_over_lambda']:.4g} | {res} | {err} | {r['time_s']:.2f} | "
+                 f"{'ok' if r['success'] else 'FAILED: ' + r['message']} |")
+    L += ["", "## Figures", "", "![profiles](profiles_sigma1.png)", "", "![loglog](force_indentation_loglog.png)", "",
+          "![scaled](force_indentation_tension_scaled.png)", "", "![K](spring_constant.png)", ""]
+    return "\n".join(L)
+
+
+def _replace_dir_contents(tmp: Path, out: Path, names):
+    out.mkdir(parents=True, exist_ok=True)
+    for n in names:
+        os.replace(tmp / n, out / n)
+
+
+def write_theory_report(out="reports", quick=False) -> bool:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, ks = paper_numbers()
+    data = {"generated": time.strftime("%Y-%m-%d %H:%M:%S"), "python": platform.python_version(),
+            "paper_numbers": rows, "spring_constants": ks, "experiment": experiment(),
+            "hard_cases": hard_cases() if not quick else [], "curves": curves(quick)}
+    with tempfile.TemporaryDirectory(dir=out) as td:
+        tmp = Path(td)
+        (tmp / "theory_results.json").write_text(json.dumps(data, indent=1))
+        _plots(tmp, data)
+        (tmp / "theory_report.md").write_text(_render_md(data))
+        _replace_dir_contents(tmp, out, ["theory_results.json", "theory_report.md", "profiles_sigma1.png",
+                                         "force_indentation_loglog.png", "force_indentation_tension_scaled.png",
+                                         "spring_constant.png"])
+    ok = all(r["success"] for r in rows) and data["experiment"]["success"] and all(
+        r["success"] for r in data["hard_cases"])
+    print(f"theory report written to {out / 'theory_report.md'}")
+    return ok
+
+
+def write_benchmark(out="reports", quick=False):
+    """Time per curve point and force error against a tight-tolerance reference."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    P = NonlinearProblem(1.0, 0.0, 3.0)
+    n = 6 if quick else 20
+    h = np.linspace(0.1, 4.0, n)
+    ref = P.curve_h0(h, tol=1e-11)
+    fref = np.array([s.f for s in ref])
+    rows = []
+
+    def record(name, fn):
+        t = time.perf_counter()
+        f = np.asarray(fn(), dtype=float)
+        dt = time.perf_counter() - t
+        rows.append({"method": name, "points": n, "time_per_point_s": dt / n,
+                     "max_rel_force_error": float(np.max(np.abs(f / fref - 1)))})
+
+    lin = P.linear
+    record("linear theory (model error, not solver error)", lambda: [lin.solutions_at_h0(x)[0].f for x in h])
+    for tol in (1e-6, 1e-8):
+        record(f"collocation tol={tol:g}, linear guess per point", lambda tol=tol: [s.f for s in P.curve_h0(h, tol=tol)])
+    # single shooting at the reference forces: error in h0 converted to force error with the local slope
+    def shoot():
+        fs = []
+        for s, x in zip(ref[: max(2, n // 4)], h[: max(2, n // 4)]):
+            sh = P.solve_force(s.f, method="shooting")[0]
+            K = (fref[1] - fref[0]) / (h[1] - h[0])
+            fs.append(s.f + K * (x - sh.h0))
+        return fs + list(fref[len(fs):])
+    t = time.perf_counter()
+    m = max(2, n // 4)
+    fs = shoot()
+    dt = time.perf_counter() - t
+    rows.append({"method": "single shooting + scan/Brent (paper's method, fixed force)", "points": m,
+                 "time_per_point_s": dt / m,
+                 "max_rel_force_error": float(np.max(np.abs(np.array(fs[:m]) / fref[:m] - 1)))})
+    base = rows[-1]["time_per_point_s"]
+    for r in rows:
+        r["speed_vs_shooting"] = base / r["time_per_point_s"]
+    data = {"generated": time.strftime("%Y-%m-%d %H:%M:%S"), "case": "sigma=1, w=0, R_pore=3, h0 in [0.1, 4]",
+            "reference": "collocation tol=1e-11", "rows": rows}
+    L = ["# Solver speed against error", "", f"Generated by `nanodrum bench` ({data['generated']}); {data['case']}; "
+         f"reference: {data['reference']}. Times on this machine, ratios from the same run.", "",
+         "| method | points | time/point [s] | max rel. force error | speed vs shooting |", "|---|---|---|---|---|"]
+    for r in rows:
+        L.append(f"| {r['method']} | {r['points']} | {r['time_per_point_s']:.4f} | {r['max_rel_force_error']:.2e} | "
+                 f"{r['speed_vs_shooting']:.1f}× |")
+    _atomic_write(out / "bench_results.json", json.dumps(data, indent=1))
+    _atomic_write(out / "speed_vs_error.md", "\n".join(L) + "\n")
+    print(f"benchmark written to {out / 'speed_vs_error.md'}")
+    return data
