@@ -9,7 +9,8 @@ Scope: one curve per file, lossless.  Format (UTF-8 text)::
 
 * line 1: magic and format version;
 * line 2: ``# `` + one line of JSON: the :class:`CurveMetadata` fields,
-  the column names in file order, their dtypes and the stage records;
+  the column names in file order, their numpy dtypes (e.g. ``"<f8"``) and the
+  stage records;
 * line 3: CSV header; ``raw:`` columns are the raw data, ``derived:`` the
   derived ones (SI units, named with their unit);
 * then one row per point; floats written with 17 significant digits, so that
@@ -51,14 +52,14 @@ def write_curve(curve: Curve, path) -> Path:
     path = Path(path)
     cols = [("raw", k, v) for k, v in curve.raw.items()] + [("derived", k, v) for k, v in curve.derived.items()]
     names = [f"{kind}:{k}" for kind, k, _ in cols]
-    dtypes = {n: ("int" if v.dtype.kind in "iub" else "float") for n, (_, _, v) in zip(names, cols)}
+    dtypes = {n: np.asarray(v).dtype.str for n, (_, _, v) in zip(names, cols)}
     head = {
         "metadata": _jsonable(curve.metadata.to_dict()),
         "columns": names,
         "dtypes": dtypes,
         "history": _jsonable(list(curve.history)),
     }
-    fmts = ["%d" if dtypes[n] == "int" else "%.17g" for n in names]
+    fmts = ["%d" if np.dtype(dtypes[n]).kind in "iub" else "%.17g" for n in names]
     data = [np.asarray(v) for _, _, v in cols]
     lines = [MAGIC, "# " + json.dumps(head, sort_keys=True, allow_nan=False), ",".join(names)]
     for i in range(curve.n_points):
@@ -100,10 +101,13 @@ def read_curve(path) -> Curve:
     try:
         for j, name in enumerate(names):
             kind, _, col = name.partition(":")
-            conv = int if dtypes[name] == "int" else float
-            arr = np.array([conv(r[j]) for r in rows], dtype=np.int64 if conv is int else float)
+            dt = np.dtype(dtypes[name])
+            if dt.kind not in "iubf":
+                raise ValueError(f"unsupported dtype {dt} of column {name}")
+            conv = int if dt.kind in "iub" else float
+            arr = np.array([conv(r[j]) for r in rows], dtype=dt)
             (raw if kind == "raw" else derived)[col] = arr
-    except (ValueError, KeyError) as exc:
+    except (ValueError, KeyError, TypeError, OverflowError) as exc:
         raise ReadError(path, f"bad value: {exc}") from None
     meta = CurveMetadata.from_dict(head["metadata"])
     return Curve(raw=raw, metadata=meta, derived=derived, history=tuple(head.get("history", ())))

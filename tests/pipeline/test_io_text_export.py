@@ -97,9 +97,10 @@ def test_export_round_trip_is_identical(tmp_path):
     assert set(back.raw) == set(pc.curve.raw) and set(back.derived) == set(pc.curve.derived)
     for name in pc.curve.raw:
         assert np.array_equal(back.raw[name], pc.curve.raw[name])
-        assert back.raw[name].dtype.kind == pc.curve.raw[name].dtype.kind
+        assert back.raw[name].dtype == pc.curve.raw[name].dtype
     for name in pc.curve.derived:
         assert np.array_equal(back.derived[name], pc.curve.derived[name]), name
+        assert back.derived[name].dtype == pc.curve.derived[name].dtype, name
     assert back.metadata == pc.curve.metadata
     assert [h["stage"] for h in back.history] == [h["stage"] for h in pc.curve.history]
     p2 = write_curve(back, tmp_path / "again.csv")
