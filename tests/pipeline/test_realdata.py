@@ -269,3 +269,17 @@ def test_batch_over_the_real_folder(data_dir):
         for r in by_file[name]:
             assert r.status in ("ok", "no_contact"), (name, r.message)
     assert digest() == before  # inputs untouched
+
+
+@pytest.mark.parametrize("name", ["fmt-igor-fd_SiN_FD_plot.ibw", "fmt-igor-fd_U3_3_p10004.ibw"])
+def test_single_segment_files_split_at_turning_point(processed, name):
+    seg = processed[(name, 0)].segmentation
+    assert seg.method == "turning_point"
+    n = sum(seg.counts.values())
+    assert seg.counts["approach"] > 0.4 * n and seg.counts["retract"] > 0.4 * n
+    assert seg.ranges["approach"][1] <= seg.ranges["retract"][0]
+
+
+def test_file_segments_used_for_jpk(processed):
+    seg = processed[(SPOT3, 0)].segmentation
+    assert seg.method == "file" and seg.counts == {"approach": 2000, "dwell": 0, "retract": 2000}
