@@ -272,21 +272,23 @@ def write_benchmark(out="reports", quick=False):
     record("linear theory (model error, not solver error)", lambda: [lin.solutions_at_h0(x)[0].f for x in h])
     for tol in (1e-6, 1e-8):
         record(f"collocation tol={tol:g}, linear guess per point", lambda tol=tol: [s.f for s in P.curve_h0(h, tol=tol)])
-    # single shooting at the reference forces: error in h0 converted to force error with the local slope
-    def shoot():
-        fs = []
-        for s, x in zip(ref[: max(2, n // 4)], h[: max(2, n // 4)]):
-            sh = P.solve_force(s.f, method="shooting")[0]
-            K = (fref[1] - fref[0]) / (h[1] - h[0])
-            fs.append(s.f + K * (x - sh.h0))
-        return fs + list(fref[len(fs):])
-    t = time.perf_counter()
+    # single shooting at the reference forces (fixed-force method): error in h0 at the reference force,
+    # converted to a force error with the local slope of the reference curve
     m = max(2, n // 4)
-    fs = shoot()
+    t = time.perf_counter()
+    errs, missed = [], 0
+    K = np.gradient(fref, h)
+    for i in range(m):
+        shots = [x for x in P.solve_force(fref[i], method="shooting") if x.success]
+        if not shots:
+            missed += 1
+            continue
+        sh = min(shots, key=lambda x: abs(x.h0 - h[i]))
+        errs.append(abs(K[i] * (sh.h0 - h[i]) / fref[i]))
     dt = time.perf_counter() - t
     rows.append({"method": "single shooting + scan/Brent (paper's method, fixed force)", "points": m,
-                 "time_per_point_s": dt / m,
-                 "max_rel_force_error": float(np.max(np.abs(np.array(fs[:m]) / fref[:m] - 1)))})
+                 "time_per_point_s": dt / m, "max_rel_force_error": float(max(errs)) if errs else float("nan"),
+                 "points_without_root": missed})
     base = rows[-1]["time_per_point_s"]
     for r in rows:
         r["speed_vs_shooting"] = base / r["time_per_point_s"]
