@@ -1,3 +1,4 @@
+# Subnormal inputs (< 2.2e-308) are excluded: they cannot round-trip through a multiplication.
 import math
 
 import pytest
@@ -11,13 +12,13 @@ R = st.floats(min_value=1e-10, max_value=1e-6)
 K = st.floats(min_value=1e-21, max_value=1e-17)
 
 
-@given(R, K, st.floats(min_value=0, max_value=1.0))
+@given(R, K, st.floats(min_value=0, max_value=1.0, allow_subnormal=False))
 def test_tension_round_trip(r, k, sigma_si):
     s = Scales(r, k)
     assert s.tension_N_per_m(s.sigma(sigma_si)) == pytest.approx(sigma_si, rel=1e-14, abs=0)
 
 
-@given(R, K, st.floats(min_value=-1e-6, max_value=1e-6))
+@given(R, K, st.floats(min_value=-1e-6, max_value=1e-6, allow_subnormal=False))
 def test_force_and_length_round_trip(r, k, x):
     s = Scales(r, k)
     assert s.force_N(s.f(x)) == pytest.approx(x, rel=1e-14, abs=0)
@@ -26,7 +27,7 @@ def test_force_and_length_round_trip(r, k, x):
     assert s.spring_constant_N_per_m(s.spring_constant(x)) == pytest.approx(x, rel=1e-14, abs=0)
 
 
-@given(R, K, st.floats(min_value=0, max_value=0.1))
+@given(R, K, st.floats(min_value=0, max_value=0.1, allow_subnormal=False))
 def test_adhesion_round_trip(r, k, w):
     s = Scales(r, k)
     assert s.adhesion_J_per_m2(s.w(w)) == pytest.approx(w, rel=1e-14, abs=0)
