@@ -1,0 +1,92 @@
+"""Fit data from processed curves: indentation, force, noise, geometry (SI).
+
+Scope: from a :class:`pipeline.process.ProcessedCurve` take the approach points
+(``indentation_m``, ``force_corrected_N``), the baseline noise ``noise_N``, the
+spring constant and the tip and pore radii (metadata, or arguments that win),
+and select the fit window: from ``pre_contact_m`` before the pipeline's contact
+point (so that the contact offset is constrained by the kink) up to
+``max_indentation_m`` (default: all contact points below 90 % of the theory's
+domain limit R_pore²/(2R_tip); the parabolic-tip model is best at small
+indentation, so a smaller window is often wise).  Points beyond the domain are
+counted in ``n_excluded_domain``, never silently fitted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import MissingMetadataError
+from ..segments import segment_mask
+from .models import max_indentation_m as _domain_limit
+
+__all__ = ["FitData", "fit_data_from_processed", "NoContactError"]
+
+
+class NoContactError(Exception):
+    """The curve has no contact (does not indent); carries the pipeline's message."""
+
+
+@dataclass(frozen=True, eq=False)
+class FitData:
+    curve_id: str
+    indentation_m: np.ndarray
+    force_N: np.ndarray
+    noise_N: float
+    spring_constant_N_per_m: float | None
+    tip_radius_m: float | None
+    pore_radius_m: float | None
+    contact_uncertainty_m: float = 0.0
+    n_excluded_domain: int = 0
+    info: dict = field(default_factory=dict)
+
+    @property
+    def n_points(self) -> int:
+        return int(self.indentation_m.size)
+
+    def with_geometry(self, **kw) -> "FitData":
+        import dataclasses
+        return dataclasses.replace(self, **kw)
+
+    def scaled_force(self, factor: float) -> "FitData":
+        """Forces and noise times ``factor`` (a different spring constant; indentation unchanged)."""
+        import dataclasses
+        k = None if self.spring_constant_N_per_m is None else self.spring_constant_N_per_m * factor
+        return dataclasses.replace(self, force_N=self.force_N * factor, noise_N=self.noise_N * factor,
+                                   spring_constant_N_per_m=k)
+
+
+def fit_data_from_processed(pc, tip_radius_m: float | None = None, pore_radius_m: float | None = None,
+                            max_indentation_m: float | None = None, pre_contact_m: float | None = None,
+                            include_retract: bool = False, curve_id: str | None = None) -> FitData:
+    """Build :class:`FitData` from a processed curve (raises :class:`NoContactError` without contact)."""
+    c = pc.curve
+    md = c.metadata
+    cid = curve_id or c.label
+    if not pc.contact.ok or "indentation_m" not in c.derived:
+        raise NoContactError(f"{cid}: no contact ({pc.contact.status}: {pc.contact.message or 'no indentation'})")
+    tip = tip_radius_m if tip_radius_m is not None else md.tip_radius_m
+    pore = pore_radius_m if pore_radius_m is not None else md.pore_radius_m
+    for name, v in (("tip_radius_m", tip), ("pore_radius_m", pore)):
+        if v is None:
+            raise MissingMetadataError(name, md.source_path, "the theory needs the tip and pore radii")
+    mask = segment_mask(c, "approach")
+    if include_retract:
+        mask = mask | segment_mask(c, "retract")
+    x = np.asarray(c.derived["indentation_m"], dtype=float)[mask]
+    f = np.asarray(c.derived["force_corrected_N"], dtype=float)[mask]
+    u = float(pc.contact.uncertainty_m or 0.0)
+    x_top = float(np.max(x))
+    if x_top <= 0:
+        raise NoContactError(f"{cid}: no indentation (max indentation {x_top:.3g} m)")
+    limit = 0.9 * _domain_limit(tip, pore)
+    top = min(max_indentation_m if max_indentation_m is not None else np.inf, limit)
+    pre = pre_contact_m if pre_contact_m is not None else max(4.0 * u, 0.15 * min(x_top, top))
+    sel = (x > -pre) & (x <= top)
+    n_dom = int(np.count_nonzero(x > limit))
+    return FitData(curve_id=cid, indentation_m=x[sel], force_N=f[sel], noise_N=float(pc.baseline.noise_N),
+                   spring_constant_N_per_m=md.spring_constant_N_per_m, tip_radius_m=float(tip),
+                   pore_radius_m=float(pore), contact_uncertainty_m=u, n_excluded_domain=n_dom,
+                   info={"source_path": md.source_path, "pre_contact_m": pre, "max_indentation_m": top,
+                         "n_contact_points": int(np.count_nonzero(x[sel] > 0))})

@@ -1,0 +1,227 @@
+"""Force–indentation models in SI: pure functions, kept apart from the fit wrappers.
+
+Scope: the membrane force ``F`` [N] against the indentation ``x`` [m] measured by
+the pipeline (``indentation_m``), for a parabolic tip of radius ``R_tip`` on a
+pore of radius ``R_pore``, with nuisance parameters
+
+* ``contact_offset_m`` δ: the true indentation is ``h0 = x + δ`` (a positive δ
+  means the true contact lies before the one the pipeline found);
+* ``force_offset_N`` F0: a residual baseline offset added to every point.
+
+Domain, handled explicitly: ``h0 <= 0`` (before contact) gives ``F = F0``;
+``h0 >= R_pore²/(2 R_tip)`` (the tip would pass through the rim plane) is outside
+the theory: the force there is ``nan`` and :func:`valid_mask` is False.
+
+Theories (``theory=``):
+
+``"slope"``        ``F = K h0`` (apparent spring constant K [N/m]; no σ, κ).
+``"linear"``       closed-form linear theory.  Evaluated parametrically: the
+                   exact (h̃0, f̃) pairs of :meth:`nanodrum.linear.LinearProblem.h0_f_of_logc`
+                   on a fixed grid of ln c (≈ 25 ms per σ̃), then monotone
+                   cubic (PCHIP) interpolation of ln(f̃/h̃0) against ln h̃0.
+``"collocation"``, ``"fast"``  exact nonlinear theory through
+                   :func:`nanodrum.curve.force_indentation` (``method=`` the same
+                   name) on a geometric grid of ``n_grid`` (16) h̃0 values up to
+                   ``h_max`` (the fit sets it from the data), with the h̃0 → 0
+                   limit K̃ of the linear theory as an extra node; PCHIP of
+                   ln(f̃/h̃0) against ln h̃0 (log–log in f̃).
+
+Every theory evaluation is cached by its exact arguments (σ̃, R̃_pore, theory,
+grid), so a fit that only moves δ or F0 never re-solves the theory.
+
+All SI <-> scaled conversion goes through :class:`nanodrum.scaling.Scales`.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+import math
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from nanodrum.curve import force_indentation
+from nanodrum.errors import InputError
+from nanodrum.linear import LinearProblem, linear_spring_constant
+from nanodrum.scaling import Scales
+
+__all__ = ["THEORIES", "NONLINEAR_THEORIES", "ScaledTheory", "theory_cache", "valid_mask",
+           "max_indentation_m", "force_slope_N", "force_theory_N", "stiffness_theory_N_per_m",
+           "apparent_spring_constant_N_per_m", "make_lmfit_model", "FIT_UNITS"]
+
+THEORIES = ("slope", "linear", "collocation", "fast")
+NONLINEAR_THEORIES = ("collocation", "fast")
+
+#: units of the lmfit parameters (SI with a prefix, so that finite differences
+#: and starting values are of order one): value_SI = value_fit * unit
+FIT_UNITS = {"tension": 1e-3,        # mN/m
+             "kappa": 1e-21,         # zJ
+             "slope": 1e-3,          # N/m -> mN/m
+             "offset": 1e-9,         # nm
+             "f0": 1e-12}            # pN
+
+
+def max_indentation_m(tip_radius_m: float, pore_radius_m: float) -> float:
+    """Largest indentation of the theory: R_pore² / (2 R_tip) (tip apex in the rim plane)."""
+    return pore_radius_m**2 / (2.0 * tip_radius_m)
+
+
+def valid_mask(h0_m, tip_radius_m: float, pore_radius_m: float) -> np.ndarray:
+    """True where the indentation is inside the theory's domain (h0 < R_pore²/(2R_tip))."""
+    return np.asarray(h0_m, dtype=float) < max_indentation_m(tip_radius_m, pore_radius_m)
+
+
+class ScaledTheory:
+    """Interpolated f̃(h̃0) for one (σ̃, R̃_pore, theory) — build with :func:`theory_cache`."""
+
+    def __init__(self, sigma: float, pore: float, theory: str, h_max: float | None = None, n_grid: int = 16):
+        if theory not in THEORIES[1:]:
+            raise InputError(f"theory: expected one of {THEORIES[1:]}, got {theory!r}")
+        if not pore > 1.0:
+            raise InputError(f"pore: expected R_pore/R_tip > 1, got {pore!r}")
+        self.sigma, self.pore, self.theory = float(sigma), float(pore), theory
+        self.hmax = 0.5 * self.pore**2
+        self.K0 = linear_spring_constant(self.sigma, self.pore)
+        self.n_failed = 0
+        self.messages: tuple = ()
+        self.linear = None
+        if theory == "linear":
+            h0, f = self._linear_nodes()
+            self.h_lo, self.h_hi = float(h0[0]), float(h0[-1])
+            self._g_lo = math.log(f[0] / h0[0])
+            self._interp = PchipInterpolator(np.log(h0), np.log(f / h0), extrapolate=False)
+        else:
+            # nonlinear: interpolate r = f_nonlinear / f_linear (-> 1 as h0 -> 0) in log h0
+            self.linear = theory_cache(self.sigma, self.pore, "linear")
+            top = min(float(h_max) if h_max else 0.5 * self.hmax, 0.98 * self.hmax)
+            grid = np.geomspace(top / 30.0, top, int(n_grid))
+            res = force_indentation(self.sigma, 0.0, self.pore, grid, method=theory)
+            ok = np.asarray(res.success) & np.isfinite(res.f) & (res.f > 0)
+            self.n_failed = int(np.count_nonzero(~ok))
+            self.messages = tuple(m for m, o in zip(res.messages, ok) if not o)
+            h0 = np.concatenate([[top * 1e-4], grid[ok]])
+            r = np.concatenate([[1.0], res.f[ok] / self.linear.force(grid[ok])])
+            self.h_lo, self.h_hi = float(h0[0]), float(h0[-1])
+            self._g_lo = 0.0
+            self._interp = PchipInterpolator(np.log(h0), np.log(r), extrapolate=False)
+
+    def _linear_nodes(self):
+        prob = LinearProblem(self.sigma, 0.0, self.pore)
+        top = prob.log_pore - 1e-6
+        far = -np.geomspace(max(12.0 - prob.log_pore, 1.0), 1e8, 30)[::-1]
+        near = np.linspace(top - 12.0, top, 90)
+        h0, f = prob.h0_f_of_logc(np.unique(np.concatenate([far, near])))
+        ok = np.isfinite(h0) & np.isfinite(f) & (h0 > 0) & (f > 0) & (h0 < self.hmax)
+        h0, f = h0[ok], f[ok]
+        keep = np.concatenate([[True], np.diff(h0) > 1e-12 * h0[1:]])  # strictly increasing
+        return h0[keep], f[keep]
+
+    def _log_g(self, hp):
+        """ln(f̃/h̃0) (linear) or ln(f̃_nl/f̃_lin) (nonlinear) at h̃0 > 0; nan beyond the grid."""
+        g = np.full(hp.shape, np.nan)
+        low = hp <= self.h_lo
+        g[low] = self._g_lo
+        mid = ~low & (hp <= self.h_hi)
+        g[mid] = self._interp(np.log(hp[mid]))
+        return g
+
+    def force(self, h0) -> np.ndarray:
+        """f̃ at scaled indentations h̃0: 0 for h̃0 <= 0, nan beyond the grid / domain."""
+        h0 = np.asarray(h0, dtype=float)
+        out = np.zeros_like(h0)
+        pos = h0 > 0
+        hp = h0[pos]
+        if self.linear is None:
+            out[pos] = hp * np.exp(self._log_g(hp))
+        else:
+            out[pos] = self.linear.force(hp) * np.exp(self._log_g(hp))
+        return out
+
+    def stiffness(self, h0) -> np.ndarray:
+        """df̃/dh̃0 (by a central difference of :meth:`force`; K̃0 before contact)."""
+        h0 = np.asarray(h0, dtype=float)
+        out = np.full(h0.shape, self.K0)
+        pos = h0 > 0
+        hp = np.clip(h0[pos], None, self.h_hi / 1.002)
+        d = 1e-3 * hp
+        out[pos] = (self.force(hp + d) - self.force(np.clip(hp - d, 1e-300, None))) / (2 * d)
+        return out
+
+
+_CACHE: "OrderedDict[tuple, ScaledTheory]" = OrderedDict()
+_CACHE_SIZE = 512
+
+
+def theory_cache(sigma: float, pore: float, theory: str, h_max: float | None = None,
+                 n_grid: int = 16) -> ScaledTheory:
+    """The cached :class:`ScaledTheory` for these exact arguments (LRU of 512)."""
+    key = (float(sigma), float(pore), theory, None if theory == "linear" else float(h_max or 0.0), int(n_grid))
+    hit = _CACHE.get(key)
+    if hit is not None:
+        _CACHE.move_to_end(key)
+        return hit
+    t = ScaledTheory(sigma, pore, theory, h_max=h_max, n_grid=n_grid)
+    _CACHE[key] = t
+    if len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return t
+
+
+# ---------------------------------------------------------------- pure SI functions
+def force_slope_N(indentation_m, spring_constant_N_per_m, contact_offset_m=0.0, force_offset_N=0.0):
+    """Apparent spring constant model: F = K max(h0, 0) + F0 with h0 = x + δ."""
+    h0 = np.asarray(indentation_m, dtype=float) + contact_offset_m
+    return spring_constant_N_per_m * np.clip(h0, 0.0, None) + force_offset_N
+
+
+def force_theory_N(indentation_m, tension_N_per_m, bending_rigidity_J, tip_radius_m, pore_radius_m,
+                   contact_offset_m=0.0, force_offset_N=0.0, theory="linear", h_max_m=None, n_grid=16):
+    """F [N] of the linear or nonlinear theory at indentations x [m] (h0 = x + δ).
+
+    ``h_max_m`` is the top of the nonlinear grid (default: the largest h0 asked
+    for, or half the domain); points at or beyond R_pore²/(2R_tip) give nan.
+    """
+    sc = Scales(tip_radius_m, bending_rigidity_J)
+    h0_m = np.asarray(indentation_m, dtype=float) + contact_offset_m
+    pore = sc.length(pore_radius_m)
+    if h_max_m is None and theory in NONLINEAR_THEORIES:
+        inside = h0_m[valid_mask(h0_m, tip_radius_m, pore_radius_m)]
+        h_max_m = float(np.max(inside)) if inside.size and np.max(inside) > 0 else None
+    h_max = None if h_max_m is None else sc.length(h_max_m)
+    t = theory_cache(sc.sigma(tension_N_per_m), pore, theory, h_max, n_grid)
+    f = t.force(h0_m / tip_radius_m)
+    f = np.where(valid_mask(h0_m, tip_radius_m, pore_radius_m), f, np.nan)
+    return f * sc.force_unit_N + force_offset_N
+
+
+def stiffness_theory_N_per_m(indentation_m, tension_N_per_m, bending_rigidity_J, tip_radius_m, pore_radius_m,
+                             contact_offset_m=0.0, theory="linear", h_max_m=None, n_grid=16):
+    """dF/dh0 [N/m] of the theory at x + δ (used for the effective-variance weights)."""
+    sc = Scales(tip_radius_m, bending_rigidity_J)
+    h0_m = np.asarray(indentation_m, dtype=float) + contact_offset_m
+    h_max = None if h_max_m is None else sc.length(h_max_m)
+    t = theory_cache(sc.sigma(tension_N_per_m), sc.length(pore_radius_m), theory, h_max, n_grid)
+    return t.stiffness(h0_m / tip_radius_m) * sc.spring_constant_unit_N_per_m
+
+
+def apparent_spring_constant_N_per_m(tension_N_per_m, bending_rigidity_J, tip_radius_m, pore_radius_m) -> float:
+    """K = dF/dh0 at h0 -> 0 of the linear theory [N/m] (the combination a near-linear curve determines)."""
+    sc = Scales(tip_radius_m, bending_rigidity_J)
+    return sc.spring_constant_N_per_m(linear_spring_constant(sc.sigma(tension_N_per_m), sc.length(pore_radius_m)))
+
+
+def make_lmfit_model(theory: str = "linear", tip_radius_m: float = 20e-9, pore_radius_m: float = 90e-9):
+    """An :class:`lmfit.Model` of one curve, parameters in :data:`FIT_UNITS`
+    (tension [mN/m], kappa [zJ], offset [nm], f0 [pN]; slope [mN/m] for ``"slope"``),
+    independent variable ``x`` = indentation [m], output force [N]."""
+    import lmfit
+
+    if theory == "slope":
+        def slope_model(x, slope=1.0, offset=0.0, f0=0.0):
+            return force_slope_N(x, slope * FIT_UNITS["slope"], offset * FIT_UNITS["offset"], f0 * FIT_UNITS["f0"])
+        return lmfit.Model(slope_model, independent_vars=["x"])
+
+    def theory_model(x, tension=1.0, kappa=100.0, offset=0.0, f0=0.0):
+        return force_theory_N(x, tension * FIT_UNITS["tension"], kappa * FIT_UNITS["kappa"], tip_radius_m,
+                              pore_radius_m, offset * FIT_UNITS["offset"], f0 * FIT_UNITS["f0"], theory=theory)
+    return lmfit.Model(theory_model, independent_vars=["x"], nan_policy="raise")

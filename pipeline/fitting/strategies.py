@@ -1,0 +1,391 @@
+"""Fit strategies: single curve (σ with κ fixed, κ with σ fixed, both, slope only)
+and the multi-pore-radius global fit (σ, κ shared; one contact offset per curve).
+
+Scope: least squares with lmfit (``leastsq``) of the models of
+:mod:`pipeline.fitting.models` to :class:`pipeline.fitting.data.FitData`.
+
+Weights.  The residual of point i is ``(F_i - M_i) / s_i`` with the baseline
+noise ``noise_N`` inflated by the errors-in-variables factor of the tip
+position: the indentation x = h_c - h - d carries the same deflection noise δd
+as F = k_c d, so ``s_i = noise_N (1 + K_i / k_c)`` in contact, with K_i the
+model's local stiffness dF/dh0 ("effective variance"); ``s_i = noise_N``
+before contact.
+
+Covariance.  The noise is measured, so the covariance is *not* scaled by the
+reduced chi-square (``scale_covar=False``) unless ``redchi`` is significantly
+above one (more than 3 standard deviations of a chi-square/dof), in which case
+the standard errors are multiplied by sqrt(redchi) and the message says so.
+
+Parameters are fitted in the prefixed SI units of
+:data:`pipeline.fitting.models.FIT_UNITS` (mN/m, zJ, nm, pN) and reported in
+base SI.  Everything that went wrong is in ``status``/``message`` of the record
+(see :mod:`pipeline.fitting.records`): lmfit not successful, a parameter at its
+bound (named), uncertainties that could not be estimated (and why), σ and κ not
+separately determined (the determined apparent spring constant is reported).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+import time
+import warnings
+
+import numpy as np
+import lmfit
+from scipy import optimize
+
+from nanodrum.linear import linear_spring_constant
+from nanodrum.scaling import Scales
+
+from .data import FitData
+from .models import (FIT_UNITS, NONLINEAR_THEORIES, THEORIES, apparent_spring_constant_N_per_m,
+                     force_slope_N, force_theory_N, stiffness_theory_N_per_m)
+from .records import FitRecord
+
+__all__ = ["fit_curves", "fit_tension", "fit_kappa", "fit_both", "fit_slope", "fit_multi_pore",
+           "FitContext", "initial_tension", "DEFAULT_BOUNDS", "DEGENERACY_CORRELATION"]
+
+#: bounds in fit units (mN/m, zJ): σ in [0, 1000] mN/m, κ in [1, 1e5] zJ
+DEFAULT_BOUNDS = {"tension": (0.0, 1000.0), "kappa": (1.0, 1e5)}
+#: |corr(σ, κ)| above which σ and κ count as not separately determined
+DEGENERACY_CORRELATION = 0.98
+_PENALTY = 1e3  # residual of a point outside the theory's domain
+_SI_NAME = {"tension": "tension_N_per_m", "kappa": "bending_rigidity_J"}
+
+
+@dataclass
+class FitContext:
+    """Everything needed to re-run the residual (for profiles and Monte Carlo)."""
+
+    datas: list
+    theory: str
+    params: lmfit.Parameters
+    fit_force_offset: bool
+    n_grid: int
+    h_max_m: list
+    max_nfev: int | None = None
+
+    def residual(self, p) -> np.ndarray:
+        out = []
+        self.n_outside = 0
+        v = p.valuesdict()
+        for i, d in enumerate(self.datas):
+            off = v[f"offset_{i}"] * FIT_UNITS["offset"]
+            f0 = v.get(f"f0_{i}", 0.0) * FIT_UNITS["f0"]
+            h0 = d.indentation_m + off
+            if self.theory == "slope":
+                K = v["slope"] * FIT_UNITS["slope"]
+                m = force_slope_N(d.indentation_m, K, off, f0)
+                Kloc = np.where(h0 > 0, K, 0.0)
+            else:
+                s = v["tension"] * FIT_UNITS["tension"]
+                k = v["kappa"] * FIT_UNITS["kappa"]
+                m = force_theory_N(d.indentation_m, s, k, d.tip_radius_m, d.pore_radius_m, off, f0,
+                                   theory=self.theory, h_max_m=self.h_max_m[i], n_grid=self.n_grid)
+                Kloc = np.where(h0 > 0, stiffness_theory_N_per_m(
+                    d.indentation_m, s, k, d.tip_radius_m, d.pore_radius_m, off, theory=self.theory,
+                    h_max_m=self.h_max_m[i], n_grid=self.n_grid), 0.0)
+            kc = d.spring_constant_N_per_m
+            sig = d.noise_N * (1.0 + (np.nan_to_num(Kloc) / kc if kc else 0.0))
+            r = (d.force_N - m) / sig
+            bad = ~np.isfinite(r)
+            self.n_outside += int(np.count_nonzero(bad))
+            out.append(np.where(bad, _PENALTY, r))
+        return np.concatenate(out)
+
+    def minimize(self, params=None, max_nfev=None):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return lmfit.minimize(self.residual, params or self.params, method="leastsq", scale_covar=False,
+                                  max_nfev=max_nfev if max_nfev is not None else self.max_nfev)
+
+
+def initial_tension(K_N_per_m: float, kappa_J: float, tip_radius_m: float, pore_radius_m: float) -> float:
+    """σ [N/m] whose small-indentation linear spring constant equals K (0 if K is below the σ = 0 value)."""
+    sc = Scales(tip_radius_m, kappa_J)
+    target = sc.spring_constant(K_N_per_m)
+    pore = sc.length(pore_radius_m)
+    k_zero = linear_spring_constant(0.0, pore)
+    if not target > k_zero:
+        return 0.0
+    fun = lambda ls: linear_spring_constant(math.exp(ls), pore) - target
+    lo, hi = -12.0, 2.0
+    while fun(hi) < 0 and hi < 40:
+        hi += 4.0
+    if fun(hi) < 0:
+        return sc.tension_N_per_m(math.exp(hi))
+    return sc.tension_N_per_m(math.exp(optimize.brentq(fun, lo, hi, xtol=1e-6)))
+
+
+def initial_kappa(K_N_per_m: float, tension_N_per_m: float, tip_radius_m: float, pore_radius_m: float) -> float:
+    """κ [J] whose small-indentation spring constant equals K at the given σ (bisection in ln κ)."""
+    f = lambda lk: apparent_spring_constant_N_per_m(tension_N_per_m, math.exp(lk), tip_radius_m,
+                                                    pore_radius_m) - K_N_per_m
+    lo, hi = math.log(1e-21), math.log(1e-16)
+    if f(lo) > 0:
+        return math.exp(lo)
+    if f(hi) < 0:
+        return math.exp(hi)
+    return math.exp(optimize.brentq(f, lo, hi, xtol=1e-6))
+
+
+def _slope_guess(d: FitData) -> float:
+    """Least-squares slope through the origin of the contact points (N/m), robust lower limit."""
+    x, f = d.indentation_m, d.force_N
+    c = x > 0
+    if np.count_nonzero(c) < 2:
+        return 1e-3
+    k = float(np.sum(x[c] * f[c]) / np.sum(x[c] ** 2))
+    return k if k > 0 else 1e-3
+
+
+def _offset_bound_nm(d: FitData) -> float:
+    x_top = float(np.max(d.indentation_m)) if d.n_points else 0.0
+    return max(5.0 * d.contact_uncertainty_m, 0.2 * max(x_top, 0.0), 2e-9) / FIT_UNITS["offset"]
+
+
+def _build(datas, theory, free, tension, kappa, fit_force_offset, bounds, n_grid, max_nfev):
+    if theory not in THEORIES:
+        raise ValueError(f"theory: expected one of {THEORIES}, got {theory!r}")
+    bounds = {**DEFAULT_BOUNDS, **(bounds or {})}
+    p = lmfit.Parameters()
+    h_max = []
+    for i, d in enumerate(datas):
+        ob = _offset_bound_nm(d)
+        p.add(f"offset_{i}", value=0.0, min=-ob, max=ob)
+        if fit_force_offset:
+            p.add(f"f0_{i}", value=0.0)
+        h_max.append(float(np.max(d.indentation_m)) + ob * FIT_UNITS["offset"] if theory in NONLINEAR_THEORIES
+                     else None)
+    if theory == "slope":
+        if len(datas) != 1:
+            raise ValueError("the slope model is for one curve")
+        p.add("slope", value=_slope_guess(datas[0]) / FIT_UNITS["slope"], min=0.0)
+    else:
+        ref = max(datas, key=lambda d: d.pore_radius_m / d.tip_radius_m)  # the most tension-dominated
+        K = _slope_guess(ref)
+        k0 = kappa if kappa is not None else 1e-19
+        s0 = tension if tension is not None else initial_tension(K, k0, ref.tip_radius_m, ref.pore_radius_m)
+        if "kappa" in free and "tension" not in free:
+            k0 = initial_kappa(K, s0, ref.tip_radius_m, ref.pore_radius_m)
+        lo, hi = bounds["tension"]
+        s_init = min(max(s0 / FIT_UNITS["tension"], lo + 1e-3 * (1.0 + abs(lo))), 0.5 * hi)
+        p.add("tension", value=s_init if "tension" in free else s0 / FIT_UNITS["tension"], min=lo, max=hi,
+              vary="tension" in free)
+        lo, hi = bounds["kappa"]
+        k_init = min(max(k0 / FIT_UNITS["kappa"], lo * 1.01), 0.99 * hi)
+        p.add("kappa", value=k_init if "kappa" in free else k0 / FIT_UNITS["kappa"], min=lo, max=hi,
+              vary="kappa" in free)
+    return FitContext(list(datas), theory, p, fit_force_offset, n_grid, h_max, max_nfev)
+
+
+def _at_bound(par) -> bool:
+    if not par.vary:
+        return False
+    span = max(abs(par.value), 1.0)
+    return any(np.isfinite(b) and abs(par.value - b) <= 1e-6 * span for b in (par.min, par.max))
+
+
+def _record_from_result(ctx: FitContext, res, strategy: str, t0: float) -> FitRecord:
+    datas = ctx.datas
+    rec = FitRecord(strategy=strategy, model=ctx.theory, n_curves=len(datas),
+                    curve_ids=[d.curve_id for d in datas], n_points=int(res.ndata), n_free=int(res.nvarys),
+                    nfev=int(res.nfev), settings={"fit_force_offset": ctx.fit_force_offset, "n_grid": ctx.n_grid,
+                                                  "max_nfev": ctx.max_nfev})
+    p = res.params
+    problems, status = [], "ok"
+    rec.chisqr, rec.redchi = float(res.chisqr), float(res.redchi)
+    rec.aic, rec.bic = float(res.aic), float(res.bic)
+    # covariance quality / redchi scaling
+    scale = 1.0
+    dof = max(res.nfree, 1)
+    if res.redchi > 1.0 + 3.0 * math.sqrt(2.0 / dof):
+        scale = math.sqrt(res.redchi)
+        problems.append(f"redchi={res.redchi:.3g} is significantly above 1 (model or noise inadequate); "
+                        f"stderr scaled by sqrt(redchi)")
+
+    def err(name):
+        e = p[name].stderr
+        return None if e is None or not np.isfinite(e) else float(e) * scale
+
+    if ctx.theory == "slope":
+        rec.apparent_spring_constant_N_per_m = p["slope"].value * FIT_UNITS["slope"]
+        e = err("slope")
+        rec.apparent_spring_constant_N_per_m_stderr = None if e is None else e * FIT_UNITS["slope"]
+        rec.tension_N_per_m = rec.bending_rigidity_J = None
+        rec.determined = "apparent_spring_constant"
+    else:
+        for short in ("tension", "kappa"):
+            name = _SI_NAME[short]
+            setattr(rec, name, p[short].value * FIT_UNITS[short])
+            fixed = not p[short].vary
+            setattr(rec, name + "_fixed", fixed)
+            e = err(short)
+            setattr(rec, name + "_stderr", None if (fixed or e is None) else e * FIT_UNITS[short])
+        rec.determined = ", ".join(_SI_NAME[n] for n in ("tension", "kappa") if p[n].vary)
+    # nuisance parameters
+    for i, d in enumerate(datas):
+        nu = {"contact_offset_m": p[f"offset_{i}"].value * FIT_UNITS["offset"],
+              "contact_offset_m_stderr": None if err(f"offset_{i}") is None else err(f"offset_{i}") * FIT_UNITS["offset"]}
+        if ctx.fit_force_offset:
+            nu["force_offset_N"] = p[f"f0_{i}"].value * FIT_UNITS["f0"]
+            nu["force_offset_N_stderr"] = None if err(f"f0_{i}") is None else err(f"f0_{i}") * FIT_UNITS["f0"]
+        if ctx.theory != "slope":
+            nu["apparent_spring_constant_N_per_m"] = apparent_spring_constant_N_per_m(
+                rec.tension_N_per_m, rec.bending_rigidity_J, d.tip_radius_m, d.pore_radius_m)
+        rec.nuisance[d.curve_id] = nu
+    # correlations (fit-parameter names)
+    if res.covar is not None:
+        names = res.var_names
+        cov = np.asarray(res.covar)
+        sd = np.sqrt(np.abs(np.diag(cov)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            corr = cov / np.outer(sd, sd)
+        rec.correlations = {f"{a}:{b}": float(corr[i, j]) for i, a in enumerate(names) for j, b in enumerate(names)
+                            if j > i and np.isfinite(corr[i, j])}
+        with np.errstate(divide="ignore", invalid="ignore"):
+            try:
+                rec.covariance_condition = float(np.linalg.cond(corr))
+            except np.linalg.LinAlgError:
+                rec.covariance_condition = math.inf
+    # failures, in order of severity
+    if not res.success:
+        status = "not_converged"
+        problems.insert(0, f"lmfit did not succeed: {res.message} (nfev={res.nfev})")
+    if getattr(ctx, "n_outside", 0):
+        status = "failed" if status == "ok" else status
+        problems.append(f"{ctx.n_outside} points outside the theory's domain at the solution")
+    rec.at_bound = [n for n in p if _at_bound(p[n])]
+    if rec.at_bound:
+        status = "at_bound" if status == "ok" else status
+        problems.append("parameter(s) at a bound: " + ", ".join(
+            f"{n}={p[n].value:.6g} (bounds [{p[n].min:.6g}, {p[n].max:.6g}], fit units)" for n in rec.at_bound))
+    if not res.errorbars:
+        why = []
+        if rec.at_bound:
+            why.append("at bound")
+        at_init = [n for n in p if p[n].vary and p[n].init_value is not None and p[n].value == p[n].init_value]
+        if at_init:
+            why.append("at initial value: " + ", ".join(at_init))
+        if res.covar is None and not why:
+            why.append("singular covariance")
+        status = "no_uncertainty" if status == "ok" else status
+        problems.append("uncertainties could not be estimated (" + "; ".join(why or ["unknown"]) + ")")
+    # degeneracy of sigma and kappa
+    if ctx.theory != "slope" and p["tension"].vary and p["kappa"].vary:
+        rho = rec.correlations.get("tension:kappa") or rec.correlations.get("kappa:tension")
+        rel = [getattr(rec, n + "_stderr") / abs(getattr(rec, n)) if getattr(rec, n + "_stderr") and getattr(rec, n)
+               else math.inf for n in ("tension_N_per_m", "bending_rigidity_J")]
+        if res.covar is None or rho is None or abs(rho) > DEGENERACY_CORRELATION or max(rel) > 1.0:
+            if status in ("ok", "no_uncertainty"):
+                status = "degenerate"
+            rtxt = "n/a" if rho is None else f"{rho:.4f}"
+            problems.append(f"tension and bending rigidity are not separately determined (corr={rtxt}, relative "
+                            f"stderr {rel[0]:.3g} and {rel[1]:.3g}); only the apparent spring constant is")
+            rec.determined = "apparent_spring_constant"
+    if ctx.theory != "slope" and len(datas) == 1:
+        _apparent_K(ctx, res, rec, scale)
+    rec.status = status
+    rec.success = status == "ok"
+    rec.message = "; ".join(problems) if problems else "ok"
+    rec.elapsed_s = time.perf_counter() - t0
+    return rec
+
+
+def _apparent_K(ctx, res, rec, scale):
+    """K = dF/dh0 (h0 -> 0) with its stderr propagated through the covariance of (σ, κ)."""
+    d = ctx.datas[0]
+    p = res.params
+    s, k = p["tension"].value, p["kappa"].value
+    Kf = lambda s_, k_: apparent_spring_constant_N_per_m(max(s_, 0.0) * FIT_UNITS["tension"],
+                                                         k_ * FIT_UNITS["kappa"], d.tip_radius_m, d.pore_radius_m)
+    K = Kf(s, k)
+    rec.apparent_spring_constant_N_per_m = K
+    names = [n for n in ("tension", "kappa") if p[n].vary]
+    if res.covar is None or not names:
+        return
+    g = []
+    for n in names:
+        h = 1e-5 * max(abs(p[n].value), 1e-3)
+        up = {"tension": s, "kappa": k}
+        dn = dict(up)
+        up[n] += h
+        dn[n] = max(dn[n] - h, 0.0)
+        g.append((Kf(up["tension"], up["kappa"]) - Kf(dn["tension"], dn["kappa"])) / (up[n] - dn[n]))
+    idx = [res.var_names.index(n) for n in names]
+    C = np.asarray(res.covar)[np.ix_(idx, idx)]
+    var = float(np.array(g) @ C @ np.array(g))
+    rec.apparent_spring_constant_N_per_m_stderr = math.sqrt(max(var, 0.0)) * scale
+
+
+def fit_curves(datas, theory: str = "linear", free=("tension",), tension_N_per_m: float | None = None,
+               bending_rigidity_J: float | None = None, fit_force_offset: bool = False, strategy: str | None = None,
+               max_nfev: int | None = None, n_grid: int = 12, bounds: dict | None = None, profile: str = "auto",
+               return_context: bool = False):
+    """The general fit: one or several curves sharing σ and κ (those in ``free`` vary).
+
+    Returns a :class:`FitRecord` (and the :class:`FitContext` and lmfit result
+    with ``return_context``).  ``profile``: ``"auto"`` computes profile-likelihood
+    intervals of the free σ/κ when the covariance is not trustworthy (missing,
+    relative stderr > 30 %, or at a bound), ``"always"`` or ``"never"``.
+    """
+    t0 = time.perf_counter()
+    datas = [datas] if isinstance(datas, FitData) else list(datas)
+    strategy = strategy or ("multi_pore" if len(datas) > 1 else "single:" + "+".join(free))
+    bad = [d for d in datas if d.n_points < 5 or np.count_nonzero(d.indentation_m > 0) < 3]
+    if bad:
+        rec = FitRecord(strategy=strategy, model=theory, status="no_contact", n_curves=len(datas),
+                        curve_ids=[d.curve_id for d in datas],
+                        message="curve(s) without enough contact points to fit: " + ", ".join(
+                            f"{d.curve_id} ({np.count_nonzero(d.indentation_m > 0)} contact points)" for d in bad))
+        return (rec, None, None) if return_context else rec
+    ctx = _build(datas, theory, free, tension_N_per_m, bending_rigidity_J, fit_force_offset, bounds, n_grid, max_nfev)
+    try:
+        res = ctx.minimize()
+    except Exception as exc:  # the theory failed inside the fit: report, do not hide
+        rec = FitRecord(strategy=strategy, model=theory, status="failed", n_curves=len(datas),
+                        curve_ids=[d.curve_id for d in datas], message=f"fit raised {type(exc).__name__}: {exc}")
+        return (rec, ctx, None) if return_context else rec
+    ctx.residual(res.params)  # domain count at the solution
+    rec = _record_from_result(ctx, res, strategy, t0)
+    if theory != "slope" and profile != "never":
+        from .uncertainty import profile_intervals
+        need = []
+        for short in ("tension", "kappa"):
+            if not res.params[short].vary:
+                continue
+            name = _SI_NAME[short]
+            e, v = getattr(rec, name + "_stderr"), getattr(rec, name)
+            if profile == "always" or e is None or (v and e / abs(v) > 0.3) or short in rec.at_bound:
+                need.append(short)
+        if need and rec.status not in ("not_converged", "failed"):
+            profile_intervals(ctx, res, rec, need)
+        rec.elapsed_s = time.perf_counter() - t0
+    return (rec, ctx, res) if return_context else rec
+
+
+def fit_tension(data: FitData, bending_rigidity_J: float, theory: str = "linear", **kw) -> FitRecord:
+    """σ of one curve with κ fixed (the paper's experiment)."""
+    return fit_curves([data], theory, ("tension",), bending_rigidity_J=bending_rigidity_J,
+                      strategy="single:tension", **kw)
+
+
+def fit_kappa(data: FitData, tension_N_per_m: float, theory: str = "linear", **kw) -> FitRecord:
+    """κ of one curve with σ fixed."""
+    return fit_curves([data], theory, ("kappa",), tension_N_per_m=tension_N_per_m, strategy="single:kappa", **kw)
+
+
+def fit_both(data: FitData, theory: str = "linear", **kw) -> FitRecord:
+    """σ and κ of one curve (usually degenerate for a near-linear curve: see the record's status)."""
+    return fit_curves([data], theory, ("tension", "kappa"), strategy="single:tension+kappa", **kw)
+
+
+def fit_slope(data: FitData, **kw) -> FitRecord:
+    """Apparent spring constant K = dF/dh0 of one curve (F = K h0 + nuisance)."""
+    return fit_curves([data], "slope", (), strategy="single:slope", **kw)
+
+
+def fit_multi_pore(datas, theory: str = "linear", **kw) -> FitRecord:
+    """One global fit of curves from pores of different radii (tips may differ): σ and κ shared."""
+    return fit_curves(list(datas), theory, ("tension", "kappa"), strategy="multi_pore", **kw)
