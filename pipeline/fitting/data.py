@@ -4,7 +4,9 @@ Scope: from a :class:`pipeline.process.ProcessedCurve` take the approach points
 (``indentation_m``, ``force_corrected_N``), the baseline noise ``noise_N``, the
 spring constant and the tip and pore radii (metadata, or arguments that win),
 and select the fit window: from ``pre_contact_m`` before the pipeline's contact
-point (so that the contact offset is constrained by the kink) up to
+point (default: the largest of 5 contact uncertainties, the contact part's
+length and 10 % of the approach height range — the pipeline's contact can be
+late on weak curves; the fit's contact offset then recovers it) up to
 ``max_indentation_m`` (default: all contact points below 90 % of the theory's
 domain limit R_pore²/(2R_tip); the parabolic-tip model is best at small
 indentation, so a smaller window is often wise).  Points beyond the domain are
@@ -82,7 +84,8 @@ def fit_data_from_processed(pc, tip_radius_m: float | None = None, pore_radius_m
         raise NoContactError(f"{cid}: no indentation (max indentation {x_top:.3g} m)")
     limit = 0.9 * _domain_limit(tip, pore)
     top = min(max_indentation_m if max_indentation_m is not None else np.inf, limit)
-    pre = pre_contact_m if pre_contact_m is not None else max(4.0 * u, 0.15 * min(x_top, top))
+    span = float(np.ptp(np.asarray(c["height_m"], dtype=float)[segment_mask(c, "approach")]))
+    pre = pre_contact_m if pre_contact_m is not None else max(5.0 * u, min(x_top, top), 0.1 * span)
     sel = (x > -pre) & (x <= top)
     n_dom = int(np.count_nonzero(x > limit))
     return FitData(curve_id=cid, indentation_m=x[sel], force_N=f[sel], noise_N=float(pc.baseline.noise_N),

@@ -43,7 +43,7 @@ from .models import (FIT_UNITS, NONLINEAR_THEORIES, THEORIES, apparent_spring_co
                      force_slope_N, force_theory_N, stiffness_theory_N_per_m)
 from .records import FitRecord
 
-__all__ = ["fit_curves", "fit_tension", "fit_kappa", "fit_both", "fit_slope", "fit_multi_pore",
+__all__ = ["fit_curves", "fit_processed", "fit_tension", "fit_kappa", "fit_both", "fit_slope", "fit_multi_pore",
            "FitContext", "initial_tension", "DEFAULT_BOUNDS", "DEGENERACY_CORRELATION"]
 
 #: bounds in fit units (mN/m, zJ): σ in [0, 1000] mN/m, κ in [1, 1e5] zJ
@@ -142,7 +142,8 @@ def _slope_guess(d: FitData) -> float:
 
 def _offset_bound_nm(d: FitData) -> float:
     x_top = float(np.max(d.indentation_m)) if d.n_points else 0.0
-    return max(5.0 * d.contact_uncertainty_m, 0.2 * max(x_top, 0.0), 2e-9) / FIT_UNITS["offset"]
+    pre = float(d.info.get("pre_contact_m", 0.0))
+    return max(5.0 * d.contact_uncertainty_m, 0.2 * max(x_top, 0.0), pre, 2e-9) / FIT_UNITS["offset"]
 
 
 def _build(datas, theory, free, tension, kappa, fit_force_offset, bounds, n_grid, max_nfev):
@@ -389,3 +390,36 @@ def fit_slope(data: FitData, **kw) -> FitRecord:
 def fit_multi_pore(datas, theory: str = "linear", **kw) -> FitRecord:
     """One global fit of curves from pores of different radii (tips may differ): σ and κ shared."""
     return fit_curves(list(datas), theory, ("tension", "kappa"), strategy="multi_pore", **kw)
+
+
+def fit_processed(processed, strategy: str = "tension", theory: str = "linear", data_kw: dict | None = None,
+                  **kw) -> FitRecord:
+    """Fit processed curve(s) directly; a curve without contact gives a record with ``status="no_contact"``.
+
+    ``strategy``: ``"tension"`` (needs ``bending_rigidity_J``), ``"kappa"`` (needs
+    ``tension_N_per_m``), ``"both"``, ``"slope"``, ``"multi_pore"``.
+    """
+    from .data import NoContactError, fit_data_from_processed
+
+    pcs = processed if isinstance(processed, (list, tuple)) else [processed]
+    datas, missing = [], []
+    for pc in pcs:
+        try:
+            datas.append(fit_data_from_processed(pc, **(data_kw or {})))
+        except NoContactError as exc:
+            missing.append((pc.curve.label, str(exc)))
+    if missing:
+        return FitRecord(strategy=strategy if strategy == "multi_pore" else "single:" + strategy, model=theory,
+                         status="no_contact", n_curves=len(pcs), curve_ids=[pc.curve.label for pc in pcs],
+                         message="; ".join(m for _, m in missing) + " — the curve does not indent the membrane")
+    if strategy == "tension":
+        return fit_tension(datas[0], kw.pop("bending_rigidity_J"), theory, **kw)
+    if strategy == "kappa":
+        return fit_kappa(datas[0], kw.pop("tension_N_per_m"), theory, **kw)
+    if strategy == "both":
+        return fit_both(datas[0], theory, **kw)
+    if strategy == "slope":
+        return fit_slope(datas[0], **kw)
+    if strategy == "multi_pore":
+        return fit_multi_pore(datas, theory, **kw)
+    raise ValueError(f"unknown strategy {strategy!r}")

@@ -1,0 +1,74 @@
+"""Model choice: linear or nonlinear theory for a fit.
+
+Rule (:func:`choose_model`):
+
+1. Fit the linear theory.
+2. Evaluate the nonlinear theory at the linear best-fit parameters on the data
+   and compute ``delta_chi2 = sum(((F_nl - F_lin) / s_i)^2)`` with the fit's
+   weights.  If ``delta_chi2 < threshold`` (default 1: the nonlinear corrections
+   are below the noise over the whole fit window) the linear theory is chosen
+   without fitting the nonlinear one ("nonlinear corrections below noise").
+3. Otherwise fit the nonlinear theory too and choose the lower AIC (BIC is
+   reported alongside; both models have the same number of parameters, so AIC
+   and BIC order them the same way).
+
+The returned record carries ``model_selection`` with the AIC/BIC of every
+model tried, ``delta_chi2`` and the reason.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .models import FIT_UNITS, force_theory_N
+from .strategies import fit_curves
+
+__all__ = ["choose_model", "nonlinear_delta_chi2"]
+
+
+def nonlinear_delta_chi2(ctx, res, nonlinear: str = "collocation") -> float:
+    """chi² distance between the nonlinear and the linear theory at the linear fit's parameters."""
+    v = res.params.valuesdict()
+    s, k = v["tension"] * FIT_UNITS["tension"], v["kappa"] * FIT_UNITS["kappa"]
+    total = 0.0
+    for i, d in enumerate(ctx.datas):
+        off = v[f"offset_{i}"] * FIT_UNITS["offset"]
+        x = d.indentation_m
+        h_max = float(np.max(x)) + abs(off) + 1e-12
+        fl = force_theory_N(x, s, k, d.tip_radius_m, d.pore_radius_m, off, theory="linear")
+        fn = force_theory_N(x, s, k, d.tip_radius_m, d.pore_radius_m, off, theory=nonlinear, h_max_m=h_max,
+                            n_grid=ctx.n_grid)
+        total += float(np.nansum(((fn - fl) / d.noise_N) ** 2))
+    return total
+
+
+def choose_model(datas, free=("tension",), nonlinear: str = "collocation", threshold: float = 1.0, **fit_kw):
+    """Fit linear (and nonlinear when it matters); return the chosen record with ``model_selection``."""
+    lin, ctx, res = fit_curves(datas, "linear", free, return_context=True, **fit_kw)
+    sel = {"tried": {"linear": {"aic": lin.aic, "bic": lin.bic, "chisqr": lin.chisqr, "status": lin.status}},
+           "threshold_delta_chi2": threshold, "nonlinear_method": nonlinear}
+    if res is None:
+        sel["reason"] = "linear fit failed; nonlinear not tried"
+        lin.model_selection = sel
+        return lin
+    dchi2 = nonlinear_delta_chi2(ctx, res, nonlinear)
+    sel["delta_chi2_nonlinear_vs_linear"] = dchi2
+    if dchi2 < threshold:
+        sel["chosen"] = "linear"
+        sel["reason"] = (f"nonlinear corrections below noise: delta_chi2={dchi2:.3g} < {threshold:g} over the fit "
+                         f"window at the linear best fit")
+        lin.model_selection = sel
+        return lin
+    nl = fit_curves(datas, nonlinear, free, **fit_kw)
+    sel["tried"][nonlinear] = {"aic": nl.aic, "bic": nl.bic, "chisqr": nl.chisqr, "status": nl.status}
+    ok_nl = nl.aic is not None and nl.status in ("ok", "degenerate")
+    if ok_nl and (lin.aic is None or nl.aic <= lin.aic):
+        chosen, why = nl, f"nonlinear corrections significant (delta_chi2={dchi2:.3g}); lower AIC " \
+                          f"({nl.aic:.4g} vs linear {lin.aic:.4g})"
+    else:
+        chosen, why = lin, (f"linear has the lower AIC ({lin.aic:.4g} vs {nl.aic:.4g})" if ok_nl
+                            else f"nonlinear fit not usable ({nl.status}: {nl.message})")
+    sel["chosen"] = chosen.model
+    sel["reason"] = why
+    chosen.model_selection = sel
+    return chosen
