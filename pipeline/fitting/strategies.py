@@ -9,7 +9,9 @@ noise ``noise_N`` inflated by the errors-in-variables factor of the tip
 position: the indentation x = h_c - h - d carries the same deflection noise δd
 as F = k_c d, so ``s_i = noise_N (1 + K_i / k_c)`` in contact, with K_i the
 model's local stiffness dF/dh0 ("effective variance"); ``s_i = noise_N``
-before contact.
+before contact.  The weights are held fixed during a minimisation (weights that
+move with the parameters bias the fit toward stiff models): pass 1 uses the
+data's slope, pass 2 the pass-1 model (iteratively reweighted least squares).
 
 Covariance.  The noise is measured, so the covariance is *not* scaled by the
 reduced chi-square (``scale_covar=False``) unless ``redchi`` is significantly
@@ -65,6 +67,24 @@ class FitContext:
     n_grid: int
     h_max_m: list
     max_nfev: int | None = None
+    stiffness: list | None = None   # per-curve local dF/dh0 used in the weights (fixed during a pass)
+
+    def set_weights(self, p=None):
+        """Fix the effective-variance stiffness: from ``p`` (a previous pass) or the data's slope."""
+        self.stiffness = []
+        for i, d in enumerate(self.datas):
+            if p is None:
+                self.stiffness.append(np.full(d.n_points, _slope_guess(d)))
+                continue
+            v = p.valuesdict()
+            off = v[f"offset_{i}"] * FIT_UNITS["offset"]
+            if self.theory == "slope":
+                self.stiffness.append(np.full(d.n_points, v["slope"] * FIT_UNITS["slope"]))
+            else:
+                self.stiffness.append(np.nan_to_num(stiffness_theory_N_per_m(
+                    d.indentation_m, v["tension"] * FIT_UNITS["tension"], v["kappa"] * FIT_UNITS["kappa"],
+                    d.tip_radius_m, d.pore_radius_m, off, theory=self.theory, h_max_m=self.h_max_m[i],
+                    n_grid=self.n_grid)))
 
     def residual(self, p) -> np.ndarray:
         out = []
@@ -77,15 +97,14 @@ class FitContext:
             if self.theory == "slope":
                 K = v["slope"] * FIT_UNITS["slope"]
                 m = force_slope_N(d.indentation_m, K, off, f0)
-                Kloc = np.where(h0 > 0, K, 0.0)
             else:
                 s = v["tension"] * FIT_UNITS["tension"]
                 k = v["kappa"] * FIT_UNITS["kappa"]
                 m = force_theory_N(d.indentation_m, s, k, d.tip_radius_m, d.pore_radius_m, off, f0,
                                    theory=self.theory, h_max_m=self.h_max_m[i], n_grid=self.n_grid)
-                Kloc = np.where(h0 > 0, stiffness_theory_N_per_m(
-                    d.indentation_m, s, k, d.tip_radius_m, d.pore_radius_m, off, theory=self.theory,
-                    h_max_m=self.h_max_m[i], n_grid=self.n_grid), 0.0)
+            if self.stiffness is None:
+                self.set_weights()
+            Kloc = np.where(h0 > 0, self.stiffness[i], 0.0)
             kc = d.spring_constant_N_per_m
             sig = d.noise_N * (1.0 + (np.nan_to_num(Kloc) / kc if kc else 0.0))
             r = (d.force_N - m) / sig
@@ -287,6 +306,13 @@ def _record_from_result(ctx: FitContext, res, strategy: str, t0: float) -> FitRe
             rec.determined = "apparent_spring_constant"
     if ctx.theory != "slope" and len(datas) == 1:
         _apparent_K(ctx, res, rec, scale)
+        if rec.determined == "apparent_spring_constant":
+            # along the degenerate valley the propagated K is not reliable: fit the slope model
+            sl = fit_curves([datas[0]], "slope", (), strategy="single:slope", max_nfev=ctx.max_nfev)
+            rec.apparent_spring_constant_N_per_m = sl.apparent_spring_constant_N_per_m
+            rec.apparent_spring_constant_N_per_m_stderr = sl.apparent_spring_constant_N_per_m_stderr
+            problems.append(f"apparent spring constant K = {sl.apparent_spring_constant_N_per_m:.6g} N/m from the "
+                            f"slope model (status {sl.status})")
     rec.status = status
     rec.success = status == "ok"
     rec.message = "; ".join(problems) if problems else "ok"
@@ -343,7 +369,13 @@ def fit_curves(datas, theory: str = "linear", free=("tension",), tension_N_per_m
         return (rec, None, None) if return_context else rec
     ctx = _build(datas, theory, free, tension_N_per_m, bending_rigidity_J, fit_force_offset, bounds, n_grid, max_nfev)
     try:
+        ctx.set_weights()                 # pass 1: weights from the data's slope
         res = ctx.minimize()
+        if res.success:                   # pass 2: weights from the pass-1 model, refit from there
+            ctx.set_weights(res.params)
+            res2 = ctx.minimize(res.params)
+            res2.nfev += res.nfev
+            res = res2
     except Exception as exc:  # the theory failed inside the fit: report, do not hide
         rec = FitRecord(strategy=strategy, model=theory, status="failed", n_curves=len(datas),
                         curve_ids=[d.curve_id for d in datas], message=f"fit raised {type(exc).__name__}: {exc}")

@@ -1,17 +1,6 @@
-"""Helpers of the fitting tests: simulated raw files -> full pipeline -> FitData."""
+"""Fixtures of the fitting tests."""
 
 import pytest
-
-from pipeline.fitting.data import fit_data_from_processed
-from pipeline.simulate import SimulationParameters, process_simulated, write_simulated
-
-
-def simulate_data(folder, name, **params):
-    """Write a simulated raw file, read and process it with the pipeline; return (FitData, sidecar, processed)."""
-    p = SimulationParameters(**params)
-    csv, _ = write_simulated(folder / f"{name}.csv", p)
-    pc, side = process_simulated(csv)
-    return fit_data_from_processed(pc), side, pc
 
 
 @pytest.fixture(scope="module")
