@@ -148,3 +148,40 @@ def test_h0_out_of_range_names_argument(paper):
         paper.solve_h0(5.0)
     with pytest.raises(InputError, match="h0"):
         paper.solve_h0(-0.1)
+
+
+# ---------------------------------------------------------------- fast path
+from nanodrum.curve import force_indentation  # noqa: E402
+
+
+def test_fast_path_agrees_with_collocation_and_says_what_it_used():
+    h = np.array([0.01, 0.3, 1.0, 2.0, 3.5])
+    fast = force_indentation(1.0, 0.0, 3.0, h, method="fast")
+    ref = force_indentation(1.0, 0.0, 3.0, h, method="collocation", tol=1e-10)
+    assert fast.all_success and ref.all_success
+    assert np.max(np.abs(fast.f / ref.f - 1)) < 1e-8
+    assert set(fast.methods_used) <= {"fast", "collocation"}
+    assert fast.methods_used.count("fast") >= 4
+    for m, msg in zip(fast.methods_used, fast.messages):
+        assert ("error estimate" in msg) if m == "fast" else ("collocation" in msg)
+
+
+def test_fast_path_refuses_high_tension_and_falls_back():
+    fast = force_indentation(1000.0, 0.0, 20.0, [1.0], method="fast")
+    assert fast.methods_used == ("collocation",)
+    assert "R_pore/lambda" in fast.messages[0]
+    tight = NonlinearProblem(1000.0, 0.0, 20.0).solve_h0(1.0, tol=1e-9)
+    assert fast.f[0] == pytest.approx(tight.f, rel=1e-6)
+
+
+def test_linear_curve_method_zero_tension_closed_form():
+    """sigma = 0, tiny h0: clamped plate with a point force, f = 16 h0 / R_pore^2."""
+    r = force_indentation(0.0, 0.0, 3.0, [1e-3], method="linear")
+    assert r.f[0] == pytest.approx(16e-3 / 9, rel=1e-9)
+
+
+def test_curve_method_by_exact_name():
+    with pytest.raises(InputError, match="method"):
+        force_indentation(1.0, 0.0, 3.0, [0.3], method="Fast")
+    with pytest.raises(InputError, match="h0"):
+        force_indentation(1.0, 0.0, 3.0, [0.3, 4.6])
