@@ -14,6 +14,10 @@ Commands
     the paper's figures, the table of paper numbers vs ours and the hard cases.
 ``nanodrum bench [--out reports]``
     time per curve point and force error of each solver option.
+``nanodrum inspect FILE [--plot OUT.png] [--json] [--spring-constant K] [--sensitivity S] [--text-config YAML]``
+    what was read from an instrument file and how each curve was corrected
+    (contact point, pull-off force, events); with ``--plot`` the raw and
+    corrected curves with contact point and events marked.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import sys
 
 import numpy as np
 
-from nanodrum.errors import NanodrumError, InputError
+from nanodrum.errors import ConfigError, NanodrumError, InputError
 from nanodrum.scaling import Scales
 
 __all__ = ["main", "theory_curve"]
@@ -111,6 +115,33 @@ def _cmd_curve(args) -> int:
     return 0 if ok else 1
 
 
+def _cmd_inspect(args) -> int:
+    from pathlib import Path
+    from .inspect import inspect_file, plot_inspection, render_text
+
+    path = Path(args.file)
+    if not path.is_file():
+        raise InputError(f"FILE: no such file: {path}")
+    overrides = {}
+    if args.spring_constant is not None:
+        overrides["spring_constant_N_per_m"] = args.spring_constant
+    if args.sensitivity is not None:
+        overrides["sensitivity_m_per_V"] = args.sensitivity
+    text_config = None
+    if args.text_config:
+        from .io_text import load_text_config
+        text_config = load_text_config(Path(args.text_config))
+    records, processed = inspect_file(path, overrides=overrides or None, text_config=text_config)
+    if args.json:
+        print(json.dumps(records, indent=1, default=_json_default))
+    else:
+        print(render_text(records))
+    if args.plot:
+        plot_inspection(processed, args.plot)
+        print(f"plot written to {args.plot}")
+    return 0 if all(r["status"] in ("ok", "no_contact") for r in records) else 1
+
+
 def _json_default(o):
     if isinstance(o, (np.floating,)):
         return float(o)
@@ -139,6 +170,13 @@ def _parser():
     r = sub.add_parser("theory-report", help="paper figures and accuracy tables into a folder")
     r.add_argument("--out", default="reports")
     r.add_argument("--quick", action="store_true", help="fewer points (for tests)")
+    i = sub.add_parser("inspect", help="what was read from a file, and the corrected curves")
+    i.add_argument("file")
+    i.add_argument("--plot", metavar="OUT.png")
+    i.add_argument("--json", action="store_true")
+    i.add_argument("--spring-constant", type=float, help="override, N/m")
+    i.add_argument("--sensitivity", type=float, help="override, m/V")
+    i.add_argument("--text-config", help="YAML file describing a generic text file's columns")
     b = sub.add_parser("bench", help="speed against error of the solver options")
     b.add_argument("--out", default="reports")
     b.add_argument("--quick", action="store_true")
@@ -158,13 +196,15 @@ def main(argv=None) -> int:
             from .theory_report import write_theory_report
             ok = write_theory_report(args.out, quick=args.quick)
             return 0 if ok else 1
+        if args.command == "inspect":
+            return _cmd_inspect(args)
         if args.command == "bench":
             from .theory_report import write_benchmark
             write_benchmark(args.out, quick=args.quick)
             return 0
         parser.print_help(sys.stderr)
         return 2
-    except InputError as exc:
+    except (InputError, ConfigError) as exc:
         print(f"nanodrum: error: {exc}", file=sys.stderr)
         return 2
     except NanodrumError as exc:

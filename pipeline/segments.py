@@ -134,8 +134,27 @@ def segment(curve: Curve, min_points: int = 10, dwell_tolerance_m: float = 0.0,
         if counts[name] < min_points:
             what = "empty" if counts[name] == 0 else f"has only {counts[name]} points (need {min_points})"
             raise SegmentError(f"{curve.label}: the {name} segment is {what}")
+    h = np.asarray(curve.raw["height_m"], dtype=float)
+    for name, sign in (("approach", -1.0), ("retract", 1.0)):
+        a, b = ranges[name]
+        _check_direction(curve, name, h[a:b], sign)
     rec = SegmentRecord(stage="segmentation", method=used, counts=counts, ranges=ranges)
     return curve.with_derived(rec.to_dict(), segment=labels), rec
+
+
+def _check_direction(curve: Curve, name: str, h: np.ndarray, sign: float) -> None:
+    """The approach must move the piezo towards the sample (height decreasing, see
+    :mod:`pipeline.separation` for the convention) and the retraction away from it,
+    each over most of its range: a constant or reversed piezo is an error, not a curve."""
+    span = float(np.max(h) - np.min(h))
+    if not span > 0:
+        raise SegmentError(f"{curve.label}: the piezo height of the {name} segment is constant")
+    net = sign * float(h[-1] - h[0])
+    if net < 0.5 * span:
+        direction = "decrease" if sign < 0 else "increase"
+        raise SegmentError(f"{curve.label}: the piezo height of the {name} segment does not {direction} "
+                           f"(net change {h[-1] - h[0]:.3g} m over a range of {span:.3g} m): "
+                           "non-monotonic or reversed piezo")
 
 
 def segment_mask(curve: Curve, name: str) -> np.ndarray:
