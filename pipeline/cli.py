@@ -14,6 +14,8 @@ Commands
     the paper's figures, the table of paper numbers vs ours and the hard cases.
 ``nanodrum bench [--out reports]``
     time per curve point and force error of each solver option.
+``nanodrum simulate --out PATH [--n N] [--<parameter> VALUE ...]``
+    realistic raw curves from the theory (see :mod:`pipeline.simulate`).
 ``nanodrum inspect FILE [--plot OUT.png] [--json] [--spring-constant K] [--sensitivity S] [--text-config YAML]``
     what was read from an instrument file and how each curve was corrected
     (contact point, pull-off force, events); with ``--plot`` the raw and
@@ -184,6 +186,10 @@ def _parser():
 
 
 def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["simulate"]:  # parses its own options (one per simulation parameter)
+        from .simulate import simulate_main
+        return simulate_main(argv[1:])
     parser = _parser()
     try:
         args = parser.parse_args(argv)

@@ -43,3 +43,10 @@ def test_usage_errors_exit_2(argv, capsys):
 def test_h0_beyond_maximum_is_a_usage_error(capsys):
     assert main(["theory", "curve", "--sigma", "1", "--pore", "3", "--h0", "5"]) == 2
     assert "h0" in capsys.readouterr().err
+
+
+def test_simulate_is_wired(tmp_path, capsys):
+    out = tmp_path / "sim.csv"
+    assert main(["simulate", "--out", str(out), "--seed", "1"]) == 0
+    assert out.exists() and out.with_suffix(".json").exists()
+    assert main(["simulate"]) == 2  # --out is required
