@@ -256,17 +256,26 @@ class LinearProblem:
         return out[:, 0], out[:, 1]
 
     # --------------------------------------------------------------- queries
-    def _logc_grid(self, n: int = 400):
+    def _logc_grid(self, n: int = 200):
         top = self.log_pore - 1e-6
         # dense near the pore scale, geometric in |ln c| far below
         near = np.linspace(top - 12.0, top, n)
-        far = -np.logspace(np.log10(12.0 - self.log_pore + 1e-9), 8, n // 2)[::-1]
+        far = -np.logspace(np.log10(12.0 - self.log_pore + 1e-9), 8, n // 3)[::-1]
         return np.unique(np.concatenate([far, near]))
 
-    def _roots(self, target: float, which: int, n: int = 400):
-        """All ln c where h0 (which=0) or f (which=1) equals target."""
-        grid = self._logc_grid(n)
-        vals = np.array([self._solve_one(l)[which] for l in grid]) - target
+    def _scan(self):
+        """(ln c grid, h0, f) on the scan grid, computed once per problem."""
+        if getattr(self, "_scan_cache", None) is None:
+            grid = self._logc_grid()
+            hf = np.array([self._solve_one(l)[:2] for l in grid])
+            self._scan_cache = (grid, hf[:, 0], hf[:, 1])
+        return self._scan_cache
+
+    def _roots(self, target: float, which: int):
+        """All ln c where h0 (which=0) or f (which=1) equals target: sign changes on the
+        (cached) scan grid, refined by Brent's method."""
+        grid, h0s, fs = self._scan()
+        vals = (h0s if which == 0 else fs) - target
         roots = []
         for i in range(len(grid) - 1):
             a, b = vals[i], vals[i + 1]
