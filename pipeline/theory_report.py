@@ -268,8 +268,19 @@ def write_benchmark(out="reports", quick=False):
         rows.append({"method": name, "points": n, "time_per_point_s": dt / n,
                      "max_rel_force_error": float(np.max(np.abs(f / fref - 1)))})
 
+    from nanodrum.curve import force_indentation
+
     lin = P.linear
     record("linear theory (model error, not solver error)", lambda: [lin.solutions_at_h0(x)[0].f for x in h])
+    fast_used = {}
+
+    def fast():
+        r = force_indentation(1.0, 0.0, 3.0, h, method="fast")
+        fast_used["n"] = r.methods_used.count("fast")
+        return r.f
+
+    record("fast path (vectorised Newton shooting, all points at once)", fast)
+    rows[-1]["points_solved_by_fast_path"] = fast_used["n"]
     for tol in (1e-6, 1e-8):
         record(f"collocation tol={tol:g}, linear guess per point", lambda tol=tol: [s.f for s in P.curve_h0(h, tol=tol)])
     # single shooting at the reference forces (fixed-force method): error in h0 at the reference force,
@@ -289,7 +300,17 @@ def write_benchmark(out="reports", quick=False):
     rows.append({"method": "single shooting + scan/Brent (paper's method, fixed force)", "points": m,
                  "time_per_point_s": dt / m, "max_rel_force_error": float(max(errs)) if errs else float("nan"),
                  "points_without_root": missed})
-    base = rows[-1]["time_per_point_s"]
+    # a 100-point curve through the fast path (error checked on every 10th point against the reference solver)
+    h100 = np.linspace(0.05, 4.0, 100 if not quick else 30)
+    t = time.perf_counter()
+    r100 = force_indentation(1.0, 0.0, 3.0, h100, method="fast")
+    dt = time.perf_counter() - t
+    sub = P.curve_h0(h100[::10], tol=1e-11)
+    err100 = float(np.max(np.abs(r100.f[::10] / np.array([x.f for x in sub]) - 1)))
+    rows.append({"method": f"fast path, one {h100.size}-point curve", "points": int(h100.size),
+                 "time_per_point_s": dt / h100.size, "max_rel_force_error": err100,
+                 "curve_time_s": dt, "points_solved_by_fast_path": r100.methods_used.count("fast")})
+    base = [r for r in rows if r["method"].startswith("single shooting")][0]["time_per_point_s"]
     for r in rows:
         r["speed_vs_shooting"] = base / r["time_per_point_s"]
     data = {"generated": time.strftime("%Y-%m-%d %H:%M:%S"), "case": "sigma=1, w=0, R_pore=3, h0 in [0.1, 4]",
