@@ -185,3 +185,17 @@ def test_curve_method_by_exact_name():
         force_indentation(1.0, 0.0, 3.0, [0.3], method="Fast")
     with pytest.raises(InputError, match="h0"):
         force_indentation(1.0, 0.0, 3.0, [0.3, 4.6])
+
+
+def test_nonlinear_tension_only_limit():
+    """sigma -> infinity at small f/sigma: the nonlinear h0 approaches the paper's eq. (17);
+    measured deviation -9.9 %, -2.9 %, -0.74 % at sigma = 100, 400, 1600 (about 1/sigma)."""
+    from nanodrum.linear import tension_only_indentation
+    g = 0.05  # f / sigma
+    dev = []
+    for sigma in (100.0, 400.0, 1600.0):
+        s = NonlinearProblem(sigma, 0.0, 3.0).solve_force(g * sigma)
+        assert s.success, s.message
+        dev.append(abs(s.h0 / tension_only_indentation(g, 3.0) - 1))
+    assert dev[0] > dev[1] > dev[2]
+    assert dev[2] < 0.01
