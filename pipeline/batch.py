@@ -18,7 +18,7 @@ from typing import Any, Iterable
 from .reading import read_curves, supported_suffixes
 from .process import ProcessOptions, process_curve
 
-__all__ = ["CurveReport", "collect_inputs", "run_batch"]
+__all__ = ["process_file", "CurveReport", "collect_inputs", "run_batch"]
 
 
 @dataclass(frozen=True)
@@ -65,24 +65,48 @@ def _err(path, index, exc: BaseException) -> CurveReport:
     return CurveReport(str(path), index, "error", type(exc).__name__, str(exc))
 
 
-def run_batch(source, options: ProcessOptions | None = None, text_config: Any = None,
-              recursive: bool = False) -> list[CurveReport]:
-    """Process every curve of ``source``; never stops on an ``Exception`` of one file/curve."""
+def process_file(path, options: ProcessOptions | None = None, text_config: Any = None) -> list[CurveReport]:
+    """Reports for every curve of one file; never raises for an ``Exception`` of the file or a curve.
+
+    A module-level function of picklable arguments, so that it can run in another
+    process or on a distributed worker."""
     opt = options or ProcessOptions()
     reports: list[CurveReport] = []
-    for path in collect_inputs(source, recursive=recursive):
+    try:
+        curves = read_curves(path, opt.overrides, text_config)
+    except Exception as exc:  # recorded, the batch goes on
+        return [_err(path, None, exc)]
+    for curve in curves:
         try:
-            curves = read_curves(path, opt.overrides, text_config)
+            pc = process_curve(curve, opt)
         except Exception as exc:  # recorded, the batch goes on
-            reports.append(_err(path, None, exc))
+            reports.append(_err(path, curve.metadata.curve_index, exc))
             continue
-        for curve in curves:
-            try:
-                pc = process_curve(curve, opt)
-            except Exception as exc:  # recorded, the batch goes on
-                reports.append(_err(path, curve.metadata.curve_index, exc))
-                continue
-            status = "ok" if pc.contact.ok else pc.contact.status
-            reports.append(CurveReport(str(path), curve.metadata.curve_index, status,
-                                       message=pc.contact.message, result=pc.to_dict()))
+        status = "ok" if pc.contact.ok else pc.contact.status
+        reports.append(CurveReport(str(path), curve.metadata.curve_index, status,
+                                   message=pc.contact.message, result=pc.to_dict()))
+    return reports
+
+
+def run_batch(source, options: ProcessOptions | None = None, text_config: Any = None,
+              recursive: bool = False, executor=None) -> list[CurveReport]:
+    """Process every curve of ``source``; never stops on an ``Exception`` of one file/curve.
+
+    ``executor``: None (in this process), or anything with ``submit(fn, *args)``
+    returning futures with ``result()`` — a ``concurrent.futures`` executor or a
+    ``dask.distributed.Client`` (optional dependency ``nanodrum[dask]``).  Files
+    are the unit of work; reports come back in input order, identical to the
+    local run.
+    """
+    opt = options or ProcessOptions()
+    paths = collect_inputs(source, recursive=recursive)
+    if executor is None:
+        return [r for p in paths for r in process_file(p, opt, text_config)]
+    futures = [executor.submit(process_file, p, opt, text_config) for p in paths]
+    reports: list[CurveReport] = []
+    for p, fut in zip(paths, futures):
+        try:
+            reports.extend(fut.result())
+        except Exception as exc:  # a worker lost: recorded, the batch goes on
+            reports.append(_err(p, None, exc))
     return reports
