@@ -1,0 +1,464 @@
+"""Adhesion observables: hysteresis, barrier, detachment, threshold adhesion, instrument jumps.
+
+Scope (scaled units of the paper; energies in πκ unless stated):
+
+* :func:`solve_at_force` — regular solutions at one f̃ near given contact radii (Newton in u = ln c).
+* :func:`hysteresis` — on the branch connected to the origin: the two f̃-folds (spinodals), the
+  equal-energy transition force (Ẽ^F equal on the two stable pieces) and the barrier
+  Ẽ^F(unstable) − Ẽ^F(stable) at any force between the spinodals, in πκ, κ and k_BT.
+* :func:`detachment` — f̃_det: the lowest force of a locally stable regular solution, i.e. the
+  leftmost f̃-fold that bounds a force-stable piece of any branch (the paper's "leftmost point
+  of the back-bend"), with the indentation there.
+* :func:`fold_continuation` — that fold followed in w̃ (Newton on ψ_rim = 0, dψ_rim/du = 0 along
+  the curvature condition), for f̃_det(w̃) curves.
+* :func:`threshold_adhesion` — w̃_thr: the smallest w̃ at which the origin branch has a vertical
+  tangent, df̃/dh̃0 = 0 (two f̃-folds born in a cusp); computed as the root in w̃ of
+  min_u df̃/du along the origin branch (u = ln c is monotone along it there).
+* :func:`w_zero` — w̃_0: the adhesion at which the back-bend touches f̃ = 0 (f̃_det(w̃_0) = 0).
+* :func:`instrument_jumps` — a cantilever of stiffness k̃_c drives its base Z̃ = h̃0 + f̃/k̃_c;
+  the tip jumps where dZ̃/ds = 0 along the branch, i.e. where df̃/dh̃0 = −k̃_c.  k̃_c → 0 gives the
+  force-ensemble spinodals, k̃_c → ∞ the indentation-ensemble folds.  k̃_c = k_c R_tip²/(πκ).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, asdict
+import math
+
+import numpy as np
+from scipy import optimize
+
+from .batchshoot import shoot_batch, contact_curvature, DEFAULT_DT
+from .branches import trace_branches, F_SCALE
+from .errors import InputError, check_finite, check_nonnegative, check_positive
+from .shape import bound_energy
+from .stability import classify, stability_indices
+
+__all__ = ["ForceSolution", "solve_at_force", "Hysteresis", "hysteresis", "Detachment", "detachment",
+           "fold_continuation", "Threshold", "threshold_adhesion", "w_zero", "InstrumentJump",
+           "instrument_jumps", "KAPPA_KT_DEFAULT"]
+
+KAPPA_KT_DEFAULT = 20.0  # κ in k_BT for the k_BT column ("typical bilayer", paper Sec. IV.B)
+
+
+def _record_dict(obj):
+    d = asdict(obj)
+    for k, v in d.items():
+        if isinstance(v, (np.floating,)):
+            d[k] = float(v)
+        elif isinstance(v, np.bool_):
+            d[k] = bool(v)
+    return d
+
+
+@dataclass
+class ForceSolution:
+    f: float
+    u: float
+    alpha: float
+    h0: float
+    energy: float  # Ẽ^h
+    energy_force: float  # Ẽ^F
+    residual: float
+    converged: bool
+
+    def to_dict(self):
+        return _record_dict(self)
+
+
+def solve_at_force(sigma, w, pore, f, u_guess, tol=1e-12, maxit=20, dt=DEFAULT_DT):
+    """Regular solutions at force f̃ by Newton in u from each guess (vectorised)."""
+    u = np.atleast_1d(np.asarray(u_guess, float)).copy()
+    f = float(f)
+    conv = np.zeros(u.size, bool)
+    d = 1e-7
+    for _ in range(maxit):
+        uu = np.concatenate([u, u + d])
+        b = shoot_batch(uu, contact_curvature(uu, w), f, sigma, pore, dt=dt)
+        g0, g1 = b.psi_rim[:u.size], b.psi_rim[u.size:]
+        conv = np.abs(g0) < tol
+        if conv.all() or not np.isfinite(g0).any():
+            break
+        der = (g1 - g0) / d
+        step = np.where(np.isfinite(der) & (der != 0) & ~conv, -g0 / np.where(der != 0, der, 1.0), 0.0)
+        u = u + np.clip(np.nan_to_num(step), -0.3, 0.3)
+    b = shoot_batch(u, contact_curvature(u, w), f, sigma, pore, dt=dt)
+    out = []
+    for i in range(u.size):
+        c = math.exp(u[i])
+        E = b.energy_free[i] + bound_energy(c, sigma, w) - sigma * c * c
+        out.append(ForceSolution(f, float(u[i]), math.atan(c), float(b.h0[i]), float(E), float(E - f * b.h0[i]),
+                                 float(abs(b.psi_rim[i])), bool(abs(b.psi_rim[i]) < 1e3 * tol)))
+    return out
+
+
+# ----------------------------------------------------------------------------- hysteresis
+@dataclass
+class Hysteresis:
+    sigma: float
+    w: float
+    pore: float
+    present: bool
+    f_spinodal_low: float
+    h0_spinodal_low: float
+    f_spinodal_high: float
+    h0_spinodal_high: float
+    f_transition: float
+    h0_transition_small: float
+    h0_transition_large: float
+    barrier_transition: float  # πκ units
+    barrier_transition_kappa: float
+    barrier_transition_kT: float
+    kappa_kT: float
+    success: bool
+    message: str
+
+    def to_dict(self):
+        return _record_dict(self)
+
+
+def _origin_branch(bset):
+    cands = [b for b in bset.branches if b.connects_to_origin]
+    return max(cands, key=lambda b: b.u.size) if cands else None
+
+
+def _pieces_at(br, f):
+    """Interpolated u of every crossing of the branch with force f (ordered along the branch)."""
+    out = []
+    for i in range(br.f.size - 1):
+        a, b = br.f[i] - f, br.f[i + 1] - f
+        if a == 0:
+            out.append((i, br.u[i]))
+        elif a * b < 0:
+            t = a / (a - b)
+            out.append((i, br.u[i] + t * (br.u[i + 1] - br.u[i])))
+    return out
+
+
+def barrier_at(sigma, w, pore, br, f):
+    """Three solutions on the origin branch at f (stable, unstable, stable); barriers from each minimum."""
+    pcs = _pieces_at(br, f)
+    if len(pcs) < 3:
+        return None
+    sols = solve_at_force(sigma, w, pore, f, [p[1] for p in pcs])
+    sols = sorted([s for s in sols if s.converged], key=lambda s: s.h0)
+    # distinct solutions only
+    uniq = []
+    for s in sols:
+        if not uniq or abs(s.u - uniq[-1].u) > 1e-6:
+            uniq.append(s)
+    if len(uniq) != 3:
+        return None
+    sols = uniq
+    e = [s.energy_force for s in sols]
+    return {"f": f, "solutions": [s.to_dict() for s in sols],
+            "barrier_from_small_h0": e[1] - e[0], "barrier_from_large_h0": e[1] - e[2],
+            "converged": all(s.converged for s in sols)}
+
+
+def hysteresis(sigma, w, pore, bset=None, kappa_kT=KAPPA_KT_DEFAULT):
+    """Spinodals, equal-energy transition and barrier on the origin branch (see module doc)."""
+    if bset is None:
+        bset = trace_branches(sigma, w, pore)
+    br = _origin_branch(bset)
+    nan = math.nan
+    if br is None:
+        return Hysteresis(sigma, w, pore, False, *([nan] * 10), kappa_kT, False, "no branch connected to the origin")
+    ff = sorted([fo for fo in br.folds if fo.kind == "f"], key=lambda fo: fo.index)
+    if len(ff) < 2:
+        return Hysteresis(sigma, w, pore, False, *([nan] * 10), kappa_kT, True,
+                          f"no hysteresis: {len(ff)} f-fold(s) on the origin branch")
+    hi, lo = ff[0], ff[1]  # along the branch from the origin: upper spinodal first
+    if hi.f < lo.f:
+        hi, lo = lo, hi
+
+    def dE(f):
+        r = barrier_at(sigma, w, pore, br, f)
+        return r["barrier_from_small_h0"] - r["barrier_from_large_h0"]
+
+    eps = 0.1 * (hi.f - lo.f)
+    try:
+        ft = optimize.brentq(dE, lo.f + eps, hi.f - eps, xtol=1e-10)
+    except ValueError as exc:
+        return Hysteresis(sigma, w, pore, True, lo.f, lo.h0, hi.f, hi.h0, nan, nan, nan, nan, nan, nan, kappa_kT,
+                          False, f"equal-energy transition not bracketed: {exc}")
+    r = barrier_at(sigma, w, pore, br, ft)
+    bar = 0.5 * (r["barrier_from_small_h0"] + r["barrier_from_large_h0"])
+    s = r["solutions"]
+    return Hysteresis(sigma, w, pore, True, lo.f, lo.h0, hi.f, hi.h0, ft, s[0]["h0"], s[2]["h0"], bar,
+                      math.pi * bar, math.pi * bar * kappa_kT, kappa_kT, bool(r["converged"]),
+                      "spinodals from refined f-folds; transition where the two minima have equal E^F")
+
+
+# ----------------------------------------------------------------------------- detachment
+@dataclass
+class Detachment:
+    sigma: float
+    w: float
+    pore: float
+    found: bool
+    f_det: float
+    h0_det: float
+    alpha_det: float
+    kind: str  # "fold" (a spinodal) or "boundary" (end of the stable piece at a cusp exchange / domain end)
+    branch_index: int
+    success: bool
+    message: str
+
+    def to_dict(self):
+        return _record_dict(self)
+
+
+def detachment(sigma, w, pore, bset=None):
+    """f̃_det: the lowest force at which a locally stable (force ensemble) regular solution exists."""
+    if bset is None:
+        bset = trace_branches(sigma, w, pore)
+    if not all("stable_force" in b.labels for b in bset.branches):
+        classify(bset)
+    best = None
+    for ib, br in enumerate(bset.branches):
+        st = br.labels["stable_force"] & br.labels["admissible"]
+        for fo in br.folds:
+            if fo.kind != "f":
+                continue
+            i = int(math.floor(fo.index))
+            near = st[max(0, i - 2):i + 4]
+            if near.any() and (best is None or fo.f < best[0]):
+                best = (fo.f, fo.h0, fo.alpha, "fold", ib)
+    if best is None:
+        return Detachment(sigma, w, pore, False, math.nan, math.nan, math.nan, "", -1, True,
+                          "no f-fold bounds a locally stable piece (no back-bend: w below threshold)")
+    return Detachment(sigma, w, pore, True, *best, True, "lowest f-fold bounding a force-stable piece")
+
+
+def _fold_newton(sigma, w, pore, u, f, tol=1e-10, maxit=12, d=1e-4):
+    """Newton on (G, ∂_u G) = 0 in (u, f) with k = k*(u; w) (an f-fold of a regular branch)."""
+    for it in range(maxit):
+        U = np.array([u, u + d, u - d, u, u + d])
+        Fv = np.array([f, f, f, f + d, f + d])
+        g = shoot_batch(U, contact_curvature(U, w), Fv, sigma, pore).psi_rim
+        if not np.all(np.isfinite(g)):
+            return u, f, False
+        Gu = (g[1] - g[2]) / (2 * d)
+        Guu = (g[1] - 2 * g[0] + g[2]) / d**2
+        Gf = (g[3] - g[0]) / d
+        Guf = ((g[4] - g[3]) - (g[1] - g[0])) / d**2
+        J = np.array([[Gu, Gf], [Guu, Guf]])
+        r = np.array([g[0], Gu])
+        try:
+            step = np.linalg.solve(J, -r)
+        except np.linalg.LinAlgError:
+            return u, f, False
+        step = np.clip(step, -0.2, 0.2 * max(1.0, abs(f)))
+        u, f = u + step[0], f + step[1]
+        if abs(step[0]) < 1e-9 and abs(step[1]) < 1e-9 * max(1.0, abs(f)):
+            return u, f, True
+    return u, f, False
+
+
+def fold_continuation(sigma, pore, w_values, u0, f0):
+    """Follow one f̃-fold from (u0, f0) (a fold at w_values[0]) through w_values; stops at failure.
+
+    Returns a list of dicts (w, f, h0, u, alpha, converged)."""
+    out = []
+    u, f = float(u0), float(f0)
+    prev = None
+    for w in w_values:
+        if prev is not None and len(out) >= 2:  # linear extrapolation in w
+            (w1, u1, f1), (w2, u2, f2) = prev[-2], prev[-1]
+            t = (w - w2) / (w2 - w1)
+            u, f = u2 + t * (u2 - u1), f2 + t * (f2 - f1)
+        u, f, ok = _fold_newton(sigma, w, pore, u, f)
+        if not ok or u > math.log(pore):
+            break
+        b = shoot_batch(np.array([u]), contact_curvature(np.array([u]), w), f, sigma, pore)
+        out.append({"w": float(w), "f": float(f), "h0": float(b.h0[0]), "u": float(u),
+                    "alpha": math.atan(math.exp(u)), "residual": float(abs(b.psi_rim[0])), "converged": True})
+        prev = (prev or []) + [(w, u, f)]
+    return out
+
+
+# ----------------------------------------------------------------------------- threshold
+@dataclass
+class Threshold:
+    sigma: float
+    pore: float
+    w_thr: float
+    f_at_cusp: float
+    h0_at_cusp: float
+    u_at_cusp: float
+    min_slope_residual: float
+    success: bool
+    message: str
+
+    def to_dict(self):
+        return _record_dict(self)
+
+
+def _f_of_u(sigma, w, pore, u, f_guess, tol=1e-12, maxit=40):
+    """f(u), h0(u) on the regular solution set at fixed contact radius, Newton in f (vectorised)."""
+    f = np.asarray(f_guess, float).copy()
+    d = 1e-7
+    k = contact_curvature(u, w)
+    for _ in range(maxit):
+        b = shoot_batch(np.concatenate([u, u]), np.concatenate([k, k]), np.concatenate([f, f + d]), sigma, pore)
+        g = b.psi_rim
+        g0, g1 = g[:u.size], g[u.size:]
+        if np.all(np.abs(g0) < tol):
+            break
+        der = (g1 - g0) / d
+        step = np.where(np.isfinite(der) & (der != 0), -g0 / np.where(der != 0, der, 1.0), 0.0)
+        f = f + np.clip(np.nan_to_num(step), -0.05, 0.05)
+    return f, b.h0[:u.size], np.abs(g0)
+
+
+def _K_on_grid(sigma, w, pore, uu, fg):
+    ff, hh, res = _f_of_u(sigma, w, pore, uu, fg)
+    with np.errstate(all="ignore"):
+        K = np.gradient(ff, uu) / np.gradient(hh, uu)
+    return ff, hh, K
+
+
+def _min_slope(sigma, w, pore, u_grid, f_guess):
+    """min over u of K = df̃/dh̃0 on the origin branch (interior minimum, parabolic refinement)."""
+    f, h, K = _K_on_grid(sigma, w, pore, u_grid, f_guess)
+    i = int(np.nanargmin(K[1:-1])) + 1
+    lo, hi = u_grid[i - 1], u_grid[i + 1]
+    for _ in range(3):
+        uu = np.linspace(lo, hi, 7)
+        ff, hh, KK = _K_on_grid(sigma, w, pore, uu, np.interp(uu, u_grid, f))
+        c2 = np.polyfit(uu - uu.mean(), KK, 2)
+        v = -c2[1] / (2 * c2[0]) + uu.mean() if c2[0] > 0 else uu[int(np.nanargmin(KK))]
+        v = float(np.clip(v, lo, hi))
+        width = 0.3 * (hi - lo)
+        lo, hi = v - width, v + width
+    uu = np.linspace(lo, hi, 7)
+    ff, hh, KK = _K_on_grid(sigma, w, pore, uu, np.interp(uu, u_grid, f))
+    c2 = np.polyfit(uu - uu.mean(), KK, 2)
+    mn = float(np.polyval(c2, 0.5 * (lo + hi) - uu.mean()))
+    return mn, 0.5 * (lo + hi), float(np.interp(0.5 * (lo + hi), uu, ff)), f
+
+
+def threshold_adhesion(sigma, pore, w_bracket=None, u_range=(-8.0, None), n_u=60):
+    """w̃_thr(σ̃, R̃_pore): root in w̃ of min_u df̃/du on the origin branch (vertical tangent)."""
+    sigma = check_nonnegative("sigma", sigma)
+    pore = check_positive("pore", pore)
+    if not pore > 1.0:
+        raise InputError(f"pore: expected R_pore/R_tip > 1, got {pore!r}")
+    u_hi = u_range[1] if u_range[1] is not None else math.log(pore) - 0.05
+    u_grid = np.linspace(u_range[0], u_hi, n_u)
+    # start: the origin branch at w = 0 traced once, f(u) interpolated
+    bs = trace_branches(sigma, 0.0, pore, f_min=-1.0, f_max=8.0 + 2 * sigma * pore, refine_folds=False)
+    br = _origin_branch(bs)
+    if br is None:
+        return Threshold(sigma, pore, math.nan, math.nan, math.nan, math.nan, math.nan, False,
+                         "origin branch at w=0 not traced")
+    order = np.argsort(br.u)
+    state = {"f": np.interp(u_grid, br.u[order], br.f[order])}
+
+    def m(w):
+        mn, uc, fc, f = _min_slope(sigma, w, pore, u_grid, state["f"])
+        if np.all(np.isfinite(f)):
+            state["f"] = f
+        state["last"] = (uc, fc)
+        return mn
+
+    if w_bracket is None:
+        # march in w from 0 in small steps (f(u) continued), until the minimum of K turns negative
+        wa, wb = 0.0, 0.1
+        ma = m(wa)
+        mb = m(wb)
+        n = 0
+        while mb > 0 and n < 60:
+            wa, ma = wb, mb
+            wb += 0.1 * (1.0 + wb)
+            mb = m(wb)
+            n += 1
+        if mb > 0:
+            return Threshold(sigma, pore, math.nan, math.nan, math.nan, math.nan, math.nan, False,
+                             f"no vertical tangent found up to w={wb:g}")
+    else:
+        wa, wb = w_bracket
+        state_f = state["f"]
+        m(wa)
+    try:
+        wt = optimize.brentq(m, wa, wb, xtol=1e-6)
+    except ValueError as exc:
+        return Threshold(sigma, pore, math.nan, math.nan, math.nan, math.nan, math.nan, False, str(exc))
+    res = m(wt)
+    uc, fc = state["last"]
+    b = shoot_batch(np.array([uc]), contact_curvature(np.array([uc]), wt), fc, sigma, pore)
+    return Threshold(sigma, pore, float(wt), float(fc), float(b.h0[0]), float(uc), float(res), True,
+                     "w_thr: smallest w with df/dh0 = 0 on the origin branch (min_u df/du = 0)")
+
+
+def w_zero(sigma, pore, fold_curve):
+    """w̃_0 from an f̃_det(w̃) fold curve (list of dicts): linear interpolation of f̃_det = 0."""
+    ws = np.array([p["w"] for p in fold_curve])
+    fs = np.array([p["f"] for p in fold_curve])
+    o = np.argsort(ws)
+    ws, fs = ws[o], fs[o]
+    for i in range(ws.size - 1):
+        if fs[i] * fs[i + 1] <= 0 and fs[i] != fs[i + 1]:
+            return float(ws[i] + fs[i] / (fs[i] - fs[i + 1]) * (ws[i + 1] - ws[i]))
+    return math.nan
+
+
+# ----------------------------------------------------------------------------- instrument
+@dataclass
+class InstrumentJump:
+    direction: str  # "snap_on" (approach, Z increasing) or "snap_off" (retraction, Z decreasing)
+    Z: float  # base position where the jump happens, Z = h0 + f/k_c
+    h0_from: float
+    f_from: float
+    h0_to: float
+    f_to: float
+
+    def to_dict(self):
+        return _record_dict(self)
+
+
+def instrument_jumps(h0, f, k_c, stable=None):
+    """Jumps of a cantilever-driven tip along one branch given as arrays (h̃0, f̃) in branch order.
+
+    Base position Z = h̃0 + f̃/k̃_c.  Along the branch, the extrema of Z (where df̃/dh̃0 = −k̃_c) are the
+    jump points: at a local maximum of Z the approaching tip (Z increasing) jumps forward to the
+    next branch point with the same Z beyond it (snap-on), at a local minimum the retracting tip
+    jumps back (snap-off).  Extrema are refined by parabolic interpolation of Z; the landing
+    point by linear interpolation.  ``stable`` (optional mask) restricts the landing to stable
+    points.
+    """
+    k_c = check_positive("k_c", k_c)
+    h0 = np.asarray(h0, float)
+    f = np.asarray(f, float)
+    Z = h0 + f / k_c
+    dZ = np.diff(Z)
+    out = []
+    for i in range(1, dZ.size):
+        if dZ[i - 1] * dZ[i] < 0:
+            # parabola through points i-1, i, i+1 (parameter: index)
+            z0, z1, z2 = Z[i - 1], Z[i], Z[i + 1]
+            den = z0 - 2 * z1 + z2
+            t = 0.5 * (z0 - z2) / den if den != 0 else 0.0
+            t = float(np.clip(t, -1, 1))
+            Zc = z1 - 0.25 * (z0 - z2) * t
+            j = i + t
+            hf = float(np.interp(j, np.arange(h0.size), h0))
+            ffrom = float(np.interp(j, np.arange(f.size), f))
+            is_max = dZ[i - 1] > 0
+            # landing: the other crossing of Z = Zc, forward along the branch for a maximum
+            rng = range(i + 1, Z.size - 1) if is_max else range(i - 2, -1, -1)
+            land = None
+            for m in rng:
+                a, b = Z[m] - Zc, Z[m + 1] - Zc
+                if a * b <= 0 and a != b:
+                    s = a / (a - b)
+                    if stable is not None and not (stable[m] or stable[m + 1]):
+                        continue
+                    land = (h0[m] + s * (h0[m + 1] - h0[m]), f[m] + s * (f[m + 1] - f[m]))
+                    break
+            if land is None:
+                land = (math.nan, math.nan)
+            out.append(InstrumentJump("snap_on" if is_max else "snap_off", float(Zc), hf, ffrom,
+                                      float(land[0]), float(land[1])))
+    return out

@@ -1,0 +1,184 @@
+"""Batched single shooting: many contact-point starts integrated at once with numpy.
+
+Scope: for arrays of lanes (u = ln c, k = ψ̇ at the contact point, f̃) and one
+(σ̃, R̃_pore), integrate the Hamilton equations of :mod:`nanodrum.shape` from the
+contact point c = e^u (ψ = α = arctan c, curvature k, H̃ = 0) outward until the
+first crossing ρ = R̃_pore, with one fixed-step classical Runge–Kutta scheme
+advancing every lane together.  k is a free input: the regular solutions use
+k = cos³α − √w̃ (the contact-curvature condition, :func:`contact_curvature`);
+the constrained family and the cusp branch of :mod:`nanodrum.constrained` use
+other values.
+
+Independent variable t with ds/dt = J(ρ) = 1 / (1/(βρ) + 1/ℓ): logarithmic in ρ
+near a tiny contact radius (steps of β·dt in ln ρ) and uniform in arclength
+(steps ℓ·dt) elsewhere, ℓ = ½ min(1, λ).  The crossing is refined by Newton on
+the length of one last RK4 step.  Accuracy is set by ``dt``; measured against
+scipy's DOP853 at rtol 1e-11 (tests/adhesion/test_batchshoot.py): |Δψ_rim| and
+|Δh̃0| ~ 1e-9 at dt = 0.05 (error ∝ dt⁴).
+
+Returned per lane: reached (crossed the rim within an arclength 3 R̃_pore + 3 and with
+|ψ| < 3π/2 all along), ψ_rim, h̃0 = c²/2 − z_contact
+(z_rim = 0), the excess free energy, max |ψ| (overhang if > π/2), the largest
+penetration of the tip surface (admissibility), |H̃| at the rim and, on request,
+the sampled profiles.  Non-reaching lanes carry ``reached = False`` and NaNs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+__all__ = ["BatchShot", "shoot_batch", "contact_curvature", "DEFAULT_DT"]
+
+DEFAULT_DT = 0.05
+
+
+def contact_curvature(u, w):
+    """k = cos³α − √w̃ with α = arctan(e^u)."""
+    c = np.exp(u)
+    return (1.0 + c * c) ** -1.5 - math.sqrt(w)
+
+
+@dataclass
+class BatchShot:
+    u: np.ndarray
+    k: np.ndarray
+    f: np.ndarray
+    reached: np.ndarray
+    psi_rim: np.ndarray
+    h0: np.ndarray
+    energy_free: np.ndarray
+    max_abs_psi: np.ndarray
+    tip_penetration: np.ndarray  # max over the free profile of z − z_tip (≤ 0 admissible)
+    hamiltonian_residual: np.ndarray
+    n_steps: int
+    profiles: list = field(default=None, repr=False)  # per lane (rho, z, psi) arrays, z relative to the rim
+
+
+def _rhs(y, F, sigma, beta, ell):
+    psi, rho, _z, pp, pr, _e = y
+    s, c = np.sin(psi), np.cos(psi)
+    ir = 1.0 / rho
+    a = pp * ir
+    J = 1.0 / (ir / beta + 1.0 / ell)
+    sh = np.sin(0.5 * psi)
+    return np.array([
+        J * (0.5 * a - s * ir),
+        J * c,
+        J * s,
+        J * ((a - F) * c + pr * s),
+        J * (a * (0.25 * a - s * ir) + 2.0 * sigma),
+        J * (0.25 * pp * a + 4.0 * sigma * rho * sh * sh),
+    ])
+
+
+def _rk4(y, h, F, sigma, beta, ell):
+    k1 = _rhs(y, F, sigma, beta, ell)
+    k2 = _rhs(y + 0.5 * h * k1, F, sigma, beta, ell)
+    k3 = _rhs(y + 0.5 * h * k2, F, sigma, beta, ell)
+    k4 = _rhs(y + h * k3, F, sigma, beta, ell)
+    return y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def start_state(u, k, f, sigma):
+    """State (6, L) at the contact point from (ln c, ψ̇(0), f̃) with H̃ = 0."""
+    c = np.exp(u)
+    alpha = np.arctan(c)
+    sa, ca = np.sin(alpha), np.cos(alpha)
+    ppsi = 2.0 * (c * k + sa)
+    # H = pψ²/(4ρ) − pψ sinψ/ρ − 2σρ + pρ cosψ + F sinψ = 0, written without cancellation
+    rest = c * k * k - sa * sa / c - 2.0 * sigma * c + f * sa
+    prho = -rest / ca
+    z = np.zeros_like(c)
+    return np.array([alpha, c, z, ppsi, prho, z])
+
+
+def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profiles=False):
+    """Integrate every lane (u, k, f broadcast to a common shape, flattened) to the rim."""
+    u, k, f = np.broadcast_arrays(np.asarray(u, float), np.asarray(k, float), np.asarray(f, float))
+    u, k, f = u.ravel().copy(), k.ravel().copy(), f.ravel().copy()
+    L = u.size
+    ell = 0.5 * min(1.0, 1.0 / math.sqrt(sigma)) if sigma > 0 else 0.5
+    c = np.exp(u)
+    # per-lane limit: the logarithmic part plus an arclength of s_max = 3 R_pore + 3
+    t_lane = np.log(pore / np.minimum(c, pore)) / beta + (3.0 * pore + 3.0) / ell
+    if t_max is not None:
+        t_lane = np.minimum(t_lane, t_max)
+    n_lane = np.ceil(t_lane / dt).astype(int)
+    n_max = int(n_lane.max(initial=0))
+    y = start_state(u, k, f, sigma)
+    out_prev = np.full((6, L), np.nan)
+    reached = np.zeros(L, bool)
+    maxpsi = np.abs(y[0]).copy()
+    pen = np.full(L, -np.inf)
+    act = np.arange(L)
+    ya, Fa, ca2, na = y.copy(), f.copy(), c * c, n_lane.copy()
+    hist = [] if profiles else None
+    if profiles:
+        hist.append((act.copy(), ya[1].copy(), ya[2].copy(), ya[0].copy()))
+    step = 0
+    with np.errstate(all="ignore"):
+        while act.size and step < n_max:
+            yn = _rk4(ya, dt, Fa, sigma, beta, ell)
+            step += 1
+            maxpsi[act] = np.maximum(maxpsi[act], np.abs(yn[0]))
+            if step > 2:
+                pen[act] = np.maximum(pen[act], yn[2] - 0.5 * (yn[1] ** 2 - ca2))
+            crossed = yn[1] >= pore
+            bad = (~np.isfinite(yn).all(axis=0) | (yn[1] < 1e-3 * np.sqrt(ca2)) | (np.abs(yn[3]) > 1e8)
+                   | (np.abs(yn[0]) > 1.5 * math.pi) | (step >= na))
+            done = crossed | bad
+            if profiles:
+                hist.append((act.copy(), yn[1].copy(), yn[2].copy(), yn[0].copy()))
+            if done.any():
+                idx = act[crossed & ~bad]
+                out_prev[:, idx] = ya[:, crossed & ~bad]
+                reached[idx] = True
+                keep = ~done
+                act, ya, Fa, ca2, na = act[keep], yn[:, keep], Fa[keep], ca2[keep], na[keep]
+            else:
+                ya = yn
+    # refine the crossing: Newton on the length h of one RK4 step from the last state before it
+    idx = np.flatnonzero(reached)
+    yr = np.full((6, L), np.nan)
+    H = np.full(L, np.nan)
+    if idx.size:
+        y0 = out_prev[:, idx]
+        F0 = f[idx]
+        ir0 = 1.0 / y0[1]
+        J0 = 1.0 / (ir0 / beta + 1.0 / ell)
+        with np.errstate(all="ignore"):
+            h = np.clip((pore - y0[1]) / (J0 * np.maximum(np.cos(y0[0]), 1e-3)), 0.0, dt)
+            for _ in range(8):
+                y1 = _rk4(y0, h, F0, sigma, beta, ell)
+                d = _rhs(y1, F0, sigma, beta, ell)[1]
+                h = np.clip(h - (y1[1] - pore) / np.where(np.abs(d) > 1e-12, d, 1e-12), 0.0, 1.5 * dt)
+            y1 = _rk4(y0, h, F0, sigma, beta, ell)
+        good = np.abs(y1[1] - pore) < 1e-9 * pore
+        yr[:, idx] = y1
+        reached[idx[~good]] = False
+        from .shape import hamiltonian
+        H[idx] = np.abs(hamiltonian(y1, F0, sigma))
+    ok = reached
+    psi_rim = np.where(ok, yr[0], np.nan)
+    zc = np.where(ok, -yr[2], np.nan)  # contact z relative to the rim
+    h0 = 0.5 * c * c - zc
+    E = np.where(ok, yr[5], np.nan)
+    prof = None
+    if profiles:
+        prof = []
+        rows = {i: ([], [], []) for i in range(L)}
+        for a_, r_, z_, p_ in hist:
+            for j, lane in enumerate(a_):
+                rr = rows[lane]
+                rr[0].append(r_[j]); rr[1].append(z_[j]); rr[2].append(p_[j])
+        for i in range(L):
+            r_, z_, p_ = (np.array(v) for v in rows[i])
+            if ok[i]:
+                # replace the overshooting last sample by the refined rim state
+                r_[-1], z_[-1], p_[-1] = yr[1, i], yr[2, i], yr[0, i]
+                z_ = z_ - yr[2, i]
+            prof.append((r_, z_, p_))
+    return BatchShot(u, k, f, ok, psi_rim, np.where(ok, h0, np.nan), E, maxpsi, pen, H, step, prof)

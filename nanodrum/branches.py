@@ -1,0 +1,578 @@
+"""Branch tracing: every stationary solution for one (σ̃, w̃, R̃_pore) by continuation.
+
+Scope: the solution set {(u, f̃): ψ_rim(u, f̃) = 0} of the rim condition, with
+u = ln c = ln tan α and the contact curvature k = cos³α − √w̃ (regular
+solutions), traced by batched pseudo-arclength continuation in the scaled plane
+X = (u, f̃/F_SCALE) with :func:`nanodrum.batchshoot.shoot_batch` as the
+residual.  The same tracer follows the zero set of ψ_rim in the (u, k) plane at
+fixed f̃ (the constrained family of :mod:`nanodrum.constrained`).
+
+Algorithm
+* Seeds: one vectorised scan of ψ_rim on an (α, f̃) grid (uniform in α plus a
+  logarithmic tail in c) finds a sign change on every component of the solution
+  set that crosses the grid — also the overhang branches that do not connect to
+  the origin; each seed is refined by Newton along the gradient.
+* Continuation: from the current point x0 with unit tangent t0, K candidates
+  x0 + j h t0 (j = 1..K) are corrected *together* (one batched integration per
+  Newton iteration) by Newton along the normal n0; the longest run of
+  converged, evenly spaced candidates is accepted, the tangent is taken from a
+  quadratic through the last three points, and h is adapted.  Tracing stops at
+  the domain ends (u → u_min: c → 0, the origin; u → ln R̃_pore: contact at the
+  pore edge; f̃ outside [f_min, f_max]), when the profiles stop reaching the rim
+  (step underflow), when the branch closes on itself, or at ``max_points``.
+  Seeds lying on an already traced branch are skipped.
+* Folds: sign changes of df̃/ds and dh̃0/ds along the branch are refined to an
+  extremum of f̃ (spinodal) or h̃0 by two rounds of parabolic fits through
+  points corrected onto the branch (precision of the value ~ solver precision).
+
+Every point carries ψ_rim (its residual), h̃0, Ẽ^h, Ẽ^F, the overhang flag
+(max |ψ| > π/2), admissibility (no penetration of the tip; self-intersection is
+checked in :mod:`nanodrum.stability`) and the partial derivatives of ψ_rim and
+h̃0 with respect to (u, k, f̃) from which :mod:`nanodrum.stability` classifies.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+import time
+
+import numpy as np
+
+from .batchshoot import shoot_batch, contact_curvature, DEFAULT_DT
+from .errors import InputError, check_finite, check_nonnegative, check_positive
+from .shape import bound_energy
+
+__all__ = ["BranchPoint", "Branch", "BranchSet", "Fold", "trace_branches", "Plane", "F_SCALE", "probe"]
+
+F_SCALE = 5.0
+_DELTA = 1e-6  # finite-difference step in the scaled plane and in k
+
+
+def _check(sigma, w, pore):
+    sigma = check_nonnegative("sigma", sigma)
+    w = check_nonnegative("w", w)
+    pore = check_positive("pore", pore)
+    if not pore > 1.0:
+        raise InputError(f"pore: expected R_pore/R_tip > 1, got {pore!r}")
+    return sigma, w, pore
+
+
+class Plane:
+    """Maps scaled plane coordinates X (2, n) to shooting lanes (u, k, f̃).
+
+    kind "uf": X = (u, f̃/F_SCALE), k from the contact-curvature condition (regular solutions).
+    kind "uk": X = (u, k) at fixed f̃ = ``f`` (constrained family, no curvature condition).
+    """
+
+    def __init__(self, sigma, w, pore, kind="uf", f=None, dt=DEFAULT_DT):
+        self.sigma, self.w, self.pore, self.kind, self.f, self.dt = sigma, w, pore, kind, f, dt
+        self.nfev = 0  # number of lanes integrated
+
+    def lanes(self, X):
+        if self.kind == "uf":
+            return X[0], contact_curvature(X[0], self.w), X[1] * F_SCALE
+        return X[0], X[1], np.full(X.shape[1], float(self.f))
+
+    def G(self, X):
+        u, k, f = self.lanes(X)
+        self.nfev += u.size
+        b = shoot_batch(u, k, f, self.sigma, self.pore, dt=self.dt)
+        return b.psi_rim, b
+
+
+def probe(sigma, w, pore, u, k, f, dt=DEFAULT_DT, delta=_DELTA):
+    """ψ_rim, h̃0 and their partials w.r.t. (u, k, f̃) at lanes (u, k, f) by forward differences.
+
+    Returns a dict of arrays (G, h0, E_free, G_u, G_k, G_f, h_u, h_k, h_f, max_abs_psi,
+    tip_penetration, hamiltonian_residual, reached).
+    """
+    u, k, f = (np.asarray(a, float).ravel() for a in np.broadcast_arrays(u, k, f))
+    n = u.size
+    U = np.concatenate([u, u + delta, u, u])
+    K = np.concatenate([k, k, k + delta, k])
+    Fv = np.concatenate([f, f, f, f + delta])
+    b = shoot_batch(U, K, Fv, sigma, pore, dt=dt)
+    G = b.psi_rim.reshape(4, n)
+    H = b.h0.reshape(4, n)
+    out = {"G": G[0], "h0": H[0], "E_free": b.energy_free[:n], "max_abs_psi": b.max_abs_psi[:n],
+           "tip_penetration": b.tip_penetration[:n], "hamiltonian_residual": b.hamiltonian_residual[:n],
+           "reached": b.reached.reshape(4, n).all(axis=0)}
+    for j, name in ((1, "u"), (2, "k"), (3, "f")):
+        out["G_" + name] = (G[j] - G[0]) / delta
+        out["h_" + name] = (H[j] - H[0]) / delta
+    return out
+
+
+@dataclass
+class Fold:
+    """A fold of a branch: extremum of f̃ (spinodal, kind "f") or of h̃0 (kind "h0")."""
+
+    kind: str
+    index: float  # position along the branch (fractional point index)
+    u: float
+    alpha: float
+    f: float
+    h0: float
+    energy: float  # Ẽ^h
+    residual: float  # |ψ_rim| at the refined point
+    converged: bool
+
+    def to_dict(self):
+        return {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in self.__dict__.items()}
+
+
+@dataclass
+class Branch:
+    """One traced component of the solution set, points ordered along the curve."""
+
+    u: np.ndarray
+    f: np.ndarray
+    k: np.ndarray
+    h0: np.ndarray
+    energy: np.ndarray  # Ẽ^h (units πκ, relative to the flat membrane)
+    psi_rim: np.ndarray  # residual of the rim condition
+    max_abs_psi: np.ndarray
+    tip_penetration: np.ndarray
+    hamiltonian_residual: np.ndarray
+    ends: tuple  # reason the tracing stopped at the first and at the last point
+    success: bool
+    message: str
+    folds: list = field(default_factory=list)
+    labels: dict = field(default_factory=dict)  # filled by nanodrum.stability.classify
+
+    @property
+    def alpha(self):
+        return np.arctan(np.exp(self.u))
+
+    @property
+    def energy_force(self):
+        return self.energy - self.f * self.h0
+
+    @property
+    def overhang(self):
+        return self.max_abs_psi > 0.5 * math.pi
+
+    @property
+    def connects_to_origin(self):
+        return "origin" in self.ends
+
+    def to_dict(self, points=True):
+        d = {"n_points": int(self.u.size), "ends": list(self.ends), "success": self.success,
+             "message": self.message, "connects_to_origin": self.connects_to_origin,
+             "folds": [fo.to_dict() for fo in self.folds],
+             "max_residual": float(np.nanmax(np.abs(self.psi_rim))) if self.u.size else math.nan}
+        if points:
+            pts = []
+            for i in range(self.u.size):
+                p = {"f": float(self.f[i]), "h0": float(self.h0[i]), "alpha": float(self.alpha[i]),
+                     "contact_radius": float(math.exp(self.u[i])), "energy": float(self.energy[i]),
+                     "energy_force_ensemble": float(self.energy_force[i]), "psi_rim": float(self.psi_rim[i]),
+                     "overhang": bool(self.overhang[i])}
+                for key, arr in self.labels.items():
+                    v = arr[i]
+                    p[key] = None if v is None else (bool(v) if isinstance(v, (bool, np.bool_)) else float(v))
+                pts.append(p)
+            d["points"] = pts
+        return d
+
+
+@dataclass
+class BranchSet:
+    sigma: float
+    w: float
+    pore: float
+    branches: list
+    success: bool
+    status: int
+    message: str
+    n_lanes: int
+    seconds: float
+    domain: dict
+
+    def to_dict(self, points=True):
+        return {"sigma": self.sigma, "w": self.w, "pore": self.pore, "success": self.success,
+                "status": self.status, "message": self.message, "n_lanes_integrated": self.n_lanes,
+                "seconds": self.seconds, "domain": self.domain,
+                "branches": [b.to_dict(points) for b in self.branches]}
+
+
+# ----------------------------------------------------------------------------- tracer
+def _perp(t):
+    return np.array([-t[1], t[0]])
+
+
+def _newton_normal(plane, P, n, tol, maxit=8, lam0=None):
+    """Correct points P (2, m) onto G = 0 along the (common or per-point) normal n."""
+    m = P.shape[1]
+    nn = n.reshape(2, 1) if n.ndim == 1 else n
+    lam = np.zeros(m) if lam0 is None else lam0.copy()
+    conv = np.zeros(m, bool)
+    Gv = np.full(m, np.nan)
+    gprev = np.full(m, np.inf)
+    for _ in range(maxit):
+        act = np.flatnonzero(~conv & np.isfinite(lam))
+        if act.size == 0:
+            break
+        Q = P[:, act] + lam[act] * nn[:, act] if nn.shape[1] == m else P[:, act] + lam[act] * nn
+        Q2 = Q + _DELTA * (nn[:, act] if nn.shape[1] == m else nn)
+        g, b = plane.G(np.concatenate([Q, Q2], axis=1))
+        g0, g1 = g[:act.size], g[act.size:]
+        Gv[act] = g0
+        d = (g1 - g0) / _DELTA
+        ok = np.isfinite(g0) & np.isfinite(d) & (np.abs(d) > 0) & (np.abs(g0) < 0.9 * gprev[act])
+        gprev[act] = np.abs(g0)
+        conv[act[ok & (np.abs(g0) < tol)]] = True
+        step = np.where(ok, -g0 / np.where(ok, d, 1.0), np.nan)
+        step = np.clip(step, -0.5, 0.5)
+        upd = ok & ~(np.abs(g0) < tol)
+        lam[act[upd]] += step[upd]
+        # quadratic convergence: a Newton step from |G| < sqrt(tol)/10 lands below tol
+        conv[act[upd & (np.abs(g0) < 0.1 * math.sqrt(tol))]] = True
+        lam[act[~ok]] = np.nan
+    return lam, conv
+
+
+def _in_domain(X, dom):
+    u, fs = X
+    return (u >= dom["u_min"]) & (u <= dom["u_max"]) & (fs * F_SCALE >= dom["f_min"]) & (fs * F_SCALE <= dom["f_max"])
+
+
+def _end_reason(X, dom):
+    u, fs = X
+    if u < dom["u_min"]:
+        return "origin"
+    if u > dom["u_max"]:
+        return "pore_edge"
+    if fs * F_SCALE < dom["f_min"]:
+        return "f_min"
+    if fs * F_SCALE > dom["f_max"]:
+        return "f_max"
+    return "domain"
+
+
+def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_domain=_in_domain,
+               end_reason=_end_reason):
+    pts = [x0]
+    h = h0
+    t = t0 / np.linalg.norm(t0)
+    reason = "max_points"
+    h_min, h_max = 1e-4, 0.3
+    while len(pts) < max_points:
+        x = pts[-1]
+        j = np.arange(1, K + 1)
+        P = x[:, None] + h * j[None, :] * t[:, None]
+        if len(pts) >= 3:  # quadratic predictor through the last three points (chord parameter)
+            a, b = pts[-3], pts[-2]
+            d2 = np.linalg.norm(x - b)
+            d1 = np.linalg.norm(b - a) + d2
+            sj = h * j
+            la = sj * (sj + d2) / (d1 * (d1 - d2))
+            lb = -sj * (sj + d1) / (d2 * (d1 - d2))
+            lc = (sj + d1) * (sj + d2) / (d1 * d2)
+            Pq = a[:, None] * la + b[:, None] * lb + x[:, None] * lc
+            ok = np.linalg.norm(Pq - P, axis=0) < 0.5 * sj
+            P[:, ok] = Pq[:, ok]
+        n = _perp(t)
+        lam, conv = _newton_normal(plane, P, n, tol, maxit=6)
+        Q = P + lam * n[:, None]
+        m = 0
+        prev = x
+        prev_dir = t
+        for i in range(K):
+            if not conv[i] or abs(lam[i]) > 0.3 * h * (i + 1):
+                break
+            d = Q[:, i] - prev
+            dist = np.linalg.norm(d)
+            if not (0.25 * h < dist < 2.0 * h):
+                break
+            if np.dot(d / dist, prev_dir) < math.cos(math.radians(25)):
+                break
+            prev_dir = d / dist
+            prev = Q[:, i]
+            m += 1
+        if m == 0:
+            h /= 4.0
+            if h < h_min:
+                reason = "no_rim_solution"  # profiles stop reaching the rim or the Newton fails
+                break
+            continue
+        acc = Q[:, :m]
+        stop = False
+        for i in range(m):
+            if not in_domain(acc[:, i], dom):
+                reason = end_reason(acc[:, i], dom)
+                stop = True
+                break
+            pts.append(acc[:, i])
+            if (stop_near is not None and len(pts) > 8 and np.linalg.norm(acc[:, i] - stop_near) < 0.6 * h
+                    and np.dot(acc[:, i] - pts[-2], t0) > 0.9 * np.linalg.norm(acc[:, i] - pts[-2])):
+                reason = "closed_loop"
+                stop = True
+                break
+        if stop:
+            break
+        # tangent at the last point from a quadratic through the last three points
+        if len(pts) >= 3:
+            a, b, c = pts[-3], pts[-2], pts[-1]
+            d1, d2 = np.linalg.norm(b - a), np.linalg.norm(c - b)
+            tt = (c - b) / d2 * (1 + d2 / (d1 + d2)) - (b - a) / d1 * (d2 / (d1 + d2))
+            # derivative of the Lagrange quadratic at c (non-uniform spacing)
+            tt = ((c - b) / d2) + ((c - b) / d2 - (b - a) / d1) * d2 / (d1 + d2)
+            t = tt / np.linalg.norm(tt)
+        else:
+            t = (pts[-1] - pts[-2]) / np.linalg.norm(pts[-1] - pts[-2])
+        if m == K:
+            h = min(h * 1.6, h_max)
+        elif m < K // 3:
+            h = max(h * 0.6, h_min)
+    return np.array(pts).T, reason
+
+
+def _gradient_tangent(plane, x):
+    g, _ = plane.G(np.array([[x[0], x[0] + _DELTA, x[0]], [x[1], x[1], x[1] + _DELTA]]))
+    grad = np.array([(g[1] - g[0]) / _DELTA, (g[2] - g[0]) / _DELTA])
+    if not np.all(np.isfinite(grad)) or not np.any(grad):
+        return None, g[0]
+    return _perp(grad) / np.linalg.norm(grad), g[0]
+
+
+def trace_curve(plane, seed, dom, tol=1e-10, K=12, h0=0.02, max_points=600, in_domain=_in_domain,
+                end_reason=_end_reason):
+    """Trace the component of the zero set through ``seed`` (already on it) in both directions."""
+    t, _ = _gradient_tangent(plane, seed)
+    if t is None:
+        return None, ("no_gradient", "no_gradient")
+    fw, r1 = _trace_dir(plane, seed, t, dom, h0, tol, K, max_points, stop_near=seed, in_domain=in_domain,
+                        end_reason=end_reason)
+    if r1 == "closed_loop":
+        return fw, ("closed_loop", "closed_loop")
+    bw, r2 = _trace_dir(plane, seed, -t, dom, h0, tol, K, max_points, in_domain=in_domain, end_reason=end_reason)
+    X = np.concatenate([bw[:, ::-1], fw[:, 1:]], axis=1)
+    return X, (r2, r1)
+
+
+def _refine_seeds(plane, S, tol):
+    """Newton along the local gradient direction for seed points S (2, m)."""
+    g, _ = plane.G(np.concatenate([S, S + np.array([[_DELTA], [0]]), S + np.array([[0], [_DELTA]])], axis=1))
+    m = S.shape[1]
+    grad = np.array([(g[m:2 * m] - g[:m]) / _DELTA, (g[2 * m:] - g[:m]) / _DELTA])
+    nrm = np.linalg.norm(grad, axis=0)
+    ok = np.isfinite(nrm) & (nrm > 0)
+    n = np.where(ok, grad / np.where(ok, nrm, 1.0), 0.0)
+    lam, conv = _newton_normal(plane, S, n, tol)
+    X = S + np.where(np.isfinite(lam), lam, 0.0) * n
+    return X[:, conv & ok]
+
+
+def seed_grid(pore, dom, n_alpha=90, n_tail=12, n_f=70):
+    amax = math.atan(pore)
+    a = np.linspace(0.03, 0.999, n_alpha) * amax
+    u = np.log(np.tan(a))
+    tail = np.linspace(max(dom["u_min"] + 0.5, -25.0), u[0], n_tail + 1)[:-1]
+    u = np.concatenate([tail, u])
+    u = u[(u > dom["u_min"]) & (u < dom["u_max"])]
+    f = np.linspace(dom["f_min"], dom["f_max"], n_f)
+    return u, f
+
+
+def find_seeds(plane, dom, tol=1e-10, grid=None):
+    """Seeds on every component crossing the grid: sign changes of ψ_rim between grid neighbours."""
+    u, f = grid if grid is not None else seed_grid(plane.pore, dom)
+    U, Fg = np.meshgrid(u, f, indexing="ij")
+    g, _ = plane.G(np.array([U.ravel(), Fg.ravel() / F_SCALE]))
+    G = g.reshape(U.shape)
+    seeds = []
+    for axis in (0, 1):
+        a = G[:-1, :] if axis == 0 else G[:, :-1]
+        b = G[1:, :] if axis == 0 else G[:, 1:]
+        ok = np.isfinite(a) & np.isfinite(b) & (a * b < 0) & (np.abs(a - b) < 2.0)
+        i, j = np.nonzero(ok)
+        wgt = a[i, j] / (a[i, j] - b[i, j])
+        if axis == 0:
+            us = u[i] + wgt * (u[i + 1] - u[i])
+            fs = f[j]
+        else:
+            us = u[i]
+            fs = f[j] + wgt * (f[j + 1] - f[j])
+        seeds.append(np.array([us, fs / F_SCALE]))
+    S = np.concatenate(seeds, axis=1) if seeds else np.zeros((2, 0))
+    if S.shape[1] == 0:
+        return S, (u, f, G)
+    return _refine_seeds(plane, S, tol), (u, f, G)
+
+
+def _covered(X, curve, radius):
+    if curve is None or curve.shape[1] == 0:
+        return np.zeros(X.shape[1], bool)
+    d = np.min(np.linalg.norm(X[:, :, None] - curve[:, None, :], axis=0), axis=1)
+    # also the segments between points
+    return d < radius
+
+
+def _densify(curve):
+    if curve.shape[1] < 2:
+        return curve
+    mids = [curve[:, :-1] + (curve[:, 1:] - curve[:, :-1]) * s for s in np.linspace(0.1, 0.9, 9)]
+    return np.concatenate([curve] + mids, axis=1)
+
+
+# ----------------------------------------------------------------------------- folds
+def _curve_points(plane, base, tvec, taus, tol, lam0=None):
+    """Points on the curve at tangent-line coordinates τ from base (2, m) along tvec (2, m)."""
+    n = np.array([-tvec[1], tvec[0]])
+    P = base + taus * tvec
+    lam, conv = _newton_normal(plane, P, n, tol, lam0=lam0)
+    return P + np.where(np.isfinite(lam), lam, 0.0) * n, conv, lam
+
+
+def _quantity(plane, X, kind):
+    u, k, f = plane.lanes(X)
+    b = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt)
+    plane.nfev += u.size
+    if kind == "f":
+        return f, b
+    return b.h0, b
+
+
+def refine_extrema(plane, X, idx, kinds, tol=1e-11, rounds=5, n_pts=5):
+    """Refine extrema of f̃ or h̃0 along the curve X near segments idx (between points i, i+1)."""
+    if len(idx) == 0:
+        return []
+    idx = np.asarray(idx)
+    m = idx.size
+    a = X[:, idx]
+    b = X[:, idx + 1]
+    L = np.linalg.norm(b - a, axis=0)
+    tvec = (b - a) / L
+    lo, hi = -0.5 * L, 1.5 * L
+    best = np.full((2, m), np.nan)
+    bestq = np.full(m, np.nan)
+    conv_all = np.zeros(m, bool)
+    for r in range(rounds):
+        taus = lo[None, :] + (hi - lo)[None, :] * np.linspace(0, 1, n_pts)[:, None]  # (n_pts, m)
+        base = np.tile(a, n_pts)
+        tv = np.tile(tvec, n_pts)
+        tt = taus.reshape(-1)
+        P, conv, _ = _curve_points(plane, base, tv, tt, tol)
+        qs = np.empty(P.shape[1])
+        for kind in set(kinds):
+            sel = np.array([kinds[i % m] == kind for i in range(P.shape[1])])
+            q, _ = _quantity(plane, P[:, sel], kind)
+            qs[sel] = q
+        qs = qs.reshape(n_pts, m)
+        conv = conv.reshape(n_pts, m)
+        for i in range(m):
+            qi = np.where(conv[:, i], qs[:, i], np.nan)
+            good = np.isfinite(qi)
+            if good.sum() < 3:
+                continue
+            x = taus[good, i]
+            y = qi[good]
+            c2 = np.polyfit(x - x.mean(), y, 2)
+            if c2[0] == 0:
+                continue
+            v = -c2[1] / (2 * c2[0]) + x.mean()
+            width = 0.4 * (hi[i] - lo[i]) / (n_pts - 1)
+            v = float(np.clip(v, lo[i], hi[i]))
+            lo[i], hi[i] = v - width, v + width
+            conv_all[i] = True
+    taus = 0.5 * (lo + hi)
+    P, conv, _ = _curve_points(plane, a, tvec, taus, tol)
+    u, k, f = plane.lanes(P)
+    bsh = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt)
+    folds = []
+    for i in range(m):
+        c = math.exp(u[i])
+        E = bsh.energy_free[i] + bound_energy(c, plane.sigma, plane.w) - plane.sigma * c * c
+        frac = float(idx[i] + np.clip(taus[i] / L[i], -0.5, 1.5))
+        folds.append(Fold(kinds[i], frac, float(u[i]), math.atan(c), float(f[i]), float(bsh.h0[i]), float(E),
+                          float(abs(bsh.psi_rim[i])), bool(conv[i] and conv_all[i])))
+    return folds
+
+
+# ----------------------------------------------------------------------------- driver
+def default_domain(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0):
+    if f_min is None:
+        f_min = -(3.0 * w + 10.0)
+    if f_max is None:
+        f_max = 12.0 + 2.0 * sigma * pore
+    return {"u_min": float(u_min), "u_max": math.log(pore) - 1e-4, "f_min": float(f_min), "f_max": float(f_max)}
+
+
+def _make_branch(plane, X, ends, tol):
+    u, k, f = plane.lanes(X)
+    b = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt)
+    plane.nfev += u.size
+    c = np.exp(u)
+    E = b.energy_free + np.array([bound_energy(ci, plane.sigma, plane.w) for ci in c]) - plane.sigma * c * c
+    res = np.abs(b.psi_rim)
+    ok = bool(np.all(np.isfinite(res)) and np.all(res < 1e3 * tol))
+    msg = f"{u.size} points, ends {ends[0]} / {ends[1]}, max |psi_rim| {np.nanmax(res):.1e}"
+    return Branch(u.copy(), f.copy(), k.copy(), b.h0, E, b.psi_rim, b.max_abs_psi, b.tip_penetration,
+                  b.hamiltonian_residual, ends, ok, msg)
+
+
+def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-10, dt=DEFAULT_DT,
+                   max_points=600, refine_folds=True, seeds=None):
+    """All branches of regular stationary solutions for (σ̃, w̃, R̃_pore) in the domain.
+
+    Returns a :class:`BranchSet`; each branch has its f̃- and h̃0-folds refined
+    (``refine_folds``).  Stability labels are added by
+    :func:`nanodrum.stability.classify`.
+    """
+    sigma, w, pore = _check(sigma, w, pore)
+    for name, v in (("f_min", f_min), ("f_max", f_max), ("u_min", u_min)):
+        if v is not None:
+            check_finite(name, v)
+    t0 = time.perf_counter()
+    dom = default_domain(sigma, w, pore, f_min, f_max, u_min)
+    if not dom["f_min"] < dom["f_max"]:
+        raise InputError(f"f_min: expected f_min < f_max, got {dom['f_min']!r} >= {dom['f_max']!r}")
+    if not dom["u_min"] < dom["u_max"]:
+        raise InputError(f"u_min: expected u_min < ln(pore), got {u_min!r}")
+    plane = Plane(sigma, w, pore, "uf", dt=dt)
+    if seeds is None:
+        S, _ = find_seeds(plane, dom, tol)
+    else:
+        S = np.asarray(seeds, float).reshape(2, -1).copy()
+        S[1] /= F_SCALE
+        S = _refine_seeds(plane, S, tol)
+    branches, curves = [], []
+    status, message = 0, ""
+    # seeds too close to the force limits would restart a branch that was cut there
+    margin = 0.6 * F_SCALE * 0.3
+    fS = S[1] * F_SCALE
+    remaining = S[:, (fS > dom["f_min"] + margin) & (fS < dom["f_max"] - margin)]
+    while remaining.shape[1]:
+        s = remaining[:, 0]
+        X, ends = trace_curve(plane, s, dom, tol=tol, max_points=max_points)
+        remaining = remaining[:, 1:]
+        if X is None:
+            continue
+        dense = _densify(X)
+        curves.append(dense)
+        remaining = remaining[:, ~_covered(remaining, dense, 0.08)]
+        if X.shape[1] < 3:
+            continue
+        br = _make_branch(plane, X, ends, tol)
+        branches.append(br)
+    if refine_folds:
+        for br in branches:
+            X = np.array([br.u, br.f / F_SCALE])
+            df = np.diff(br.f)
+            dh = np.diff(br.h0)
+            idx, kinds = [], []
+            for q, kind in ((df, "f"), (dh, "h0")):
+                s = np.sign(q)
+                for i in range(len(s) - 1):
+                    if s[i] != 0 and s[i + 1] != 0 and s[i] != s[i + 1]:
+                        # extremum between points i and i+2: refine around segment (i, i+1)
+                        idx.append(i)
+                        kinds.append(kind)
+            br.folds = sorted(refine_extrema(plane, X, idx, kinds), key=lambda fo: fo.index)
+    if any(not b.success for b in branches):
+        status, message = 1, "some branch points did not converge to the tolerance"
+    message = message or f"{len(branches)} branch(es) from {S.shape[1]} seed(s)"
+    return BranchSet(sigma, w, pore, branches, status == 0, status, message, plane.nfev,
+                     time.perf_counter() - t0, dom)
