@@ -1,0 +1,170 @@
+"""Adhesion physics: the paper's numbers (Sec. IV.B) and consistency checks of the branch tracer."""
+import math
+
+import numpy as np
+import pytest
+
+from nanodrum.batchshoot import shoot_batch, contact_curvature
+from nanodrum.branches import trace_branches
+from nanodrum.constrained import cusp_point, family_energy
+from nanodrum.errors import InputError
+from nanodrum.shooting import shoot
+from nanodrum.stability import classify, stability_indices
+from nanodrum import adhesion as A
+
+
+@pytest.fixture(scope="module")
+def w2():
+    return classify(trace_branches(1.0, 2.0, 3.0))
+
+
+@pytest.fixture(scope="module")
+def w20():
+    return classify(trace_branches(1.0, 20.0, 3.0))
+
+
+def test_batch_shooting_matches_dop853():
+    for alpha, f, w in [(0.3, 0.5, 2.0), (0.9, 0.2, 2.0)]:
+        r = shoot(alpha, f, 1.0, w, 3.0)
+        u = math.log(math.tan(alpha))
+        b = shoot_batch(np.array([u]), contact_curvature(np.array([u]), w), f, 1.0, 3.0)
+        if r.reached_rim:
+            assert b.reached[0]
+            assert abs(b.psi_rim[0] - r.psi_rim) < 1e-7
+            assert abs(b.h0[0] - (0.5 * math.tan(alpha) ** 2 - r.z_contact)) < 1e-7
+
+
+def test_hysteresis_w2(w2):
+    h = A.hysteresis(1.0, 2.0, 3.0, w2)
+    assert h.present and h.success
+    assert round(h.f_transition, 3) == 0.414  # paper: 0.414
+    # paper: "approx. 1 kappa"; ours 0.867 kappa (0.276 pi kappa)
+    assert h.barrier_transition_kappa == pytest.approx(0.867, abs=0.01)
+    assert h.f_spinodal_low < h.f_transition < h.f_spinodal_high
+    br = A._origin_branch(w2)
+    r = A.barrier_at(1.0, 2.0, 3.0, br, 0.5)
+    drop = 1 - r["barrier_from_small_h0"] / h.barrier_transition
+    # paper: "decreased by about 20 %"; ours: 30 % from the metastable (small h0) minimum
+    assert drop == pytest.approx(0.30, abs=0.02)
+
+
+def test_stability_agrees_with_spring_constant_sign_w2(w2):
+    br = A._origin_branch(w2)
+    st, K = br.labels["stable_force"], br.labels["K"]
+    folds = [fo.index for fo in br.folds if fo.kind == "f"]
+    far = np.ones(br.u.size, bool)
+    for x in folds:
+        far &= np.abs(np.arange(br.u.size) - x) > 1.5
+    assert np.all(st[far] == (K[far] > 0))
+    # every force-stable solution of every branch has K > 0 (stable => stiff)
+    for b in w2.branches:
+        s = b.labels["stable_force"]
+        assert np.all(b.labels["K"][s] > 0)
+
+
+def test_force_is_energy_derivative_along_branch(w2):
+    br = A._origin_branch(w2)
+    i = int(np.argmin(np.abs(br.h0 - 0.3)))
+    dEdh = np.gradient(br.energy, br.h0)
+    assert dEdh[i] == pytest.approx(br.f[i], rel=2e-3)  # FD along the sampled branch
+    # 5 digits: centred difference with solutions at f +- d
+    sa = A.solve_at_force(1.0, 2.0, 3.0, br.f[i] - 1e-3, [br.u[i]])[0]
+    sb = A.solve_at_force(1.0, 2.0, 3.0, br.f[i] + 1e-3, [br.u[i]])[0]
+    assert (sb.energy - sa.energy) / (sb.h0 - sa.h0) == pytest.approx(br.f[i], rel=1e-5)
+
+
+def test_contact_curvature_and_stationarity(w2):
+    """At a regular solution the curvature condition holds and dE^F/du of the constrained family vanishes;
+    away from it dE^F/du = c^2 sqrt(1+c^2) (dk^2 - w)."""
+    br = A._origin_branch(w2)
+    i = int(np.argmin(np.abs(br.h0 - 1.0)))
+    u0, f0 = br.u[i], br.f[i]
+    c = math.exp(u0)
+    assert br.k[i] == pytest.approx((1 + c * c) ** -1.5 - math.sqrt(2.0), abs=1e-14)
+    SF, Sh, K, p = stability_indices(1.0, 2.0, 3.0, [u0], [f0])
+    for du in (0.0, 0.05):
+        # constrained family at fixed f: k(u) from psi_rim = 0 by Newton in k
+        uu = np.array([u0 - 1e-4 + du, u0 + 1e-4 + du])
+        k = np.full(2, br.k[i])
+        for _ in range(30):
+            g = shoot_batch(np.r_[uu, uu], np.r_[k, k + 1e-7], f0, 1.0, 3.0).psi_rim
+            k -= g[:2] / ((g[2:] - g[:2]) / 1e-7)
+        E, _, res = family_energy(1.0, 2.0, 3.0, uu, k, f0)
+        dE = (E[1] - E[0]) / 2e-4
+        cc = math.exp(u0 + du)
+        dk = (1 + cc * cc) ** -1.5 - k.mean()
+        pred = cc * cc * math.sqrt(1 + cc * cc) * (dk * dk - 2.0)
+        assert dE == pytest.approx(pred, abs=1e-4 * max(1.0, abs(pred)))
+        if du == 0.0:
+            assert abs(dE) < 1e-4
+
+
+def test_w20_detachment_and_cusp_exchanges(w20):
+    d = A.detachment(1.0, 20.0, 3.0, w20)
+    assert d.found and d.kind == "fold"
+    assert round(d.f_det) == -49 and round(d.h0_det, 1) == 3.6  # paper: -49, 3.6
+    # max/min exchanges with the cusp branch: sign changes of d psi_rim/dk along the branches
+    ex = []
+    for b in w20.branches:
+        SF, Sh, K, p = stability_indices(1.0, 20.0, 3.0, b.u, b.f)
+        Gk = p["G_k"]
+        for j in np.flatnonzero(Gk[:-1] * Gk[1:] < 0):
+            ex.append((b.f[j], b.h0[j], b.u[j], b.k[j]))
+    fs = [e[0] for e in ex]
+    # paper: exchanges near f = -4.8 and (-26.4, 1.6); ours -4.7 and (-26.2, 1.58) (nearest branch points)
+    assert any(abs(x + 4.7) < 0.15 for x in fs)
+    e26 = [e for e in ex if abs(e[0] + 26.3) < 0.4]
+    assert e26 and abs(e26[0][1] - 1.6) < 0.05
+    # the cusp branch does not depend on w: the w=20 crossing lies on the cusp computed without w
+    f, h, u, k = e26[0]
+    uu, kk, hh, ok = cusp_point(1.0, 3.0, f, u, k)
+    assert ok and abs(uu - u) < 0.02 and abs(hh - h) < 0.02
+
+
+def test_w20_pulled_up_stable_window(w20):
+    br = A._origin_branch(w20)
+    st = br.labels["stable_force"] & (br.h0 < 0)
+    # labels are ill-conditioned where an f-fold and a cusp crossing coincide (f = -2.5125): skip those
+    for fo in br.folds:
+        st &= np.abs(br.f - fo.f) > 1e-3
+    assert st.any()
+    assert np.all((br.f[st] < -4.6) & (br.f[st] > -5.1))  # window near f = -5
+
+
+@pytest.mark.slow
+def test_threshold_sigma_1_16():
+    t = A.threshold_adhesion(1.0 / 16, 3.0)
+    # paper: 0.22; ours 0.149 with the same definition as for sigma = 1
+    assert t.success and t.w_thr == pytest.approx(0.149, abs=0.005)
+
+
+def test_threshold_sigma1():
+    t = A.threshold_adhesion(1.0, 3.0)
+    assert t.success
+    # paper: 1.25 and "shortly beyond w = 1"; ours 1.193 (vertical tangent, df/dh0 = 0)
+    assert t.w_thr == pytest.approx(1.193, abs=0.005)
+
+
+def test_instrument_limits():
+    # constructed S-curve f = h^3 - h: K = 3h^2 - 1 = -k_c at h = +-sqrt((1 - k_c)/3)
+    h = np.linspace(-1.5, 1.5, 3001)
+    f = h**3 - h
+    for kc in (0.1, 0.5):
+        jumps = A.instrument_jumps(h, f, kc)
+        hs = sorted(j.h0_from for j in jumps)
+        x = math.sqrt((1 - kc) / 3)
+        assert hs == pytest.approx([-x, x], abs=1e-4)
+    # k_c -> 0: the force-ensemble spinodals (f-extrema at h = +-1/sqrt3)
+    jumps = A.instrument_jumps(h, f, 1e-6)
+    assert sorted(j.h0_from for j in jumps) == pytest.approx([-1 / math.sqrt(3), 1 / math.sqrt(3)], abs=1e-3)
+    # stiff cantilever on a monotone curve: no jump
+    assert A.instrument_jumps(h, f, 5.0) == []
+    with pytest.raises(InputError, match="k_c"):
+        A.instrument_jumps(h, f, -1.0)
+
+
+def test_bad_input():
+    with pytest.raises(InputError, match="pore"):
+        trace_branches(1.0, 2.0, 0.5)
+    with pytest.raises(InputError, match="w"):
+        trace_branches(1.0, -2.0, 3.0)
