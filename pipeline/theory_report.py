@@ -68,7 +68,19 @@ def experiment(tol=1e-8):
     }
 
 
+def _energy_slope(P, h0, guess=None, rel=1e-3, tol=1e-9):
+    """dẼ^h/dh̃0 by a central difference of two independent solves: an invariant check of f̃."""
+    d = rel * h0
+    lo = P.solve_h0(h0 - d, guess=guess, tol=tol)
+    hi = P.solve_h0(h0 + d, guess=guess, tol=tol)
+    if not (lo.success and hi.success):
+        return float("nan")
+    return (hi.energy - lo.energy) / (2 * d)
+
+
 def hard_cases():
+    """Each case solved at tol 1e-8 and checked against f = dE/dh0 (energies of two further
+    solves, no force read-off involved) — agreement limited to ~1e-6 by the difference quotient."""
     cases = [
         ("R_pore=20, sigma=1000, h0=1", 1000.0, 20.0, 1.0),
         ("R_pore=40, sigma=100, h0=1", 100.0, 40.0, 1.0),
@@ -81,26 +93,29 @@ def hard_cases():
         t = time.perf_counter()
         a = P.solve_h0(h0, tol=1e-8)
         dt = time.perf_counter() - t
-        b = P.solve_h0(h0, tol=1e-10)
-        rows.append({"case": name, "R_pore_over_lambda": rp * math.sqrt(sg), "f": a.f, "f_tight": b.f,
-                     "rel_error": abs(a.f / b.f - 1) if a.success and b.success else None, "time_s": dt,
-                     "success": a.success, "message": a.message, "H_residual": a.hamiltonian_residual})
-    # tiny force (matched inner solution) against linear theory
+        dE = _energy_slope(P, h0, guess=a._guess)
+        rows.append({"case": name, "R_pore_over_lambda": rp * math.sqrt(sg), "f": a.f, "check": "dE/dh0",
+                     "f_check": dE, "rel_error": abs(a.f / dE - 1) if a.success and math.isfinite(dE) else None,
+                     "time_s": dt, "success": a.success, "message": a.message, "tolerance": a.tolerance,
+                     "H_residual": a.hamiltonian_residual})
+    # tiny force (matched inner solution) against linear theory (nonlinear correction ~ 0.17 h0^2 ~ 2e-14)
     P = NonlinearProblem(1.0, 0.0, 3.0)
     t = time.perf_counter()
     a = P.solve_force(1e-6)
     dt = time.perf_counter() - t
     lin = P.linear.solutions_at_force(1e-6)[0]
-    rows.append({"case": "f=1e-6, sigma=1, R_pore=3 (vs linear)", "R_pore_over_lambda": 3.0, "f": 1e-6,
+    rows.append({"case": "f=1e-6, sigma=1, R_pore=3", "R_pore_over_lambda": 3.0, "f": 1e-6, "check": "linear theory",
                  "h0": a.h0, "h0_linear": lin.h0, "rel_error": abs(a.h0 / lin.h0 - 1), "time_s": dt,
-                 "success": a.success, "message": a.message, "log_contact_radius": lin.log_c})
-    # near-maximal indentation by continuation, vs a 100x tighter tolerance
+                 "success": a.success, "message": a.message, "log_contact_radius": lin.log_c,
+                 "tolerance": a.tolerance})
+    # near-maximal indentation by continuation
     t = time.perf_counter()
     c = P.curve_h0([4.0, 4.3, 0.99 * 4.5])[-1]
     dt = time.perf_counter() - t
-    tight = P.solve_h0(c.h0, guess=c._guess, tol=1e-10)
-    rows.append({"case": "h0 = 99% of max, sigma=1, R_pore=3", "R_pore_over_lambda": 3.0, "f": c.f, "f_tight": tight.f,
-                 "rel_error": abs(c.f / tight.f - 1), "time_s": dt, "success": c.success, "message": c.message})
+    dE = _energy_slope(P, c.h0, guess=c._guess, rel=2e-5)
+    rows.append({"case": "h0 = 99% of max, sigma=1, R_pore=3", "R_pore_over_lambda": 3.0, "f": c.f, "check": "dE/dh0",
+                 "f_check": dE, "rel_error": abs(c.f / dE - 1) if c.success and math.isfinite(dE) else None,
+                 "time_s": dt, "success": c.success, "message": c.message, "tolerance": c.tolerance})
     return rows
 
 
@@ -212,11 +227,11 @@ def _render_md(d) -> str:
           f"| secant fit 0–150 nm (nonlinear) | {1e3 * e['slope_0_150nm_N_per_m']:.3f} |",
           "| measured (paper) | 3.9 |", "",
           "## Hard cases (collocation at tol 1e-8 against an independent check)", "",
-          "| case | R_pore/λ | result | rel. error | time [s] | status |", "|---|---|---|---|---|---|"]
+          "| case | R_pore/λ | result | check | rel. difference | time [s] | status |", "|---|---|---|---|---|---|---|"]
     for r in d["hard_cases"]:
         res = f"f={r['f']:.8g}" if "h0" not in r else f"h0={r['h0']:.8g}"
         err = "—" if r["rel_error"] is None else f"{r['rel_error']:.2e}"
-        L.append(f"| {r['case']} | {r['R_pore_over_lambda']:.4g} | {res} | {err} | {r['time_s']:.2f} | "
+        L.append(f"| {r['case']} | {r['R_pore_over_lambda']:.4g} | {res} | {r['check']} | {err} | {r['time_s']:.2f} | "
                  f"{'ok' if r['success'] else 'FAILED: ' + r['message']} |")
     L += ["", "## Figures", "", "![profiles](profiles_sigma1.png)", "", "![loglog](force_indentation_loglog.png)", "",
           "![scaled](force_indentation_tension_scaled.png)", "", "![K](spring_constant.png)", ""]

@@ -95,16 +95,16 @@ def test_matched_start_agrees_with_contact_start():
 
 
 def test_maximal_indentation_limit(paper):
-    """h0 -> R_pore^2/2 as f -> infinity (99 % of the maximum), checked at 100x tighter tolerance."""
+    """h0 -> R_pore^2/2 as f -> infinity (99 % of the maximum), checked against dE/dh0."""
     hmax = 4.5
     curve = paper.curve_h0([4.0, 4.3, 0.99 * hmax])  # continuation towards the maximum
     assert all(c.success for c in curve), [c.message for c in curve]
     assert curve[0].f < curve[1].f < curve[2].f
     s = curve[-1]
     assert s.f > 1e3
-    tight = paper.solve_h0(s.h0, guess=s._guess, tol=1e-10)
-    assert tight.success
-    assert tight.f == pytest.approx(s.f, rel=1e-6)
+    d = 2e-5 * s.h0  # f = dE/dh0 from two further solves; truncation error ~ 4e-6 here
+    lo, hi = paper.solve_h0(s.h0 - d, guess=s._guess, tol=1e-9), paper.solve_h0(s.h0 + d, guess=s._guess, tol=1e-9)
+    assert (hi.energy - lo.energy) / (2 * d) == pytest.approx(s.f, rel=2e-5)
 
 
 def test_zero_tension_against_shooting():
@@ -116,16 +116,16 @@ def test_zero_tension_against_shooting():
 
 @pytest.mark.parametrize("sigma, pore, h0", [(1000.0, 20.0, 1.0), (100.0, 40.0, 1.0)])
 def test_high_tension_hard_cases(sigma, pore, h0):
-    """R_pore/lambda = 632 and 400: shooting refuses; collocation agrees with itself at 100x
-    tighter tolerance and approaches the tension-only linear limit."""
+    """R_pore/lambda = 632 and 400: shooting refuses; collocation's force equals the energy
+    derivative dE/dh0 of two further solves (no force read-off involved)."""
     P = NonlinearProblem(sigma, 0.0, pore)
     refused = P.solve_force(10.0, method="shooting")
     assert not refused[0].success and refused[0].status == 3
-    a = P.solve_h0(h0, tol=1e-7)
-    b = P.solve_h0(h0, tol=1e-9)
-    assert a.success and b.success
-    assert a.f == pytest.approx(b.f, rel=1e-6)
-    assert b.hamiltonian_residual < 1e-8
+    a = P.solve_h0(h0, tol=1e-8)
+    assert a.success and a.hamiltonian_residual < 1e-8
+    d = 1e-3 * h0
+    lo, hi = P.solve_h0(h0 - d, guess=a._guess, tol=1e-9), P.solve_h0(h0 + d, guess=a._guess, tol=1e-9)
+    assert (hi.energy - lo.energy) / (2 * d) == pytest.approx(a.f, rel=1e-6)
 
 
 def test_curve_reports_failures_explicitly():
