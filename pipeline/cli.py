@@ -10,6 +10,11 @@ Commands
     SI variant: ``--si --tip-radius R_m --kappa K_J`` and then ``--sigma`` in N/m,
     ``--w`` in J/m², ``--pore`` and ``--h0`` in m; the output then carries
     ``force_N`` beside the scaled ``f``.
+``nanodrum theory branches|detach|threshold --sigma S --w W --pore P [--json]``
+    adhesive tip: all solution branches with stability labels, the detachment
+    force, the threshold adhesion (see :mod:`pipeline.cli_adhesion`).
+``nanodrum adhesion-report [--out reports] [--quick]``
+    the adhesion figures and tables.
 ``nanodrum theory-report [--out reports] [--quick]``
     the paper's figures, the table of paper numbers vs ours and the hard cases.
 ``nanodrum bench [--out reports]``
@@ -169,6 +174,11 @@ def _parser():
     c.add_argument("--si", action="store_true", help="inputs in SI units (needs --tip-radius, --kappa)")
     c.add_argument("--tip-radius", type=float, help="tip radius in m (with --si)")
     c.add_argument("--kappa", type=float, help="bending rigidity in J (with --si)")
+    from .cli_adhesion import add_parsers as _add_adhesion_parsers
+    _add_adhesion_parsers(ths)  # theory branches | detach | threshold
+    r2 = sub.add_parser("adhesion-report", help="adhesion figures and tables (branches, hysteresis, detachment)")
+    r2.add_argument("--out", default="reports")
+    r2.add_argument("--quick", action="store_true")
     r = sub.add_parser("theory-report", help="paper figures and accuracy tables into a folder")
     r.add_argument("--out", default="reports")
     r.add_argument("--quick", action="store_true", help="fewer points (for tests)")
@@ -198,6 +208,11 @@ def main(argv=None) -> int:
     try:
         if args.command == "theory" and args.theory_command == "curve":
             return _cmd_curve(args)
+        if args.command == "theory" and args.theory_command in ("branches", "detach", "threshold"):
+            return args.func(args)
+        if args.command == "adhesion-report":
+            from .adhesion_report import write_adhesion_report
+            return 0 if write_adhesion_report(args.out, quick=args.quick) else 1
         if args.command == "theory-report":
             from .theory_report import write_theory_report
             ok = write_theory_report(args.out, quick=args.quick)

@@ -50,3 +50,10 @@ def test_simulate_is_wired(tmp_path, capsys):
     assert main(["simulate", "--out", str(out), "--seed", "1"]) == 0
     assert out.exists() and out.with_suffix(".json").exists()
     assert main(["simulate"]) == 2  # --out is required
+
+
+def test_adhesion_commands_are_wired(capsys):
+    """theory detach prints the paper's usual detachment (sigma=1, w=20: f ~ -49, h0 ~ 3.6)."""
+    assert main(["theory", "detach", "--sigma", "1", "--w", "20", "--pore", "3", "--json"]) == 0
+    det = json.loads(capsys.readouterr().out)["detachment"]
+    assert det["success"] and round(det["f_det"]) == -49 and round(det["h0_det"], 1) == 3.6
