@@ -1,0 +1,106 @@
+"""Config errors: one line on stderr, exit code 2, no traceback; validate and --print-config."""
+
+from __future__ import annotations
+
+import pytest
+
+from pipeline.analyze import analyze_main, validate_main
+from pipeline.analyze.config import load_config, parse_quantity
+from nanodrum.errors import ConfigError
+
+from conftest import copy_session
+
+GOOD = """reader: {height_column: height_nm, height_unit: nm, signal_column: deflection_V, segment_column: segment}
+inputs:
+  - name: a
+    files: [a.csv]
+    pore_radius_m: 90 nm
+    tip_radius_m: 20e-9
+fits:
+  - strategy: tension
+    bending_rigidity_J: 1e-19 J
+"""
+
+
+def _write(tmp_path, text, make_file=True):
+    if make_file:
+        (tmp_path / "a.csv").write_text("height_nm,deflection_V,segment\n1,2,approach\n")
+    p = tmp_path / "config.yaml"
+    p.write_text(text)
+    return p
+
+
+def _run_both(capsys, cfg):
+    out = []
+    for fn in (validate_main, analyze_main):
+        code = fn([str(cfg)])
+        err = capsys.readouterr().err
+        out.append((code, err))
+    return out
+
+
+@pytest.mark.parametrize("text, expect", [
+    (GOOD.replace("pore_radius_m:", "pore_radus_m:"), ["inputs[0].pore_radus_m", "did you mean 'pore_radius_m'"]),
+    (GOOD.replace("fits:", "fitz:"), ["fitz", "did you mean 'fits'"]),
+    (GOOD.replace("    tip_radius_m: 20e-9\n", ""), ["inputs[0]", "missing required key 'tip_radius_m'"]),
+    (GOOD.replace("90 nm", "-90 nm"), ["inputs[0].pore_radius_m", "must be positive"]),
+    (GOOD.replace("a.csv", "missing.csv"), ["inputs[0].files[0]", "no such file", "missing.csv"]),
+    (GOOD.replace("90 nm", "90 mN/m"), ["inputs[0].pore_radius_m", "not a length"]),
+    (GOOD.replace("strategy: tension", "strategy: tensoin"), ["fits[0].strategy", "did you mean 'tension'"]),
+    (GOOD.replace("    bending_rigidity_J: 1e-19 J\n", ""), ["fits[0]", "needs a fixed bending_rigidity_J"]),
+    (GOOD.replace("segment_column", "segmnt_column"), ["reader.segmnt_column", "did you mean 'segment_column'"]),
+    (GOOD + "  - strategy: adhesive_tip\n", ["fits[1].strategy", "not available yet"]),
+    ("inputs: [\n", ["not valid YAML"]),
+])
+def test_config_error_one_line_exit_2(tmp_path, capsys, text, expect):
+    cfg = _write(tmp_path, text)
+    for code, err in _run_both(capsys, cfg):
+        assert code == 2, err
+        assert "Traceback" not in err
+        lines = err.strip().splitlines()
+        assert len(lines) == 1, err
+        for e in expect:
+            assert e in lines[0], lines[0]
+
+
+def test_missing_config_file(tmp_path, capsys):
+    assert analyze_main([str(tmp_path / "nope.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert "no such configuration file" in err and len(err.strip().splitlines()) == 1
+
+
+def test_usage_error_exit_2(capsys):
+    assert analyze_main(["--bogus"]) == 2
+    assert validate_main([]) == 2
+
+
+def test_validate_and_print_config(tmp_path, capsys):
+    cfg = copy_session("multi_pore", tmp_path)
+    assert validate_main([str(cfg)]) == 0
+    assert "valid (3 group(s), 12 input file(s)" in capsys.readouterr().out
+    assert analyze_main([str(cfg), "--print-config"]) == 0
+    out = capsys.readouterr().out
+    import yaml
+    doc = yaml.safe_load(out)
+    assert doc["preprocessing"]["contact_method"] == "piecewise"          # a default filled in
+    assert doc["inputs"][0]["pore_radius_m"] == 60e-9                       # "60 nm" resolved to SI
+    assert doc["fits"][0]["groups"] == ["pore60", "pore90", "pore150"]      # default: all groups
+    assert len(doc["inputs"][2]["files"][0]["paths"]) == 4
+    assert not (cfg.parent / "report").exists()                            # nothing run
+
+
+def test_quantities():
+    assert parse_quantity("x", "90 nm", "length") == 90e-9
+    assert parse_quantity("x", "1e-19", "energy") == 1e-19                # YAML 1.1 reads 1e-19 as a string
+    assert parse_quantity("x", "1.1 mN/m", "tension") == pytest.approx(1.1e-3)
+    assert parse_quantity("x", "100 zJ", "energy") == pytest.approx(1e-19)
+    with pytest.raises(ConfigError, match="x: expected an energy"):
+        parse_quantity("x", [1], "energy")
+
+
+def test_paths_relative_to_config_folder(tmp_path, monkeypatch):
+    cfg = _write(tmp_path, GOOD)
+    monkeypatch.chdir("/")
+    c = load_config(cfg)
+    assert c.input_files() == [tmp_path.resolve() / "a.csv"]
+    assert c.output_folder == tmp_path.resolve() / "report"
