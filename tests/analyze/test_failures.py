@@ -1,0 +1,78 @@
+"""A corrupt file among good ones; interruption while writing the report."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from pipeline.analyze import analyze_main, report as report_mod
+
+from conftest import small_session
+
+FITS = "  - {name: sigma, strategy: tension, bending_rigidity_J: 1e-19 J, model: linear, intervals: never}\n"
+
+
+def _per_curve(folder):
+    d = json.loads((folder / "report" / "results.json").read_text())
+    return {f["curve"]: (f["record"]["tension_N_per_m"], f["record"]["tension_N_per_m_stderr"])
+            for f in d["fits"] if f["kind"] == "curve"}
+
+
+def test_corrupt_file_among_good_ones(tmp_path, capsys):
+    good = small_session(tmp_path / "good", {90: ["sim_0000", "sim_0001"]}, FITS)
+    assert analyze_main([str(good), "--workers", "1"]) == 0
+    bad = small_session(tmp_path / "bad", {90: ["sim_0000", "sim_0001"]}, FITS)
+    (bad.parent / "pore090" / "sim_0000b.csv").write_text("# truncated transfer\nheight_nm,deflection_V,segment\n"
+                                                          "1.0,abc,approach\n\x00\x01\x02\n")
+    capsys.readouterr()
+    code = analyze_main([str(bad)])
+    assert code == 1
+    assert "failed" in capsys.readouterr().err
+    rows = list(csv.DictReader((bad.parent / "report" / "curves.csv").open()))
+    assert [r["file"] for r in rows] == ["pore090/sim_0000.csv", "pore090/sim_0000b.csv", "pore090/sim_0001.csv"]
+    broken = rows[1]
+    assert broken["status"] == "error" and broken["used"] == "False"
+    assert broken["error_type"] and broken["message"] and "not read" in broken["reason"]
+    assert "sim_0000b.csv" in (bad.parent / "report" / "report.html").read_text()
+    assert _per_curve(good.parent) == _per_curve(bad.parent)            # good files' numbers unchanged
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt, RuntimeError])
+def test_interrupt_while_writing_leaves_no_report(tmp_path, monkeypatch, exc):
+    cfg = small_session(tmp_path, {90: ["sim_0000"]}, FITS)
+
+    def boom(*a, **k):
+        raise exc("interrupted")
+
+    monkeypatch.setattr(report_mod, "_write_html", boom)
+    if exc is KeyboardInterrupt:
+        assert analyze_main([str(cfg), "--workers", "1"]) == 130
+    else:
+        with pytest.raises(RuntimeError):
+            analyze_main([str(cfg), "--workers", "1"])
+    assert not (tmp_path / "report").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".report")]
+
+
+def test_interrupt_keeps_the_previous_report(tmp_path, monkeypatch):
+    cfg = small_session(tmp_path, {90: ["sim_0000"]}, FITS)
+    assert analyze_main([str(cfg), "--workers", "1"]) == 0
+    old = (tmp_path / "report" / "results.json").read_bytes()
+    monkeypatch.setattr(report_mod, "_write_md", lambda *a, **k: (_ for _ in ()).throw(KeyboardInterrupt()))
+    assert analyze_main([str(cfg), "--workers", "1", "--force"]) == 130
+    assert (tmp_path / "report" / "results.json").read_bytes() == old
+    assert not (tmp_path / "report" / "INCOMPLETE").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".report")]
+
+
+def test_curve_without_contact_is_rejected_with_reason(tmp_path):
+    from pipeline.simulate import SimulationParameters, write_simulated
+    cfg = small_session(tmp_path, {90: ["sim_0000"]}, FITS)
+    write_simulated(tmp_path / "pore090" / "sim_noind.csv", SimulationParameters(seed=9, max_indentation_m=0.05e-9))
+    code = analyze_main([str(cfg), "--workers", "1"])
+    rows = {r["file"]: r for r in csv.DictReader((tmp_path / "report" / "curves.csv").open())}
+    r = rows["pore090/sim_noind.csv"]
+    assert r["used"] == "False" and r["reason"].startswith("rejected"), r
+    assert code in (0, 1)
