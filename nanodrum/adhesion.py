@@ -36,7 +36,7 @@ from .stability import classify, stability_indices
 
 __all__ = ["ForceSolution", "solve_at_force", "Hysteresis", "hysteresis", "Detachment", "detachment",
            "fold_continuation", "Threshold", "threshold_adhesion", "w_zero", "InstrumentJump",
-           "instrument_jumps", "KAPPA_KT_DEFAULT"]
+           "instrument_jumps", "KAPPA_KT_DEFAULT", "Splitting", "splitting_point", "DetachmentCurve", "detachment_curve"]
 
 KAPPA_KT_DEFAULT = 20.0  # κ in k_BT for the k_BT column ("typical bilayer", paper Sec. IV.B)
 
@@ -278,6 +278,69 @@ def fold_continuation(sigma, pore, w_values, u0, f0):
     return out
 
 
+@dataclass
+class DetachmentCurve:
+    sigma: float
+    pore: float
+    w: np.ndarray  # adhesion values where the detachment fold was followed (ascending)
+    f_det: np.ndarray
+    h0_det: np.ndarray
+    alpha_det: np.ndarray
+    w_start: float  # where the fold was taken from a traced branch set (detachment())
+    w_low_end: float  # lowest w reached going down (the fold dies in the threshold cusp below it)
+    w_zero: float  # f_det(w_0) = 0 (NaN if not bracketed)
+    large_w_ratio: float  # f_det/w at the largest w followed
+    limit_geometric: float  # −√(1 + R̃_pore²), the w → ∞ limit of f_det/w (see detachment_curve)
+    success: bool
+    message: str
+
+    def to_dict(self):
+        d = _record_dict(self)
+        for k in ("w", "f_det", "h0_det", "alpha_det"):
+            d[k] = [float(v) for v in d[k]]
+        return d
+
+
+def detachment_curve(sigma, pore, w_start, w_max=400.0, n_up=50, n_down=40, bset=None):
+    """f̃_det(w̃) for one σ̃: the detachment fold of :func:`detachment` at ``w_start`` followed in w̃.
+
+    Up to ``w_max`` on a geometric grid and down towards the threshold on a uniform grid (the
+    fold dies where it merges with the upper spinodal, the cusp at w̃_thr; the lowest w̃ reached
+    is ``w_low_end``).  w̃_0 is interpolated where f̃_det changes sign.
+
+    Large w̃: the deformation energy is O(κ, σ) while adhesion is O(w̃), so with the bound energy
+    −w̃ ∫ρ√(1+ρ²)dρ of the paraboloid and h̃0 ≈ c²/2 (contact pulled to the pore level),
+    f̃ = dẼ/dh̃0 → −w̃ √(1+c²), minimal for c → R̃_pore: f̃_det/w̃ → −√(1 + R̃_pore²), independent
+    of σ̃ (−√10 = −3.162 for R̃_pore = 3).  The approach is slow (the contact-curvature boundary
+    layer has width w̃^{-1/2}); ``large_w_ratio`` is the value at w_max.
+    """
+    sigma = check_nonnegative("sigma", sigma)
+    pore = check_positive("pore", pore)
+    w_start = check_positive("w_start", w_start)
+    if bset is None:
+        bset = trace_branches(sigma, w_start, pore, f_min=-(3 * w_start + 10), f_max=6 + 2 * sigma * pore)
+    d = detachment(sigma, w_start, pore, bset)
+    lim = -math.sqrt(1.0 + pore * pore)
+    nan = math.nan
+    if not d.found:
+        e = np.array([])
+        return DetachmentCurve(sigma, pore, e, e, e, e, w_start, nan, nan, nan, lim, False,
+                               f"no detachment fold at w_start={w_start:g}: {d.message}")
+    u0 = math.log(math.tan(d.alpha_det))
+    up = fold_continuation(sigma, pore, np.geomspace(w_start, w_max, n_up), u0, d.f_det)
+    down = fold_continuation(sigma, pore, np.linspace(w_start, 0.0, n_down + 1)[:-1], u0, d.f_det)
+    pts = sorted({p["w"]: p for p in up + down}.values(), key=lambda p: p["w"])
+    w = np.array([p["w"] for p in pts])
+    fd = np.array([p["f"] for p in pts])
+    ok = len(up) == n_up and len(down) >= 2
+    w0 = w_zero(sigma, pore, pts)
+    msg = (f"fold followed from w={w_start:g} up to {w[-1]:g} and down to {w[0]:g}" if ok else
+           f"fold continuation stopped early (up {len(up)}/{n_up} steps, down {len(down)})")
+    return DetachmentCurve(sigma, pore, w, fd, np.array([p["h0"] for p in pts]),
+                           np.array([p["alpha"] for p in pts]), w_start, float(w[0]), w0, float(fd[-1] / w[-1]),
+                           lim, bool(ok), msg)
+
+
 # ----------------------------------------------------------------------------- threshold
 @dataclass
 class Threshold:
@@ -402,6 +465,97 @@ def w_zero(sigma, pore, fold_curve):
         if fs[i] * fs[i + 1] <= 0 and fs[i] != fs[i + 1]:
             return float(ws[i] + fs[i] / (fs[i] - fs[i + 1]) * (ws[i + 1] - ws[i]))
     return math.nan
+
+
+# ----------------------------------------------------------------------------- branch splitting
+@dataclass
+class Splitting:
+    sigma: float
+    pore: float
+    w_split: float
+    u: float
+    alpha: float
+    f: float
+    h0: float
+    energy: float  # Ẽ^h of the (single) profile at the saddle
+    hessian_det: float  # G_uu G_ff − G_uf² at the saddle (< 0: two branches cross, reconnection)
+    G_w: float  # ∂ψ_rim/∂w̃ there (sign tells which way the branches reopen)
+    residual: float  # max |(G, D_uG, G_f)| at the solution
+    n_iterations: int
+    success: bool
+    message: str
+
+    def to_dict(self):
+        return _record_dict(self)
+
+
+def _split_residual(sigma, pore, X, d=1e-4, dt=DEFAULT_DT):
+    """(G, D_uG, G_f) for every column (u, f, w) of X (3, m), centred differences, one batch."""
+    m = X.shape[1]
+    u, f, w = X
+    U = np.concatenate([u, u + d, u - d, u, u])
+    Fv = np.concatenate([f, f, f, f + d, f - d])
+    W = np.concatenate([w] * 5)
+    k = (1.0 + np.exp(2 * U)) ** -1.5 - np.sqrt(W)
+    g = shoot_batch(U, k, Fv, sigma, pore, dt=dt).psi_rim.reshape(5, m)
+    return np.array([g[0], (g[1] - g[2]) / (2 * d), (g[3] - g[4]) / (2 * d)]), g
+
+
+def splitting_point(sigma, pore, u0, f0, w0, tol=1e-10, maxit=25, dt=DEFAULT_DT):
+    """The adhesion w̃_s at which two branches reconnect ("branch splitting", paper Sec. IV.B).
+
+    Definition: the regular solution set {ψ_rim(u, f̃; w̃) = 0} (u = ln c, k = cos³α − √w̃) is a
+    smooth curve except where ψ_rim, ∂_uψ_rim and ∂_fψ_rim vanish together.  Generically that
+    happens at isolated w̃ and is a saddle of ψ_rim in the (u, f̃) plane: two branches touch in one
+    profile, so at that w̃ the two solutions at the (f̃, h̃0) intersection coincide (same α, same
+    energy: the paper's "energy difference at the intersection vanishes"); on either side the
+    branches reopen with exchanged connectivity.  Solved by Newton in (u, f̃, w̃) on
+    (ψ_rim, ∂_uψ_rim, ∂_fψ_rim) = 0 from a guess (u0, f0, w0), Jacobian by forward differences;
+    the saddle is confirmed by ψ_uu ψ_ff − ψ_uf² < 0.
+    """
+    sigma = check_nonnegative("sigma", sigma)
+    pore = check_positive("pore", pore)
+    x = np.array([check_finite("u0", u0), check_finite("f0", f0), check_nonnegative("w0", w0)], float)
+    h = 1e-5
+    it = 0
+    ok = False
+    for it in range(1, maxit + 1):
+        X = np.column_stack([x, x + [h, 0, 0], x + [0, h, 0], x + [0, 0, h]])
+        R, _ = _split_residual(sigma, pore, X, dt=dt)
+        if not np.all(np.isfinite(R)):
+            break
+        J = (R[:, 1:] - R[:, :1]) / h
+        try:
+            step = np.linalg.solve(J, -R[:, 0])
+        except np.linalg.LinAlgError:
+            break
+        x = x + np.clip(step, -0.1, 0.1)
+        if x[2] < 0:
+            break
+        if np.max(np.abs(step)) < tol:
+            ok = True
+            break
+    u, f, w = (float(v) for v in x)
+    c = math.exp(u)
+    d = 1e-3
+    X = np.array([[u, u + d, u - d, u, u, u + d], [f, f, f, f + d, f - d, f + d], [w] * 6])
+    k = contact_curvature(X[0], w)
+    g = shoot_batch(X[0], k, X[1], sigma, pore, dt=dt)
+    G = g.psi_rim
+    Guu = (G[1] - 2 * G[0] + G[2]) / d**2
+    Gff = (G[3] - 2 * G[0] + G[4]) / d**2
+    Guf = (G[5] - G[1] - G[3] + G[0]) / d**2
+    kk = (1.0 + c * c) ** -1.5 - np.sqrt(np.array([w, w + 1e-5]))
+    gw = shoot_batch(np.array([u, u]), kk, f, sigma, pore, dt=dt).psi_rim
+    Rf, _ = _split_residual(sigma, pore, np.array([[u], [f], [w]]), dt=dt)
+    res = float(np.max(np.abs(Rf)))
+    det = float(Guu * Gff - Guf**2)
+    E = float(g.energy_free[0] + bound_energy(c, sigma, w) - sigma * c * c)
+    success = bool(ok and res < 1e-7 and det < 0)
+    msg = ("saddle of psi_rim in (u, f): branches reconnect at w_split" if success else
+           f"not converged to a saddle (converged={ok}, residual={res:.1e}, hessian det={det:.3g})")
+    return Splitting(sigma, pore, w, u, math.atan(c), f, float(g.h0[0]), E, det, float((gw[1] - gw[0]) / 1e-5),
+                     res, it, success, msg)
 
 
 # ----------------------------------------------------------------------------- instrument

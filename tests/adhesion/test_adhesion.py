@@ -168,3 +168,130 @@ def test_bad_input():
         trace_branches(1.0, 2.0, 0.5)
     with pytest.raises(InputError, match="w"):
         trace_branches(1.0, -2.0, 3.0)
+
+
+# ----------------------------------------------------------------------------- branch splitting
+def test_branch_splitting_point():
+    """Branch splitting (paper: "around w = 15.3"): ours w_s = 15.28137 (sigma = 1, R_pore = 3).
+
+    Definition: the saddle of psi_rim(u, f; w) in the (u, f) plane (psi_rim = d_u psi_rim = d_f psi_rim = 0),
+    where two branches touch in one profile.  Precision: Newton to 1e-10; dt = 0.025 instead of 0.05
+    moves w_s by 2.6e-7.  Evidence that it is the paper's point: the energy difference of the two
+    solutions at the (f, h0) intersection of the hysteresis branch and the overhang branch,
+    from traced branches, is -0.0964 (w = 15.0), -0.0452 (15.1), -0.0231 (15.2) pi kappa -> 0 at w_s.
+    """
+    s = A.splitting_point(1.0, 3.0, 0.24, -8.4, 15.3)
+    assert s.success, s.message
+    assert s.w_split == pytest.approx(15.28137, abs=2e-5)
+    assert s.hessian_det < 0  # a saddle: two crossing branches
+    assert s.f == pytest.approx(-8.9278, abs=1e-3) and s.h0 == pytest.approx(-0.2099, abs=1e-3)
+
+
+def _branch_features(bs):
+    out = []
+    for b in bs.branches:
+        ov = b.max_abs_psi > 0.5 * math.pi
+        ffolds = [fo.f for fo in b.folds if fo.kind == "f"]
+        out.append({"origin": b.connects_to_origin, "wide_loop": bool(ffolds) and min(ffolds) < -30,
+                    "q1_overhang": bool(np.any(ov & (b.f > 1) & (b.h0 > 1))),
+                    "q3_overhang": bool(np.any(ov & (b.f < 0) & (b.h0 < -3))), "f_min": float(b.f.min())})
+    return out
+
+
+def test_branch_connectivity_across_splitting():
+    """w = 15.0: the hysteresis loop (f-fold near -34.6) belongs to the origin branch, and the first- and
+    third-quadrant overhang branches are one branch.  w = 15.5: the origin branch ends in the
+    third-quadrant overhang branch (never below f = -10), the wide loop (fold near -36) joins the
+    first-quadrant overhang branch."""
+    below = _branch_features(trace_branches(1.0, 15.0, 3.0, f_min=-40.0, f_max=12.0))
+    o = [b for b in below if b["origin"]]
+    assert len(o) == 1 and o[0]["wide_loop"] and not o[0]["q3_overhang"]
+    assert any(b["q1_overhang"] and b["q3_overhang"] and not b["origin"] for b in below)
+    above = _branch_features(trace_branches(1.0, 15.5, 3.0, f_min=-40.0, f_max=12.0))
+    o = [b for b in above if b["origin"]]
+    assert len(o) == 1 and not o[0]["wide_loop"] and o[0]["q3_overhang"] and o[0]["f_min"] > -10
+    assert any(b["wide_loop"] and b["q1_overhang"] and not b["origin"] for b in above)
+
+
+# ----------------------------------------------------------------------------- detachment force against w
+def test_detachment_fold_followed_in_w_matches_trace(w20):
+    """The detachment fold of w = 3 (seed from a trace: alpha = 1.10511, f = -2.07689) followed in w reaches
+    the w = 20 detachment of the full trace; f_det decreases with w; f_det/w tends to -sqrt(1 + R_pore^2)."""
+    ws = np.geomspace(3.0, 20.0, 12)
+    c = A.fold_continuation(1.0, 3.0, ws, math.log(math.tan(1.10511)), -2.07689)
+    assert len(c) == ws.size
+    assert c[0]["f"] == pytest.approx(-2.076894, abs=1e-5)
+    d = A.detachment(1.0, 20.0, 3.0, w20)
+    assert c[-1]["f"] == pytest.approx(d.f_det, abs=1e-6) and c[-1]["h0"] == pytest.approx(d.h0_det, abs=1e-6)
+    f = np.array([p["f"] for p in c])
+    assert np.all(np.diff(f) < 0)
+    r = f / ws
+    assert np.all(np.diff(r) < 0) and r[-1] > -math.sqrt(10.0)
+
+
+@pytest.mark.slow
+def test_detachment_curves_four_sigma():
+    """f_det(w) for sigma in {1/16, 1/4, 1, 4} (R_pore = 3), fold followed up to w = 400.
+
+    Decreasing beyond the threshold; f_det/w at w = 400 is -3.04 and a fit L + a w^-1/2 + b/w over
+    w > 50 gives L = -3.1616 (sigma = 1/16) and -3.1632 (sigma = 1), i.e. the geometric limit
+    -sqrt(1 + R_pore^2) = -3.1623 independent of sigma.  w_0 (f_det = 0): see the asserted values.
+    """
+    starts = {1 / 16: 0.6, 0.25: 1.2, 1.0: 3.0, 4.0: 12.0}
+    w0s = {}
+    for s, ws in starts.items():
+        dc = A.detachment_curve(s, 3.0, ws, w_max=400.0, n_up=40, n_down=30)
+        assert dc.success, dc.message
+        assert np.all(np.diff(dc.f_det) < 0)
+        assert -3.06 < dc.large_w_ratio < -3.0
+        w0s[s] = dc.w_zero
+    assert w0s[1 / 16] < w0s[0.25] < w0s[1.0] < w0s[4.0]
+
+
+# ----------------------------------------------------------------------------- labels with known answers
+def test_self_intersection_known_answers():
+    from nanodrum.stability import self_intersects
+    # a loop: the last segment crosses the first
+    assert self_intersects([0, 2, 2, 1, 1], [0, 0, 1, 1, -1])
+    # an overhang (rho goes back) without crossing, and a straight line
+    assert not self_intersects([1, 2, 2.2, 2.0, 1.5, 1.6, 3.0], [0, 0.2, 0.5, 0.8, 1.0, 1.3, 1.4])
+    assert not self_intersects(np.linspace(0, 1, 50), np.linspace(0, 2, 50))
+    # a closed-ish spiral that touches only adjacent segments
+    t = np.linspace(0, 1.8 * math.pi, 200)
+    assert not self_intersects((1 + t) * np.cos(t), (1 + t) * np.sin(t))
+    t = np.linspace(0, 4 * math.pi, 400)
+    assert self_intersects(np.cos(t) + 0.1 * t, np.sin(2 * t))  # figure-eight-like curve
+
+
+def test_indentation_labels_w2(w2):
+    """w = 2: the origin branch is single-valued in h0, so in the indentation ensemble every solution is a
+    minimum, while in the force ensemble the piece between the spinodals is not; on every branch S_h
+    changes sign only at h0-folds (and there on an overhang branch)."""
+    br = A._origin_branch(w2)
+    assert br.labels["stable_indentation"].all()
+    assert not br.labels["stable_force"].all()
+    assert not any(fo.kind == "h0" for fo in br.folds)
+    n_changes = 0
+    for b in w2.branches:
+        Sh = b.labels["S_h"]
+        ch = np.flatnonzero(np.sign(Sh[:-1]) != np.sign(Sh[1:]))
+        hf = np.array([fo.index for fo in b.folds if fo.kind == "h0"])
+        for j in ch:
+            assert hf.size and np.min(np.abs(hf - (j + 0.5))) < 1.5
+        n_changes += ch.size
+    assert n_changes >= 1
+
+
+def test_admissibility_flags_w2(w2):
+    """Every point flagged inadmissible either enters the tip or has a self-intersecting profile."""
+    from nanodrum.stability import self_intersects, PENETRATION_TOL
+    for b in w2.branches:
+        bad = np.flatnonzero(~b.labels["admissible"])
+        if bad.size == 0:
+            continue
+        pen = b.tip_penetration[bad] > PENETRATION_TOL
+        sh = shoot_batch(b.u[bad], b.k[bad], b.f[bad], 1.0, 3.0, profiles=True)
+        for j in range(bad.size):
+            r, z, _ = sh.profiles[j]
+            assert pen[j] or self_intersects(r, z)
+    assert all(b.labels["admissible"].all() for b in w2.branches if b.connects_to_origin)
