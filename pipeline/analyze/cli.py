@@ -16,7 +16,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from nanodrum.errors import ConfigError
+from nanodrum.errors import ConfigError, NanodrumError
 
 __all__ = ["analyze_main", "validate_main", "analyze"]
 
@@ -25,7 +25,7 @@ def _utc():
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
-def analyze(config_path, force: bool = False, out=None, workers=None, progress=None, log=None):
+def analyze(config_path, force: bool = False, out=None, workers=None, progress=None, log=None, command=None):
     """Run the whole job; returns (exit code, report folder, AnalysisResult).  Raises ConfigError."""
     from .config import load_config
     from .report import ReportExistsError, package_versions, sha256_file, write_report
@@ -46,7 +46,7 @@ def analyze(config_path, force: bool = False, out=None, workers=None, progress=N
     prov = {"started_utc": started, "finished_utc": _utc(), "elapsed_s": time.perf_counter() - t0,
             "config_file": str(cfg.path), "config_sha256": sha256_file(cfg.path), "resolved_config": cfg.data,
             "versions": package_versions(), "platform": platform.platform(), "cpu_count": os.cpu_count(),
-            "workers": result.workers, "command": ["nanodrum", "analyze", *sys.argv[2:]] if sys.argv else [],
+            "workers": result.workers, "command": command or ["nanodrum", "analyze", str(config_path)],
             "inputs": hashes, "inputs_changed_during_run": changed, "timings": result.timings}
     folder = write_report(result, cfg, prov, force=force, folder=final)
     return result.exit_code, folder, result
@@ -79,7 +79,8 @@ def _parse(prog, argv, analyze_opts):
 
 def analyze_main(argv=None) -> int:
     """``nanodrum analyze CONFIG [--force] [--print-config] [--out DIR] [--workers N]``."""
-    a = _parse("nanodrum analyze", list(sys.argv[1:] if argv is None else argv), True)
+    argv_list = list(sys.argv[1:] if argv is None else argv)
+    a = _parse("nanodrum analyze", argv_list, True)
     if isinstance(a, int):
         return 0 if a == 0 else 2
     try:
@@ -89,10 +90,14 @@ def analyze_main(argv=None) -> int:
             return 0
         if a.workers is not None and a.workers < 1:
             raise ConfigError(f"--workers: expected a positive integer, got {a.workers}")
-        code, folder, result = analyze(a.config, force=a.force, out=a.out, workers=a.workers, progress=a.progress)
+        code, folder, result = analyze(a.config, force=a.force, out=a.out, workers=a.workers, progress=a.progress,
+                                       command=["nanodrum", "analyze", *argv_list])
     except ConfigError as exc:
         print(f"nanodrum analyze: error: {exc}", file=sys.stderr)
         return 2
+    except (NanodrumError, OSError) as exc:
+        print(f"nanodrum analyze: processing error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("nanodrum analyze: interrupted; no report written", file=sys.stderr)
         return 130

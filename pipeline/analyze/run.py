@@ -297,13 +297,23 @@ def _map(fn, tasks, n_workers, progress: Progress, weight=lambda r: 1):
             progress.update(weight(results[i]))
         return results
     import multiprocessing as mp
+    import threading
     methods = mp.get_all_start_methods()
-    ctx = mp.get_context("forkserver" if "forkserver" in methods else "spawn")
-    if ctx.get_start_method() == "forkserver":
-        ctx.set_forkserver_preload(["pipeline.analyze.run", "pipeline.fitting.strategies", "pipeline.process"])
+    # fork on Linux: workers start at once (no re-import) and are all launched at the first submit, before
+    # the executor's manager thread exists; elsewhere forkserver/spawn
+    method = "fork" if sys.platform.startswith("linux") and "fork" in methods else \
+        ("forkserver" if "forkserver" in methods else "spawn")
+    ctx = mp.get_context(method)
+    main_thread = threading.current_thread() is threading.main_thread()
     ex = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_worker_init)
     try:
-        futs = {ex.submit(fn, t): i for i, t in enumerate(tasks)}
+        # the workers inherit an ignored SIGINT (Ctrl-C reaches the whole process group; the parent handles it)
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread and method == "fork" else None
+        try:
+            futs = {ex.submit(fn, t): i for i, t in enumerate(tasks)}
+        finally:
+            if old is not None:
+                signal.signal(signal.SIGINT, old)
         for fut in as_completed(futs):
             i = futs[fut]
             try:

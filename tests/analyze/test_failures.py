@@ -76,3 +76,33 @@ def test_curve_without_contact_is_rejected_with_reason(tmp_path):
     r = rows["pore090/sim_noind.csv"]
     assert r["used"] == "False" and r["reason"].startswith("rejected"), r
     assert code in (0, 1)
+
+
+@pytest.mark.parametrize("to_group, delay", [(False, 1.0), (True, 0.3), (True, 1.5)])
+def test_ctrl_c_during_the_run(tmp_path, to_group, delay):
+    """SIGINT while curves are processed on the pool (to the parent only, or to the whole process group as a
+    terminal's Ctrl-C does): exit 130, no report folder, no temporary folder, no traceback."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    cfg = small_session(tmp_path, {90: ["sim_0000", "sim_0001", "sim_0002", "sim_0003"],
+                                   150: ["sim_0000", "sim_0001", "sim_0002", "sim_0003"]}, FITS)
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    proc = subprocess.Popen([sys.executable, "-c", "import sys; from pipeline.analyze import analyze_main; "
+                             f"sys.exit(analyze_main([{str(cfg)!r}, '--workers', '2']))"],
+                            cwd=root, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    line = proc.stderr.readline()            # "nanodrum analyze: N file(s) ..." -- the run has started
+    assert "file(s)" in line, line
+    time.sleep(delay)
+    if to_group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (proc.returncode, err[-2000:])
+    assert "Traceback" not in err
+    assert not (tmp_path / "report").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".report")]
