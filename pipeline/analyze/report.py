@@ -352,7 +352,8 @@ def _headline_table(rows):
 
 
 def _fits_table(result):
-    head = ["fit", "curve(s)", "model", "status", "σ [mN/m]", "κ [zJ]", "K [mN/m]", "χ²_red", "message"]
+    head = ["fit", "curve(s)", "model", "why this model", "status", "σ [mN/m]", "κ [zJ]", "K [mN/m]", "χ²_red",
+            "message"]
     body = []
     for f in result.fits:
         if f["kind"] == "combined":
@@ -364,7 +365,8 @@ def _fits_table(result):
             fac = _QUANT[q][2]
             sk.append("—" if v is None else f"{v * fac:.4g}" + (" (fixed)" if r.get(q + "_fixed") else
                                                               (f" ± {e * fac:.2g}" if e else "")))
-        body.append([f["fit"], f.get("curve") or f"{r.get('n_curves')} curves", r.get("model"), r.get("status"),
+        why = (r.get("model_selection") or {}).get("reason") or "set in the config"
+        body.append([f["fit"], f.get("curve") or f"{r.get('n_curves')} curves", r.get("model"), why, r.get("status"),
                      *sk, _fmt(r.get("redchi")), r.get("message", "")])
     return head, body
 
@@ -397,6 +399,28 @@ def _html_table(head, body, table_id) -> str:
             f"</tr></thead><tbody>\n{rows}</tbody></table>")
 
 
+def _settings_lines(cfg) -> list[str]:
+    """How the curves were corrected and fitted, in words (from the resolved config)."""
+    pre = cfg.data["preprocessing"]
+    L = [f"Preprocessing (every curve): calibration from the file or the config overrides; baseline fitted to the "
+         f"non-contact part and subtracted{' (with drag correction)' if pre['correct_drag'] else ''}; contact "
+         f"point by the '{pre['contact_method']}' method at {pre['k_sigma']:g} noise standard deviations; "
+         f"snap-off/on events with a {pre['event_window_points']}-point window; fit window "
+         + (f"up to {pre['max_indentation_m'] * 1e9:.4g} nm" if pre['max_indentation_m'] else
+            "up to 90 % of the theory's domain R_pore²/(2R_tip)")
+         + (f", from {pre['pre_contact_m'] * 1e9:.4g} nm before the contact." if pre['pre_contact_m'] is not None
+            else ", with an automatic pre-contact part (the fit's contact offset refines the contact).")]
+    for f in cfg.data["fits"]:
+        fixed = [f"κ = {f['bending_rigidity_J']:.4g} J" if f["bending_rigidity_J"] is not None else "",
+                 f"σ = {f['tension_N_per_m']:.4g} N/m" if f["tension_N_per_m"] is not None else ""]
+        fixed = ", ".join(x for x in fixed if x)
+        L.append(f"Fit '{f['name']}': strategy {f['strategy']} over {', '.join(f['groups'])}; model {f['model']}"
+                 + (f" (nonlinear: {f['nonlinear_method']})" if f["model"] != "linear" and f["strategy"] != "slope"
+                    else "") + (f"; fixed {fixed}" if fixed else "")
+                 + f"; profile intervals {f['intervals']}; systematic Monte Carlo draws {f['systematic_draws']}.")
+    return L
+
+
 def _summary_lines(result, cfg, prov) -> list[str]:
     n = len(result.curves)
     used = sum(1 for c in result.curves if c["used"])
@@ -425,6 +449,8 @@ def _write_html(path: Path, result, cfg, prov, figs, fig_folder: Path):
     parts.append("<p>stderr: statistical (fit covariance, scaled by √χ²_red only when χ²_red is significantly "
                  "above 1); sys.: Monte Carlo over the stated calibration and geometry uncertainties (when "
                  "requested); interval: profile likelihood (when computed).</p>")
+    parts.append("<h2>How the data were processed</h2>")
+    parts += [f"<p>{e(x)}</p>" for x in _settings_lines(cfg)]
     parts.append("<h2>Fits</h2>")
     parts.append(_html_table(*_fits_table(result), "fits"))
     for sec, title in (("fits", "Fit figures"), ("curves", "Curves")):
@@ -447,6 +473,7 @@ def _write_md(path: Path, result, cfg, prov, figs):
     L = [f"# nanodrum analyze report: {cfg.path.name}", ""]
     L += [s + "  " for s in _summary_lines(result, cfg, prov)]
     L += ["", "## Results", "", _md_table(*_headline_table(headline(result))), "",
+          "## How the data were processed", ""] + [x + "\n" for x in _settings_lines(cfg)] + [
           "## Fits", "", _md_table(*_fits_table(result)), "", "## Fit figures", ""]
     L += [f"![{fg['caption']}](figures/{fg['file']})" + "\n" for fg in figs if fg["section"] == "fits"]
     L += ["## Curves", "", _md_table(*_curves_table(result)), ""]
