@@ -418,6 +418,8 @@ def _settings_lines(cfg) -> list[str]:
                  + (f" (nonlinear: {f['nonlinear_method']})" if f["model"] != "linear" and f["strategy"] != "slope"
                     else "") + (f"; fixed {fixed}" if fixed else "")
                  + f"; profile intervals {f['intervals']}; systematic Monte Carlo draws {f['systematic_draws']}.")
+    L.append("Adhesion w is not fitted: every fit assumes a non-adhesive tip (w = 0); the adhesive-tip strategy "
+             "needs the adhesion branch tracer (issue 3). Pull-off forces are listed per curve.")
     return L
 
 

@@ -104,3 +104,14 @@ def test_paths_relative_to_config_folder(tmp_path, monkeypatch):
     c = load_config(cfg)
     assert c.input_files() == [tmp_path.resolve() / "a.csv"]
     assert c.output_folder == tmp_path.resolve() / "report"
+
+
+def test_folder_and_recursive_glob_inputs(tmp_path):
+    sub = tmp_path / "d" / "e"
+    sub.mkdir(parents=True)
+    for name in ("x.csv", "y.csv", "notes.json"):
+        (sub / name).write_text("height_nm,deflection_V\n")
+    text = GOOD.replace("files: [a.csv]", "files: [d/e, 'd/**/*.csv']")
+    c = load_config(_write(tmp_path, text))
+    assert [e["paths"] for e in c.data["inputs"][0]["files"]] == [["d/e/x.csv", "d/e/y.csv"]] * 2
+    assert c.input_files() == [sub.resolve() / "x.csv", sub.resolve() / "y.csv"]     # each file once

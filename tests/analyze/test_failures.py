@@ -106,3 +106,21 @@ def test_ctrl_c_during_the_run(tmp_path, to_group, delay):
     assert "Traceback" not in err
     assert not (tmp_path / "report").exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".report")]
+
+
+def test_other_strategies_and_systematic_mc(tmp_path):
+    fits = ("  - {name: slope, strategy: slope}\n"
+            "  - {name: both, strategy: both, model: linear, intervals: never}\n"
+            "  - {name: kappa, strategy: kappa, tension_N_per_m: 1.1 mN/m, model: linear, intervals: never,\n"
+            "     systematic_draws: 3, seed: 1}\n")
+    cfg = small_session(tmp_path, {90: ["sim_0000"]}, fits)
+    code = analyze_main([str(cfg), "--workers", "1"])
+    d = json.loads((tmp_path / "report" / "results.json").read_text())
+    recs = {f["fit"]: f["record"] for f in d["fits"] if f["kind"] == "curve"}
+    assert recs["slope"]["model"] == "slope" and recs["slope"]["apparent_spring_constant_N_per_m"] > 0
+    assert recs["both"]["status"] in ("ok", "degenerate", "at_bound")      # one near-linear curve: usually degenerate
+    assert recs["kappa"]["status"] == "ok" and recs["kappa"]["tension_N_per_m_fixed"]
+    assert recs["kappa"]["bending_rigidity_J_sys_stderr"] is not None
+    head = {(r["fit"], r["quantity"]): r for r in d["headline"]}
+    assert head[("kappa", "bending_rigidity_J")]["sys_stderr"] == recs["kappa"]["bending_rigidity_J_sys_stderr"]
+    assert code == (0 if recs["both"]["status"] in ("ok", "degenerate") else 1)
