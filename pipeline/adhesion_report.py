@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-__all__ = ["write_adhesion_report"]
+__all__ = ["write_adhesion_report", "write_timing"]
 
 
 def _plot_set(ax, bs, mark="stability"):
@@ -56,6 +56,10 @@ def write_adhesion_report(out_dir, quick=False) -> bool:
         res["threshold"][f"{s:g}"] = A.threshold_adhesion(s, 3.0).to_dict()
     res["branches"] = {f"{w:g}": sets[w].to_dict(points=True) for w in sets}
     ok = bool(h.success and res["detachment_w20"]["found"])
+    res["splitting"] = A.splitting_point(1.0, 3.0, 0.24, -8.4, 15.3).to_dict()
+    res["detachment_curves"] = {}
+    for s_, ws_ in (((1.0, 3.0),) if quick else ((1 / 16, 0.6), (0.25, 1.2), (1.0, 3.0), (4.0, 25.0))):
+        res["detachment_curves"][f"{s_:g}"] = A.detachment_curve(s_, 3.0, ws_, n_up=30, n_down=25).to_dict()
     with open(os.path.join(out_dir, "adhesion_results.json"), "w") as fh:
         json.dump(res, fh, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else float(o))
     # figures
@@ -74,10 +78,8 @@ def write_adhesion_report(out_dir, quick=False) -> bool:
             _plot_set(ax, sets[w], mark="overhang")
         ax.set(xlabel="h0", ylabel="f", title="w=5,10,15 (thin: overhang)")
         fig.savefig(os.path.join(out_dir, "adhesion_w5_10_15.png"), dpi=120); plt.close(fig)
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    _plot_set(ax, sets[20.0])
-    ax.set(xlabel="h0", ylabel="f", title="w=20: minima solid, maxima dotted")
-    fig.savefig(os.path.join(out_dir, "adhesion_w20.png"), dpi=120); plt.close(fig)
+    _extra_figures(out_dir, plt, sets, res, quick)
+    _write_timing(out_dir, res)
     hh = res["hysteresis_w2"]
     md = ["# Adhesion report", "", "| quantity | paper | ours |", "|---|---|---|",
           f"| equal-energy transition f (w=2) | 0.414 | {hh['f_transition']:.4f} |",
@@ -86,8 +88,123 @@ def write_adhesion_report(out_dir, quick=False) -> bool:
           f"| f_det, h0 (w=20) | -49, 3.6 | {res['detachment_w20']['f_det']:.3f}, {res['detachment_w20']['h0_det']:.3f} |"]
     for s, t in res["threshold"].items():
         md.append(f"| w_thr(sigma={s}) | {'1.25' if s == '1' else '0.22'} | {t['w_thr']:.3f} |")
+    sp = res["splitting"]
+    md.append(f"| branch splitting w (sigma=1) | ~15.3 | {sp['w_split']:.5f} (f={sp['f']:.3f}, h0={sp['h0']:.3f}) |")
+    for s_, dc in res["detachment_curves"].items():
+        md.append(f"| w_0 (f_det=0), sigma={s_} | - | {dc['w_zero']:.4f} |")
+        md.append(f"| f_det/w at w={dc['w'][-1]:g}, sigma={s_} (limit -sqrt(1+R_pore^2)={dc['limit_geometric']:.4f}) |"
+                  f" geometry only | {dc['large_w_ratio']:.4f} |")
     md += ["", "Timing (s): " + ", ".join(f"{k}: {v:.1f}" for k, v in res["timing_s"].items()),
            f"", f"total {time.perf_counter() - t0:.0f} s"]
     with open(os.path.join(out_dir, "adhesion_report.md"), "w") as fh:
         fh.write("\n".join(md) + "\n")
     return ok
+
+
+def _write_timing(out_dir, res):
+    lines = ["# Adhesion: timing of tracing all branches", "",
+             "Wall time of `trace_branches` (all branches, folds refined) and `classify` for sigma = 1,",
+             "R_pore = 3, default domain; measured by `write_adhesion_report` on this machine.", "",
+             "| case | seconds |", "|---|---|"]
+    for k, v in res["timing_s"].items():
+        lines.append(f"| {k} | {v:.1f} |")
+    with open(os.path.join(out_dir, "adhesion_timing.md"), "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
+def write_timing(out_dir="reports", ws=(2.0, 20.0)):
+    """Time trace_branches + classify for sigma = 1, R_pore = 3 at each w and write adhesion_timing.md."""
+    from nanodrum.branches import trace_branches
+    from nanodrum.stability import classify
+    res = {"timing_s": {}}
+    for w in ws:
+        t = time.perf_counter()
+        bs = trace_branches(1.0, w, 3.0)
+        t1 = time.perf_counter()
+        classify(bs)
+        res["timing_s"][f"trace sigma=1 w={w:g} ({len(bs.branches)} branches, {bs.n_lanes} lanes)"] = t1 - t
+        res["timing_s"][f"classify sigma=1 w={w:g}"] = time.perf_counter() - t1
+    os.makedirs(out_dir, exist_ok=True)
+    _write_timing(out_dir, res)
+    return res
+
+
+def _extra_figures(out_dir, plt, sets, res, quick):
+    from nanodrum.batchshoot import shoot_batch
+    from nanodrum.constrained import constrained_family, cusp_point, cusp_branch
+    from nanodrum.stability import stability_indices
+    bs = sets[20.0]
+    # cusp branch: start at a sign change of d psi_rim/dk on a w = 20 branch, continued both ways in f
+    start = None
+    for b in bs.branches:
+        _, _, _, p = stability_indices(1.0, 20.0, 3.0, b.u, b.f)
+        j = np.flatnonzero(p["G_k"][:-1] * p["G_k"][1:] < 0)
+        j = [i for i in j if -30 < b.f[i] < -20]
+        if j:
+            start = (b.f[j[0]], b.u[j[0]], b.k[j[0]])
+            break
+    cusp = []
+    if start is not None:
+        f0, u0, k0 = start
+        uu, kk, _, ok = cusp_point(1.0, 3.0, f0, u0, k0)
+        if ok:
+            dn = cusp_branch(1.0, 3.0, np.linspace(f0, -60, 60), uu, kk)
+            upb = cusp_branch(1.0, 3.0, np.linspace(f0, 10, 60), uu, kk)
+            cusp = dn[::-1] + upb[1:]
+    res["cusp_branch"] = cusp
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    _plot_set(ax, bs)
+    if cusp:
+        ax.plot([c["h0"] for c in cusp], [c["f"] for c in cusp], "-", color="tab:red", lw=1, label="cusp branch")
+        ax.legend()
+    ax.set(xlabel="h0 / R_tip", ylabel="f", title="w=20: minima solid, maxima dotted, cusp branch red")
+    fig.savefig(os.path.join(out_dir, "adhesion_w20.png"), dpi=120); plt.close(fig)
+    # energy against contact angle at several forces (w = 20)
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    for f in ((-4.0,) if quick else (-3.0, -4.0, -4.8, -6.0)):
+        fams = constrained_family(1.0, 20.0, 3.0, f)
+        col = None
+        for fam in fams:
+            l, = ax.plot(np.degrees(fam.alpha), fam.energy_force, "-", color=col, lw=1,
+                         label=None if col else f"f={f:g}")
+            col = l.get_color()
+    # y range around the stationary (regular) solutions at these forces, which are marked
+    est = []
+    for b in bs.branches:
+        for f in ((-4.0,) if quick else (-3.0, -4.0, -4.8, -6.0)):
+            j = np.flatnonzero((b.f[:-1] - f) * (b.f[1:] - f) < 0)
+            est += [(math.degrees(b.alpha[i]), b.energy_force[i]) for i in j]
+    if est:
+        ea = np.array(est)
+        ax.plot(ea[:, 0], ea[:, 1], "k.", ms=4, label="regular solutions")
+        ax.set_ylim(ea[:, 1].min() - 3, min(ea[:, 1].max(), ea[:, 1].min() + 40) + 3)
+    ax.set(xlabel="contact angle alpha (deg)", ylabel="E^F (pi kappa)", title="w=20: energy vs contact angle",
+           xlim=(30, 75))
+    ax.legend()
+    fig.savefig(os.path.join(out_dir, "adhesion_energy_vs_angle_w20.png"), dpi=120); plt.close(fig)
+    # typical profiles with the tip: w = 20 solutions at f = -4 on every branch
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for b in bs.branches:
+        for i in range(b.f.size - 1):
+            if (b.f[i] + 4.0) * (b.f[i + 1] + 4.0) < 0:
+                sh = shoot_batch(b.u[i:i + 1], b.k[i:i + 1], b.f[i:i + 1], 1.0, 3.0, profiles=True)
+                r, z, _ = sh.profiles[0]
+                if not sh.reached[0]:
+                    continue
+                l, = ax.plot(r, z, "-", lw=1.2, label=f"h0={b.h0[i]:.2f}, {'min' if b.labels['stable_force'][i] else 'max'}")
+                rt = np.linspace(0, min(2.0, 3.0), 100)
+                ax.plot(rt, rt ** 2 / 2 - b.h0[i], ":", color=l.get_color(), lw=0.8)
+    ax.set(xlabel="rho / R_tip", ylabel="z / R_tip", title="w=20, f=-4: profiles (solid) and tip (dotted)",
+           ylim=(-5, 3), xlim=(0, 3.05))
+    ax.set_aspect("equal", adjustable="box")
+    ax.legend(fontsize=7)
+    fig.savefig(os.path.join(out_dir, "adhesion_profiles_w20.png"), dpi=120); plt.close(fig)
+    # detachment force against w for four sigma
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for s_, dc in res["detachment_curves"].items():
+        w = np.array(dc["w"]); m = w <= 20
+        ax.plot(w[m], np.array(dc["f_det"])[m], "-", label=f"sigma={s_}")
+    ax.axhline(0, color="0.7", lw=0.5)
+    ax.set(xlabel="w", ylabel="f_det", title="detachment force (R_pore=3)")
+    ax.legend()
+    fig.savefig(os.path.join(out_dir, "adhesion_detachment_vs_w.png"), dpi=120); plt.close(fig)
