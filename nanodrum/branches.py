@@ -40,22 +40,13 @@ import time
 import numpy as np
 
 from .batchshoot import shoot_batch, contact_curvature, DEFAULT_DT
-from .errors import InputError, check_finite, check_nonnegative, check_positive
+from .errors import InputError, check_finite, check_nonnegative, check_positive, check_problem
 from .shape import bound_energy
 
 __all__ = ["BranchPoint", "Branch", "BranchSet", "Fold", "trace_branches", "Plane", "F_SCALE", "probe"]
 
 F_SCALE = 5.0
 _DELTA = 1e-6  # finite-difference step in the scaled plane and in k
-
-
-def _check(sigma, w, pore):
-    sigma = check_nonnegative("sigma", sigma)
-    w = check_nonnegative("w", w)
-    pore = check_positive("pore", pore)
-    if not pore > 1.0:
-        raise InputError(f"pore: expected R_pore/R_tip > 1, got {pore!r}")
-    return sigma, w, pore
 
 
 class Plane:
@@ -521,7 +512,7 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
     (``refine_folds``).  Stability labels are added by
     :func:`nanodrum.stability.classify`.
     """
-    sigma, w, pore = _check(sigma, w, pore)
+    sigma, w, pore = check_problem(sigma, w, pore)
     for name, v in (("f_min", f_min), ("f_max", f_max), ("u_min", u_min)):
         if v is not None:
             check_finite(name, v)

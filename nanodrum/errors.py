@@ -22,6 +22,7 @@ __all__ = [
     "check_finite",
     "check_positive",
     "check_nonnegative",
+    "check_problem",
 ]
 
 
@@ -75,3 +76,13 @@ def check_nonnegative(name: str, value) -> float:
     if not x >= 0.0:
         raise InputError(f"{name}: expected a value >= 0, got {x!r}")
     return x
+
+
+def check_problem(sigma, w, pore):
+    """(σ̃, w̃, R̃_pore) of a membrane problem: σ̃ ≥ 0, w̃ ≥ 0, R̃_pore > 1 (finite)."""
+    sigma = check_nonnegative("sigma", sigma)
+    w = check_nonnegative("w", w)
+    pore = check_positive("pore", pore)
+    if not pore > 1.0:
+        raise InputError(f"pore: expected R_pore/R_tip > 1, got {pore!r}")
+    return sigma, w, pore

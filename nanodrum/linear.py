@@ -37,7 +37,7 @@ import math
 import numpy as np
 from scipy import optimize
 
-from .errors import InputError, check_nonnegative, check_positive, check_finite
+from .errors import InputError, check_nonnegative, check_positive, check_finite, check_problem
 from ._bessel_basis import Basis
 
 __all__ = [
@@ -49,15 +49,6 @@ __all__ = [
     "zero_tension_spring_constant",
     "linear_spring_constant",
 ]
-
-
-def _check_problem(sigma, w, pore):
-    sigma = check_nonnegative("sigma", sigma)
-    w = check_nonnegative("w", w)
-    pore = check_positive("pore", pore)
-    if not pore > 1.0:
-        raise InputError(f"pore: expected R_pore/R_tip > 1, got {pore!r}")
-    return sigma, w, pore
 
 
 @dataclass(frozen=True)
@@ -128,7 +119,7 @@ class LinearProblem:
     """Linear theory for one (σ̃, w̃, R̃_pore)."""
 
     def __init__(self, sigma: float, w: float, pore: float):
-        self.sigma, self.w, self.pore = _check_problem(sigma, w, pore)
+        self.sigma, self.w, self.pore = check_problem(sigma, w, pore)
         self.xp = self.pore * math.sqrt(self.sigma)
         self.log_pore = math.log(self.pore)
 

@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from .errors import InputError, check_finite, check_nonnegative, check_positive
+from .errors import InputError, check_finite, check_nonnegative, check_positive, check_problem
 from .linear import LinearProblem, LinearSolution
 from .shape import bound_energy, hamiltonian, rhs
 from .collocation import solve_collocation, graded_mesh
@@ -41,15 +41,6 @@ from . import shooting as _shooting
 __all__ = ["NonlinearSolution", "NonlinearProblem", "METHODS"]
 
 METHODS = ("collocation", "shooting")
-
-
-def _check(sigma, w, pore):
-    sigma = check_nonnegative("sigma", sigma)
-    w = check_nonnegative("w", w)
-    pore = check_positive("pore", pore)
-    if not pore > 1.0:
-        raise InputError(f"pore: expected R_pore/R_tip > 1, got {pore!r}")
-    return sigma, w, pore
 
 
 @dataclass(frozen=True)
@@ -117,7 +108,7 @@ class NonlinearProblem:
     """Nonlinear theory for one (σ̃, w̃, R̃_pore)."""
 
     def __init__(self, sigma: float, w: float, pore: float):
-        self.sigma, self.w, self.pore = _check(sigma, w, pore)
+        self.sigma, self.w, self.pore = check_problem(sigma, w, pore)
         self.lam = math.inf if self.sigma == 0 else 1.0 / math.sqrt(self.sigma)
         self.linear = LinearProblem(self.sigma, self.w, self.pore)
 
