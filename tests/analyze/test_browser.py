@@ -11,7 +11,7 @@ import pytest
 
 from pipeline.analyze import analyze_main
 
-from conftest import small_session
+from anhelpers import small_session
 
 CHROMIUM = Path("/usr/bin/chromium")
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",

@@ -8,7 +8,7 @@ from pipeline.analyze import analyze_main, validate_main
 from pipeline.analyze.config import load_config, parse_quantity
 from nanodrum.errors import ConfigError
 
-from conftest import copy_session
+from anhelpers import copy_session
 
 GOOD = """reader: {height_column: height_nm, height_unit: nm, signal_column: deflection_V, segment_column: segment}
 inputs:

@@ -11,7 +11,7 @@ import pytest
 from pipeline.analyze import analyze_main
 from pipeline.analyze.report import sha256_file
 
-from conftest import copy_session, small_session
+from anhelpers import copy_session, small_session
 
 
 def _truth(folder: Path) -> dict:

@@ -9,7 +9,7 @@ import pytest
 
 from pipeline.analyze import analyze_main, report as report_mod
 
-from conftest import small_session
+from anhelpers import small_session
 
 FITS = "  - {name: sigma, strategy: tension, bending_rigidity_J: 1e-19 J, model: linear, intervals: never}\n"
 
