@@ -66,10 +66,12 @@ def test_single_curve_fits_of_the_multi_pore_example(multi_pore_report):
     assert max(abs(p) for p in pulls) < 3.5, pulls
 
 
-@pytest.mark.xfail(strict=True, reason="known: single-curve sigma (kappa fixed) on the 150 nm pores, indented to "
-                                       "112 nm, comes out ~0.8 % low (pulls -1.2..-2.1); the weighted mean of "
-                                       "the 12 curves is then 2.9 stderr below the truth (fitting/simulation bias "
-                                       "at deep indentation, reported in issue 6)")
+@pytest.mark.xfail(strict=True, reason=(
+    "known: single-curve sigma (kappa fixed) on the 150 nm pores, indented to 112 nm, comes out low (pulls "
+    "-1.2..-2.1 on all four curves; seeds 300-305 give mean pull -1.2); the weighted mean of the 12 curves is "
+    "2.9 stderr below the truth.  Independent of the baseline tilt, pulls nearly unchanged at 1/4 of the noise, "
+    "gone with a 60 nm fit window; fit model and simulator theory agree to 1e-6 -- a pipeline/fitting bias at "
+    "deep indentation, reported in issue 6"))
 def test_combined_single_curve_sigma_within_2_stderr(multi_pore_report):
     cfg, _, _, _ = multi_pore_report
     truth = _truth(cfg.parent)["tension_N_per_m"]
