@@ -60,7 +60,10 @@ def _rel(p: Path, base: Path) -> str:
 
 
 def _parse(prog, argv, analyze_opts):
-    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0])
+    desc = ("Load, preprocess and fit the curves named by a YAML configuration and write a report folder "
+            "(exit 0 ok, 1 some curves or fits failed, 2 configuration or usage error)." if analyze_opts else
+            "Check a YAML configuration of nanodrum analyze without running (exit 0 valid, 2 invalid).")
+    ap = argparse.ArgumentParser(prog=prog, description=desc)
     ap.add_argument("config", help="YAML configuration file")
     if analyze_opts:
         ap.add_argument("--force", action="store_true", help="replace an existing report folder")
@@ -69,8 +72,9 @@ def _parse(prog, argv, analyze_opts):
         ap.add_argument("--out", help="report folder (overrides output.folder; relative to the current folder)")
         ap.add_argument("--workers", type=int, help="number of worker processes (default: run.workers)")
         g = ap.add_mutually_exclusive_group()
-        g.add_argument("--progress", dest="progress", action="store_const", const=True, default=None)
-        g.add_argument("--no-progress", dest="progress", action="store_const", const=False)
+        g.add_argument("--progress", dest="progress", action="store_const", const=True, default=None,
+                       help="draw the progress bar on stderr even when it is not a terminal")
+        g.add_argument("--no-progress", dest="progress", action="store_const", const=False, help="no progress bar")
     try:
         return ap.parse_args(argv)
     except SystemExit as exc:
