@@ -5,6 +5,10 @@ failed), 2 (usage or configuration error).
 
 Commands
 --------
+``nanodrum analyze CONFIG.yaml [--force] [--print-config] [--out DIR] [--workers N]``
+    the main job: raw files → corrected curves → fits → report folder
+    (:mod:`pipeline.analyze`); ``nanodrum validate CONFIG.yaml`` checks a
+    configuration without running it.
 ``nanodrum theory curve --sigma S --w W --pore P --h0 H [H ...] [--model linear|nonlinear] [--json]``
     force–indentation points in the paper's scaled units (σ̃, w̃, R̃_pore, h̃0).
     SI variant: ``--si --tip-radius R_m --kappa K_J`` and then ``--sigma`` in N/m,
@@ -200,6 +204,12 @@ def main(argv=None) -> int:
     if argv[:1] == ["simulate"]:  # parses its own options (one per simulation parameter)
         from .simulate import simulate_main
         return simulate_main(argv[1:])
+    if argv[:1] == ["analyze"]:  # the main job (pipeline.analyze parses its own options)
+        from .analyze import analyze_main
+        return analyze_main(argv[1:])
+    if argv[:1] == ["validate"]:
+        from .analyze import validate_main
+        return validate_main(argv[1:])
     parser = _parser()
     try:
         args = parser.parse_args(argv)

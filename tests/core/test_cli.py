@@ -57,3 +57,11 @@ def test_adhesion_commands_are_wired(capsys):
     assert main(["theory", "detach", "--sigma", "1", "--w", "20", "--pore", "3", "--json"]) == 0
     det = json.loads(capsys.readouterr().out)["detachment"]
     assert det["success"] and round(det["f_det"]) == -49 and round(det["h0_det"], 1) == 3.6
+
+
+def test_analyze_and_validate_are_wired(tmp_path, capsys):
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text("inputz: []\n")
+    assert main(["validate", str(cfg)]) == 2
+    assert "inputs" in capsys.readouterr().err  # the nearest valid key is suggested
+    assert main(["analyze", str(tmp_path / "missing.yaml")]) == 2
