@@ -14,6 +14,9 @@ Methods are chosen by exact name from :data:`METHODS`:
 ``"fast"``         exact nonlinear theory by vectorised Newton shooting over all
                    points at once (:mod:`nanodrum.fastshoot`), falling back to
                    collocation for every point it cannot certify.
+
+The default is ``"collocation"``: with the cached linear guess it is the fastest
+exact path measured (reports/speed_vs_error.md).
 """
 
 from __future__ import annotations
@@ -55,7 +58,7 @@ class CurveResult:
                 "methods_used": list(self.methods_used)}
 
 
-def force_indentation(sigma: float, w: float, pore: float, h0, method: str = "fast", tol: float = 1e-8) -> CurveResult:
+def force_indentation(sigma: float, w: float, pore: float, h0, method: str = "collocation", tol: float = 1e-8) -> CurveResult:
     """f̃(h̃0) for an array of h̃0 (each 0 < h̃0 < R̃_pore²/2)."""
     if method not in METHODS:
         raise InputError(f"method: expected one of {METHODS}, got {method!r}")
