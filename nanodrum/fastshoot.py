@@ -149,12 +149,10 @@ def _newton(prob, q, h0, rho_m, n, tol, maxit=12, min_iter=0):
 
 
 def _group(prob, h0, tol, n):
-    """Solve one group of points sharing the start type; returns per-point arrays."""
-    from .nonlinear import NonlinearProblem  # noqa: F401 (type only)
-
+    """Solve all points, grouped by start type (contact start or matched inner solution,
+    decided by the linear contact radius at the target); returns per-point arrays."""
     P = h0.size
     lins = [min(prob.linear.solutions_at_h0(x), key=lambda s: s.energy) for x in h0]
-    # the start type is fixed by the smallest stage of the homotopy (the first fraction)
     rho_ms = [prob.matching_radius(l.contact_radius) for l in lins]
     out_f = np.full(P, np.nan)
     out_err = np.full(P, np.inf)
@@ -178,7 +176,8 @@ def _group(prob, h0, tol, n):
             h_thr = prob.linear._solve_one(math.log(thr))[0]
             h_start = np.minimum(hh, np.maximum(h_thr, 0.05 * hmax))
         n_stage = int(np.clip(np.ceil(np.max(hh - h_start) / (0.25 * hmax)), 1, 10))
-        ls = [min(prob.linear.solutions_at_h0(x), key=lambda s: s.energy) for x in h_start]
+        ls = [lins[i] if h_start[j] == hh[j] else min(prob.linear.solutions_at_h0(h_start[j]), key=lambda s: s.energy)
+              for j, i in enumerate(idx)]
         a0 = np.array([l.log_c for l in ls])
         start = np.full(a0.shape, rho_m) if matched else np.exp(a0)
         q = np.array([a0, np.log(prob.pore / start), np.array([l.f for l in ls])])
