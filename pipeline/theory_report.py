@@ -325,6 +325,17 @@ def write_benchmark(out="reports", quick=False):
     rows.append({"method": f"fast path, one {h100.size}-point curve", "points": int(h100.size),
                  "time_per_point_s": dt / h100.size, "max_rel_force_error": err100,
                  "curve_time_s": dt, "points_solved_by_fast_path": r100.methods_used.count("fast")})
+    # the tabulated master curve (w = 0), if built: ratio x linear theory, no solve
+    from pipeline.fitting.master_table import TABLE_PATH, MasterTable
+    if TABLE_PATH.exists():
+        t = time.perf_counter()
+        tab = MasterTable()
+        lin_t = P.linear
+        ft = np.array([tab.ratio(1.0, 3.0, [x / 4.5])[0] * lin_t.solutions_at_h0(x)[0].f for x in h])
+        dt = time.perf_counter() - t
+        rows.append({"method": "master table (interpolated ratio x linear theory)", "points": n,
+                     "time_per_point_s": dt / n, "max_rel_force_error": float(np.nanmax(np.abs(ft / fref - 1))),
+                     "points_outside_table": int(np.count_nonzero(~np.isfinite(ft)))})
     base = [r for r in rows if r["method"].startswith("single shooting")][0]["time_per_point_s"]
     for r in rows:
         r["speed_vs_shooting"] = base / r["time_per_point_s"]

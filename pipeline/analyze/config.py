@@ -71,7 +71,7 @@ __all__ = ["ConfigError", "load_config", "validate_config", "ResolvedConfig", "r
 
 STRATEGIES = ("tension", "kappa", "both", "slope", "multi_pore", "adhesive_tip")
 MODELS = ("auto", "linear", "nonlinear")
-NONLINEAR_METHODS = ("fast", "collocation")
+NONLINEAR_METHODS = ("table", "collocation", "fast")
 CONTACT_METHODS = ("threshold", "piecewise", "gradient")
 
 # --- quantities with units ---------------------------------------------------------------------------------
@@ -155,7 +155,7 @@ _FIT = {
     "strategy": (("choice", STRATEGIES), _REQ),
     "groups": ("str_list?", None),
     "model": (("choice", MODELS), "auto"),
-    "nonlinear_method": (("choice", NONLINEAR_METHODS), "fast"),
+    "nonlinear_method": (("choice", NONLINEAR_METHODS), "table"),
     "bending_rigidity_J": ("energy+?", None),
     "tension_N_per_m": ("tension0?", None),
     "fit_force_offset": ("bool", False),

@@ -25,6 +25,12 @@ Theories (``theory=``):
                    ``h_max`` (the fit sets it from the data), with the h̃0 → 0
                    limit K̃ of the linear theory as an extra node; PCHIP of
                    ln(f̃/h̃0) against ln h̃0 (log–log in f̃).
+``"table"``        exact nonlinear theory (w̃ = 0) from the tabulated master
+                   ratio f̃_nonlinear/f̃_linear (:mod:`pipeline.fitting.master_table`,
+                   computed with collocation; interpolation error measured and
+                   bounded there) times the linear theory: no solve per fit step.
+                   Nodes outside the table are solved by collocation instead
+                   (reported in ``messages``).
 
 Every theory evaluation is cached by its exact arguments (σ̃, R̃_pore, theory,
 grid), so a fit that only moves δ or F0 never re-solves the theory.
@@ -49,8 +55,8 @@ __all__ = ["THEORIES", "NONLINEAR_THEORIES", "ScaledTheory", "theory_cache", "va
            "max_indentation_m", "force_slope_N", "force_theory_N", "stiffness_theory_N_per_m",
            "apparent_spring_constant_N_per_m", "make_lmfit_model", "FIT_UNITS"]
 
-THEORIES = ("slope", "linear", "collocation", "fast")
-NONLINEAR_THEORIES = ("collocation", "fast")
+THEORIES = ("slope", "linear", "collocation", "fast", "table")
+NONLINEAR_THEORIES = ("collocation", "fast", "table")
 
 #: units of the lmfit parameters (SI with a prefix, so that finite differences
 #: and starting values are of order one): value_SI = value_fit * unit
@@ -95,12 +101,25 @@ class ScaledTheory:
             self.linear = theory_cache(self.sigma, self.pore, "linear")
             top = min(float(h_max) if h_max else 0.5 * self.hmax, 0.98 * self.hmax)
             grid = np.geomspace(top / 30.0, top, int(n_grid))
-            res = force_indentation(self.sigma, 0.0, self.pore, grid, method=theory)
-            ok = np.asarray(res.success) & np.isfinite(res.f) & (res.f > 0)
-            self.n_failed = int(np.count_nonzero(~ok))
-            self.messages = tuple(m for m, o in zip(res.messages, ok) if not o)
-            h0 = np.concatenate([[top * 1e-4], grid[ok]])
-            r = np.concatenate([[1.0], res.f[ok] / self.linear.force(grid[ok])])
+            if theory == "table":
+                from .master_table import master_table
+                ratio = master_table().ratio(self.sigma, self.pore, grid / self.hmax)
+                outside = ~np.isfinite(ratio)
+                if outside.any():  # outside the table: the exact solver for those nodes
+                    res = force_indentation(self.sigma, 0.0, self.pore, grid[outside], method="collocation")
+                    ratio[outside] = np.where(res.success, res.f / self.linear.force(grid[outside]), np.nan)
+                    self.messages = tuple(f"outside the master table, collocation: {m}" for m in res.messages)
+                ok = np.isfinite(ratio) & (ratio > 0)
+                self.n_failed = int(np.count_nonzero(~ok))
+                h0 = np.concatenate([[top * 1e-4], grid[ok]])
+                r = np.concatenate([[1.0], ratio[ok]])
+            else:
+                res = force_indentation(self.sigma, 0.0, self.pore, grid, method=theory)
+                ok = np.asarray(res.success) & np.isfinite(res.f) & (res.f > 0)
+                self.n_failed = int(np.count_nonzero(~ok))
+                self.messages = tuple(m for m, o in zip(res.messages, ok) if not o)
+                h0 = np.concatenate([[top * 1e-4], grid[ok]])
+                r = np.concatenate([[1.0], res.f[ok] / self.linear.force(grid[ok])])
             self.h_lo, self.h_hi = float(h0[0]), float(h0[-1])
             self._g_lo = 0.0
             self._interp = PchipInterpolator(np.log(h0), np.log(r), extrapolate=False)
