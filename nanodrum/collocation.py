@@ -70,6 +70,31 @@ def graded_mesh(n: int, first: float, last: float):
     return np.unique(np.concatenate([[0.0], left, mid, right, [1.0]]))
 
 
+def _ode(mode, sigma, F=None):
+    """(fun, fun_jac) of dy/dt = S g(y) for solve_bvp: in mode "h0" the force is the
+    unknown p[2]; in mode "f" it is the given F.  p[1] is the arclength S."""
+    if mode == "h0":
+        def fun(t, y, p):
+            return p[1] * rhs(y, p[2], sigma)
+
+        def fun_jac(t, y, p):
+            J, dF = jac(y, p[2], sigma)
+            dfdp = np.zeros((N_STATE, 3, t.size))
+            dfdp[:, 1, :] = rhs(y, p[2], sigma)
+            dfdp[:, 2, :] = p[1] * dF
+            return p[1] * J, dfdp
+    else:
+        def fun(t, y, p):
+            return p[1] * rhs(y, F, sigma)
+
+        def fun_jac(t, y, p):
+            J, _ = jac(y, F, sigma)
+            dfdp = np.zeros((N_STATE, 2, t.size))
+            dfdp[:, 1, :] = rhs(y, F, sigma)
+            return p[1] * J, dfdp
+    return fun, fun_jac
+
+
 def solve_collocation(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0=None, f=None,
                       tol=1e-8, max_nodes=12000, inner=None, rho_m=None):
     """Solve the nonlinear BVP from an initial guess (x on [0, 1], y (6, m), p).
@@ -87,16 +112,7 @@ def solve_collocation(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0=Non
         if h0 is None:
             raise ValueError("mode 'h0' needs h0")
 
-        def fun(t, y, p):
-            return p[1] * rhs(y, p[2], sigma)
-
-        def fun_jac(t, y, p):
-            J, dF = jac(y, p[2], sigma)
-            g = rhs(y, p[2], sigma)
-            dfdp = np.zeros((N_STATE, 3, t.size))
-            dfdp[:, 1, :] = g
-            dfdp[:, 2, :] = p[1] * dF
-            return p[1] * J, dfdp
+        fun, fun_jac = _ode("h0", sigma)
 
         def bc(ya, yb, p):
             a, S, F = p
@@ -148,14 +164,7 @@ def solve_collocation(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0=Non
             raise ValueError("mode 'f' needs f")
         F = float(f)
 
-        def fun(t, y, p):
-            return p[1] * rhs(y, F, sigma)
-
-        def fun_jac(t, y, p):
-            J, _ = jac(y, F, sigma)
-            dfdp = np.zeros((N_STATE, 2, t.size))
-            dfdp[:, 1, :] = rhs(y, F, sigma)
-            return p[1] * J, dfdp
+        fun, fun_jac = _ode("f", sigma, F)
 
         def bc(ya, yb, p):
             a, S = p
@@ -290,15 +299,7 @@ def _solve_matched(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0, f, to
         ]
 
     if mode == "h0":
-        def fun(t, y, p):
-            return p[1] * rhs(y, p[2], sigma)
-
-        def fun_jac(t, y, p):
-            J, dF = jac(y, p[2], sigma)
-            dfdp = np.zeros((N_STATE, 3, t.size))
-            dfdp[:, 1, :] = rhs(y, p[2], sigma)
-            dfdp[:, 2, :] = p[1] * dF
-            return p[1] * J, dfdp
+        fun, fun_jac = _ode("h0", sigma)
 
         def bc(ya, yb, p):
             c = math.exp(p[0])
@@ -308,14 +309,7 @@ def _solve_matched(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0, f, to
     else:
         F = float(f)
 
-        def fun(t, y, p):
-            return p[1] * rhs(y, F, sigma)
-
-        def fun_jac(t, y, p):
-            J, _ = jac(y, F, sigma)
-            dfdp = np.zeros((N_STATE, 2, t.size))
-            dfdp[:, 1, :] = rhs(y, F, sigma)
-            return p[1] * J, dfdp
+        fun, fun_jac = _ode("f", sigma, F)
 
         def bc(ya, yb, p):
             return np.array(start_rows(ya, p, F, 0.0) + [yb[0], yb[1] - pore])
