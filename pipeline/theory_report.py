@@ -347,6 +347,10 @@ def write_benchmark(out="reports", quick=False):
     for r in rows:
         L.append(f"| {r['method']} | {r['points']} | {r['time_per_point_s']:.4f} | {r['max_rel_force_error']:.2e} | "
                  f"{r['speed_vs_shooting']:.1f}× |")
+    for r in rows:
+        if r.get("points_outside_table"):
+            L.append(f"\n{r['method']}: {r['points_outside_table']} of {r['points']} points lie outside the table "
+                     "(u = h0/h0,max > 0.7) and are excluded from its error.")
     _atomic_write(out / "bench_results.json", json.dumps(data, indent=1))
     _atomic_write(out / "speed_vs_error.md", "\n".join(L) + "\n")
     print(f"benchmark written to {out / 'speed_vs_error.md'}")
