@@ -94,6 +94,13 @@ def _ode(mode, sigma, F=None):
             return p[1] * J, dfdp
     return fun, fun_jac
 
+def _contact_rows(ya, a, F, sigma, sw):
+    """Boundary rows at the contact point: ψ = α, ρ = tan α, the contact-curvature condition
+    (p_ψ = 2(ρ ψ̇ + sin α) with ψ̇ = cos³α − √w̃) and H = 0."""
+    ta = math.tan(a)
+    sa, ca = math.sin(a), math.cos(a)
+    return [ya[0] - a, ya[1] - ta, ya[3] - 2.0 * (ta * (ca**3 - sw) + sa), hamiltonian(ya, F, sigma)]
+
 
 def solve_collocation(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0=None, f=None,
                       tol=1e-8, max_nodes=12000, inner=None, rho_m=None):
@@ -117,12 +124,7 @@ def solve_collocation(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0=Non
         def bc(ya, yb, p):
             a, S, F = p
             ta = math.tan(a)
-            sa, ca = math.sin(a), math.cos(a)
-            return np.array([
-                ya[0] - a,
-                ya[1] - ta,
-                ya[3] - 2.0 * (ta * (ca**3 - sw) + sa),
-                hamiltonian(ya, F, sigma),
+            return np.array(_contact_rows(ya, a, F, sigma, sw) + [
                 ya[2] - (-h0 + 0.5 * ta * ta),
                 ya[5],
                 yb[0],
@@ -167,19 +169,7 @@ def solve_collocation(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0=Non
         fun, fun_jac = _ode("f", sigma, F)
 
         def bc(ya, yb, p):
-            a, S = p
-            ta = math.tan(a)
-            sa, ca = math.sin(a), math.cos(a)
-            return np.array([
-                ya[0] - a,
-                ya[1] - ta,
-                ya[3] - 2.0 * (ta * (ca**3 - sw) + sa),
-                hamiltonian(ya, F, sigma),
-                ya[2],
-                ya[5],
-                yb[0],
-                yb[1] - pore,
-            ])
+            return np.array(_contact_rows(ya, p[0], F, sigma, sw) + [ya[2], ya[5], yb[0], yb[1] - pore])
 
         bc_jac = None
         F_of = lambda p: F

@@ -8,14 +8,7 @@ import pytest
 from pipeline.cli import main
 from synthcurves import make_curve
 
-CONFIG = """height_column: "Z (nm)"
-height_unit: nm
-signal_column: "Deflection (mV)"
-signal_unit: mV
-segment_column: direction
-spring_constant_N_per_m: 0.05
-sensitivity_m_per_V: 5.0e-8
-"""
+from test_io_text_export import CONFIG_YAML as CONFIG  # the same column map as the text-reader tests
 
 
 def write_csv(path, h_nm, v_mV, seg):
