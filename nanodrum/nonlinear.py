@@ -180,12 +180,14 @@ class NonlinearProblem:
         if not 0.0 < h0 < hmax:
             raise InputError(f"h0: expected 0 < h0 < R_pore^2/2 = {hmax!r}, got {h0!r}")
         if guess is None:
-            lins = self.linear.solutions_at_h0(h0)
-            if not lins:
+            guess = self._linear_guess(self.linear.solutions_at_h0(h0), lambda s: s.energy)
+            if guess is None:
                 return _failure(self, f"no linear solution at h0={h0!r} to start from", 6, h0=h0)
-            lin = min(lins, key=lambda s: s.energy)
-            guess = self.guess_from_linear(lin)
         return self._collocate("h0", guess, h0=h0, tol=tol)
+
+    def _linear_guess(self, lins, energy):
+        """Collocation guess from the linear solution of lowest ``energy`` (None if there is none)."""
+        return self.guess_from_linear(min(lins, key=energy)) if lins else None
 
     def _collocate(self, mode, guess, h0=None, f=None, tol=1e-8):
         x, y, p, rho_m = guess
@@ -227,11 +229,9 @@ class NonlinearProblem:
         if method != "collocation":
             raise InputError(f"method: expected one of ('collocation', 'shooting'), got {method!r}")
         if guess is None:
-            lins = self.linear.solutions_at_force(f)
-            if not lins:
+            guess = self._linear_guess(self.linear.solutions_at_force(f), lambda s: s.energy_force_ensemble)
+            if guess is None:
                 return _failure(self, f"no linear solution at f={f!r} to start from", 6, f=f)
-            lin = min(lins, key=lambda s: s.energy_force_ensemble)
-            guess = self.guess_from_linear(lin)
         return self._collocate("f", guess, f=f, tol=tol)
 
     # ---------------------------------------------------------------- curves

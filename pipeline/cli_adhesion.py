@@ -101,23 +101,19 @@ def threshold_main(args) -> int:
 
 def add_parsers(theory_subparsers):
     """Register branches/detach/threshold on the ``theory`` sub-parsers (argparse)."""
-    b = theory_subparsers.add_parser("branches", help="all solution branches with stability labels")
-    b.add_argument("--sigma", type=float, required=True)
-    b.add_argument("--w", type=float, required=True)
-    b.add_argument("--pore", type=float, required=True)
+    def command(name, helptext, func, with_w=True):
+        sp = theory_subparsers.add_parser(name, help=helptext)
+        sp.add_argument("--sigma", type=float, required=True)
+        if with_w:
+            sp.add_argument("--w", type=float, required=True)
+        sp.add_argument("--pore", type=float, required=True)
+        sp.add_argument("--json", action="store_true")
+        sp.set_defaults(func=func)
+        return sp
+
+    b = command("branches", "all solution branches with stability labels", branches_main)
     b.add_argument("--f-min", type=float, default=None)
     b.add_argument("--f-max", type=float, default=None)
-    b.add_argument("--json", action="store_true")
-    b.set_defaults(func=branches_main)
-    d = theory_subparsers.add_parser("detach", help="detachment force and indentation")
-    d.add_argument("--sigma", type=float, required=True)
-    d.add_argument("--w", type=float, required=True)
-    d.add_argument("--pore", type=float, required=True)
-    d.add_argument("--json", action="store_true")
-    d.set_defaults(func=detach_main)
-    t = theory_subparsers.add_parser("threshold", help="threshold adhesion w_thr (vertical tangent)")
-    t.add_argument("--sigma", type=float, required=True)
-    t.add_argument("--pore", type=float, required=True)
-    t.add_argument("--json", action="store_true")
-    t.set_defaults(func=threshold_main)
+    command("detach", "detachment force and indentation", detach_main)
+    command("threshold", "threshold adhesion w_thr (vertical tangent)", threshold_main, with_w=False)
     return theory_subparsers
