@@ -21,8 +21,11 @@ Commands
     the adhesion figures and tables.
 ``nanodrum theory-report [--out reports] [--quick]``
     the paper's figures, the table of paper numbers vs ours and the hard cases.
-``nanodrum bench [--out reports]``
-    time per curve point and force error of each solver option.
+``nanodrum bench [--out reports] [--quick] [--batch-n N] [--memory-n N N ...] [--parts P ...]``
+    speed against error: solver paths, fits per theory (σ against the exact-solver
+    fit, a profile), cost against R_pore/λ, batch throughput on 1 and 2 cores and
+    the memory of a streamed force map, into ``speed_vs_error.md`` and
+    ``bench_results.json`` (:func:`pipeline.theory_report.write_benchmark`).
 ``nanodrum simulate --out PATH [--n N] [--<parameter> VALUE ...]``
     realistic raw curves from the theory (see :mod:`pipeline.simulate`).
 ``nanodrum inspect FILE [--plot OUT.png] [--json] [--spring-constant K] [--sensitivity S] [--text-config YAML]``
@@ -193,9 +196,14 @@ def _parser():
     i.add_argument("--spring-constant", type=float, help="override, N/m")
     i.add_argument("--sensitivity", type=float, help="override, m/V")
     i.add_argument("--text-config", help="YAML file describing a generic text file's columns")
-    b = sub.add_parser("bench", help="speed against error of the solver options")
+    b = sub.add_parser("bench", help="speed against error of the solver options, fits, batch and memory")
     b.add_argument("--out", default="reports")
-    b.add_argument("--quick", action="store_true")
+    b.add_argument("--quick", action="store_true", help="a short run (fewer points, curves and theories)")
+    b.add_argument("--batch-n", type=int, help="curves of the throughput batch (default 1000, quick 40)")
+    b.add_argument("--memory-n", type=int, nargs="+", help="force-map sizes of the memory run "
+                   "(default 1000 10000, quick 100 1000)")
+    b.add_argument("--parts", nargs="+", choices=("solver", "fits", "cost", "batch", "memory"),
+                   help="run only these parts (default all)")
     return p
 
 
@@ -230,8 +238,11 @@ def main(argv=None) -> int:
         if args.command == "inspect":
             return _cmd_inspect(args)
         if args.command == "bench":
-            from .theory_report import write_benchmark
-            write_benchmark(args.out, quick=args.quick)
+            from .theory_report import BENCH_PARTS, write_benchmark
+            if args.batch_n is not None and args.batch_n < 1 or args.memory_n and min(args.memory_n) < 1:
+                raise InputError("--batch-n and --memory-n must be positive")
+            write_benchmark(args.out, quick=args.quick, batch_n=args.batch_n, memory_n=args.memory_n,
+                            parts=tuple(args.parts or BENCH_PARTS))
             return 0
         parser.print_help(sys.stderr)
         return 2

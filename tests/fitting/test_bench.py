@@ -1,0 +1,88 @@
+"""The benchmark functions (correctness of what they report, not their timings)."""
+
+import json
+import math
+
+import pytest
+
+from pipeline.fitting import bench
+
+
+def test_reference_differences_are_relative_to_the_exact_fit():
+    rows = [{"fit": "single", "theory": "collocation", "tension_N_per_m": 1.0e-3, "tension_N_per_m_stderr": 1e-5,
+             "bending_rigidity_J": 1e-19},
+            {"fit": "single", "theory": "table", "tension_N_per_m": 1.001e-3, "tension_N_per_m_stderr": 1e-5,
+             "bending_rigidity_J": 1e-19},
+            {"fit": "multi", "theory": "table", "tension_N_per_m": 1.0e-3, "tension_N_per_m_stderr": 1e-5,
+             "bending_rigidity_J": 1e-19}]
+    bench._add_reference(rows)
+    assert rows[0]["tension_rel_diff_vs_exact"] == 0.0
+    assert rows[1]["tension_rel_diff_vs_exact"] == pytest.approx(1e-3)
+    assert rows[1]["tension_diff_over_stderr"] == pytest.approx(0.1)
+    assert rows[2]["tension_rel_diff_vs_exact"] is None  # no exact fit of that kind
+
+
+@pytest.mark.slow  # the collocation fit takes 10-100 s on this machine
+def test_table_fit_agrees_with_the_exact_solver_fit():
+    """The fast master-table path gives the σ of the collocation fit, far inside the statistical error."""
+    out = bench.fit_speed_error(single_theories=("table", "collocation"), multi_theories=("linear",))
+    rows = {(r["fit"].split(",")[0], r["theory"]): r for r in out["rows"]}
+    tab = rows[("single curve", "table")]
+    exact = rows[("single curve", "collocation")]
+    assert tab["status"] == exact["status"] == "ok"
+    assert abs(tab["tension_rel_diff_vs_exact"]) < 1e-3
+    assert abs(tab["tension_diff_over_stderr"]) < 0.05
+    # σ of the exact fit within 4 standard errors of the truth of the (nonlinear) simulation
+    assert abs(exact["tension_N_per_m"] - bench.SIGMA) < 4 * exact["tension_N_per_m_stderr"]
+    multi = rows[("3-pore global", "linear")]
+    assert multi["bending_rigidity_J"] is not None and multi["tension_rel_diff_vs_exact"] is None
+    json.dumps(out)  # plain data
+
+
+def test_profile_names_the_theory_work():
+    pr = bench.profile_fit("table", top=10)
+    names = [e["function"] for e in pr["by_cumulative"]]
+    assert any("fit_tension" in n for n in names)
+    assert all(0 <= e["cumulative_fraction"] <= 1.0 + 1e-9 for e in pr["by_cumulative"])
+
+
+def test_cost_rows_carry_the_accuracy_at_each_ratio():
+    c = bench.cost_vs_pore_over_lambda(ratios=(1, 100), n_points=2, u_range=(0.01, 0.05), methods=("collocation",),
+                                     ref_tol=1e-9)
+    assert [r["pore_over_lambda"] for r in c["rows"]] == [1.0, 100.0]
+    for r in c["rows"]:
+        assert r["sigma_scaled"] * r["pore_scaled"] ** 2 == pytest.approx(r["pore_over_lambda"] ** 2)
+        assert r["all_success"] and r["reference_ok"]
+        assert r["max_rel_force_error"] < 1e-6
+    assert c["rows"][0]["cost_vs_ratio_1"] == 1.0
+    s = c["summary"]["collocation"]
+    assert s["within_3x"] == (s["max_over_min_cost"] <= 3.0)
+
+
+def test_batch_throughput_same_reports_on_one_and_two_workers():
+    b = bench.batch_throughput(n=6, workers=(1, 2))
+    assert b["reports_identical_across_workers"]
+    for r in b["runs"]:
+        assert r["curves"] == 6 and r["by_status"] == {"ok": 6}
+        assert r["fit_by_status"] == {"ok": 6}
+        assert r["curves_per_s"] > 0
+    e = b["sigma_rel_error_vs_truth"]
+    assert e["n"] == 6 and abs(e["median"]) < 0.2  # linear fit of linear-theory curves: near the truth
+
+
+def test_memory_child_process_reports_rss():
+    m = bench.memory_vs_n(ns=(3, 6), contact_method="threshold")
+    assert [r["n"] for r in m["rows"]] == [3, 6]
+    for r in m["rows"]:
+        assert "error" not in r, r.get("error")
+        assert r["peak_rss_MB"] > 10 and r["by_status"] == {"ok": r["n"]}
+    assert math.isfinite(m["peak_rss_growth_MB"])
+
+
+def test_bench_cli_writes_the_report(tmp_path):
+    from pipeline.cli import main
+    assert main(["bench", "--parts", "memory", "--memory-n", "3", "6", "--out", str(tmp_path)]) == 0
+    md = (tmp_path / "speed_vs_error.md").read_text()
+    data = json.loads((tmp_path / "bench_results.json").read_text())
+    assert "Memory over a force map" in md and data["parts"] == ["memory"]
+    assert main(["bench", "--batch-n", "0", "--out", str(tmp_path)]) == 2
