@@ -1,0 +1,486 @@
+"""The branch connected to the flat membrane, by contact radius, and the cantilever-driven path along it.
+
+Scope (scaled units of the paper; R_tip = 1, f̃ = F R_tip/(πκ)):
+
+* :func:`origin_branch` — the regular solutions (contact-curvature condition k = cos³α − √w̃,
+  rim condition ψ(R̃_pore) = 0) connected to the origin (c → 0), from u = ln c = ``u_min`` up to the
+  force ``f_max``, as arrays over u.  It is the branch an adhesive tip follows in an experiment: the
+  snap-on on approach lands on it and the retraction runs along it to the snap-off.
+  - Cold start: a seed at ``u_min`` (Newton in f̃ from the linear theory, which is exact as c → 0) and
+    pseudo-arclength continuation with :func:`nanodrum.branches._trace_dir` towards larger c.
+  - Warm start (``guess``, a previous :class:`OriginBranch` on the same R̃_pore): Newton in f̃ at the
+    guess's u grid, all points in one batched integration per iteration — the path used inside fits,
+    where parameters move a little between evaluations.  Points that do not converge, or a grid that no
+    longer reaches ``f_max``, fall back to the cold start.
+  - The parameterisation by u needs u to increase along the branch.  Below the branch splitting it
+    does (checked: dU/ds > 0 at every traced point); beyond it (strong adhesion, e.g. w̃ ≳ 15 at
+    σ̃ = 1, R̃_pore = 3) the branch turns back in c and the result is refused (status 2), as are
+    branches that end before reaching ``f_max`` (status 4).
+  - Single shooting limits the tension: R̃_pore √σ̃ > :data:`MAX_PORE_OVER_LAMBDA` is refused
+    (status 3) — the rim condition has lost its digits there (growth exp(R_pore/λ)).
+* :func:`instrument_path` — where a tip driven through its cantilever base Z̃ = h̃0 + f̃/k̃_c sits on
+  approach (Z̃ increasing) and on retraction (Z̃ decreasing), jumps included:
+  - approach: out of contact for Z̃ < 0 (f̃ = 0); in contact, the first branch point (from the origin)
+    with Z̃(s) ≥ Z̃ — the tip follows the branch while Z̃ grows along it and jumps forward at a local
+    maximum of Z̃(s) (snap-on; also right at contact when Z̃ first decreases along the branch);
+  - retraction from the deepest point s_top: the last branch point s ≤ s_top with Z̃(s) ≤ Z̃ — the tip
+    runs back while Z̃ falls and jumps back at a local minimum (snap-off); when no point is left
+    (Z̃ below every Z̃(s) before it) the tip is free: f̃ = 0, h̃0 = Z̃.
+  Along the path dZ̃/ds > 0, i.e. df̃/dh̃0 > −k̃_c where dh̃0/ds > 0: the states the instrument can hold.
+  The branch is evaluated between its points by cubic splines in u (error reported).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+import time
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from .batchshoot import shoot_batch, contact_curvature, DEFAULT_DT
+from .errors import InputError, check_finite, check_positive, check_problem
+from .linear import LinearProblem
+
+__all__ = ["OriginBranch", "origin_branch", "InstrumentPath", "instrument_path", "MAX_PORE_OVER_LAMBDA",
+           "STATUS_MESSAGES"]
+
+MAX_PORE_OVER_LAMBDA = 25.0
+STATUS_MESSAGES = {
+    0: "converged",
+    1: "some branch points did not converge to the tolerance",
+    2: "the branch turns back in contact radius (strong adhesion beyond the branch splitting): not handled",
+    3: "R_pore/lambda too large for single shooting",
+    4: "the branch ends before reaching f_max",
+}
+
+
+@dataclass
+class OriginBranch:
+    sigma: float
+    w: float
+    pore: float
+    u: np.ndarray  # ln c, increasing
+    f: np.ndarray
+    h0: np.ndarray
+    psi_rim: np.ndarray  # residual of the rim condition at each point
+    max_abs_psi: np.ndarray  # > π/2: overhang
+    success: bool
+    status: int
+    message: str
+    nfev: int  # integrated lanes
+    start: str  # "cold" or "warm"
+    time_s: float
+    interpolation_error: float = math.nan  # spline error bound in f̃ (cold start: measured at mid-points
+    # of the traced grid before they were added, divided by 16 for the halved spacing)
+    joint_error: float = math.nan  # |f̃_linear − f̃| at u_min, where the linear-theory piece takes over
+    u_lin: np.ndarray = field(default_factory=lambda: np.empty(0))  # linear theory below u_min (c → 0)
+    h0_lin: np.ndarray = field(default_factory=lambda: np.empty(0))
+    f_lin: np.ndarray = field(default_factory=lambda: np.empty(0))
+    _splines: tuple = field(default=None, repr=False)
+
+    @property
+    def max_residual(self) -> float:
+        return float(np.nanmax(np.abs(self.psi_rim))) if self.psi_rim.size else math.nan
+
+    @property
+    def overhang(self) -> bool:
+        return bool(np.any(self.max_abs_psi > 0.5 * math.pi))
+
+    def splines(self):
+        """Cubic splines u ↦ (h̃0, f̃) through the branch points."""
+        if self._splines is None:
+            self._splines = (CubicSpline(self.u, self.h0), CubicSpline(self.u, self.f))
+        return self._splines
+
+    def dense(self, n_per_interval: int = 12):
+        """(u, h̃0, f̃) on a grid ``n_per_interval`` times finer, led by the origin (0, 0) and the
+        linear-theory piece below u_min."""
+        sh, sf = self.splines()
+        t = np.linspace(0.0, 1.0, n_per_interval + 1)[:-1]
+        uu = np.concatenate([(self.u[:-1, None] + np.diff(self.u)[:, None] * t[None, :]).ravel(), self.u[-1:]])
+        return (np.concatenate([[-np.inf], self.u_lin, uu]), np.concatenate([[0.0], self.h0_lin, sh(uu)]),
+                np.concatenate([[0.0], self.f_lin, sf(uu)]))
+
+    def folds(self, refine: bool = True):
+        """Extrema of f̃ (kind "f": spinodals, the lowest is the force-ensemble detachment) and of h̃0
+        (kind "h0") along the branch: roots of the spline derivative, refined (``refine``) by a
+        parabola through five solves at u* ± 2·10⁻³.  List of dicts (kind, u, f, h0)."""
+        sh, sf = self.splines()
+        out = []
+        for kind, sp in (("f", sf), ("h0", sh)):
+            for r in sp.derivative().roots(extrapolate=False):
+                if not (self.u[0] < r < self.u[-1]):
+                    continue
+                u_star = float(r)
+                if refine:
+                    uu = u_star + np.linspace(-2e-3, 2e-3, 5)
+                    f, b, conv, n = _newton_f(self.sigma, self.w, self.pore, uu, sf(uu), 1e-11)
+                    self.nfev += n
+                    if conv.all():
+                        q = b.h0 if kind == "h0" else f
+                        c2 = np.polyfit(uu - u_star, q, 2)
+                        if c2[0] != 0:
+                            u_star = float(np.clip(u_star - c2[1] / (2 * c2[0]), uu[0], uu[-1]))
+                        cf = np.polyfit(uu - uu[2], f, 2)
+                        ch = np.polyfit(uu - uu[2], b.h0, 2)
+                        out.append({"kind": kind, "u": u_star, "f": float(np.polyval(cf, u_star - uu[2])),
+                                    "h0": float(np.polyval(ch, u_star - uu[2])), "refined": True})
+                        continue
+                out.append({"kind": kind, "u": u_star, "f": float(sf(u_star)), "h0": float(sh(u_star)),
+                            "refined": False})
+        return sorted(out, key=lambda d: d["u"])
+
+    def to_dict(self, points: bool = True) -> dict:
+        d = {"sigma": self.sigma, "w": self.w, "pore": self.pore, "success": self.success, "status": self.status,
+             "message": self.message, "nfev": self.nfev, "start": self.start, "time_s": self.time_s,
+             "max_residual": self.max_residual, "overhang": self.overhang,
+             "interpolation_error": self.interpolation_error, "joint_error": self.joint_error,
+             "n_points": int(self.u.size)}
+        if points:
+            d.update(u=self.u.tolist(), f=self.f.tolist(), h0=self.h0.tolist())
+        return d
+
+
+def _newton_f(sigma, w, pore, u, f, tol, maxit=12, dt=DEFAULT_DT):
+    """Newton in f̃ at fixed u for every lane at once; returns (f, shot, converged, lanes integrated)."""
+    f = np.asarray(f, float).copy()
+    k = contact_curvature(u, w)
+    d = 1e-7 * (1.0 + np.abs(f))
+    conv = np.zeros(u.size, bool)
+    nfev = 0
+    g0 = np.full(u.size, np.nan)
+    for _ in range(maxit):
+        b = shoot_batch(np.concatenate([u, u]), np.concatenate([k, k]), np.concatenate([f, f + d]), sigma, pore,
+                        dt=dt)
+        nfev += 2 * u.size
+        g0, g1 = b.psi_rim[:u.size], b.psi_rim[u.size:]
+        conv = np.abs(g0) < tol
+        if conv.all():
+            break
+        der = (g1 - g0) / d
+        ok = np.isfinite(g0) & np.isfinite(der) & (der != 0)
+        if not ok.all():
+            break
+        step = -g0 / der
+        f = f + np.clip(step, -0.25 * (1.0 + np.abs(f)), 0.25 * (1.0 + np.abs(f)))
+    b = shoot_batch(u, k, f, sigma, pore, dt=dt)
+    nfev += u.size
+    return f, b, np.abs(b.psi_rim) < tol, nfev
+
+
+def _result(sigma, w, pore, u, f, b, status, start, t0, nfev, extra=""):
+    msg = STATUS_MESSAGES[status] + (f" ({extra})" if extra else "")
+    return OriginBranch(sigma, w, pore, u, f, b.h0 if b is not None else np.full(u.size, np.nan),
+                        b.psi_rim if b is not None else np.full(u.size, np.nan),
+                        b.max_abs_psi if b is not None else np.full(u.size, np.nan),
+                        status == 0, status, msg, nfev, start, time.perf_counter() - t0)
+
+
+def _march_u(sigma, w, pore, u0, f0, f_stop, u_top, tol, dt, K=8):
+    """Natural continuation in u: K candidates ahead (quadratic extrapolation of f) corrected together
+    by Newton in f; the converged, smooth prefix is accepted; the step adapts.  Returns
+    (u, f, reason, lanes) with reason "f_max", "pore_edge" or "turns" (steps underflow)."""
+    us, fs = [u0], [f0]
+    du, du_min, du_max = 0.5, 1e-6, 1.0
+    nfev = 0
+    while True:
+        if fs[-1] >= f_stop:
+            return np.array(us), np.array(fs), "f_max", nfev
+        if us[-1] >= u_top - 1e-9:
+            return np.array(us), np.array(fs), "pore_edge", nfev
+        cand = np.minimum(us[-1] + du * np.arange(1, K + 1), u_top)
+        cand = np.unique(cand)
+        n = len(us)
+        if n >= 3:
+            pred = np.polyval(np.polyfit(np.array(us[-3:]) - us[-1], fs[-3:], 2), cand - us[-1])
+        elif n == 2:
+            pred = fs[-1] + (fs[-1] - fs[-2]) / (us[-1] - us[-2]) * (cand - us[-1])
+        else:
+            pred = np.full(cand.size, fs[-1])
+        fc, b, conv, n_ = _newton_f(sigma, w, pore, cand, pred, tol, maxit=8, dt=dt)
+        nfev += n_
+        scale = 1.0 + np.abs(np.array(fs[-1]))
+        good = conv & np.isfinite(fc) & (np.abs(fc - pred) < 0.05 * scale + 0.2 * np.abs(pred - fs[-1]))
+        m = int(np.argmin(np.concatenate([good, [False]])))
+        if m == 0:
+            du /= 4.0
+            if du < du_min:
+                return np.array(us), np.array(fs), "turns", nfev
+            continue
+        us.extend(cand[:m].tolist())
+        fs.extend(fc[:m].tolist())
+        du = min(du * 1.5, du_max) if m == cand.size else max(du * 0.7, du_min)
+
+
+def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True):
+    u_top = math.log(pore) - 1e-4
+    lin = LinearProblem(sigma, w, pore)
+    _, f_lin = lin.h0_f_of_logc(np.array([u_min]))
+    f_seed, b, conv, nfev = _newton_f(sigma, w, pore, np.array([u_min]), np.asarray(f_lin, float), tol)
+    if not conv[0]:
+        ratio = pore * math.sqrt(sigma)
+        if ratio > 8.0:
+            return _result(sigma, w, pore, np.array([u_min]), f_seed, b, 3, "cold", t0, nfev,
+                           f"R_pore/lambda = {ratio:.3g}: single shooting does not reach the rim from the seed")
+        return _result(sigma, w, pore, np.array([u_min]), f_seed, b, 1, "cold", t0, nfev,
+                       f"no solution at the seed u = {u_min}")
+    u, f, reason, n2 = _march_u(sigma, w, pore, u_min, float(f_seed[0]), 1.3 * float(f_max) + 1.0, u_top, tol, dt)
+    nfev += n2
+    if reason == "turns":
+        return _result(sigma, w, pore, u, f, None, 2, "cold", t0, nfev,
+                       f"no continuation in c beyond u = {u[-1]:.4f}, f = {f[-1]:.4f} (df/du diverges)")
+    if not f[-1] >= f_max:
+        return _result(sigma, w, pore, u, f, None, 4, "cold", t0, nfev, f"continuation ended: {reason} at "
+                       f"u = {u[-1]:.4f}, f = {f[-1]:.4f}")
+    # a final solve of every point
+    f, b, conv, n2 = _newton_f(sigma, w, pore, u, f, tol)
+    nfev += n2
+    status = 0 if conv.all() else 1
+    res = _result(sigma, w, pore, u, f, b, status, "cold", t0, nfev)
+    # spline error at the mid-points, then the mid-points join the grid (error of the final spline
+    # ~ 1/16 of the measured one: cubic splines, halved spacing)
+    um = 0.5 * (u[1:] + u[:-1])
+    sh, sf = res.splines()
+    fm, bm, cm, n3 = _newton_f(sigma, w, pore, um, sf(um), tol)
+    res.nfev += n3
+    if not cm.all():
+        res.interpolation_error = math.nan
+        res.time_s = time.perf_counter() - t0
+        return res
+    err = float(np.max(np.abs(fm - sf(um))))
+    if not refine:
+        res.interpolation_error = err
+        res.time_s = time.perf_counter() - t0
+        return res
+    order = np.argsort(np.concatenate([u, um]))
+    cat = lambda a, b_: np.concatenate([a, b_])[order]
+    res = OriginBranch(sigma, w, pore, cat(u, um), cat(f, fm), cat(b.h0, bm.h0), cat(b.psi_rim, bm.psi_rim),
+                       cat(b.max_abs_psi, bm.max_abs_psi), res.success, res.status, res.message, res.nfev, "cold",
+                       time.perf_counter() - t0, interpolation_error=err / 16.0)
+    return res
+
+
+def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
+    """Newton in f̃ at the guess's grid, by homotopy from the guess's (σ̃, w̃) in 1, 4 or 16 steps
+    (secant predictor between steps); None when it fails (the caller starts cold)."""
+    u = guess.u
+    nfev = 0
+
+    def lin_f(s_, w_):
+        return np.asarray(LinearProblem(s_, w_, pore).h0_f_of_logc(u)[1], float)
+
+    for n_steps in (1, 4, 16):
+        f_cur, ok = guess.f.copy(), True
+        s_prev, w_prev = guess.sigma, guess.w
+        fl_prev = lin_f(s_prev, w_prev)
+        for j in range(1, n_steps + 1):
+            t = j / n_steps
+            s_j, w_j = guess.sigma + t * (sigma - guess.sigma), guess.w + t * (w - guess.w)
+            # predictor: the previous branch moved by the change of the linear theory at the same c
+            # (exact as c -> 0, where the sensitivity of the rim condition is largest)
+            fl_j = lin_f(s_j, w_j)
+            dlin = fl_j - fl_prev
+            pred = f_cur + np.where(np.isfinite(dlin), dlin, 0.0)
+            fl_prev = fl_j
+            f_new, b, conv, n = _newton_f(s_j, w_j, pore, u, pred, tol)
+            nfev += n
+            above = np.flatnonzero(np.isfinite(f_new) & (f_new >= f_max))
+            lim = int(above[0]) + 1 if above.size else u.size
+            if not (conv[:lim].all() and np.all(np.isfinite(b.h0[:lim]))):
+                ok = False
+                break
+            # lanes beyond the needed range may fail: carry the last good values forward
+            f_cur = np.where(conv, f_new, f_cur)
+        if not ok:
+            continue
+        above = np.flatnonzero(np.isfinite(f_cur) & (f_cur >= f_max) & conv)
+        if not above.size:
+            return None
+        m = int(above[0]) + 1
+        m = m + int(np.argmin(np.concatenate([conv[m:], [False]])))
+        res = _result(sigma, w, pore, u[:m].copy(), f_cur[:m], _take(b, m), 0, "warm", t0, nfev,
+                      f"{n_steps} homotopy step(s) from the guess")
+        res.message = "converged (warm start, " + f"{n_steps} homotopy step(s))"
+        res.interpolation_error = guess.interpolation_error
+        return res
+    return None
+
+
+def _with_linear_piece(res: OriginBranch, n: int = 40) -> OriginBranch:
+    """Add the linear-theory piece for u < u_min (exact as c → 0) and its mismatch at u_min."""
+    if not res.success:
+        return res
+    lin = LinearProblem(res.sigma, res.w, res.pore)
+    u0 = float(res.u[0])
+    ul = -np.geomspace(1e7, -u0, n + 1)
+    h, f = lin.h0_f_of_logc(ul)
+    h, f = np.asarray(h, float), np.asarray(f, float)
+    res.u_lin, res.h0_lin, res.f_lin = ul[:-1], h[:-1], f[:-1]
+    res.joint_error = float(abs(f[-1] - res.f[0]))
+    return res
+
+
+def origin_branch(sigma: float, w: float, pore: float, f_max: float, u_min: float = -30.0, tol: float = 1e-10,
+                  guess: OriginBranch | None = None, dt: float = DEFAULT_DT, refine: bool = True) -> OriginBranch:
+    """The branch connected to the origin from c = e^u_min up to f̃ = ``f_max`` (see module doc).
+
+    ``refine``: on a cold start, add the mid-points (where the spline error was measured) to the grid —
+    four times the accuracy for twice the points (and twice the cost of later warm starts)."""
+    return _with_linear_piece(_origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine))
+
+
+def _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine=True):
+    sigma, w, pore = check_problem(sigma, w, pore)
+    f_max = check_positive("f_max", f_max)
+    u_min = check_finite("u_min", u_min)
+    if not u_min < math.log(pore) - 1.0:
+        raise InputError(f"u_min: expected u_min < ln(pore) - 1 = {math.log(pore) - 1:.4g}, got {u_min!r}")
+    t0 = time.perf_counter()
+    ratio = pore * math.sqrt(sigma)
+    if ratio > MAX_PORE_OVER_LAMBDA:
+        return _result(sigma, w, pore, np.empty(0), np.empty(0), None, 3, "none", t0, 0,
+                       f"R_pore/lambda = {ratio:.3g} > {MAX_PORE_OVER_LAMBDA:g}")
+    if guess is not None and guess.success and guess.pore == pore and guess.u.size >= 4 and guess.u[0] == u_min:
+        res = _warm(sigma, w, pore, f_max, tol, guess, dt, t0)
+        if res is not None:
+            return res
+    return _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine)
+
+
+def _take(b, n):
+    class _B:
+        pass
+    o = _B()
+    o.h0, o.psi_rim, o.max_abs_psi = b.h0[:n], b.psi_rim[:n], b.max_abs_psi[:n]
+    return o
+
+
+# ----------------------------------------------------------------------------- instrument
+@dataclass
+class InstrumentPath:
+    """Tip states at base positions Z̃ on approach and retraction (scaled)."""
+
+    k_c: float
+    Z_approach: np.ndarray
+    h0_approach: np.ndarray
+    f_approach: np.ndarray
+    contact_approach: np.ndarray  # bool: on the branch (False: free, f̃ = 0)
+    Z_retract: np.ndarray
+    h0_retract: np.ndarray
+    f_retract: np.ndarray
+    contact_retract: np.ndarray
+    snap_on: list  # (Z, h0_from, f_from, h0_to, f_to) per jump on approach
+    snap_off: list  # same on retraction; the last one with h0_to = Z, f_to = 0 is the detachment
+    covered: bool  # the branch reaches the largest requested Z
+    Z_top: float
+
+    @property
+    def pull_off_force(self) -> float:
+        """Lowest force held on retraction (scaled), i.e. the adhesion peak the instrument records."""
+        f = self.f_retract[self.contact_retract]
+        return float(f.min()) if f.size else 0.0
+
+
+def instrument_path(branch: OriginBranch, k_c: float, Z_approach, Z_retract=None, n_per_interval: int = 12):
+    """Approach/retraction states for base positions Z̃ (arrays, any order); retraction starts where the
+    approach ended (the largest approach Z̃).  ``k_c`` is the scaled cantilever stiffness k_c R_tip²/(πκ)."""
+    k_c = check_positive("k_c", k_c)
+    Za = np.asarray(Z_approach, float)
+    Zr = Za.copy() if Z_retract is None else np.asarray(Z_retract, float)
+    if not (np.all(np.isfinite(Za)) and np.all(np.isfinite(Zr))):
+        raise InputError("Z_approach/Z_retract: expected finite base positions")
+    _, hh, ff = branch.dense(n_per_interval)
+    Zb = hh + ff / k_c
+    top = float(max(Za.max(initial=0.0), Zr.max(initial=0.0)))
+    # approach: first branch point with Z(s) >= Z; running maximum makes the search a sorted lookup
+    run = np.maximum.accumulate(Zb)
+    covered = bool(run[-1] >= top)
+
+    def on_branch_first(Zq):
+        j = np.searchsorted(run, Zq, side="left")  # first index with run >= Zq
+        j = np.clip(j, 1, Zb.size - 1)
+        # the crossing lies between j-1 and j on the rising piece Zb[j-1] < Zq <= Zb[j]
+        z0, z1 = Zb[j - 1], Zb[j]
+        s = np.where(z1 != z0, (Zq - z0) / np.where(z1 != z0, z1 - z0, 1.0), 1.0)
+        s = np.clip(s, 0.0, 1.0)
+        return hh[j - 1] + s * (hh[j] - hh[j - 1]), ff[j - 1] + s * (ff[j] - ff[j - 1]), j
+
+    ha = np.where(Za < 0, Za, 0.0)
+    fa = np.zeros_like(Za)
+    ca = Za >= 0
+    if ca.any():
+        h_, f_, _ = on_branch_first(Za[ca])
+        ha[ca], fa[ca] = h_, f_
+    # the deepest state reached: index on the branch for the top approach position
+    _, _, jt = on_branch_first(np.array([min(top, run[-1])]))
+    jt = int(jt[0])
+    # retraction: last index s <= jt with Z(s) <= Z, i.e. a running minimum from jt backwards
+    back = Zb[:jt + 1][::-1]
+    runmin = np.minimum.accumulate(back)  # non-increasing
+    hr = np.empty_like(Zr)
+    fr = np.empty_like(Zr)
+    cr = np.zeros(Zr.size, bool)
+    for i, Zq in enumerate(Zr):
+        # first position (from the top, going back) where back <= Zq
+        m = int(np.searchsorted(-runmin, -Zq, side="left"))
+        if m >= back.size:  # nothing left: detached
+            hr[i], fr[i] = Zq, 0.0
+            continue
+        if m == 0:
+            hr[i], fr[i] = hh[jt], ff[jt]
+            cr[i] = True
+            continue
+        j1 = jt - m  # branch index with Z <= Zq; j1 + 1 has Z > Zq
+        z0, z1 = Zb[j1], Zb[j1 + 1]
+        s = (Zq - z0) / (z1 - z0) if z1 != z0 else 0.0
+        hr[i] = hh[j1] + s * (hh[j1 + 1] - hh[j1])
+        fr[i] = ff[j1] + s * (ff[j1 + 1] - ff[j1])
+        cr[i] = j1 > 0 or Zq >= 0
+    scale = 1e-9 * (1.0 + float(np.max(np.abs(hh))) + float(np.max(np.abs(ff))))
+    real = lambda js: [j for j in js if abs(j[3] - j[1]) + abs(j[4] - j[2]) > scale]  # drop round-off "jumps"
+    snap_on = real(_jumps(Zb, hh, ff, run, forward=True, upto=jt))
+    snap_off = real(_jumps(Zb[:jt + 1], hh[:jt + 1], ff[:jt + 1], None, forward=False))
+    return InstrumentPath(k_c, Za, ha, fa, ca, Zr, hr, fr, cr, snap_on, snap_off, covered, float(run[-1]))
+
+
+def _jumps(Zb, hh, ff, run, forward, upto=None):
+    """Jumps along the path: forward at new maxima of Z (approach), backward at new minima (retraction)."""
+    out = []
+    if forward:
+        n = (upto if upto is not None else Zb.size - 1) + 1
+        # a jump where the running maximum is flat over an interval: from the last record to the next
+        rec = Zb[:n] >= run[:n] - 0.0
+        i = 0
+        while i < n - 1:
+            if rec[i] and not rec[i + 1]:
+                j = i + 1
+                while j < n and not rec[j]:
+                    j += 1
+                if j < n:
+                    out.append((float(Zb[i]), float(hh[i]), float(ff[i]), float(hh[j]), float(ff[j])))
+                i = j
+            else:
+                i += 1
+        return out
+    back = Zb[::-1]
+    runmin = np.minimum.accumulate(back)
+    rec = back <= runmin
+    n = back.size
+    i = 0
+    while i < n - 1:
+        if rec[i] and not rec[i + 1]:
+            j = i + 1
+            while j < n and not rec[j]:
+                j += 1
+            a = n - 1 - i
+            if j < n:
+                b = n - 1 - j
+                out.append((float(Zb[a]), float(hh[a]), float(ff[a]), float(hh[b]), float(ff[b])))
+            else:  # no branch point left below: detaches to the free state at this Z
+                out.append((float(Zb[a]), float(hh[a]), float(ff[a]), float(Zb[a]), 0.0))
+            i = j
+        else:
+            i += 1
+    return out

@@ -1,0 +1,99 @@
+"""The branch connected to the origin (nanodrum.origin) against independent computations."""
+
+import math
+
+import numpy as np
+import pytest
+
+from nanodrum.errors import InputError
+from nanodrum.nonlinear import NonlinearProblem
+from nanodrum.origin import instrument_path, origin_branch
+
+
+@pytest.fixture(scope="module")
+def w0_branch():
+    return origin_branch(1.0, 0.0, 3.0, 6.0)
+
+
+@pytest.fixture(scope="module")
+def w10_branch():
+    return origin_branch(1.0, 10.0, 3.0, 10.0)
+
+
+def _f_at_h0(br, h0):
+    """f̃ on the branch where h̃0 first reaches h0 (w = 0: h0 increases along the branch)."""
+    _, hh, ff = br.dense(24)
+    return float(np.interp(h0, hh, ff))
+
+
+def test_w0_branch_matches_collocation_and_paper(w0_branch):
+    br = w0_branch
+    assert br.success and br.status == 0 and br.max_residual < 1e-9
+    assert br.interpolation_error < 1e-3
+    assert br.joint_error < 1e-6  # linear theory and the nonlinear branch agree at c = e^-30
+    prob = NonlinearProblem(1.0, 0.0, 3.0)
+    for h0, paper in ((0.3, 0.81), (1.0, 2.45), (2.0, 4.27)):
+        ref = prob.solve_h0(h0).f
+        assert abs(_f_at_h0(br, h0) - ref) < 2e-3 * ref
+        assert round(ref, 2) == paper
+
+
+def test_adhesive_fold_matches_branch_tracer(w10_branch):
+    """The f-fold (detachment in the force ensemble) is the minimum of f along u here; the
+    pseudo-arclength tracer of nanodrum.branches with its own fold refinement gives the same point."""
+    from nanodrum.adhesion import detachment
+    br = w10_branch
+    assert br.success and not br.overhang
+    fold = min((fo for fo in br.folds() if fo["kind"] == "f"), key=lambda fo: fo["f"])
+    det = detachment(1.0, 10.0, 3.0)
+    assert det.found and fold["refined"]
+    assert fold["f"] == pytest.approx(det.f_det, abs=1e-4)
+    assert fold["h0"] == pytest.approx(det.h0_det, abs=1e-3)
+    kinds = [fo["kind"] for fo in br.folds()]
+    assert kinds == ["h0", "f"]  # tent (h0 < 0) turns, then the force minimum
+
+
+def test_warm_start_equals_cold_start(w10_branch):
+    warm = origin_branch(1.05, 10.3, 3.0, 10.0, guess=w10_branch)
+    cold = origin_branch(1.05, 10.3, 3.0, 10.0)
+    assert warm.start == "warm" and cold.start == "cold" and warm.success and cold.success
+    sh, sf = cold.splines()
+    m = (warm.u > cold.u[0]) & (warm.u < cold.u[-1])
+    assert np.max(np.abs(sf(warm.u[m]) - warm.f[m])) < 1e-3
+    assert np.max(np.abs(sh(warm.u[m]) - warm.h0[m])) < 1e-3
+
+
+def test_refusals_have_status_and_message():
+    hi = origin_branch(20.0, 5.0, 4.5, 40.0)  # R_pore/λ = 20
+    assert not hi.success and hi.status == 3 and "R_pore/lambda" in hi.message
+    strong = origin_branch(1.0, 20.0, 3.0, 10.0)  # beyond the branch splitting (w̃ ≈ 15.3)
+    assert not strong.success and strong.status == 2 and "turns back" in strong.message
+    with pytest.raises(InputError, match="f_max"):
+        origin_branch(1.0, 1.0, 3.0, -1.0)
+    with pytest.raises(InputError, match="pore"):
+        origin_branch(1.0, 1.0, 0.5, 5.0)
+
+
+def test_instrument_path_no_adhesion_is_reversible(w0_branch):
+    Z = np.linspace(-1.0, 3.0, 400)
+    p = instrument_path(w0_branch, 5.0, Z)
+    assert not p.snap_on and not p.snap_off
+    assert np.allclose(p.f_approach, p.f_retract, atol=1e-9)
+    on = p.contact_approach
+    assert np.allclose(p.h0_approach[on] + p.f_approach[on] / 5.0, Z[on], atol=1e-6)
+    assert np.all(p.f_approach[Z < 0] == 0.0)
+
+
+def test_instrument_path_force_and_indentation_control_limits(w10_branch):
+    """Soft cantilever: the tip leaves at the force minimum (the f-fold); stiff cantilever: the
+    retraction passes that minimum and snaps off near the h0-fold close to the origin."""
+    br = w10_branch
+    fmin = min(fo["f"] for fo in br.folds() if fo["kind"] == "f")
+    soft = instrument_path(br, 0.05, np.linspace(-600, 4.5, 4000))
+    assert soft.snap_off and soft.snap_off[-1][2] == pytest.approx(fmin, abs=5e-3)
+    stiff = instrument_path(br, 100.0, np.linspace(-1.0, 3.6, 4000))
+    assert stiff.pull_off_force == pytest.approx(fmin, abs=5e-3)
+    assert stiff.snap_off[-1][1] < 0  # detaches from a tented state (h0 < 0)
+    # every contact state on the path satisfies the base-position relation
+    for Z, h, f, c in ((stiff.Z_retract, stiff.h0_retract, stiff.f_retract, stiff.contact_retract),):
+        assert np.allclose(h[c] + f[c] / 100.0, Z[c], atol=1e-6)
