@@ -377,9 +377,24 @@ def _strip_times(sink) -> list:
 
 
 # ------------------------------------------------------------------ memory against N
-def _memory_child(n: int, fit: str = "slope", n_points: int = 250, contact_method: str = "piecewise") -> dict:
+def _current_rss_MB() -> float | None:
+    """Resident set size now (Linux /proc), MB."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return float(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return None
+
+
+def _memory_child(n: int, fit: str = "slope", n_points: int = 250, contact_method: str = "piecewise",
+                  held: bool = False) -> dict:
     """In a fresh process: stream ``n`` synthetic curves (process + fit + JSON line written, curve dropped)
-    and report RSS after the first 50 curves and the peak RSS at the end."""
+    and report the RSS after the first 50 curves and at the end, and the peak RSS.
+
+    ``held=True``: the contrast — all curves are generated into a list first (as
+    :func:`pipeline.reading.read_curves` does for a force map), then processed."""
     import resource
 
     from ..batch import FitSpec, stream_curves
@@ -387,7 +402,7 @@ def _memory_child(n: int, fit: str = "slope", n_points: int = 250, contact_metho
 
     spec = FitSpec("slope") if fit == "slope" else FitSpec("tension", fit, KAPPA)
     opt = ProcessOptions(contact_method=contact_method)
-    rss = lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: kB -> MB
+    peak = lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: kB -> MB
     warm = {}
 
     def sink_factory(fh):
@@ -397,32 +412,43 @@ def _memory_child(n: int, fit: str = "slope", n_points: int = 250, contact_metho
             fh.write(json.dumps(rep.to_dict(), default=str) + "\n")
             count[0] += 1
             if count[0] == 50:
-                warm["rss_MB"] = rss()
+                warm["peak"], warm["now"] = peak(), _current_rss_MB()
         return sink
 
     with tempfile.TemporaryDirectory() as tmp:
         with open(Path(tmp) / "reports.jsonl", "w", encoding="utf-8") as fh:
             t = time.perf_counter()
-            s = stream_curves(synthetic_force_map(n, n_points=n_points), sink_factory(fh), opt, spec)
+            curves = synthetic_force_map(n, n_points=n_points)
+            if held:
+                curves = list(curves)
+            s = stream_curves(curves, sink_factory(fh), opt, spec)
             dt = time.perf_counter() - t
+            end_now = _current_rss_MB()
         size = (Path(tmp) / "reports.jsonl").stat().st_size
     return {"n": n, "fit": fit, "points_per_curve": 2 * n_points, "contact_method": contact_method,
-            "rss_after_50_MB": warm.get("rss_MB"), "peak_rss_MB": rss(), "seconds": dt,
-            "by_status": s.by_status, "fit_by_status": s.fit_by_status, "jsonl_bytes": size}
+            "mode": "held in a list" if held else "streamed",
+            "rss_after_50_MB": warm.get("now"), "peak_rss_after_50_MB": warm.get("peak"), "rss_end_MB": end_now,
+            "peak_rss_MB": peak(), "seconds": dt, "by_status": s.by_status, "fit_by_status": s.fit_by_status,
+            "jsonl_bytes": size}
 
 
-def memory_vs_n(ns=(1000, 10000), fit: str = "slope", n_points: int = 250, contact_method: str = "piecewise") -> dict:
-    """Peak RSS of a streamed synthetic force map for each N (one fresh Python process per N)."""
+def memory_vs_n(ns=(1000, 10000), fit: str = "slope", n_points: int = 250, contact_method: str = "piecewise",
+                held_contrast: bool = True) -> dict:
+    """Peak RSS of a streamed synthetic force map for each N (one fresh Python process per N); with
+    ``held_contrast`` also the largest N with every curve held in a list first (what streaming avoids)."""
     rows = []
-    for n in ns:
+    runs = [(n, False) for n in ns] + ([(max(ns), True)] if held_contrast else [])
+    for n, held in runs:
         code = ("import json,sys; from pipeline.fitting.bench import _memory_child; "
-                f"print('RESULT'+json.dumps(_memory_child({int(n)}, {fit!r}, {int(n_points)}, {contact_method!r})))")
+                f"print('RESULT'+json.dumps(_memory_child({int(n)}, {fit!r}, {int(n_points)}, {contact_method!r}, "
+                f"{held!r})))")
         cp = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
         line = [x for x in cp.stdout.splitlines() if x.startswith("RESULT")]
         if cp.returncode != 0 or not line:
-            rows.append({"n": n, "error": (cp.stderr or cp.stdout)[-2000:]})
+            rows.append({"n": n, "mode": "held in a list" if held else "streamed",
+                         "error": (cp.stderr or cp.stdout)[-2000:]})
             continue
         rows.append(json.loads(line[-1][len("RESULT"):]))
-    ok = [r for r in rows if "peak_rss_MB" in r]
+    ok = [r for r in rows if "peak_rss_MB" in r and r["mode"] == "streamed"]
     growth = (ok[-1]["peak_rss_MB"] - ok[0]["peak_rss_MB"]) if len(ok) >= 2 else None
     return {"rows": rows, "peak_rss_growth_MB": growth}

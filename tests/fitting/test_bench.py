@@ -72,10 +72,11 @@ def test_batch_throughput_same_reports_on_one_and_two_workers():
 
 def test_memory_child_process_reports_rss():
     m = bench.memory_vs_n(ns=(3, 6), contact_method="threshold")
-    assert [r["n"] for r in m["rows"]] == [3, 6]
+    assert [(r["n"], r["mode"]) for r in m["rows"]] == [(3, "streamed"), (6, "streamed"), (6, "held in a list")]
     for r in m["rows"]:
         assert "error" not in r, r.get("error")
         assert r["peak_rss_MB"] > 10 and r["by_status"] == {"ok": r["n"]}
+        assert r["rss_end_MB"] > 10
     assert math.isfinite(m["peak_rss_growth_MB"])
 
 
@@ -85,4 +86,10 @@ def test_bench_cli_writes_the_report(tmp_path):
     md = (tmp_path / "speed_vs_error.md").read_text()
     data = json.loads((tmp_path / "bench_results.json").read_text())
     assert "Memory over a force map" in md and data["parts"] == ["memory"]
+    # re-running one part keeps the others of the previous run
+    assert main(["bench", "--parts", "batch", "--batch-n", "2", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "bench_results.json").read_text())
+    assert data["parts"] == ["batch"] and data["kept_from_previous_run"] == ["memory"]
+    assert data["memory"]["rows"][0]["n"] == 3 and data["batch"]["n"] == 2
+    assert "Batch throughput" in (tmp_path / "speed_vs_error.md").read_text()
     assert main(["bench", "--batch-n", "0", "--out", str(tmp_path)]) == 2
