@@ -32,7 +32,7 @@ from scipy.integrate import solve_bvp
 
 from .shape import rhs, jac, hamiltonian, N_STATE
 
-__all__ = ["BVPResult", "solve_collocation", "graded_mesh"]
+__all__ = ["BVPResult", "solve_collocation", "solve_collocation_tau", "graded_mesh"]
 
 
 @dataclass
@@ -55,6 +55,7 @@ class BVPResult:
     sol: object = field(repr=False, default=None)
     p: np.ndarray = field(repr=False, default=None)  # raw parameters (α or ln c, S[, f])
     tol: float = math.nan  # collocation tolerance finally used
+    guess: tuple = field(repr=False, default=None)  # log-radius form (x, y, p) of the solution, if solved so
 
 
 def graded_mesh(n: int, first: float, last: float):
@@ -103,7 +104,7 @@ def _contact_rows(ya, a, F, sigma, sw):
 
 
 def solve_collocation(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0=None, f=None,
-                      tol=1e-8, max_nodes=12000, inner=None, rho_m=None):
+                      tol=1e-8, max_nodes=12000, inner=None, rho_m=None, relax=2):
     """Solve the nonlinear BVP from an initial guess (x on [0, 1], y (6, m), p).
 
     With ``inner`` (a callable (log_c, f) -> (h'(ρm), h''(ρm), Δz, E_in), see
@@ -114,7 +115,7 @@ def solve_collocation(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0=Non
     sw = math.sqrt(w)
     if inner is not None:
         return _solve_matched(mode, guess_x, guess_y, guess_p, sigma=sigma, w=w, pore=pore, h0=h0, f=f,
-                              tol=tol, max_nodes=max_nodes, inner=inner, rho_m=rho_m)
+                              tol=tol, max_nodes=max_nodes, inner=inner, rho_m=rho_m, relax=relax)
     if mode == "h0":
         if h0 is None:
             raise ValueError("mode 'h0' needs h0")
@@ -177,7 +178,7 @@ def solve_collocation(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0=Non
         raise ValueError(f"mode: expected 'h0' or 'f', got {mode!r}")
 
     return _run(mode, fun, bc, fun_jac, bc_jac, guess_x, guess_y, guess_p, tol, max_nodes, F_of,
-                lambda p: float(p[0]), sigma, pore, h0)
+                lambda p: float(p[0]), sigma, pore, h0, relax=relax)
 
 
 def _scaled(fun, bc, fun_jac, bc_jac, eps, n_p, mode):
@@ -270,7 +271,7 @@ def _run_once(mode, fun, bc, fun_jac, bc_jac, guess_x, guess_y, guess_p, tol, ma
                      Hres, int(res.x.size), int(res.niter), res.x, y, res.sol, np.array(p))
 
 
-def _solve_matched(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0, f, tol, max_nodes, inner, rho_m):
+def _solve_matched(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0, f, tol, max_nodes, inner, rho_m, relax=2):
     """Collocation from ρm outward, matched to the linear inner solution (p[0] = ln c)."""
 
     def start_rows(ya, p, F, z_c):
@@ -307,9 +308,156 @@ def _solve_matched(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0, f, to
         F_of = lambda p: F
 
     res = _run(mode, fun, bc, fun_jac, None, guess_x, guess_y, guess_p, tol, max_nodes, F_of,
-               lambda p: math.atan(math.exp(p[0])), sigma, pore, h0)
+               lambda p: math.atan(math.exp(p[0])), sigma, pore, h0, relax=relax)
     if res.success and math.tan(res.alpha) > 0.1 * rho_m:
         res.success, res.status = False, 5
         res.message = (f"matched start invalid: contact radius {math.tan(res.alpha):.3g} not << rho_m={rho_m:.3g}; "
                        "use the contact start")
     return res
+
+
+# ------------------------------------------------------------------ log-radius form
+def _ode_tau(mode, sigma, F=None):
+    """(fun, fun_jac) of dy/dt = T ρ g(y) (independent variable τ = T t with dτ = ds/ρ):
+    p = (ln c, T, f̃) in mode "h0", (ln c, T) in mode "f"."""
+    n_p = 3 if mode == "h0" else 2
+
+    def force(p):
+        return p[2] if mode == "h0" else F
+
+    def fun(t, y, p):
+        return p[1] * y[1] * rhs(y, force(p), sigma)
+
+    def fun_jac(t, y, p):
+        Fv = force(p)
+        g = rhs(y, Fv, sigma)
+        J, dF = jac(y, Fv, sigma)
+        Jt = p[1] * y[1] * J
+        Jt[:, 1, :] += p[1] * g
+        dfdp = np.zeros((N_STATE, n_p, t.size))
+        dfdp[:, 1, :] = y[1] * g
+        if mode == "h0":
+            dfdp[:, 2, :] = p[1] * y[1] * dF
+        return Jt, dfdp
+    return fun, fun_jac
+
+
+def solve_collocation_tau(mode, guess_x, guess_y, guess_p, *, sigma, w, pore, h0=None, f=None, tol=1e-8,
+                          max_nodes=12000, relax=2):
+    """The contact-start BVP in the log-radius variable: t ∈ [0, 1], τ = T t, dτ = ds/ρ,
+    unknowns p = (ln c, T[, f̃]).
+
+    Near a small contact radius every state varies on the scale ρ, i.e. uniformly in
+    ln ρ ≈ τ, so a mesh in t resolves the contact layer for *any* c without knowing c in
+    advance — unlike the arclength form, whose mesh is graded for the contact radius of the
+    initial guess (the nonlinear c can be 30× smaller than the linear one at σ̃ = 0,
+    because c ~ exp(−4/f̃)).  Carrying ln c keeps c > 0 during Newton.  The contact rows
+    are normalised by their natural size (c for ρ, α for ψ, …) so that bc_tol is relative.
+
+    The result is returned in the arclength form (x = s/S, p[1] = S from ∫ρ dτ) like
+    :func:`solve_collocation`; ``result.guess`` holds the log-radius solution
+    (x, y, p) for continuation.
+    """
+    sw = math.sqrt(w)
+    n_p = 3 if mode == "h0" else 2
+    if mode == "h0":
+        if h0 is None:
+            raise ValueError("mode 'h0' needs h0")
+        fun, fun_jac = _ode_tau("h0", sigma)
+        F_of = lambda p: p[2]
+    elif mode == "f":
+        if f is None:
+            raise ValueError("mode 'f' needs f")
+        F = float(f)
+        fun, fun_jac = _ode_tau("f", sigma, F)
+        F_of = lambda p: F
+    else:
+        raise ValueError(f"mode: expected 'h0' or 'f', got {mode!r}")
+
+    def bc(ya, yb, p):
+        c = math.exp(min(p[0], 50.0))  # (a diverging Newton step must not overflow)
+        a = math.atan(c)
+        Fv = F_of(p)
+        sa, ca = math.sin(a), math.cos(a)
+        ppsi_c = 2.0 * (c * (ca**3 - sw) + sa)
+        hs = c * (1.0 + abs(Fv) + 2.0 * sigma * c)  # size of the terms of H at the contact point
+        rows = [(ya[0] - a) / a, ya[1] / c - 1.0, (ya[3] - ppsi_c) / max(abs(ppsi_c), c),
+                hamiltonian(ya, Fv, sigma) / hs]
+        if mode == "h0":
+            rows += [ya[2] - (-h0 + 0.5 * c * c), ya[5], yb[0], yb[1] - pore, yb[2]]
+        else:
+            rows += [ya[2], ya[5], yb[0], yb[1] - pore]
+        return np.array(rows)
+
+    t = tol
+    res = None
+    while True:
+        res = _run_once_tau(mode, fun, bc, fun_jac, guess_x, guess_y, guess_p, t, max_nodes, F_of, n_p,
+                            sigma, pore, h0)
+        if res.success or res.status != 1 or relax <= 0 or t >= 1e-6:
+            break
+        t *= 10.0
+        relax -= 1
+    if res.success and t != tol:
+        res.message = (f"{res.message} (tolerance relaxed from {tol:g} to {t:g}: round-off plateau of "
+                       "the collocation residual)")
+    res.tol = t
+    return res
+
+
+def _run_once_tau(mode, fun, bc, fun_jac, guess_x, guess_y, guess_p, tol, max_nodes, F_of, n_p, sigma, pore, h0):
+    eps = float(min(1.0, max(np.max(np.abs(guess_y[0])), 1e-200)))
+    D = np.array([eps, 1.0, eps, eps, 1.0, eps * eps])
+    Dp = np.ones(n_p)
+    if mode == "h0":
+        Dp[2] = eps
+    Dbc = np.array([1.0, 1.0, 1.0, 1.0, eps, eps * eps, eps, 1.0] + ([eps] if mode == "h0" else []))
+
+    def fun_h(t, y, p):
+        return fun(t, y * D[:, None], p * Dp) / D[:, None]
+
+    def jac_h(t, y, p):
+        J, dfdp = fun_jac(t, y * D[:, None], p * Dp)
+        return J / D[:, None, None] * D[None, :, None], dfdp / D[:, None, None] * Dp[None, :, None]
+
+    def bc_h(ya, yb, p):
+        return bc(ya * D, yb * D, p * Dp) / Dbc
+
+    fail = lambda msg: BVPResult(False, 4, msg, mode, math.nan, math.nan, math.nan, math.nan, math.nan, math.inf,
+                                 math.inf, 0, 0, guess_x, guess_y)
+    with np.errstate(all="ignore"):
+        try:
+            res = solve_bvp(fun_h, bc_h, guess_x, guess_y / D[:, None], np.asarray(guess_p) / Dp, fun_jac=jac_h,
+                            tol=tol, max_nodes=max_nodes, bc_tol=tol * 1e-2)
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError, OverflowError) as exc:
+            return fail(f"collocation raised {type(exc).__name__}: {exc}")
+    p = res.p * Dp
+    y = res.y * D[:, None]
+    x = res.x
+    Fv = float(F_of(p))
+    ok = bool(res.success)
+    msg = res.message
+    status = int(res.status)
+    alpha = math.atan(math.exp(p[0])) if p[0] < 700 else math.pi / 2
+    if ok and not (0.0 < alpha < math.atan(pore)):
+        ok, status, msg = False, 5, f"contact angle alpha={alpha:.6g} outside (0, atan(R_pore))"
+    if ok and (p[1] <= 0 or np.any(y[1] <= 0)):
+        ok, status, msg = False, 5, "profile reaches rho <= 0"
+    # arclength s = ∫ ρ dτ by Simpson's rule on each cell (midpoints from the cubic interpolant)
+    xm = 0.5 * (x[1:] + x[:-1])
+    rho_mid = res.sol(xm)[1] * D[1]
+    ds = p[1] * np.diff(x) / 6.0 * (y[1, :-1] + 4.0 * rho_mid + y[1, 1:])
+    s = np.concatenate([[0.0], np.cumsum(ds)])
+    S = float(s[-1])
+    H = hamiltonian(y, Fv, sigma)
+    Hres = float(np.max(np.abs(H)))
+    ta = math.tan(alpha)
+    h0v = float(h0) if mode == "h0" else float(0.5 * ta * ta + y[2, -1])
+    if ok and not (np.isfinite(h0v) and np.isfinite(S) and S > 0):
+        ok, status, msg = False, 5, "non-finite indentation or arclength"
+    xs = s / S if S > 0 and np.isfinite(S) else x
+    out = BVPResult(ok, status, msg, mode, alpha, S, Fv, h0v, float(y[5, -1]),
+                    float(np.max(res.rms_residuals)) if res.rms_residuals.size else math.inf,
+                    Hres, int(x.size), int(res.niter), xs, y, None, np.array([p[0], S] + list(p[2:])))
+    out.guess = (x.copy(), y.copy(), np.array(p, dtype=float))
+    return out

@@ -55,10 +55,13 @@ def _start_states(prob, a, F, rho_m):
     return y
 
 
-def _integrate(y0, T, F, sigma, n):
-    """RK4 in u ∈ [0, 1] for dy/du = T ρ g(y); arrays (6, P) with T, F of shape (P,)."""
+def _integrate(y0, T, F, sigma, n, h0=None):
+    """RK4 in u ∈ [0, 1] for dy/du = T ρ g(y); arrays (6, P) with T, F of shape (P,).
+    With ``h0`` also returns min over the steps of z_tip(ρ) − z = −h0 + ρ²/2 − z (negative
+    where the profile is inside the tip; z is relative to the rim once z(1) = 0)."""
     h = 1.0 / n
     y = y0.copy()
+    gmin = np.full(y0.shape[1], np.inf)
     with np.errstate(all="ignore"):
         for _ in range(n):
             k1 = T * y[1] * rhs(y, F, sigma)
@@ -69,7 +72,9 @@ def _integrate(y0, T, F, sigma, n):
             y4 = y + h * k3
             k4 = T * y4[1] * rhs(y4, F, sigma)
             y += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return y
+            if h0 is not None:
+                gmin = np.minimum(gmin, -h0 + 0.5 * y[1] ** 2 - y[2])
+    return y if h0 is None else (y, gmin)
 
 
 def _residual(prob, q, h0, rho_m, n):
@@ -193,7 +198,12 @@ def _group(prob, h0, tol, n):
         # error estimate: the same problem with 2n steps, re-converged from the n-step solution
         q2, conv2, it2, y02, y12 = _newton(prob, q.copy(), hh, rho_m, 2 * n, tol, maxit=4, min_iter=1)
         iters[idx] += it2
-        ok = conv & conv2
+        # a converged profile inside the tip is not a solution of the contact problem (σ̃ = 0, large
+        # pores: the branch touches the tip); such points go to collocation, which reports it
+        yt = _start_states(prob, q2[0], q2[2], rho_m)
+        yt[2] += -hh + 0.5 * np.exp(2.0 * q2[0])
+        _, gmin = _integrate(yt, q2[1], q2[2], prob.sigma, 2 * n, h0=hh)
+        ok = conv & conv2 & (gmin >= -1e-6 * np.maximum(1.0, hh))
         F1, F2 = q[2], q2[2]
         err = np.abs(F2 - F1) / 15.0 / np.maximum(np.abs(F2), 1e-300)
         fx = F2 + (F2 - F1) / 15.0

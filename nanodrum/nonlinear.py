@@ -27,7 +27,7 @@ nonlinear terms are far below the collocation tolerance.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 
 import numpy as np
@@ -35,12 +35,20 @@ import numpy as np
 from .errors import InputError, check_finite, check_nonnegative, check_positive, check_problem
 from .linear import LinearProblem, LinearSolution
 from .shape import bound_energy, hamiltonian, rhs
-from .collocation import solve_collocation, graded_mesh
+from .collocation import solve_collocation, solve_collocation_tau, graded_mesh
 from . import shooting as _shooting
 
 __all__ = ["NonlinearSolution", "NonlinearProblem", "METHODS"]
 
 METHODS = ("collocation", "shooting")
+
+#: A converged profile whose points lie inside the tip, z > −h0 + ρ²/2 by more than
+#: TIP_GAP_TOL·max(1, h0), is not a solution of the contact problem (status 8).
+TIP_GAP_TOL = 1e-6
+#: Continuation guesses are thinned to at most this many nodes (solve_bvp only adds nodes).
+MAX_GUESS_NODES = 2000
+#: Node limit of one continuation step (a step that needs more is halved instead).
+CONTINUATION_NODES = 5000
 
 
 @dataclass(frozen=True)
@@ -156,8 +164,56 @@ class NonlinearProblem:
         p0 = math.atan(c) if rho_m is None else lin.log_c
         return x, y, np.array([p0, S, F]), rho_m
 
+    def _linear_state(self, lin: LinearSolution, rho):
+        """Nonlinear state (ψ, ρ, z, p_ψ, p_ρ) and the energy density per arclength of a
+        linear profile on the radii ``rho`` (z = h: the rim is at z = 0)."""
+        _, h, dh, d2h = lin.profile(rho, derivatives=True)
+        ds = np.sqrt(1.0 + dh * dh)
+        psi = np.arctan(dh)
+        psidot = d2h / ds**3
+        ppsi = 2.0 * (rho * psidot + np.sin(psi))
+        F = lin.f
+        prho = -(0.25 * ppsi**2 / rho - ppsi * np.sin(psi) / rho - 2 * self.sigma * rho + F * np.sin(psi)) / np.cos(psi)
+        integrand = 0.25 * ppsi**2 / rho + 4 * self.sigma * rho * np.sin(0.5 * psi) ** 2
+        return np.vstack([psi, rho, h, ppsi, prho]), ds, integrand
+
+    def guess_tau_from_linear(self, lin: LinearSolution, n: int = 120):
+        """Initial (x, y, p) in the log-radius form (:func:`nanodrum.collocation.solve_collocation_tau`,
+        t = τ/T with dτ = ds/ρ, p = (ln c, T, f̃)) from a linear profile, contact start."""
+        Rp = self.pore
+        c = lin.contact_radius
+        lam = min(self.lam, Rp)
+        rho = np.unique(np.concatenate([np.geomspace(c, Rp, 3000),
+                                        Rp - np.geomspace(1e-3 * lam, 0.5 * (Rp - c), 400)]))
+        rho = rho[(rho >= c) & (rho <= Rp)]
+        rho[0], rho[-1] = c, Rp
+        y5, ds, integrand = self._linear_state(lin, rho)
+        lr = np.log(rho)
+        dtau = 0.5 * (ds[1:] + ds[:-1]) * np.diff(lr)
+        tau = np.concatenate([[0.0], np.cumsum(dtau)])
+        # E = ∫ e ds = ∫ e ρ dτ
+        ed = integrand * rho
+        E = np.concatenate([[0.0], np.cumsum(0.5 * (ed[1:] + ed[:-1]) * dtau)])
+        T = float(tau[-1])
+        x = graded_mesh(n, 0.25 * min(1.0, lam / c) / T, 0.25 * lam / (Rp * T))
+        y = np.vstack([np.interp(x * T, tau, v) for v in np.vstack([y5, E])])
+        y[1, 0], y[1, -1], y[0, -1], y[2, -1] = c, Rp, 0.0, 0.0
+        return x, y, np.array([lin.log_c, T, lin.f])
+
     # ----------------------------------------------------------------- result
+    def tip_gap(self, alpha, h0, rho, z):
+        """min over the profile of z_tip(ρ) − z (z relative to the rim); < 0 where the
+        membrane is inside the paraboloidal tip z = −h0 + ρ²/2."""
+        return float(np.min((-h0 + 0.5 * rho**2) - z))
+
     def _result(self, r, rho_m=None, method="collocation") -> NonlinearSolution:
+        if r.success:
+            gap = self.tip_gap(r.alpha, r.h0, r.y[1, 1:], r.y[2, 1:] - r.y[2, -1])
+            if not gap >= -TIP_GAP_TOL * max(1.0, r.h0):
+                i = int(np.argmin((-r.h0 + 0.5 * r.y[1, 1:]**2) - (r.y[2, 1:] - r.y[2, -1]))) + 1
+                r.success, r.status = False, 8
+                r.message = (f"converged profile penetrates the tip (z_tip - z = {gap:.3g} at rho = "
+                             f"{r.y[1, i]:.4g}): not a solution of the contact problem")
         if not r.success:
             return NonlinearSolution(self.sigma, self.w, self.pore, r.f, r.h0, r.alpha, math.nan, False, r.status,
                                      r.message, method, math.inf, r.hamiltonian_residual, r.max_residual, r.n_nodes,
@@ -170,26 +226,100 @@ class NonlinearProblem:
             self.sigma, self.w, self.pore, r.f, r.h0, r.alpha, float(energy), True, 0,
             f"converged: {r.message}", method, float(rim), r.hamiltonian_residual, r.max_residual, r.n_nodes,
             r.niter, r.tol, r.x * r.arclength, y[0].copy(), y[1].copy(), y[2].copy(),
-            (r.x, r.y, np.array([r.p[0], r.arclength, r.f]), rho_m))
+            (r.x, r.y, np.array([r.p[0], r.arclength, r.f]), rho_m) if r.guess is None else
+            (r.guess[0], r.guess[1], np.array([r.guess[2][0], r.guess[2][1], r.f]), None, "tau"))
 
     # ----------------------------------------------------------------- solves
-    def solve_h0(self, h0: float, guess=None, tol: float = 1e-8) -> NonlinearSolution:
-        """Stationary profile at indentation h0 (continuation guess optional)."""
+    def solve_h0(self, h0: float, guess=None, tol: float = 1e-8, continuation: bool = True,
+                 max_nodes: int = 12000) -> NonlinearSolution:
+        """Stationary profile at indentation h0.
+
+        With ``guess`` (a solution's ``_guess``): one collocation from it.  Without: from
+        the linear solution (:meth:`_solve_from_linear`); if that fails — or converges to a
+        profile that penetrates the tip (status 8: at σ̃ = 0 and large pores the linear
+        guess can lead to such a solution) — and ``continuation`` is true, by continuation
+        in h0 from the largest of h0/2, h0/4, … (down to 10⁻³ h0max) that the linear guess
+        solves.
+        """
         h0 = check_finite("h0", h0)
         hmax = 0.5 * self.pore**2
         if not 0.0 < h0 < hmax:
             raise InputError(f"h0: expected 0 < h0 < R_pore^2/2 = {hmax!r}, got {h0!r}")
-        if guess is None:
-            guess = self._linear_guess(self.linear.solutions_at_h0(h0), lambda s: s.energy)
-            if guess is None:
-                return _failure(self, f"no linear solution at h0={h0!r} to start from", 6, h0=h0)
-        return self._collocate("h0", guess, h0=h0, tol=tol)
+        if guess is not None:
+            return self._collocate("h0", guess, h0=h0, tol=tol, max_nodes=max_nodes)
+        lins = self.linear.solutions_at_h0(h0)
+        if not lins:
+            return _failure(self, f"no linear solution at h0={h0!r} to start from", 6, h0=h0)
+        sol = self._solve_from_linear("h0", min(lins, key=lambda s: s.energy), h0=h0, tol=tol,
+                                      quick=continuation)
+        if sol.success or not continuation:
+            return sol
+        start = self._continuation_start(h0, tol)
+        if start is None:
+            return _failure(self, f"{sol.message}; no start for a continuation in h0 below h0={h0!r}", sol.status,
+                            h0=h0)
+        res = self._continue(start, h0, tol, 0.1 * hmax)
+        if res.success:
+            return replace(res, message=f"{res.message} (continuation in h0 from h0={start.h0:.6g}; "
+                                        f"from the linear guess: {sol.message})")
+        return replace(res, message=f"{res.message}; from the linear guess: {sol.message}")
+
+    def _continuation_start(self, h0, tol):
+        """A solution from the linear guess at h0/2, h0/4, … ≥ 10⁻³ h0max (None if none converges)."""
+        floor = 1e-3 * 0.5 * self.pore**2
+        x = 0.5 * h0
+        while True:
+            x = max(x, min(floor, 0.5 * h0))
+            lins = self.linear.solutions_at_h0(x)
+            if lins:
+                s = self._solve_from_linear("h0", min(lins, key=lambda s: s.energy), h0=x, tol=tol, quick=True)
+                if s.success:
+                    return s
+            if x <= floor:
+                return None
+            x *= 0.5
 
     def _linear_guess(self, lins, energy):
         """Collocation guess from the linear solution of lowest ``energy`` (None if there is none)."""
         return self.guess_from_linear(min(lins, key=energy)) if lins else None
 
-    def _collocate(self, mode, guess, h0=None, f=None, tol=1e-8):
+    def _solve_from_linear(self, mode, lin, h0=None, f=None, tol=1e-8, quick=False):
+        """Collocation from a linear solution.  Matched start (tiny c): one attempt.  Contact
+        start: a cheap arclength-form attempt (≤ 3000 nodes), then the log-radius form
+        (≤ 6000 nodes; robust when the nonlinear contact radius is far from the linear one),
+        then — unless ``quick`` — the arclength form with up to 12000 nodes.  A profile that
+        converges but penetrates the tip ends the ladder (the other forms find the same one)."""
+        g = self.guess_from_linear(lin)
+        if g[3] is not None:
+            return self._collocate(mode, g, h0=h0, f=f, tol=tol)
+        ladder = [("arclength form, <= 3000 nodes", g, 3000, 0),
+                  ("log-radius form, <= 6000 nodes", None, 6000, 2)]
+        if not quick:
+            ladder.append(("arclength form, <= 12000 nodes", g, 12000, 2))
+        msgs = []
+        for name, gg, mn, relax in ladder:
+            if gg is None:
+                gg = self.guess_tau_from_linear(lin) + (None, "tau")
+            sol = self._collocate(mode, gg, h0=h0, f=f, tol=tol, max_nodes=mn, relax=relax)
+            if sol.success:
+                if msgs:
+                    sol = replace(sol, message=f"{sol.message} [{name}; before: {'; '.join(msgs)}]")
+                return sol
+            msgs.append(f"{name}: {sol.message}")
+            if sol.status == 8:
+                break
+        return replace(sol, message="; ".join(msgs))
+
+    def _collocate(self, mode, guess, h0=None, f=None, tol=1e-8, max_nodes=12000, relax=2):
+        if len(guess) == 5 and guess[4] == "tau":
+            x, y, p = guess[:3]
+            if mode == "f":
+                y = y.copy()
+                y[2] = y[2] - y[2, 0]
+                p = p[:2]
+            r = solve_collocation_tau(mode, x, y, p, sigma=self.sigma, w=self.w, pore=self.pore, h0=h0, f=f,
+                                      tol=tol, max_nodes=max_nodes, relax=relax)
+            return self._result(r, None)
         x, y, p, rho_m = guess
         if mode == "f":
             y = y.copy()
@@ -200,7 +330,7 @@ class NonlinearProblem:
         if rho_m is not None:
             inner = lambda logc, F: self.linear.inner_state(logc, F, rho_m)
         r = solve_collocation(mode, x, y, p, sigma=self.sigma, w=self.w, pore=self.pore, h0=h0, f=f, tol=tol,
-                              inner=inner, rho_m=rho_m)
+                              inner=inner, rho_m=rho_m, max_nodes=max_nodes, relax=relax)
         return self._result(r, rho_m)
 
     def solve_force(self, f: float, guess=None, tol: float = 1e-8, method: str = "collocation"):
@@ -229,9 +359,10 @@ class NonlinearProblem:
         if method != "collocation":
             raise InputError(f"method: expected one of ('collocation', 'shooting'), got {method!r}")
         if guess is None:
-            guess = self._linear_guess(self.linear.solutions_at_force(f), lambda s: s.energy_force_ensemble)
-            if guess is None:
+            lins = self.linear.solutions_at_force(f)
+            if not lins:
                 return _failure(self, f"no linear solution at f={f!r} to start from", 6, f=f)
+            return self._solve_from_linear("f", min(lins, key=lambda s: s.energy_force_ensemble), f=f, tol=tol)
         return self._collocate("f", guess, f=f, tol=tol)
 
     # ---------------------------------------------------------------- curves
@@ -239,9 +370,10 @@ class NonlinearProblem:
         """Constant-indentation curve: one solution per requested h0.
 
         Each value is first solved from the linear solution as initial guess; where
-        that fails, by continuation in h0 from the nearest solved neighbour below
-        (steps halved on failure).  A value that cannot be reached is returned as
-        a failed solution with its reason, never as a number.
+        that fails (or gives a profile penetrating the tip), by continuation in h0 from
+        the nearest solved neighbour below (steps halved on failure), or, for the first
+        value, from a small indentation (:meth:`solve_h0`).  A value that cannot be reached
+        is returned as a failed solution with its reason, never as a number.
         """
         h0_values = np.asarray(h0_values, dtype=float)
         hmax = 0.5 * self.pore**2
@@ -253,39 +385,122 @@ class NonlinearProblem:
         results = [None] * len(h0_values)
         max_step = max_step or 0.1 * hmax
         prev = None
+        blocked = None  # (prev, failure) of a continuation that stopped below the later targets
         for i in order:
             target = float(h0_values[i])
-            sol = self.solve_h0(target, tol=tol)
+            sol = self.solve_h0(target, tol=tol, continuation=False)
             if not sol.success:
                 if prev is None:
-                    start = min(0.5 * target, 1e-3 * hmax)
-                    prev = self.solve_h0(start, tol=tol)
-                    if not prev.success:
-                        results[i] = sol
-                        prev = None
-                        continue
-                sol = self._continue(prev, target, tol, max_step) or sol
+                    sol = self.solve_h0(target, tol=tol)
+                elif blocked is not None and blocked[0] is prev:
+                    sol = replace(blocked[1], h0=target, message=f"h0={target!r} beyond the failed {blocked[1].message}"
+                                                                 f"; from the linear guess: {sol.message}")
+                else:
+                    res = self._continue(prev, target, tol, max_step)
+                    if not res.success:
+                        blocked = (prev, res)
+                    sol = res if res.success else replace(res, message=f"{res.message}; from the linear guess: "
+                                                                       f"{sol.message}")
             results[i] = sol
             if sol.success:
                 prev = sol
         return results
 
+    def _tau_to_matched(self, sol):
+        """Matched-start guess (x, y, p, ρm) from a log-radius-form solution whose contact
+        radius has become tiny (None if it is not tiny or ρ is not increasing up to ρm)."""
+        c = sol.contact_radius
+        rho_m = self.matching_radius(c)
+        if rho_m is None or sol._guess is None or len(sol._guess) != 5:
+            return None
+        xt, y, pt = sol._guess[:3]
+        rho = y[1]
+        s = np.concatenate([[0.0], np.cumsum(0.5 * (rho[1:] + rho[:-1]) * np.diff(xt) * pt[1])])
+        i = int(np.searchsorted(rho, rho_m))
+        if i == 0 or i >= rho.size - 4 or np.any(np.diff(rho[:i + 1]) <= 0):
+            return None
+        w = (math.log(rho_m) - math.log(rho[i - 1])) / (math.log(rho[i]) - math.log(rho[i - 1]))
+        ym = (1 - w) * y[:, i - 1] + w * y[:, i]
+        ym[1] = rho_m
+        sm = (1 - w) * s[i - 1] + w * s[i]
+        L = s[-1] - sm
+        x = np.concatenate([[0.0], (s[i:] - sm) / L])
+        yy = np.hstack([ym[:, None], y[:, i:]])
+        x, keep = np.unique(x, return_index=True)
+        return x, yy[:, keep], np.array([math.log(c), L, sol.f]), rho_m
+
+    def _s_to_tau(self, g):
+        """Log-radius-form guess from an arclength-form contact-start guess (τ = ∫ ds/ρ,
+        exact for ρ linear in s on each cell)."""
+        x, y, p = g[:3]
+        s = x * p[1]
+        rho = y[1]
+        ds, r1, r2 = np.diff(s), rho[:-1], rho[1:]
+        with np.errstate(all="ignore"):
+            lr = np.log(r2 / r1) / (r2 - r1)
+        lr = np.where(np.isfinite(lr) & (np.abs(r2 - r1) > 1e-12 * r1), lr, 2.0 / (r1 + r2))
+        tau = np.concatenate([[0.0], np.cumsum(ds * lr)])
+        T = tau[-1]
+        xt, keep = np.unique(tau / T, return_index=True)
+        return xt, y[:, keep], np.array([math.log(math.tan(p[0])), T, p[2]]), None, "tau"
+
+    def _continuation_guess(self, sol):
+        """The guess carried from a solved point: thinned to MAX_GUESS_NODES nodes; for
+        R_pore/λ ≤ 20 a contact start is carried in the log-radius form (it follows a
+        contact radius that changes by orders of magnitude), switched to the matched start
+        once the contact radius is tiny."""
+        g = sol._guess
+        if len(g) == 4 and g[3] is None and self.pore / self.lam <= 20.0 and g[2][0] > 0:
+            g = self._s_to_tau(g)
+            sol = replace(sol, _guess=g)
+        g = self._tau_to_matched(sol) or g
+        x = g[0]
+        if x.size > MAX_GUESS_NODES:
+            k = int(math.ceil(x.size / MAX_GUESS_NODES))
+            idx = np.unique(np.r_[np.arange(0, x.size, k), x.size - 1])
+            g = (x[idx], g[1][:, idx]) + tuple(g[2:])
+        return g
+
     def _continue(self, cur, target, tol, max_step, max_fail=6):
-        """Continuation in h0 from solution ``cur`` to ``target`` (None on failure)."""
-        h = cur.h0
+        """Continuation in h0 from solution ``cur`` to ``target`` (a failed solution on failure).
+
+        The guess is carried by :meth:`_continuation_guess`; a step that fails from a
+        matched-start guess is retried from the linear guess at the new h0 (the contact radius
+        may have outgrown the matched start).  Steps are limited to CONTINUATION_NODES nodes
+        and halved on failure; a step that converges to a profile inside the tip ends the
+        continuation with status 8, other stalls with status 7."""
+        h = h_start = cur.h0
         step = min(max_step, 0.2 * h, target - h)
         fails = 0
+        touch = None  # smallest h0 at which a step gave a profile penetrating the tip
         while target - h > 1e-14 * max(1.0, target) and fails < max_fail:
             nxt = min(h + step, target)
-            trial = self.solve_h0(nxt, guess=cur._guess, tol=tol)
+            g = self._continuation_guess(cur)
+            # a round-off plateau persists along a branch: start at the tolerance reached before
+            t_step = cur.tolerance if (math.isfinite(cur.tolerance) and cur.tolerance > tol) else tol
+            trial = self.solve_h0(nxt, guess=g, tol=t_step, max_nodes=CONTINUATION_NODES)
+            if trial.success and t_step > tol:
+                trial = replace(trial, message=f"{trial.message} (tolerance {t_step:g} carried along the continuation: "
+                                               f"{tol:g} hit the round-off plateau of the collocation residual before)")
+            if not trial.success and len(g) == 4 and g[3] is not None:
+                trial = self.solve_h0(nxt, tol=tol, continuation=False)
             if trial.success:
                 cur, h = trial, nxt
                 step = min(1.5 * step, max_step, 0.3 * h)
                 fails = 0
             else:
+                if trial.status == 8:
+                    touch = nxt if touch is None else min(touch, nxt)
                 step *= 0.5
                 fails += 1
         if target - h > 1e-14 * max(1.0, target):
-            return _failure(self, f"continuation to h0={target!r} stalled at h0={h!r} ({fails} failed steps)", 7,
-                            h0=target)
+            if touch is not None:
+                return _failure(self, f"continuation from h0={h_start!r} to h0={target!r} stopped at h0={h!r}: at "
+                                      f"h0={touch!r} the "
+                                      "profile on this branch touches the tip away from the contact point (it "
+                                      "penetrates the tip; a second contact region is not part of the model)",
+                                8, h0=target)
+            return _failure(self, f"continuation from h0={h_start!r} to h0={target!r} stalled at h0={h!r} ({fails} "
+                                  f"failed steps; "
+                                  f"last: {trial.message})", 7, h0=target)
         return cur
