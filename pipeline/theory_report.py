@@ -429,6 +429,18 @@ def _render_benchmark_md(d) -> str:
                      f"{_fmt(r['max_rel_force_error'], '.2e')} | {fp} | "
                      f"{_fmt(r.get('reference_mean_nodes'), '.0f')} / {_fmt(r.get('reference_mean_iterations'), '.0f')} "
                      f"| {st} |")
+        L += ["", "Solver work per curve (an untimed profiled repeat of each timed solve): scipy `solve_bvp` calls, "
+              "their Newton solves and sparse LU factorisations, the collocation formulations run (standard / "
+              "τ-parametrised) and the share of the time in the LU factorisation.", "",
+              "| R_pore/λ | method | solve_bvp | Newton solves | LU factorisations | standard / τ runs | LU share |",
+              "|---|---|---|---|---|---|---|"]
+        for r in c["rows"]:
+            w = r.get("work")
+            if not w:
+                continue
+            L.append(f"| {r['pore_over_lambda']:g} | {r['method']} | {w['bvp_solves']} | {w['newton_solves']} | "
+                     f"{w['lu_factorisations']} | {w['standard_formulation_runs']} / {w['tau_formulation_runs']} | "
+                     f"{_fmt(None if w['lu_time_fraction'] is None else 100 * w['lu_time_fraction'], '.0f')} % |")
         L.append("")
         for m, s in c["summary"].items():
             L.append(f"- **{m}**: max/min cost over the range = {s['max_over_min_cost']:.2f}× — "

@@ -175,6 +175,31 @@ def profile_fit(theory: str = "collocation", seed: int = 0, top: int = 15) -> di
 
 
 # ------------------------------------------------------------------ solver cost against R_pore / λ
+_WORK_NAMES = {"solve_bvp": "bvp_solves", "solve_newton": "newton_solves", "gstrf": "lu_factorisations",
+               "_run_once": "standard_formulation_runs", "_run_once_tau": "tau_formulation_runs"}
+
+
+def _solver_work(fn) -> dict:
+    """Where a solve spends its effort, from an untimed profiled repeat: calls of scipy's solve_bvp,
+    its Newton solves and sparse LU factorisations (and the collocation formulations tried), and the
+    share of the time in the LU factorisation."""
+    pr = cProfile.Profile()
+    pr.enable()
+    fn()
+    pr.disable()
+    st = pstats.Stats(pr)
+    out = {v: 0 for v in _WORK_NAMES.values()}
+    lu = 0.0
+    for (_, _, name), (cc, nc, tt, ct, _) in st.stats.items():
+        for key, label in _WORK_NAMES.items():
+            if name == key or (key == "gstrf" and "gstrf" in name):
+                out[label] += nc
+                if key == "gstrf":
+                    lu += tt
+    out["lu_time_fraction"] = lu / st.total_tt if st.total_tt > 0 else None
+    return out
+
+
 def cost_vs_pore_over_lambda(ratios=(1, 3, 10, 30, 100, 300, 1000), pore: float = 3.0, n_points: int = 10,
                              u_range=(0.01, 0.5), methods=("collocation", "fast"), ref_tol: float = 1e-10,
                              tol: float = 1e-8) -> dict:
@@ -204,13 +229,14 @@ def cost_vs_pore_over_lambda(ratios=(1, 3, 10, 30, 100, 300, 1000), pore: float 
             r = force_indentation(sigma, 0.0, pore, h, method=m, tol=tol)
             dt = time.perf_counter() - t
             err = np.abs(r.f / fr - 1.0)
+            work = _solver_work(lambda: force_indentation(sigma, 0.0, pore, h, method=m, tol=tol))
             rows.append({"pore_over_lambda": float(x), "sigma_scaled": sigma, "pore_scaled": pore, "method": m,
                          "points": int(h.size), "time_per_curve_s": dt, "time_per_point_s": dt / h.size,
                          "max_rel_force_error": float(np.nanmax(err)) if np.isfinite(err).any() else None,
                          "all_success": bool(r.all_success), "n_failed": int(np.count_nonzero(~r.success)),
                          "points_by_fast_path": r.methods_used.count("fast") if m == "fast" else None,
                          "reference_time_s": t_ref, "reference_ok": bool(np.isfinite(fr).all()),
-                         "reference_mean_nodes": nodes, "reference_mean_iterations": iters})
+                         "reference_mean_nodes": nodes, "reference_mean_iterations": iters, "work": work})
     for m in methods:
         mine = [r for r in rows if r["method"] == m]
         base = mine[0]["time_per_curve_s"]

@@ -54,6 +54,7 @@ def test_cost_rows_carry_the_accuracy_at_each_ratio():
         assert r["sigma_scaled"] * r["pore_scaled"] ** 2 == pytest.approx(r["pore_over_lambda"] ** 2)
         assert r["all_success"] and r["reference_ok"]
         assert r["max_rel_force_error"] < 1e-6
+        assert r["work"]["bvp_solves"] >= r["points"]  # at least one collocation solve per point
     assert c["rows"][0]["cost_vs_ratio_1"] == 1.0
     s = c["summary"]["collocation"]
     assert s["within_3x"] == (s["max_over_min_cost"] <= 3.0)
