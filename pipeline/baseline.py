@@ -90,8 +90,12 @@ def _rough_contact(r, scale: float, k_sigma: float) -> int | None:
     Walking from the near end toward the far side, the non-baseline part goes on
     while the residual, or its moving average over ``w`` points, deviates by more
     than ``k_sigma`` times the noise (of a point, resp. of the average) in either
-    direction; it ends at the first stretch of ``3 w`` points inside the noise
-    band, so that an attractive dip next to the contact is excluded too.
+    direction; it ends at the first stretch of ``3 w`` *quiet* points — inside the
+    noise band with the moving average within 2 noise-of-the-average of zero — so
+    that an attractive dip next to the contact is excluded too (the zero crossing
+    between the repulsive part and a dip is inside the k_sigma band but not quiet).
+    When no quiet stretch leaves at least a fifth of the approach on the far side
+    (drifting or correlated real baselines), the stretch need only be inside the band.
     """
     n = r.size
     if not scale > 0:
@@ -101,17 +105,25 @@ def _rough_contact(r, scale: float, k_sigma: float) -> int | None:
     w = max(5, n // 100)
     rs = np.convolve(r, np.ones(w) / w, mode="same")
     outside = (np.abs(r) > k_sigma * scale) | (np.abs(rs) > k_sigma * scale / np.sqrt(w))
-    run = 0
-    last_out = n - 1
-    for i in range(n - 1, -1, -1):
-        if outside[i]:
-            last_out = i
-            run = 0
-        else:
-            run += 1
-            if run >= 3 * w:
-                break
-    return last_out
+    quiet = ~outside & (np.abs(rs) < 2.0 * scale / np.sqrt(w))
+
+    def walk(inside):
+        run, last_out = 0, n - 1
+        for i in range(n - 1, -1, -1):
+            if outside[i]:
+                last_out, run = i, 0
+            elif not inside[i]:
+                run = 0
+            else:
+                run += 1
+                if run >= 3 * w:
+                    return last_out, True
+        return last_out, False
+    strict, found = walk(quiet)
+    if found and strict >= max(3 * w, n // 5):
+        return strict
+    # no quiet stretch leaves a fifth of the approach (correlated noise, drift): the band rule alone
+    return walk(~outside)[0]
 
 
 @dataclass(frozen=True)

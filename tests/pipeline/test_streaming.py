@@ -171,7 +171,7 @@ def _peak(n):
     retained, _ = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     assert count[0] == s.n_reports == n
-    assert s.by_status.get("ok", 0) >= 0.9 * n  # the curves are processed (a rare failure is recorded, not fatal)
+    assert s.by_status.get("ok", 0) == n
     return peak, retained
 
 
