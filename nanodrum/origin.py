@@ -378,9 +378,10 @@ class InstrumentPath:
 
     @property
     def pull_off_force(self) -> float:
-        """Lowest force held on retraction (scaled), i.e. the adhesion peak the instrument records."""
+        """Lowest force on retraction (scaled): the adhesion peak the instrument records; 0 when the
+        membrane never pulls (the free cantilever reads zero)."""
         f = self.f_retract[self.contact_retract]
-        return float(f.min()) if f.size else 0.0
+        return float(min(f.min(), 0.0)) if f.size else 0.0
 
 
 def instrument_path(branch: OriginBranch, k_c: float, Z_approach, Z_retract=None, n_per_interval: int = 12):

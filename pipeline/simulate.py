@@ -2,9 +2,7 @@
 
 Scope: one approach + retraction of a cantilever (spring constant k_c,
 sensitivity s) on a nanodrum (tip radius R_tip, pore radius R_pore, bending
-rigidity κ, tension σ; adhesion w = 0 only — w > 0 raises
-:class:`AdhesiveSimulationError`: "adhesive simulation needs the branch tracer
-(issue 3)").
+rigidity κ, tension σ, adhesion w).
 
 Physics of the raw signal (conventions of :mod:`pipeline.separation`):
 
@@ -22,7 +20,19 @@ Physics of the raw signal (conventions of :mod:`pipeline.separation`):
   indentation reaches ``max_indentation_m`` (or the force ``max_force_N``), then
   retraction back along the same heights (no hysteresis for w = 0).
 
-Theory of the truth: ``"linear"`` uses the exact parametric (h0, f) pairs of the
+Adhesive tip (w > 0): the truth is always the nonlinear branch connected to the
+flat membrane (:func:`nanodrum.origin.origin_branch`) and the cantilever path
+along it (:func:`nanodrum.origin.instrument_path`): out of contact before the
+tip reaches the membrane, snap-on at contact (or later) where the branch's
+dF/dh0 falls below −k_c, retraction along the branch through the adhesion
+peak and snap-off back to the free cantilever — the jumps appear where a real
+instrument makes them.  The retraction must be long enough for the tip to
+come free (else :class:`AdhesiveSimulationError` names ``approach_distance_m``);
+cases the branch solver refuses (e.g. R_pore/λ too large for single shooting,
+strong adhesion beyond the branch splitting) raise it with the solver's
+message.  ``theory`` applies to w = 0 only.
+
+Theory of the truth (w = 0): ``"linear"`` uses the exact parametric (h0, f) pairs of the
 linear theory on a dense grid (interpolation error < 1e-6); ``"collocation"`` /
 ``"fast"`` use :mod:`pipeline.fitting.models` with a 32-point grid (denser than
 the fits' default 12).
@@ -45,7 +55,7 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from nanodrum.linear import LinearProblem
+from nanodrum.linear import LinearProblem, linear_spring_constant
 from nanodrum.scaling import BOLTZMANN_J_PER_K, Scales
 
 from .errors import PipelineError
@@ -54,8 +64,8 @@ __all__ = ["SimulationParameters", "AdhesiveSimulationError", "membrane_force_fu
            "write_simulated", "read_simulated", "process_simulated", "simulate_main"]
 
 
-class AdhesiveSimulationError(PipelineError, NotImplementedError):
-    """Adhesive curves (w > 0) cannot be simulated yet."""
+class AdhesiveSimulationError(PipelineError):
+    """An adhesive curve (w > 0) cannot be simulated for these parameters (the message says why)."""
 
 
 @dataclass(frozen=True)
@@ -88,9 +98,11 @@ class SimulationParameters:
 
 
 def membrane_force_function(p: SimulationParameters):
-    """(F(x) [N] as a vectorised function of the indentation [m], x_grid_max [m])."""
+    """(F(x) [N] as a vectorised function of the indentation [m], x_grid_max [m]); w = 0 only (with
+    adhesion the force is not a function of the indentation: see :func:`adhesive_branch`)."""
     if p.adhesion_J_per_m2 and p.adhesion_J_per_m2 > 0:
-        raise AdhesiveSimulationError("adhesive simulation needs the branch tracer (issue 3)")
+        raise AdhesiveSimulationError("with adhesion the force is not a function of the indentation; "
+                                      "use adhesive_branch()/simulate_curve()")
     sc = Scales(p.tip_radius_m, p.bending_rigidity_J)
     sigma, pore = sc.sigma(p.tension_N_per_m), sc.length(p.pore_radius_m)
     hmax = 0.5 * pore**2
@@ -133,10 +145,82 @@ def _max_indentation(p):
     return p.max_indentation_m if p.max_indentation_m is not None else 0.2 * hmax_m
 
 
+def adhesive_branch(p: SimulationParameters, x_max_m: float):
+    """The origin branch for p (scaled) reaching at least the indentation ``x_max_m`` on its stable end."""
+    from nanodrum.origin import origin_branch
+    sc = Scales(p.tip_radius_m, p.bending_rigidity_J)
+    sigma, w, pore = sc.sigma(p.tension_N_per_m), sc.w(p.adhesion_J_per_m2), sc.length(p.pore_radius_m)
+    hs = x_max_m / p.tip_radius_m
+    K0 = linear_spring_constant(sigma, pore)
+    f_max = 1.5 * K0 * hs + 5.0
+    for _ in range(6):
+        br = origin_branch(sigma, w, pore, f_max)
+        if not br.success:
+            raise AdhesiveSimulationError(f"adhesive simulation (sigma~={sigma:.4g}, w~={w:.4g}, "
+                                          f"pore~={pore:.4g}): {br.message}")
+        if br.h0[-1] >= 1.02 * hs:
+            return br, sc
+        f_max *= 2.0
+    raise AdhesiveSimulationError(f"adhesive simulation: the branch does not reach the indentation "
+                                  f"{x_max_m:.3g} m below f~ = {f_max:.3g}")
+
+
+def _simulate_adhesive(p: SimulationParameters) -> dict:
+    from nanodrum.origin import instrument_path
+    x_max = _max_indentation(p)
+    br, sc = adhesive_branch(p, x_max)
+    R, k = p.tip_radius_m, p.spring_constant_N_per_m
+    kc = k / sc.spring_constant_unit_N_per_m
+    hs = x_max / R
+    # the base position where the approaching tip reaches x_max
+    Zg = np.linspace(0.0, float(br.h0[-1] + br.f[-1] / kc), 20001)
+    pa = instrument_path(br, kc, Zg)
+    if p.max_force_N is not None:
+        reach = np.flatnonzero(pa.f_approach * sc.force_unit_N >= p.max_force_N)
+        what = f"the force {p.max_force_N:.3g} N"
+    else:
+        reach = np.flatnonzero(pa.h0_approach >= hs)
+        what = f"the indentation {x_max:.3g} m"
+    if not reach.size:
+        raise AdhesiveSimulationError(f"adhesive simulation: the approach does not reach {what} inside the "
+                                      "branch (max_indentation_m bounds the branch)")
+    Z_top = float(Zg[reach[0]])
+    hc = p.contact_height_m
+    ha = np.linspace(hc + p.approach_distance_m, hc - Z_top * R, p.n_approach)
+    hr = np.linspace(hc - Z_top * R, hc + p.approach_distance_m, p.n_retract)
+    path = instrument_path(br, kc, (hc - ha) / R, (hc - hr) / R)
+    if path.contact_retract[-1]:
+        raise AdhesiveSimulationError(
+            "adhesive simulation: the tip is still attached at the end of the retraction; increase "
+            f"approach_distance_m (now {p.approach_distance_m:.3g} m)")
+    h = np.concatenate([ha, hr])
+    F = np.concatenate([path.f_approach, path.f_retract]) * sc.force_unit_N
+    x = np.concatenate([path.h0_approach, path.h0_retract]) * R
+    d = F / k
+    noise = p.deflection_noise_m if p.deflection_noise_m is not None else math.sqrt(
+        BOLTZMANN_J_PER_K * p.temperature_K / k)
+    rng = np.random.default_rng(p.seed)
+    d_meas = d + rng.normal(0.0, noise, h.size)
+    V = d_meas / p.sensitivity_m_per_V + p.baseline_offset_V + p.baseline_tilt_V_per_m * h
+    seg = np.array(["approach"] * p.n_approach + ["retract"] * p.n_retract)
+    t = np.arange(h.size) / p.sampling_rate_Hz
+    fu = sc.force_unit_N
+
+    def jumps(js):
+        return [{"base_height_m": hc - j[0] * R, "indentation_from_m": j[1] * R, "force_from_N": j[2] * fu,
+                 "indentation_to_m": j[3] * R, "force_to_N": j[4] * fu} for j in js]
+    return {"height_m": h, "deflection_V": V, "segment": seg, "time_s": t,
+            "truth": {"force_N": F, "indentation_m": x, "deflection_m": d, "deflection_noise_m": noise,
+                      "force_noise_N": noise * k, "max_indentation_m": float(np.max(x)),
+                      "pull_off_force_N": float(path.pull_off_force * fu),
+                      "snap_on": jumps(path.snap_on), "snap_off": jumps(path.snap_off),
+                      "branch": br.to_dict(points=False), "spring_constant_scaled": kc}}
+
+
 def simulate_curve(p: SimulationParameters) -> dict:
     """Arrays ``height_m, deflection_V, segment, time_s`` plus the noise-free truth (SI)."""
     if p.adhesion_J_per_m2 and p.adhesion_J_per_m2 > 0:
-        raise AdhesiveSimulationError("adhesive simulation needs the branch tracer (issue 3)")
+        return _simulate_adhesive(p)
     Fm, x_grid_max = membrane_force_function(p)
     k = p.spring_constant_N_per_m
     x_max = _max_indentation(p)
@@ -201,7 +285,14 @@ def write_simulated(path, p: SimulationParameters) -> tuple[Path, Path]:
                         "deflection_noise_m": sim["truth"]["deflection_noise_m"],
                         "force_noise_N": sim["truth"]["force_noise_N"],
                         "max_indentation_m": sim["truth"]["max_indentation_m"],
-                        "max_force_N": float(np.max(sim["truth"]["force_N"]))}}
+                        "max_force_N": float(np.max(sim["truth"]["force_N"])),
+                        "adhesion_scaled": sc.w(p.adhesion_J_per_m2)}}
+    if p.adhesion_J_per_m2 > 0:
+        tr = sim["truth"]
+        side["derived"].update(truth_theory="nonlinear origin branch (nanodrum.origin)",
+                               pull_off_force_N=tr["pull_off_force_N"], snap_on=tr["snap_on"],
+                               snap_off=tr["snap_off"], branch=tr["branch"],
+                               spring_constant_scaled=tr["spring_constant_scaled"])
     jpath = path.with_suffix(".json")
     jpath.write_text(json.dumps(side, indent=1, sort_keys=True), encoding="utf-8")
     return path, jpath

@@ -10,8 +10,8 @@ from nanodrum.curve import force_indentation
 from pipeline.fitting import models
 from pipeline.fitting.models import ScaledTheory, force_theory_N, make_lmfit_model, max_indentation_m
 from pipeline.io_text import read_text
-from pipeline.simulate import (AdhesiveSimulationError, SimulationParameters, simulate_curve, simulate_main,
-                               write_simulated)
+from pipeline.simulate import (AdhesiveSimulationError, SimulationParameters, membrane_force_function, simulate_curve,
+                               simulate_main, write_simulated)
 
 
 @pytest.mark.parametrize("sigma,pore", [(4.4, 4.5), (0.01, 3.0), (400.0, 5.0)])
@@ -74,9 +74,10 @@ def test_simulated_file_reads_and_obeys_force_balance(tmp_path):
     assert csv.read_text().splitlines()[2:] == csv2.read_text().splitlines()[2:]
 
 
-def test_adhesive_simulation_refused():
-    with pytest.raises(AdhesiveSimulationError, match=r"adhesive simulation needs the branch tracer \(issue 3\)"):
-        simulate_curve(SimulationParameters(adhesion_J_per_m2=1e-4))
+def test_adhesive_force_function_refused():
+    """With adhesion the force is not a function of the indentation (jumps, hysteresis)."""
+    with pytest.raises(AdhesiveSimulationError, match="not a function of the indentation"):
+        membrane_force_function(SimulationParameters(adhesion_J_per_m2=1e-4))
 
 
 def test_simulate_main(tmp_path, capsys):
@@ -85,5 +86,8 @@ def test_simulate_main(tmp_path, capsys):
     assert json.loads((tmp_path / "c.json").read_text())["parameters"]["tension_N_per_m"] == 0.002
     assert simulate_main(["--out", str(tmp_path / "d"), "--n", "2"]) == 0
     assert len(list((tmp_path / "d").glob("*.csv"))) == 2
-    assert simulate_main(["--out", str(tmp_path / "e.csv"), "--adhesion-J-per-m2", "1e-4"]) == 1
+    # an adhesive case the branch solver refuses (R_pore/λ ≈ 20): exit 1 with the reason
+    assert simulate_main(["--out", str(tmp_path / "e.csv"), "--adhesion-J-per-m2", "1e-4",
+                          "--tension-N-per-m", "5e-3"]) == 1
+    assert "R_pore/lambda" in capsys.readouterr().out
     assert simulate_main(["--bogus"]) == 2
