@@ -1,0 +1,538 @@
+"""Adhesive tip: σ, κ and w from approach and retraction of one curve; w from a pull-off force.
+
+Scope
+* Data (:func:`adhesive_data_from_processed`): the approach and retraction points of a processed
+  curve as (piezo height, baseline-corrected force), the baseline noise, spring constant, tip and
+  pore radius, and a start for the contact height: the first approach height (in time order) where
+  the 7-point moving average of the force leaves the band ±5·noise/√7 — with an adhesive tip the
+  force turns negative at contact, which the pipeline's contact point (built for repulsive curves)
+  misses; the fit's ``contact`` parameter refines it.
+  Window: heights below ``h_c + pre`` on approach and below ``h_c + pre + lift`` on retraction, where
+  ``lift`` is how far above h_c the retraction still shows force (|F| > 5 noise: the tip held by
+  adhesion), so the snap-off and a stretch of free cantilever after it are always fitted.
+* Model (:func:`path_force_N`, a pure function): the cantilever base position Z = h_c − height (SI)
+  drives the tip along the nonlinear branch connected to the flat membrane
+  (:func:`nanodrum.origin.origin_branch`, :func:`nanodrum.origin.instrument_path`): free before
+  contact, snap-on where the branch's dF/dh0 < −k_c, the retraction along the branch through the
+  adhesion peak, snap-off to the free cantilever.  The force is a function of the base position even
+  where it is not one of the indentation — which is why the fit is done against height, not
+  indentation; jumps, pull-off force and detachment height all enter the residual.
+* Fit (:func:`fit_adhesive`): weighted least squares (weights 1/noise) with lmfit; free parameters
+  ``adhesion`` (mJ/m²), ``contact`` (nm, height of the flat membrane) and any of ``tension``
+  (mN/m), ``kappa`` (zJ) — the paper's experiment fixes κ.  Warm starts: every evaluation starts from
+  the last branch computed (Newton at fixed contact radii), so a Jacobian costs a few batched
+  integrations.  A branch the solver refuses (status, message of nanodrum.origin) makes the residual
+  fail and the record says so; it is never replaced by another model.
+* Pull-off inversion (:func:`adhesion_from_pull_off`): w from a measured pull-off force given σ, κ,
+  the geometry, the cantilever and the deepest indentation reached (the lowest force on
+  retraction can sit at the deepest point for strong adhesion), root of the model's pull-off force
+  in w; statistical stderr from the force's stderr, and the contributions of σ and κ uncertainties
+  (first-order propagation, finite differences in the model), reported separately.
+Limits (from nanodrum.origin): σ is bounded by R_pore/λ ≤ 8 (single shooting keeps its digits
+there; a fit that reaches the bound says so), adhesion below the branch splitting (the branch must
+grow monotonically in contact radius).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+import time
+
+import numpy as np
+import lmfit
+from scipy import optimize
+
+from nanodrum.origin import origin_branch, instrument_path
+from nanodrum.scaling import Scales
+
+from ..errors import MissingMetadataError, PipelineError
+from ..segments import segment_mask
+from .records import FitRecord
+from .strategies import DEGENERACY_CORRELATION, initial_tension
+
+__all__ = ["AdhesiveData", "adhesive_data_from_processed", "AdhesiveModel", "BranchRefused", "path_force_N",
+           "fit_adhesive", "PullOffResult", "adhesion_from_pull_off", "UNITS"]
+
+MAX_FIT_PORE_OVER_LAMBDA = 8.0  # single shooting keeps its digits below this (nanodrum.origin)
+UNITS = {"tension": 1e-3, "kappa": 1e-21, "adhesion": 1e-3, "contact": 1e-9}  # mN/m, zJ, mJ/m², nm
+_SI = {"tension": "tension_N_per_m", "kappa": "bending_rigidity_J", "adhesion": "adhesion_J_per_m2"}
+
+
+_W = 7  # moving-average width (points) for the contact start and the pull-off force
+
+
+def first_deviation_height(height_m, force_N, noise_N, k_sigma=5.0):
+    """Height of the first point (in the given order) where the _W-point moving average of the force
+    leaves ±k_sigma·noise/√_W; None when it never does."""
+    F = np.asarray(force_N, float)
+    if F.size < _W:
+        return None
+    avg = np.convolve(F, np.ones(_W) / _W, mode="valid")
+    hit = np.flatnonzero(np.abs(avg) > k_sigma * noise_N / math.sqrt(_W))
+    if not hit.size:
+        return None
+    return float(np.asarray(height_m, float)[int(hit[0]) + _W // 2])
+
+
+class BranchRefused(PipelineError):
+    """The branch solver refused or failed for these parameters (message from nanodrum.origin)."""
+
+
+@dataclass(frozen=True, eq=False)
+class AdhesiveData:
+    curve_id: str
+    height_approach_m: np.ndarray
+    force_approach_N: np.ndarray
+    height_retract_m: np.ndarray
+    force_retract_N: np.ndarray
+    noise_N: float
+    spring_constant_N_per_m: float
+    tip_radius_m: float
+    pore_radius_m: float
+    contact_height_m: float
+    info: dict = field(default_factory=dict)
+
+    @property
+    def n_points(self) -> int:
+        return int(self.height_approach_m.size + self.height_retract_m.size)
+
+    @property
+    def pull_off_force_N(self) -> float:
+        """The lowest 7-point moving average of the retraction force (the adhesion peak; the raw minimum
+        would be biased low by ~2–3 noise); its stderr is :attr:`pull_off_force_stderr_N`."""
+        fr = self.force_retract_N
+        if fr.size < _W:
+            return float(np.min(fr)) if fr.size else math.nan
+        return float(np.min(np.convolve(fr, np.ones(_W) / _W, mode="valid")))
+
+    @property
+    def pull_off_force_stderr_N(self) -> float:
+        return self.noise_N / math.sqrt(_W)
+
+
+def adhesive_data_from_processed(pc, tip_radius_m=None, pore_radius_m=None, pre_contact_m=None,
+                                 curve_id=None) -> AdhesiveData:
+    """Approach and retraction of a processed curve for :func:`fit_adhesive` (see module doc)."""
+    c = pc.curve
+    md = c.metadata
+    cid = curve_id or c.label
+    tip = tip_radius_m if tip_radius_m is not None else md.tip_radius_m
+    pore = pore_radius_m if pore_radius_m is not None else md.pore_radius_m
+    for name, v in (("tip_radius_m", tip), ("pore_radius_m", pore),
+                    ("spring_constant_N_per_m", md.spring_constant_N_per_m)):
+        if v is None:
+            raise MissingMetadataError(name, md.source_path, "the adhesive-tip fit needs it")
+    if "force_corrected_N" not in c.derived:
+        raise PipelineError(f"{cid}: no baseline-corrected force ({pc.baseline.status if hasattr(pc.baseline, 'status') else 'baseline failed'})")
+    h = np.asarray(c["height_m"], float)
+    F = np.asarray(c.derived["force_corrected_N"], float)
+    ma, mr = segment_mask(c, "approach"), segment_mask(c, "retract")
+    if not mr.any():
+        raise PipelineError(f"{cid}: the adhesive-tip fit needs a retraction segment")
+    noise = float(pc.baseline.noise_N)
+    hc = first_deviation_height(h[ma], F[ma], noise)
+    if hc is None:
+        raise PipelineError(f"{cid}: no contact (the approach force never leaves the noise band)")
+    span = float(hc - h[ma].min())
+    if not span > 0:
+        raise PipelineError(f"{cid}: no indentation below the contact height")
+    pre = pre_contact_m if pre_contact_m is not None else 0.3 * span
+    hr, Fr = h[mr], F[mr]
+    held = hr[np.abs(Fr) > 5.0 * noise]
+    lift = max(0.0, float(held.max() - hc)) if held.size else 0.0
+    sa = ma & (h <= hc + pre)
+    sr = mr & (h <= hc + pre + lift)
+    return AdhesiveData(cid, h[sa], F[sa], h[sr], F[sr], noise, float(md.spring_constant_N_per_m), float(tip),
+                        float(pore), hc, info={"source_path": md.source_path, "pre_contact_m": pre,
+                                               "retract_lift_m": lift, "contact_start": "first_deviation",
+                                               "pipeline_contact_height_m": pc.contact.height_m})
+
+
+def path_force_N(height_approach_m, height_retract_m, branch, contact_height_m, tip_radius_m, kappa_J,
+                 spring_constant_N_per_m):
+    """Forces (approach, retraction) [N] at the given piezo heights along the cantilever path on ``branch``
+    (scaled :class:`nanodrum.origin.OriginBranch` for the same tip radius and κ)."""
+    sc = Scales(tip_radius_m, kappa_J)
+    kc = spring_constant_N_per_m / sc.spring_constant_unit_N_per_m
+    Za = (contact_height_m - np.asarray(height_approach_m, float)) / tip_radius_m
+    Zr = (contact_height_m - np.asarray(height_retract_m, float)) / tip_radius_m
+    path = instrument_path(branch, kc, Za, Zr)
+    if not path.covered:
+        raise BranchRefused(f"the branch ends at base position {path.Z_top * tip_radius_m:.3g} m below the "
+                            f"deepest data point {max(Za.max(initial=0), Zr.max(initial=0)) * tip_radius_m:.3g} m")
+    return path.f_approach * sc.force_unit_N, path.f_retract * sc.force_unit_N, path
+
+
+class AdhesiveModel:
+    """Branch cache + evaluation of the path forces for one curve's geometry."""
+
+    def __init__(self, data: AdhesiveData):
+        self.data = data
+        self.guess = None
+        self.n_branches = 0
+        self.n_cold = 0
+        self.last_message = ""
+
+    def branch(self, tension_N_per_m, kappa_J, adhesion_J_per_m2, depth_m):
+        d = self.data
+        sc = Scales(d.tip_radius_m, kappa_J)
+        sigma, w, pore = sc.sigma(max(tension_N_per_m, 0.0)), sc.w(max(adhesion_J_per_m2, 0.0)), sc.length(d.pore_radius_m)
+        kc = d.spring_constant_N_per_m / sc.spring_constant_unit_N_per_m
+        # the branch must reach the deepest base position: f at most k_c·Z there
+        f_need = max(float(np.max(d.force_approach_N)) / sc.force_unit_N, 0.0)
+        f_max = 1.3 * f_need + 0.1 * kc * depth_m / d.tip_radius_m + 2.0
+        g = self.guess if (self.guess is not None and self.guess.pore == pore) else None
+        br = origin_branch(sigma, w, pore, f_max, guess=g, refine=False)
+        self.n_branches += 1
+        self.n_cold += br.start == "cold"
+        self.last_message = br.message
+        if not br.success:
+            raise BranchRefused(f"branch solver (sigma~={sigma:.4g}, w~={w:.4g}, pore~={pore:.4g}): {br.message}")
+        self.guess = br
+        return br
+
+    def forces(self, tension_N_per_m, kappa_J, adhesion_J_per_m2, contact_height_m):
+        d = self.data
+        depth = contact_height_m - min(d.height_approach_m.min(), d.height_retract_m.min())
+        br = self.branch(tension_N_per_m, kappa_J, adhesion_J_per_m2, depth)
+        try:
+            return path_force_N(d.height_approach_m, d.height_retract_m, br, contact_height_m, d.tip_radius_m,
+                                kappa_J, d.spring_constant_N_per_m)
+        except BranchRefused:
+            # deeper than f_max: one retry with a branch to twice the force
+            self.guess = None
+            br = origin_branch(br.sigma, br.w, br.pore, 2.0 * float(br.f[-1]) + 5.0, refine=False)
+            if not br.success:
+                raise BranchRefused(br.message)
+            self.guess = br
+            return path_force_N(d.height_approach_m, d.height_retract_m, br, contact_height_m, d.tip_radius_m,
+                                kappa_J, d.spring_constant_N_per_m)
+
+
+def _initial_tension(d: AdhesiveData, kappa_J):
+    """σ from the secant of the approach over the deepest half of the contact part (w = 0 linear theory)."""
+    ins = d.height_approach_m < d.contact_height_m
+    if np.count_nonzero(ins) < 4:
+        return 1e-4
+    x = d.contact_height_m - d.height_approach_m[ins] - d.force_approach_N[ins] / d.spring_constant_N_per_m
+    F = d.force_approach_N[ins]
+    top = x > 0.5 * x.max()
+    K = float(np.polyfit(x[top], F[top], 1)[0]) if np.count_nonzero(top) >= 3 else 0.0
+    return max(initial_tension(max(K, 1e-6), kappa_J, d.tip_radius_m, d.pore_radius_m), 1e-5)
+
+
+def _initial_adhesion(d: AdhesiveData, kappa_J):
+    """w from the pull-off force with the large-w law f_det ≈ −w̃ √(1 + R̃p²)/2 (a start value only)."""
+    sc = Scales(d.tip_radius_m, kappa_J)
+    fp = min(d.pull_off_force_N, 0.0) / sc.force_unit_N
+    pore = sc.length(d.pore_radius_m)
+    w_t = max(1.0, -2.0 * fp / math.sqrt(1.0 + pore * pore))
+    return sc.adhesion_J_per_m2(w_t)
+
+
+def _chi2_profile_contact(model, br, kappa_J, n_grid=41):
+    """min over the contact height of χ² for a fixed branch (grid, then bounded Brent): (χ², h_c)."""
+    d = model.data
+    depth = d.contact_height_m - min(d.height_approach_m.min(), d.height_retract_m.min())
+    y = np.concatenate([d.force_approach_N, d.force_retract_N])
+
+    def chi2(hc):
+        try:
+            Fa, Fr, _ = path_force_N(d.height_approach_m, d.height_retract_m, br, hc, d.tip_radius_m, kappa_J,
+                                     d.spring_constant_N_per_m)
+        except BranchRefused:
+            return math.inf
+        return float(np.sum(((np.concatenate([Fa, Fr]) - y) / d.noise_N) ** 2))
+    grid = d.contact_height_m + np.linspace(-0.3, 0.3, n_grid) * depth
+    vals = np.array([chi2(h) for h in grid])
+    i = int(np.argmin(vals))
+    if not np.isfinite(vals[i]):
+        return math.inf, d.contact_height_m
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    r = optimize.minimize_scalar(chi2, bounds=(lo, hi), method="bounded", options={"xatol": 1e-4 * depth})
+    return (float(r.fun), float(r.x)) if r.fun < vals[i] else (float(vals[i]), float(grid[i]))
+
+
+def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=None, refine=False):
+    """Coarse search for start values: χ² (contact height profiled out) on a (σ̃, w̃) grid at fixed κ,
+    visited in a snake so that every branch is a warm start from its neighbour.  Returns the table
+    (list of dicts) and the best entry."""
+    sc = Scales(data.tip_radius_m, kappa_J)
+    pore = sc.length(data.pore_radius_m)
+    if sigma_grid is None:
+        s_top = min(30.0, (0.75 * MAX_FIT_PORE_OVER_LAMBDA / pore) ** 2)
+        sigma_grid = np.geomspace(min(0.05, s_top / 10), s_top, 5)
+    if w_grid is None:
+        w_grid = np.array([0.5, 1.0, 2.0, 3.0, 4.5, 6.0])
+    model = AdhesiveModel(data)
+    table = []
+    depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
+    for i, st in enumerate(sigma_grid):
+        ws = w_grid if i % 2 == 0 else w_grid[::-1]
+        for wt in ws:
+            row = {"sigma": float(st), "w": float(wt), "chi2": math.inf, "contact_height_m": None, "message": ""}
+            try:
+                br = model.branch(sc.tension_N_per_m(st), kappa_J, sc.adhesion_J_per_m2(wt), 1.3 * depth)
+                row["chi2"], row["contact_height_m"] = _chi2_profile_contact(model, br, kappa_J)
+            except BranchRefused as exc:
+                row["message"] = str(exc)
+            table.append(row)
+    best = min(table, key=lambda r: r["chi2"])
+    return table, best, model
+
+
+def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, tension_N_per_m: float | None = None,
+                 adhesion_J_per_m2: float | None = None, free=("tension", "adhesion"), max_nfev: int = 200,
+                 strategy: str = "adhesive", search: bool | None = None, fit_force_offset: bool = True) -> FitRecord:
+    """Fit the adhesive-tip path model; ``free`` ⊆ {tension, kappa, adhesion} (contact is always free).
+
+    Start values: κ = ``bending_rigidity_J`` (required when κ is fixed; default 20 k_BT when free);
+    σ and w as given, else from :func:`start_search` (``search`` defaults to True when either is
+    missing); the contact height from the search or the first deviation of the approach.
+    ``fit_force_offset``: a constant force offset (pN) as a nuisance parameter — the baseline line is
+    extrapolated from the far approach into the contact region, and its error (≈ the noise over
+    √N times the lever arm) is otherwise fitted as membrane force; the free parts before contact and
+    after snap-off pin the offset."""
+    t0 = time.perf_counter()
+    free = tuple(free)
+    bad = set(free) - {"tension", "kappa", "adhesion"}
+    if bad:
+        raise ValueError(f"free: expected a subset of tension, kappa, adhesion, got {sorted(bad)}")
+    if "kappa" not in free and bending_rigidity_J is None:
+        raise ValueError("bending_rigidity_J: required when kappa is fixed")
+    kappa0 = bending_rigidity_J if bending_rigidity_J is not None else 20 * 4.11e-21
+    if search is None:
+        search = tension_N_per_m is None or adhesion_J_per_m2 is None
+    sc = Scales(data.tip_radius_m, kappa0)
+    hc0, table = data.contact_height_m, []
+    model = None
+    if search:
+        table, best, model = start_search(data, kappa0)
+        if not math.isfinite(best["chi2"]):
+            rec = FitRecord(strategy=strategy, model="nonlinear-origin-branch", n_curves=1, curve_ids=[data.curve_id],
+                            status="failed", message="no start value: the branch solver refused every grid point, "
+                            f"e.g. {table[-1]['message']}", n_points=data.n_points)
+            rec.elapsed_s = time.perf_counter() - t0
+            return rec
+        sigma0 = tension_N_per_m if tension_N_per_m is not None else sc.tension_N_per_m(best["sigma"])
+        w0 = adhesion_J_per_m2 if adhesion_J_per_m2 is not None else sc.adhesion_J_per_m2(best["w"])
+        hc0 = best["contact_height_m"]
+    else:
+        sigma0, w0 = tension_N_per_m, adhesion_J_per_m2
+    model = model or AdhesiveModel(data)
+    if not search:  # the contact height at the start values, profiled (a branch is cheap to reuse)
+        depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
+        try:
+            _, hc0 = _chi2_profile_contact(model, model.branch(sigma0, kappa0, w0, 1.3 * depth), kappa0)
+        except BranchRefused:
+            pass
+    p = lmfit.Parameters()
+    # σ bounded by the branch solver's range R_pore/λ <= MAX_FIT_PORE_OVER_LAMBDA (a fit there says at_bound)
+    s_max = MAX_FIT_PORE_OVER_LAMBDA ** 2 * kappa0 / data.pore_radius_m ** 2
+    p.add("tension", min(sigma0, 0.9 * s_max) / UNITS["tension"], min=0.0, max=s_max / UNITS["tension"],
+          vary="tension" in free)
+    p.add("kappa", kappa0 / UNITS["kappa"], min=1.0, max=1e4, vary="kappa" in free)
+    p.add("adhesion", w0 / UNITS["adhesion"], min=0.0, max=1e3, vary="adhesion" in free)
+    off0 = (hc0 - data.contact_height_m) / 1e-9
+    p.add("contact", off0, min=off0 - 200.0, max=off0 + 200.0)  # nm relative to the data's contact start
+    p.add("f0", 0.0, vary=fit_force_offset)  # pN added to the model force
+    y = np.concatenate([data.force_approach_N, data.force_retract_N]) / data.noise_N
+    failures = []
+
+    def resid(pp):
+        v = pp.valuesdict()
+        try:
+            Fa, Fr, _ = model.forces(v["tension"] * UNITS["tension"], v["kappa"] * UNITS["kappa"],
+                                     v["adhesion"] * UNITS["adhesion"], data.contact_height_m + v["contact"] * 1e-9)
+        except BranchRefused as exc:
+            failures.append(str(exc))
+            return np.full(y.size, 1e3)
+        return (np.concatenate([Fa, Fr]) + v["f0"] * 1e-12) / data.noise_N - y
+
+    rec = FitRecord(strategy=strategy, model="nonlinear-origin-branch", n_curves=1, curve_ids=[data.curve_id])
+    mini = lmfit.Minimizer(resid, p)
+    res = mini.minimize(method="least_squares", max_nfev=max_nfev, diff_step=1e-5, x_scale="jac")
+    _fill_record(rec, res, data, failures)
+    rec.settings = {"free": list(free), "max_nfev": max_nfev, "fit_force_offset": fit_force_offset, "n_branches": model.n_branches,
+                    "n_cold_starts": model.n_cold, "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0,
+                                                            "adhesion_J_per_m2": w0, "contact_height_m": hc0},
+                    "start_search": table}
+    rec.elapsed_s = time.perf_counter() - t0
+    return rec
+
+
+def _fill_record(rec, res, data, failures):
+    p = res.params
+    rec.n_points, rec.n_free, rec.nfev = int(res.ndata), int(res.nvarys), int(res.nfev)
+    rec.chisqr, rec.redchi, rec.aic, rec.bic = float(res.chisqr), float(res.redchi), float(res.aic), float(res.bic)
+    problems, status = [], "ok"
+    scale = 1.0
+    dof = max(res.nfree, 1)
+    if res.redchi > 1.0 + 3.0 * math.sqrt(2.0 / dof):
+        scale = math.sqrt(res.redchi)
+        problems.append(f"redchi={res.redchi:.3g} is significantly above 1; stderr scaled by sqrt(redchi)")
+    for short, name in _SI.items():
+        setattr(rec, name, p[short].value * UNITS[short])
+        setattr(rec, name + "_fixed", not p[short].vary)
+        e = p[short].stderr
+        ok = p[short].vary and e is not None and np.isfinite(e)
+        setattr(rec, name + "_stderr", float(e) * scale * UNITS[short] if ok else None)
+    e = p["contact"].stderr
+    rec.nuisance[data.curve_id] = {"contact_height_m": data.contact_height_m + p["contact"].value * 1e-9,
+                                   "contact_height_m_stderr": None if e is None else float(e) * scale * 1e-9,
+                                   "pull_off_force_N": data.pull_off_force_N}
+    if p["f0"].vary:
+        e0 = p["f0"].stderr
+        rec.nuisance[data.curve_id].update(force_offset_N=p["f0"].value * 1e-12,
+                                           force_offset_N_stderr=None if e0 is None else float(e0) * scale * 1e-12)
+    if res.covar is not None:
+        names = res.var_names
+        cov = np.asarray(res.covar)
+        sd = np.sqrt(np.abs(np.diag(cov)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            corr = cov / np.outer(sd, sd)
+        rec.correlations = {f"{a}:{b}": float(corr[i, j]) for i, a in enumerate(names) for j, b in enumerate(names)
+                            if j > i and np.isfinite(corr[i, j])}
+    if failures:
+        problems.append(f"{len(failures)} model evaluation(s) refused by the branch solver, e.g.: {failures[-1]}")
+    if not res.success:
+        status = "not_converged"
+        problems.insert(0, f"lmfit did not succeed: {res.message} (nfev={res.nfev})")
+    rec.at_bound = [n for n in p if p[n].vary and any(
+        np.isfinite(b) and abs(p[n].value - b) <= 1e-6 * max(abs(p[n].value), 1.0) for b in (p[n].min, p[n].max))]
+    if rec.at_bound:
+        status = "at_bound" if status == "ok" else status
+        problems.append("parameter(s) at a bound: " + ", ".join(rec.at_bound))
+    if not res.errorbars:
+        status = "no_uncertainty" if status == "ok" else status
+        at_init = [n for n in p if p[n].vary and p[n].value == p[n].init_value]
+        problems.append("uncertainties could not be estimated (" + (
+            "at bound" if rec.at_bound else ("at initial value: " + ", ".join(at_init)) if at_init
+            else "singular covariance") + ")")
+    elif failures and res.chisqr >= 1e5 * max(res.ndata, 1):
+        status = "failed"
+    nuis = ("contact", "f0")
+    big = {k: v for k, v in rec.correlations.items() if abs(v) > DEGENERACY_CORRELATION
+           and not any(n in k.split(":") for n in nuis)}
+    rel = {n: getattr(rec, _SI[n] + "_stderr") / abs(getattr(rec, _SI[n]))
+           for n in _SI if p[n].vary and getattr(rec, _SI[n] + "_stderr") and getattr(rec, _SI[n])}
+    loose = [n for n, r in rel.items() if r > 0.5]
+    if (loose or any(abs(v) > 0.999 for v in big.values())) and status in ("ok", "no_uncertainty"):
+        status = "degenerate"
+        problems.append("parameters not separately determined: " + ", ".join(
+            [f"{_SI[n]} relative stderr {rel[n]:.3g}" for n in loose] + [f"{k}={v:.4f}" for k, v in big.items()]))
+    elif big:
+        problems.append("strongly correlated (the stderrs include it; use the correlations for combinations): "
+                        + ", ".join(f"{k}={v:.4f}" for k, v in big.items()))
+    rec.determined = ", ".join(_SI[n] for n in _SI if p[n].vary) if status != "degenerate" else "see message"
+    rec.status = status
+    rec.success = status == "ok"
+    rec.message = "; ".join(problems) if problems else "ok"
+
+
+# ----------------------------------------------------------------------------- pull-off inversion
+@dataclass
+class PullOffResult:
+    adhesion_J_per_m2: float | None
+    adhesion_J_per_m2_stderr: float | None  # from the pull-off force's stderr (statistical)
+    adhesion_J_per_m2_stderr_from_tension: float | None
+    adhesion_J_per_m2_stderr_from_kappa: float | None
+    pull_off_force_N: float
+    model_pull_off_force_N: float | None
+    dF_dw_m: float | None  # d(pull-off force)/dw [N per J/m²]
+    success: bool
+    status: str
+    message: str
+    n_branches: int
+    elapsed_s: float
+
+    def to_dict(self):
+        import dataclasses
+        return dataclasses.asdict(self)
+
+
+def _model_pull_off(tension, kappa, w, tip, pore_m, k_c, depth_m, cache):
+    sc = Scales(tip, kappa)
+    sigma, wt, pore = sc.sigma(tension), sc.w(max(w, 0.0)), sc.length(pore_m)
+    kc = k_c / sc.spring_constant_unit_N_per_m
+    Ztop = depth_m / tip
+    g = cache.get("guess")
+    f_max = 0.2 * kc * Ztop + 10.0
+    br = origin_branch(sigma, wt, pore, f_max, guess=g if g is not None and g.pore == pore else None)
+    cache["n"] = cache.get("n", 0) + 1
+    if not br.success:
+        raise BranchRefused(br.message)
+    cache["guess"] = br
+    # approach to the deepest indentation, then retraction to free
+    Zg = np.linspace(-0.5, float(br.h0[-1] + br.f[-1] / kc), 4001)
+    pa = instrument_path(br, kc, Zg)
+    reach = np.flatnonzero(pa.h0_approach >= Ztop)
+    if not reach.size:
+        raise BranchRefused(f"the branch does not reach the indentation {depth_m:.3g} m")
+    Z_top = float(Zg[reach[0]])
+    Zr = np.linspace(Z_top, -0.5 - 2.0 * abs(float(br.f.min())) / kc, 4001)
+    path = instrument_path(br, kc, np.array([Z_top]), Zr)
+    return path.pull_off_force * sc.force_unit_N
+
+
+def adhesion_from_pull_off(pull_off_force_N: float, tension_N_per_m: float, bending_rigidity_J: float,
+                           tip_radius_m: float, pore_radius_m: float, spring_constant_N_per_m: float,
+                           max_indentation_m: float, pull_off_force_stderr_N: float = 0.0,
+                           tension_stderr_N_per_m: float = 0.0, bending_rigidity_stderr_J: float = 0.0,
+                           w_max_J_per_m2: float = 5e-3) -> PullOffResult:
+    """w whose modelled pull-off force (lowest retraction force after indenting to ``max_indentation_m``,
+    cantilever ``spring_constant_N_per_m``) equals the measured one; see the module doc."""
+    t0 = time.perf_counter()
+    for name, v in (("tension_N_per_m", tension_N_per_m), ("bending_rigidity_J", bending_rigidity_J),
+                    ("tip_radius_m", tip_radius_m), ("pore_radius_m", pore_radius_m),
+                    ("spring_constant_N_per_m", spring_constant_N_per_m), ("max_indentation_m", max_indentation_m)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name}: expected a positive finite number, got {v!r}")
+    if not math.isfinite(pull_off_force_N):
+        raise ValueError(f"pull_off_force_N: expected a finite force, got {pull_off_force_N!r}")
+    cache = {}
+    model = lambda w, s=tension_N_per_m, k=bending_rigidity_J: _model_pull_off(
+        s, k, w, tip_radius_m, pore_radius_m, spring_constant_N_per_m, max_indentation_m, cache)
+
+    def out(w, se, ss, sk, Fm, dF, ok, status, msg):
+        return PullOffResult(w, se, ss, sk, pull_off_force_N, Fm, dF, ok, status, msg, cache.get("n", 0),
+                             time.perf_counter() - t0)
+    try:
+        F0 = model(0.0)
+    except BranchRefused as exc:
+        return out(None, None, None, None, None, None, False, "failed", f"branch solver: {exc}")
+    if not pull_off_force_N < F0 - max(3.0 * pull_off_force_stderr_N, 1e-15):
+        return out(0.0, None, None, None, F0, None, False, "undetermined",
+                   f"pull-off force {pull_off_force_N:.3g} N is not below the non-adhesive value {F0:.3g} N "
+                   "by 3 stderr: no adhesion detectable (below the adhesion at which the branch first reaches "
+                   "negative force the pull-off force is zero whatever w is)")
+    # bracket: pull-off decreases with w
+    lo, hi = 0.0, 1e-4
+    try:
+        Fh = model(hi)
+        while Fh > pull_off_force_N and hi < w_max_J_per_m2:
+            lo, hi = hi, hi * 2.0
+            Fh = model(hi)
+        if Fh > pull_off_force_N:
+            return out(None, None, None, None, Fh, None, False, "out_of_range",
+                       f"pull-off force {pull_off_force_N:.3g} N needs w above w_max_J_per_m2 = {w_max_J_per_m2:g}")
+        w = optimize.brentq(lambda x: model(x) - pull_off_force_N, lo, hi, xtol=1e-9 * hi, rtol=1e-6)
+        Fm = model(w)
+        h = max(1e-3 * w, 1e-9)
+        dF = (model(w + h) - model(w - h)) / (2 * h) if w > h else (model(w + h) - Fm) / h
+        def dw_dp(ds, dk):
+            Fp = _model_pull_off(tension_N_per_m + ds, bending_rigidity_J + dk, w, tip_radius_m, pore_radius_m,
+                                 spring_constant_N_per_m, max_indentation_m, cache)
+            return -(Fp - Fm) / dF
+        ss = abs(dw_dp(1e-3 * tension_N_per_m, 0.0)) / 1e-3 / tension_N_per_m * tension_stderr_N_per_m \
+            if tension_stderr_N_per_m else 0.0
+        sk = abs(dw_dp(0.0, 1e-3 * bending_rigidity_J)) / 1e-3 / bending_rigidity_J * bending_rigidity_stderr_J \
+            if bending_rigidity_stderr_J else 0.0
+    except BranchRefused as exc:
+        return out(None, None, None, None, None, None, False, "failed", f"branch solver: {exc}")
+    if not dF < 0:
+        return out(w, None, ss, sk, Fm, dF, False, "no_uncertainty",
+                   f"the pull-off force does not decrease with w here (dF/dw = {dF:.3g})")
+    se = abs(pull_off_force_stderr_N / dF)
+    return out(w, se, ss, sk, Fm, dF, True, "ok", f"root in w; |model - measured| = {abs(Fm - pull_off_force_N):.2e} N")

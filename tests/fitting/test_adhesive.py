@@ -1,0 +1,109 @@
+"""Adhesive tip: simulator with w > 0, the path-model fit of σ and w, and the pull-off inversion."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from nanodrum.scaling import kappa_from_kT
+from pipeline.fitting.adhesive import (adhesion_from_pull_off, adhesive_data_from_processed, first_deviation_height,
+                                       fit_adhesive)
+from pipeline.simulate import AdhesiveSimulationError, SimulationParameters, process_simulated, simulate_curve, \
+    write_simulated
+
+KAPPA = kappa_from_kT(20.0)
+# sigma~ = 0.97, w~ = 3.4, R_pore~ = 3, k_c~ = 31: adhesion peak of ~ -40 pN, noise ~ 9 pN
+ADHESIVE = dict(tip_radius_m=20e-9, pore_radius_m=60e-9, bending_rigidity_J=KAPPA, tension_N_per_m=0.2e-3,
+                adhesion_J_per_m2=0.35e-3, spring_constant_N_per_m=0.02, approach_distance_m=100e-9,
+                max_indentation_m=80e-9, max_force_N=150e-12, n_approach=500, n_retract=500)
+
+
+@pytest.fixture(scope="module")
+def adhesive_file(tmp_path_factory):
+    d = tmp_path_factory.mktemp("adh")
+    return write_simulated(d / "adh.csv", SimulationParameters(seed=3, **ADHESIVE))
+
+
+def test_simulated_adhesive_curve_is_physical(adhesive_file):
+    csv, js = adhesive_file
+    side = json.loads(js.read_text())
+    der = side["derived"]
+    p = SimulationParameters(seed=3, **ADHESIVE)
+    sim = simulate_curve(p)
+    t = sim["truth"]
+    n = p.n_approach
+    F, h = t["force_N"], sim["height_m"]
+    hc = p.contact_height_m
+    # free cantilever before contact on approach, and at the end of the retraction
+    assert np.all(F[:n][h[:n] > hc] == 0.0)
+    assert F[-1] == 0.0
+    # adhesion: the retraction holds negative force, its minimum is the recorded pull-off force
+    assert der["pull_off_force_N"] < -3 * t["force_noise_N"]
+    assert np.min(F[n:]) == pytest.approx(der["pull_off_force_N"], rel=1e-9)
+    # approach stops at the trigger force
+    assert F[n - 1] == pytest.approx(p.max_force_N, rel=0.05)
+    # k d = F, and the tip position obeys the base relation x = h_c - (h + d) in contact
+    assert np.allclose(p.spring_constant_N_per_m * t["deflection_m"], F)
+    inside = F != 0
+    assert np.allclose((hc - (h + t["deflection_m"]))[inside], t["indentation_m"][inside], atol=1e-12)
+    assert der["branch"]["success"] and der["truth_theory"].startswith("nonlinear origin branch")
+    # seeded
+    csv2, _ = write_simulated(csv.parent / "again.csv", p)
+    assert csv.read_text().splitlines()[2:] == csv2.read_text().splitlines()[2:]
+
+
+def test_adhesive_simulation_refusals():
+    with pytest.raises(AdhesiveSimulationError, match="R_pore/lambda"):
+        simulate_curve(SimulationParameters(tension_N_per_m=5e-3, adhesion_J_per_m2=1e-4))  # R_pore/λ ≈ 20
+    short = dict(ADHESIVE, adhesion_J_per_m2=1.0e-3, approach_distance_m=2e-9)  # snaps off ~7 nm above contact
+    with pytest.raises(AdhesiveSimulationError, match="approach_distance_m"):
+        simulate_curve(SimulationParameters(**short))
+
+
+def test_first_deviation_height():
+    h = np.linspace(100.0, 0.0, 201)
+    F = np.where(h < 40.0, -(40.0 - h), 0.0) + np.random.default_rng(0).normal(0, 0.5, h.size)
+    hc = first_deviation_height(h, F, 0.5)
+    assert 35.0 < hc <= 41.0
+    assert first_deviation_height(h, np.random.default_rng(1).normal(0, 0.5, h.size), 0.5) is None
+
+
+def test_fit_adhesive_recovers_sigma_and_w(adhesive_file):
+    """From a start 30 % off in σ and w (no start search, to keep the test short) the fit returns
+    σ and w within 3 stderr of the truths the curve was made from."""
+    csv, _ = adhesive_file
+    pc, side = process_simulated(csv)
+    d = adhesive_data_from_processed(pc)
+    rec = fit_adhesive(d, bending_rigidity_J=KAPPA, tension_N_per_m=0.26e-3, adhesion_J_per_m2=0.25e-3)
+    assert rec.success, rec.message
+    assert rec.bending_rigidity_J_fixed and not rec.tension_N_per_m_fixed and not rec.adhesion_J_per_m2_fixed
+    assert rec.bending_rigidity_J_stderr is None
+    for name, truth in (("tension_N_per_m", 0.2e-3), ("adhesion_J_per_m2", 0.35e-3)):
+        v, e = getattr(rec, name), getattr(rec, name + "_stderr")
+        assert e is not None and 0 < e < 0.5 * truth
+        assert abs(v - truth) < 3 * e, (name, v, e)
+    nu = rec.nuisance[d.curve_id]
+    assert abs(nu["contact_height_m"] - 1e-6) < 3 * nu["contact_height_m_stderr"] + 1e-9
+    assert rec.model == "nonlinear-origin-branch" and rec.strategy == "adhesive"
+    # the same data twice: the same numbers
+    rec2 = fit_adhesive(d, bending_rigidity_J=KAPPA, tension_N_per_m=0.26e-3, adhesion_J_per_m2=0.25e-3)
+    assert rec2.tension_N_per_m == rec.tension_N_per_m and rec2.adhesion_J_per_m2 == rec.adhesion_J_per_m2
+
+
+def test_pull_off_inversion_recovers_w(adhesive_file):
+    _, js = adhesive_file
+    der = json.loads(js.read_text())["derived"]
+    F = der["pull_off_force_N"]  # noise-free pull-off of the truth
+    r = adhesion_from_pull_off(F, 0.2e-3, KAPPA, 20e-9, 60e-9, 0.02, der["max_indentation_m"],
+                               pull_off_force_stderr_N=3e-12, tension_stderr_N_per_m=0.02e-3)
+    assert r.success, r.message
+    assert r.adhesion_J_per_m2 == pytest.approx(0.35e-3, rel=2e-3)
+    assert r.dF_dw_m < 0
+    assert r.adhesion_J_per_m2_stderr == pytest.approx(3e-12 / abs(r.dF_dw_m))
+    assert r.adhesion_J_per_m2_stderr_from_tension > 0 and r.adhesion_J_per_m2_stderr_from_kappa == 0
+    # a pull-off force above the non-adhesive one determines nothing
+    none = adhesion_from_pull_off(0.0, 0.2e-3, KAPPA, 20e-9, 60e-9, 0.02, der["max_indentation_m"])
+    assert not none.success and none.status == "undetermined"
+    with pytest.raises(ValueError, match="tip_radius_m"):
+        adhesion_from_pull_off(F, 0.2e-3, KAPPA, -1.0, 60e-9, 0.02, 1e-8)
