@@ -145,6 +145,20 @@ def _max_indentation(p):
     return p.max_indentation_m if p.max_indentation_m is not None else 0.2 * hmax_m
 
 
+def _raw_signal(p: SimulationParameters, h, F):
+    """Deflection (m), its noise (m), photodiode signal (V), segment labels and time for forces F at heights h."""
+    k = p.spring_constant_N_per_m
+    d = F / k
+    noise = p.deflection_noise_m if p.deflection_noise_m is not None else math.sqrt(
+        BOLTZMANN_J_PER_K * p.temperature_K / k)
+    rng = np.random.default_rng(p.seed)
+    d_meas = d + rng.normal(0.0, noise, h.size)
+    V = d_meas / p.sensitivity_m_per_V + p.baseline_offset_V + p.baseline_tilt_V_per_m * h
+    seg = np.array(["approach"] * p.n_approach + ["retract"] * p.n_retract)
+    t = np.arange(h.size) / p.sampling_rate_Hz
+    return d, noise, V, seg, t
+
+
 def adhesive_branch(p: SimulationParameters, x_max_m: float):
     """The origin branch for p (scaled) reaching at least the indentation ``x_max_m`` on its stable end."""
     from nanodrum.origin import origin_branch
@@ -196,14 +210,7 @@ def _simulate_adhesive(p: SimulationParameters) -> dict:
     h = np.concatenate([ha, hr])
     F = np.concatenate([path.f_approach, path.f_retract]) * sc.force_unit_N
     x = np.concatenate([path.h0_approach, path.h0_retract]) * R
-    d = F / k
-    noise = p.deflection_noise_m if p.deflection_noise_m is not None else math.sqrt(
-        BOLTZMANN_J_PER_K * p.temperature_K / k)
-    rng = np.random.default_rng(p.seed)
-    d_meas = d + rng.normal(0.0, noise, h.size)
-    V = d_meas / p.sensitivity_m_per_V + p.baseline_offset_V + p.baseline_tilt_V_per_m * h
-    seg = np.array(["approach"] * p.n_approach + ["retract"] * p.n_retract)
-    t = np.arange(h.size) / p.sampling_rate_Hz
+    d, noise, V, seg, t = _raw_signal(p, h, F)
     fu = sc.force_unit_N
 
     def jumps(js):
@@ -242,14 +249,7 @@ def simulate_curve(p: SimulationParameters) -> dict:
     u = hc - h
     x = np.where(u > 0, np.interp(u, us, xs), 0.0)
     F = np.where(u > 0, Fm(x), 0.0)
-    d = F / k
-    noise = p.deflection_noise_m if p.deflection_noise_m is not None else math.sqrt(
-        BOLTZMANN_J_PER_K * p.temperature_K / k)
-    rng = np.random.default_rng(p.seed)
-    d_meas = d + rng.normal(0.0, noise, h.size)
-    V = d_meas / p.sensitivity_m_per_V + p.baseline_offset_V + p.baseline_tilt_V_per_m * h
-    seg = np.array(["approach"] * p.n_approach + ["retract"] * p.n_retract)
-    t = np.arange(h.size) / p.sampling_rate_Hz
+    d, noise, V, seg, t = _raw_signal(p, h, F)
     return {"height_m": h, "deflection_V": V, "segment": seg, "time_s": t,
             "truth": {"force_N": F, "indentation_m": x, "deflection_m": d, "deflection_noise_m": noise,
                       "force_noise_N": noise * k, "max_indentation_m": x_max}}

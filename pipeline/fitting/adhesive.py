@@ -48,7 +48,7 @@ from nanodrum.scaling import Scales
 
 from ..errors import MissingMetadataError, PipelineError
 from ..segments import segment_mask
-from .records import FitRecord
+from .records import FitRecord, correlations
 from .strategies import DEGENERACY_CORRELATION, initial_tension
 
 __all__ = ["AdhesiveData", "adhesive_data_from_processed", "AdhesiveModel", "BranchRefused", "path_force_N",
@@ -261,7 +261,7 @@ def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=Non
     sc = Scales(data.tip_radius_m, kappa_J)
     pore = sc.length(data.pore_radius_m)
     if sigma_grid is None:
-        s_top = min(30.0, (0.75 * MAX_FIT_PORE_OVER_LAMBDA / pore) ** 2)
+        s_top = min(30.0, (0.95 * MAX_FIT_PORE_OVER_LAMBDA / pore) ** 2)
         sigma_grid = np.geomspace(min(0.05, s_top / 10), s_top, 5)
     if w_grid is None:
         w_grid = np.array([0.5, 1.0, 2.0, 3.0, 4.5, 6.0])
@@ -386,14 +386,7 @@ def _fill_record(rec, res, data, failures):
         e0 = p["f0"].stderr
         rec.nuisance[data.curve_id].update(force_offset_N=p["f0"].value * 1e-12,
                                            force_offset_N_stderr=None if e0 is None else float(e0) * scale * 1e-12)
-    if res.covar is not None:
-        names = res.var_names
-        cov = np.asarray(res.covar)
-        sd = np.sqrt(np.abs(np.diag(cov)))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            corr = cov / np.outer(sd, sd)
-        rec.correlations = {f"{a}:{b}": float(corr[i, j]) for i, a in enumerate(names) for j, b in enumerate(names)
-                            if j > i and np.isfinite(corr[i, j])}
+    rec.correlations = correlations(res)
     if failures:
         problems.append(f"{len(failures)} model evaluation(s) refused by the branch solver, e.g.: {failures[-1]}")
     if not res.success:

@@ -24,7 +24,7 @@ import json
 import math
 from dataclasses import dataclass, field
 
-__all__ = ["QUANTITIES", "FitRecord", "records_to_csv"]
+__all__ = ["QUANTITIES", "FitRecord", "records_to_csv", "correlations", "correlation_matrix"]
 
 QUANTITIES = ("tension_N_per_m", "bending_rigidity_J", "adhesion_J_per_m2", "apparent_spring_constant_N_per_m")
 
@@ -94,6 +94,28 @@ class FitRecord:
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), sort_keys=True)
+
+
+def correlation_matrix(res):
+    """(names, correlation matrix) of the varied parameters of an lmfit result, or None without covariance."""
+    import numpy as np
+    if res.covar is None:
+        return None
+    cov = np.asarray(res.covar)
+    sd = np.sqrt(np.abs(np.diag(cov)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return list(res.var_names), cov / np.outer(sd, sd)
+
+
+def correlations(res) -> dict:
+    """{'a:b': correlation} of the varied parameters of an lmfit result (empty without covariance)."""
+    import numpy as np
+    cm = correlation_matrix(res)
+    if cm is None:
+        return {}
+    names, corr = cm
+    return {f"{a}:{b}": float(corr[i, j]) for i, a in enumerate(names) for j, b in enumerate(names)
+            if j > i and np.isfinite(corr[i, j])}
 
 
 def records_to_csv(records) -> str:

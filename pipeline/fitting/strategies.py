@@ -43,7 +43,7 @@ from nanodrum.scaling import Scales
 from .data import FitData
 from .models import (FIT_UNITS, NONLINEAR_THEORIES, THEORIES, apparent_spring_constant_N_per_m,
                      force_slope_N, force_theory_N, stiffness_theory_N_per_m)
-from .records import FitRecord
+from .records import FitRecord, correlation_matrix, correlations
 
 __all__ = ["fit_curves", "fit_processed", "fit_tension", "fit_kappa", "fit_both", "fit_slope", "fit_multi_pore",
            "FitContext", "initial_tension", "DEFAULT_BOUNDS", "DEGENERACY_CORRELATION"]
@@ -257,13 +257,8 @@ def _record_from_result(ctx: FitContext, res, strategy: str, t0: float) -> FitRe
         rec.nuisance[d.curve_id] = nu
     # correlations (fit-parameter names)
     if res.covar is not None:
-        names = res.var_names
-        cov = np.asarray(res.covar)
-        sd = np.sqrt(np.abs(np.diag(cov)))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            corr = cov / np.outer(sd, sd)
-        rec.correlations = {f"{a}:{b}": float(corr[i, j]) for i, a in enumerate(names) for j, b in enumerate(names)
-                            if j > i and np.isfinite(corr[i, j])}
+        rec.correlations = correlations(res)
+        corr = correlation_matrix(res)[1]
         with np.errstate(divide="ignore", invalid="ignore"):
             try:
                 rec.covariance_condition = float(np.linalg.cond(corr))
