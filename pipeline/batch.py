@@ -226,8 +226,8 @@ def _iter_afm(path: Path, overrides) -> Iterator:
     dataset; then the datasets are materialised and converted one by one."""
     import afmformats
 
-    from .errors import MissingMetadataError, ReadError, UnsupportedFormatError
-    from .io_afm import AFMFORMATS_KEYS, _is_missing_meta, _is_ntmdt, _to_curve, normalize_overrides
+    from .errors import ReadError, UnsupportedFormatError
+    from .io_afm import _is_missing_meta, _to_curve, missing_metadata_override, normalize_overrides
 
     ov = normalize_overrides(overrides)
     if path.suffix not in afmformats.formats.formats_by_suffix:
@@ -255,19 +255,8 @@ def _iter_afm(path: Path, overrides) -> Iterator:
     except ReadError:
         raise
     except BaseException as exc:  # afmformats MissingMetaDataError (as in read_afm)
-        inverse = {v: k for k, v in AFMFORMATS_KEYS.items()}
-        missing = [inverse.get(str(k), str(k)) for k in getattr(exc, "meta_keys", [])]
-        absent = [key for key in missing if key not in ov]
-        if absent:
-            names = " and ".join(repr(AFMFORMATS_KEYS.get(k, k)) for k in absent)
-            raise MissingMetadataError(
-                absent[0], path, f"the file has no {names}; supply {' and '.join(absent)} as override(s)", keys=absent
-            ) from None
-        meta_override = {AFMFORMATS_KEYS[k]: ov[k] for k in missing}
-        if "sensitivity" in meta_override and _is_ntmdt(path):
-            meta_override["sensitivity"] = meta_override["sensitivity"] * 1e9
+        meta_override, provenance = missing_metadata_override(path, exc, ov)
         datasets, first = opened(meta_override)
-        provenance = {k: "override" for k in missing}
     if first is None:
         raise ReadError(path, "afmformats found no force-distance curve in the file")
     yield _to_curve(path, 0, first, ov, provenance)

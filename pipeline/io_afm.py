@@ -135,6 +135,23 @@ def _load(path: Path, meta_override: dict) -> list[dict]:
     return out
 
 
+def missing_metadata_override(path: Path, exc: BaseException, ov: dict) -> tuple[dict, dict]:
+    """From afmformats' MissingMetaDataError: (afmformats meta override, provenance) built from the
+    overrides ``ov``; raises :class:`MissingMetadataError` naming the keys that no override supplies."""
+    inverse = {v: k for k, v in AFMFORMATS_KEYS.items()}
+    missing = [inverse.get(str(k), str(k)) for k in getattr(exc, "meta_keys", [])]
+    absent = [key for key in missing if key not in ov]
+    if absent:
+        names = " and ".join(repr(AFMFORMATS_KEYS.get(k, k)) for k in absent)
+        raise MissingMetadataError(
+            absent[0], path, f"the file has no {names}; supply {' and '.join(absent)} as override(s)", keys=absent
+        ) from None
+    meta_override = {AFMFORMATS_KEYS[k]: ov[k] for k in missing}
+    if "sensitivity" in meta_override and _is_ntmdt(path):  # see module docstring
+        meta_override["sensitivity"] = meta_override["sensitivity"] * 1e9
+    return meta_override, {k: "override" for k in missing}
+
+
 def read_afm(path, overrides: Mapping[str, Any] | None = None) -> list[Curve]:
     """Read all force-distance curves of an instrument file.
 
@@ -160,19 +177,8 @@ def read_afm(path, overrides: Mapping[str, Any] | None = None) -> list[Curve]:
     except ReadError:
         raise
     except BaseException as exc:  # afmformats MissingMetaDataError
-        inverse = {v: k for k, v in AFMFORMATS_KEYS.items()}
-        missing = [inverse.get(str(k), str(k)) for k in getattr(exc, "meta_keys", [])]
-        absent = [key for key in missing if key not in ov]
-        if absent:
-            names = " and ".join(repr(AFMFORMATS_KEYS.get(k, k)) for k in absent)
-            raise MissingMetadataError(
-                absent[0], path, f"the file has no {names}; supply {' and '.join(absent)} as override(s)", keys=absent
-            ) from None
-        meta_override = {AFMFORMATS_KEYS[k]: ov[k] for k in missing}
-        if "sensitivity" in meta_override and _is_ntmdt(path):  # see module docstring
-            meta_override["sensitivity"] = meta_override["sensitivity"] * 1e9
+        meta_override, provenance = missing_metadata_override(path, exc, ov)
         datasets = _load(path, meta_override)
-        provenance = {k: "override" for k in missing}
     curves = []
     for index, ds in enumerate(datasets):
         curves.append(_to_curve(path, index, ds, ov, provenance))
