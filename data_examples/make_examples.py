@@ -9,8 +9,9 @@ Sessions (truth in every curve's JSON sidecar, key "parameters"):
 * paper/       — one curve at the paper's experiment: R_pore = 90 nm, R_tip = 20 nm,
   κ = 1e-19 J (fixed in the fit), σ = 1.1 mN/m, k_c = 0.01 N/m, exact nonlinear theory ("fast"), seed 7.
 
-An adhesive-tip session is not made: the simulator refuses w > 0 until the
-adhesion branch tracer exists (issue 3).
+* adhesive/    — three curves with an adhesive tip: R_pore = 60 nm, R_tip = 20 nm, κ = 80 zJ (fixed in
+  the fit), σ = 0.2 mN/m, w = 0.35 mJ/m² (σ̃ = 1, w̃ = 3.5), k_c = 0.02 N/m, trigger 150 pN, thermal
+  noise; nonlinear origin branch and cantilever path; seeds 400..402.
 """
 
 from __future__ import annotations
@@ -51,6 +52,16 @@ def make_paper(root: Path) -> None:
           "--tension-N-per-m", SIGMA, "--bending-rigidity-J", KAPPA, "--theory", "fast"])
 
 
+def make_adhesive(root: Path) -> None:
+    out = root / "adhesive" / "curves"
+    shutil.rmtree(out, ignore_errors=True)
+    _run(["--out", out, "--n", 3, "--seed", 400, "--pore-radius-m", 60e-9, "--tip-radius-m", TIP,
+          "--tension-N-per-m", 0.2e-3, "--bending-rigidity-J", 80e-21, "--adhesion-J-per-m2", 0.35e-3,
+          "--spring-constant-N-per-m", 0.02, "--approach-distance-m", 150e-9, "--max-indentation-m", 80e-9,
+          "--max-force-N", 150e-12])
+
+
 if __name__ == "__main__":
     make_multi_pore(HERE)
     make_paper(HERE)
+    make_adhesive(HERE)

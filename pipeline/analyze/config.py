@@ -39,6 +39,8 @@ e.g. ``90e-9``, ``"90 nm"``, ``"1e-19 J"``, ``"1.1 mN/m"``)::
         nonlinear_method: fast    # fast | collocation (the exact theory used by "nonlinear"/"auto")
         bending_rigidity_J: 1e-19 J   # fixed κ (required by "tension")
         tension_N_per_m: null     # fixed σ (required by "kappa")
+        start_tension_N_per_m: null    # adhesive_tip: start value of σ (null: coarse start search)
+        start_adhesion_J_per_m2: null  # adhesive_tip: start value of w, e.g. '0.3 mJ/m^2' (null: search)
         fit_force_offset: false
         intervals: auto           # profile-likelihood intervals: auto | always | never
         systematic_draws: 0       # Monte-Carlo draws over the calibration uncertainties (0: off)
@@ -158,6 +160,8 @@ _FIT = {
     "nonlinear_method": (("choice", NONLINEAR_METHODS), "table"),
     "bending_rigidity_J": ("energy+?", None),
     "tension_N_per_m": ("tension0?", None),
+    "start_tension_N_per_m": ("tension0?", None),
+    "start_adhesion_J_per_m2": ("tension0?", None),
     "fit_force_offset": ("bool", False),
     "intervals": (("choice", ("auto", "always", "never")), "auto"),
     "systematic_draws": ("nonneg_int", 0),
@@ -431,8 +435,18 @@ def validate_config(raw: Any, base: Path, path: Path | None = None) -> ResolvedC
                 raise ConfigError(f"{where}.groups: no input group named {gname!r}{_suggest(gname, sorted(names))}")
         s = rf["strategy"]
         if s == "adhesive_tip":
-            raise ConfigError(f"{where}.strategy: 'adhesive_tip' is not available yet (it needs the adhesion "
-                              f"branch tracer, issue 3)")
+            if rf["bending_rigidity_J"] is None:
+                raise ConfigError(f"{where}: strategy 'adhesive_tip' needs a fixed bending_rigidity_J "
+                                  f"(e.g. '82 zJ'); it fits σ and w")
+            if rf["tension_N_per_m"] is not None:
+                raise ConfigError(f"{where}.tension_N_per_m: strategy 'adhesive_tip' fits it (use "
+                                  f"start_tension_N_per_m for a start value)")
+            if rf["model"] == "linear":
+                raise ConfigError(f"{where}.model: strategy 'adhesive_tip' needs the nonlinear theory (the linear "
+                                  f"theory has no adhesion peak on this branch); use auto or nonlinear")
+        elif rf["start_tension_N_per_m"] is not None or rf["start_adhesion_J_per_m2"] is not None:
+            raise ConfigError(f"{where}: start_tension_N_per_m/start_adhesion_J_per_m2 belong to strategy "
+                              f"'adhesive_tip' (got strategy {s!r})")
         if s == "tension" and rf["bending_rigidity_J"] is None:
             raise ConfigError(f"{where}: strategy 'tension' needs a fixed bending_rigidity_J (e.g. '1e-19 J')")
         if s == "kappa" and rf["tension_N_per_m"] is None:

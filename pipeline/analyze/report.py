@@ -43,12 +43,13 @@ __all__ = ["ReportExistsError", "write_report", "sha256_file", "headline", "pack
 
 CURVE_COLUMNS = ("file", "curve_index", "group", "status", "used", "reason", "contact_height_m",
                  "contact_uncertainty_m", "pull_off_force_N", "noise_N", "max_indentation_m", "n_fit_points",
-                 "n_contact_points", "n_snap_off_events", "error_type", "message")
+                 "n_contact_points", "n_snap_off_events", "error_type", "message", "adhesive_reason")
 _QUANT = {"tension_N_per_m": ("σ", "mN/m", 1e3), "bending_rigidity_J": ("κ", "zJ", 1e21),
           "apparent_spring_constant_N_per_m": ("K", "mN/m", 1e3), "adhesion_J_per_m2": ("w", "mJ/m²", 1e3)}
 _STRAT_Q = {"tension": ["tension_N_per_m"], "kappa": ["bending_rigidity_J"],
             "both": ["tension_N_per_m", "bending_rigidity_J"], "slope": ["apparent_spring_constant_N_per_m"],
-            "multi_pore": ["tension_N_per_m", "bending_rigidity_J"]}
+            "multi_pore": ["tension_N_per_m", "bending_rigidity_J"],
+            "adhesive_tip": ["tension_N_per_m", "adhesion_J_per_m2"]}
 
 
 class ReportExistsError(ConfigError):
@@ -178,9 +179,10 @@ def _fig_curve(c, k, folder, dpi):
 
 def _label(rec) -> str:
     parts = []
-    for q in ("tension_N_per_m", "bending_rigidity_J", "apparent_spring_constant_N_per_m"):
+    for q in ("tension_N_per_m", "bending_rigidity_J", "adhesion_J_per_m2", "apparent_spring_constant_N_per_m"):
         v = rec.get(q)
-        if v is None or (q == "apparent_spring_constant_N_per_m" and rec.get("model") != "slope"):
+        if v is None or (q == "apparent_spring_constant_N_per_m" and rec.get("model") != "slope") or \
+                (q == "adhesion_J_per_m2" and rec.get("adhesion_J_per_m2_fixed", True)):
             continue
         sym, unit, fac = _QUANT[q]
         if rec.get(q + "_fixed"):
@@ -191,7 +193,36 @@ def _label(rec) -> str:
     return ", ".join(parts)
 
 
+def _fig_adhesive(f, k, folder, dpi, title):
+    """Adhesive tip: approach and retraction against the piezo height (relative to the fitted contact),
+    data and the fitted cantilever path on the origin branch, with normalised residuals."""
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.6), sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
+    for m in f["model"]:
+        hc = m["contact_height_m"]
+        for seg, col in (("approach", "C0"), ("retract", "C1")):
+            z = (hc - m[f"height_{seg}_m"]) * 1e9
+            o = np.argsort(z)
+            a1.plot(z, m[f"force_{seg}_N"] * 1e12, ".", ms=1.5, color=col, alpha=0.4)
+            a1.plot(z[o], m[f"model_{seg}_N"][o] * 1e12, "-", lw=1.0, color=col, label=f"{seg} (model)")
+            a2.plot(z, (m[f"force_{seg}_N"] - m[f"model_{seg}_N"]) / m["noise_N"], ".", ms=1.5, color=col, alpha=0.5)
+        a1.axhline(m["model_pull_off_force_N"] * 1e12, color="m", lw=0.6, ls=":", label="model pull-off")
+    a1.axhline(0, color="k", lw=0.4)
+    a2.axhline(0, color="k", lw=0.6)
+    a1.legend(fontsize=7)
+    a1.set_ylabel("force [pN]")
+    a2.set_ylabel("residual [σ]")
+    a2.set_xlabel("piezo push from the fitted contact height [nm]")
+    rec = f["record"]
+    a1.set_title(f"{title}\n{rec.get('model')}: {_label(rec)}; χ²_red={rec.get('redchi') or float('nan'):.3g}",
+                 fontsize=8)
+    fig.tight_layout()
+    return _save(fig, folder, f"fit_{_safe(f['fit'])}_{k:03d}.png", dpi)
+
+
 def _fig_fit(f, k, folder, dpi, title):
+    if f["model"] and f["model"][0].get("kind") == "adhesive":
+        return _fig_adhesive(f, k, folder, dpi, title)
     plt = _plt()
     models = f["model"]
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.6), sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
@@ -418,8 +449,15 @@ def _settings_lines(cfg) -> list[str]:
                  + (f" (nonlinear: {f['nonlinear_method']})" if f["model"] != "linear" and f["strategy"] != "slope"
                     else "") + (f"; fixed {fixed}" if fixed else "")
                  + f"; profile intervals {f['intervals']}; systematic Monte Carlo draws {f['systematic_draws']}.")
-    L.append("Adhesion w is not fitted: every fit assumes a non-adhesive tip (w = 0); the adhesive-tip strategy "
-             "needs the adhesion branch tracer (issue 3). Pull-off forces are listed per curve.")
+    if any(f["strategy"] == "adhesive_tip" for f in cfg.data["fits"]):
+        L.append("Adhesive-tip fits: σ and w (κ fixed) from approach and retraction against the piezo height — the "
+                 "tip driven through the cantilever along the nonlinear branch connected to the flat membrane, "
+                 "snap-on/off and the pull-off force included (nanodrum.origin); contact height and a force offset "
+                 "as nuisance parameters; a coarse (σ, w) start search unless start values are given. Other fits "
+                 "assume a non-adhesive tip (w = 0).")
+    else:
+        L.append("Adhesion w is not fitted: every fit assumes a non-adhesive tip (w = 0) (strategy adhesive_tip fits "
+                 "it). Pull-off forces are listed per curve.")
     return L
 
 

@@ -101,7 +101,7 @@ def process_file_task(task: dict) -> list[dict]:
                          event_window_points=pre["event_window_points"], dwell_tolerance_m=pre["dwell_tolerance_m"])
     out = []
     for c in curves:
-        row = dict(base, curve_index=c.metadata.curve_index)
+        row = dict(base, curve_index=c.metadata.curve_index, adhesive_data=None)
         try:
             pc = process_curve(c, opt)
         except Exception as exc:  # recorded, the run goes on
@@ -117,12 +117,18 @@ def process_file_task(task: dict) -> list[dict]:
                    n_snap_off_events=len(ev.snap_off), plot=_plot_arrays(pc))
         if "indentation_m" in pc.curve.derived:
             row["max_indentation_m"] = _finite(np.nanmax(pc.curve.derived["indentation_m"]))
+        if task.get("adhesive"):
+            _add_adhesive_data(row, pc, task, c)
         try:
             d = fit_data_from_processed(pc, tip_radius_m=task["tip_radius_m"], pore_radius_m=task["pore_radius_m"],
                                         max_indentation_m=pre["max_indentation_m"], pre_contact_m=pre["pre_contact_m"],
                                         curve_id=f"{task['file']}#{c.metadata.curve_index}")
         except NoContactError as exc:
-            row.update(reason=f"rejected: no contact ({_oneline(exc)})")
+            if row["adhesive_data"] is not None:  # repulsive-curve contact failed, the adhesive data exist
+                row.update(used=True, reason="used (adhesive-tip data; the repulsive contact point failed: "
+                                             f"{_oneline(exc)})")
+            else:
+                row.update(reason=f"rejected: no contact ({_oneline(exc)})")
             out.append(row)
             continue
         except Exception as exc:  # recorded
@@ -138,6 +144,18 @@ def process_file_task(task: dict) -> list[dict]:
             row.update(used=True, reason="used")
         out.append(row)
     return out
+
+
+def _add_adhesive_data(row, pc, task, c):
+    """Approach + retraction data for the adhesive-tip fit (recorded reason when they cannot be built)."""
+    from ..fitting.adhesive import adhesive_data_from_processed
+    try:
+        row["adhesive_data"] = adhesive_data_from_processed(
+            pc, tip_radius_m=task["tip_radius_m"], pore_radius_m=task["pore_radius_m"],
+            pre_contact_m=task["preprocessing"]["pre_contact_m"], curve_id=f"{task['file']}#{c.metadata.curve_index}")
+        row["adhesive_reason"] = "adhesive-tip data built"
+    except Exception as exc:  # recorded
+        row["adhesive_reason"] = f"no adhesive-tip data: {type(exc).__name__}: {_oneline(exc)}"
 
 
 def _oneline(exc) -> str:
@@ -190,6 +208,14 @@ def _fit(spec, datas, unc):
     from ..fitting.uncertainty import systematic_mc
 
     s = spec["strategy"]
+    if s == "adhesive_tip":
+        from ..fitting.adhesive import fit_adhesive
+        rec = fit_adhesive(datas[0], bending_rigidity_J=spec["bending_rigidity_J"],
+                           tension_N_per_m=spec["start_tension_N_per_m"],
+                           adhesion_J_per_m2=spec["start_adhesion_J_per_m2"], strategy="single:adhesive_tip")
+        if spec["systematic_draws"] > 0:
+            rec.message += "; systematic Monte Carlo not run for adhesive_tip (one fit takes tens of seconds)"
+        return rec
     free = _FREE[s]
     label = "multi_pore" if s == "multi_pore" else f"single:{s}"
     kw = dict(tension_N_per_m=spec["tension_N_per_m"], bending_rigidity_J=spec["bending_rigidity_J"],
@@ -217,6 +243,8 @@ def _model_arrays(rec, datas) -> list[dict] | None:
     from ..fitting.strategies import _offset_bound_nm
     if rec.status in ("failed", "no_contact"):
         return None
+    if rec.model == "nonlinear-origin-branch":
+        return [_adhesive_model_arrays(rec, d) for d in datas]
     out = []
     for d in datas:
         nu = rec.nuisance.get(d.curve_id, {})
@@ -239,6 +267,20 @@ def _model_arrays(rec, datas) -> list[dict] | None:
                     "residual_sigma": (d.force_N - m) / sig, "pore_radius_m": d.pore_radius_m,
                     "tip_radius_m": d.tip_radius_m})
     return out
+
+
+def _adhesive_model_arrays(rec, d) -> dict:
+    """Data and fitted path model against piezo height, approach and retraction (adhesive tip)."""
+    from ..fitting.adhesive import AdhesiveModel
+    nu = rec.nuisance.get(d.curve_id, {})
+    hc, f0 = nu["contact_height_m"], nu.get("force_offset_N") or 0.0
+    Fa, Fr, path = AdhesiveModel(d).forces(rec.tension_N_per_m, rec.bending_rigidity_J, rec.adhesion_J_per_m2, hc)
+    Fa, Fr = Fa + f0, Fr + f0
+    return {"kind": "adhesive", "curve_id": d.curve_id, "contact_height_m": hc,
+            "height_approach_m": d.height_approach_m, "force_approach_N": d.force_approach_N, "model_approach_N": Fa,
+            "height_retract_m": d.height_retract_m, "force_retract_N": d.force_retract_N, "model_retract_N": Fr,
+            "noise_N": d.noise_N, "pore_radius_m": d.pore_radius_m, "tip_radius_m": d.tip_radius_m,
+            "pull_off_force_N": d.pull_off_force_N, "model_pull_off_force_N": float(min(Fr.min(), 0.0))}
 
 
 # --- orchestration -----------------------------------------------------------------------------------------
@@ -275,6 +317,8 @@ def curve_tasks(cfg) -> list[dict]:
                     continue
                 seen.add(rel)
                 tasks.append({"group": g["name"], "file": rel, "path": str(cfg.abspath(rel)),
+                              "adhesive": any(f["strategy"] == "adhesive_tip" and g["name"] in f["groups"]
+                                              for f in d["fits"]),
                               "reader": g["reader"], "calibration": g["calibration"],
                               "pore_radius_m": g["pore_radius_m"], "tip_radius_m": g["tip_radius_m"],
                               "preprocessing": d["preprocessing"]})
@@ -365,6 +409,14 @@ def run_analysis(cfg, workers=None, progress=None, log=None) -> AnalysisResult:
         unc = {"spring_constant_rel": max(g["calibration"]["spring_constant_rel_uncertainty"] for g in gs),
                "tip_radius_rel": max(g["tip_radius_rel_uncertainty"] for g in gs),
                "pore_radius_rel": max(g["pore_radius_rel_uncertainty"] for g in gs)}
+        if spec["strategy"] == "adhesive_tip":
+            for c in curves:
+                if c["group"] in spec["groups"] and c.get("adhesive_data") is not None:
+                    ftasks.append({"spec": spec, "datas": [c["adhesive_data"]], "uncertainty": unc})
+                    meta.append({"fit": spec["name"], "kind": "curve", "strategy": spec["strategy"],
+                                 "groups": [c["group"]], "curve": f"{c['file']}#{c['curve_index']}"})
+            continue
+        used = [c for c in used if c.get("fit_data") is not None]
         if spec["strategy"] == "multi_pore":
             ftasks.append({"spec": spec, "datas": [c["fit_data"] for c in used], "uncertainty": unc})
             meta.append({"fit": spec["name"], "kind": "global", "strategy": spec["strategy"],
@@ -411,7 +463,8 @@ def run_analysis(cfg, workers=None, progress=None, log=None) -> AnalysisResult:
 
 
 _QUANTITY = {"tension": ["tension_N_per_m"], "kappa": ["bending_rigidity_J"],
-             "both": ["tension_N_per_m", "bending_rigidity_J"], "slope": ["apparent_spring_constant_N_per_m"]}
+             "both": ["tension_N_per_m", "bending_rigidity_J"], "slope": ["apparent_spring_constant_N_per_m"],
+             "adhesive_tip": ["tension_N_per_m", "adhesion_J_per_m2"]}
 
 
 def combine_single(cfg, fits) -> list[dict]:

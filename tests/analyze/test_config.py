@@ -49,7 +49,11 @@ def _run_both(capsys, cfg):
     (GOOD.replace("strategy: tension", "strategy: tensoin"), ["fits[0].strategy", "did you mean 'tension'"]),
     (GOOD.replace("    bending_rigidity_J: 1e-19 J\n", ""), ["fits[0]", "needs a fixed bending_rigidity_J"]),
     (GOOD.replace("segment_column", "segmnt_column"), ["reader.segmnt_column", "did you mean 'segment_column'"]),
-    (GOOD + "  - strategy: adhesive_tip\n", ["fits[1].strategy", "not available yet"]),
+    (GOOD + "  - strategy: adhesive_tip\n", ["fits[1]", "adhesive_tip' needs a fixed bending_rigidity_J"]),
+    (GOOD + "  - {strategy: adhesive_tip, bending_rigidity_J: 80 zJ, tension_N_per_m: 1 mN/m}\n",
+     ["fits[1].tension_N_per_m", "start_tension_N_per_m"]),
+    (GOOD.replace("strategy: tension", "strategy: tension\n    start_adhesion_J_per_m2: 0.3 mJ/m^2"),
+     ["fits[0]", "belong to strategy 'adhesive_tip'"]),
     ("inputs: [\n", ["not valid YAML"]),
 ])
 def test_config_error_one_line_exit_2(tmp_path, capsys, text, expect):
