@@ -1,0 +1,159 @@
+"""Recovery of σ and w by the adhesive-tip strategy on simulated raw curves (many seeds).
+
+End to end for every seed: ``pipeline.simulate`` writes the raw file (piezo height, deflection in V,
+baseline offset and tilt, thermal noise, cantilever jumps) -> the pipeline reads, calibrates,
+corrects the baseline -> ``adhesive_data_from_processed`` -> ``fit_adhesive`` with the start search
+(nothing about the truth is passed to the fit).  Also the pull-off inversion with σ known.
+
+Writes reports/adhesive_recovery.json and .md: per case the bias (mean error / mean stderr), the
+coverage of the 2-stderr intervals, the median time and every seed's numbers.
+
+    python benchmarks/adhesive_recovery.py [--seeds 20] [--workers 2] [--out reports]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+KT20 = 20 * 1.380649e-23 * 298.15
+BASE = dict(tip_radius_m=20e-9, pore_radius_m=60e-9, bending_rigidity_J=KT20, spring_constant_N_per_m=0.02,
+            approach_distance_m=150e-9, max_indentation_m=80e-9, max_force_N=150e-12, n_approach=1000,
+            n_retract=1000)
+CASES = {
+    # sigma~ = 0.97, w~ = 3.4: adhesion peak ~ -40 pN, no jumps at k_c~ = 31
+    "moderate adhesion": dict(tension_N_per_m=0.2e-3, adhesion_J_per_m2=0.35e-3),
+    # w~ = 1.0 < w_thr(sigma~ = 1) = 1.19: no hysteresis, no adhesion peak
+    "weak adhesion (below the hysteresis threshold)": dict(tension_N_per_m=0.2e-3, adhesion_J_per_m2=0.103e-3),
+    # sigma~ = 4.9, R_pore/lambda = 6.6, w~ = 4.9
+    "higher tension": dict(tension_N_per_m=1.0e-3, adhesion_J_per_m2=0.5e-3),
+}
+
+
+def one(args):
+    case, seed = args
+    from pipeline.simulate import SimulationParameters, process_simulated, write_simulated
+    from pipeline.fitting.adhesive import adhesion_from_pull_off, adhesive_data_from_processed, fit_adhesive
+    truth = CASES[case]
+    p = SimulationParameters(seed=seed, **BASE, **truth)
+    out = {"case": case, "seed": seed}
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        try:
+            csv, js = write_simulated(Path(d) / "c.csv", p)
+        except Exception as exc:
+            out["error"] = f"simulation: {exc}"
+            return out
+        side = json.loads(Path(js).read_text())
+        pc, _ = process_simulated(csv)
+        try:
+            data = adhesive_data_from_processed(pc)
+        except Exception as exc:
+            out["error"] = f"data: {exc}"
+            return out
+        t1 = time.perf_counter()
+        rec = fit_adhesive(data, bending_rigidity_J=KT20)
+        out.update(time_fit_s=time.perf_counter() - t1, status=rec.status, message=rec.message,
+                   tension=rec.tension_N_per_m, tension_stderr=rec.tension_N_per_m_stderr,
+                   adhesion=rec.adhesion_J_per_m2, adhesion_stderr=rec.adhesion_J_per_m2_stderr,
+                   redchi=rec.redchi, corr=rec.correlations.get("tension:adhesion"),
+                   true_pull_off_N=side["derived"]["pull_off_force_N"], data_pull_off_N=data.pull_off_force_N)
+        t2 = time.perf_counter()
+        po = adhesion_from_pull_off(data.pull_off_force_N, truth["tension_N_per_m"], KT20, BASE["tip_radius_m"],
+                                    BASE["pore_radius_m"], BASE["spring_constant_N_per_m"],
+                                    side["derived"]["max_indentation_m"],
+                                    pull_off_force_stderr_N=data.pull_off_force_stderr_N)
+        out.update(pulloff_status=po.status, pulloff_w=po.adhesion_J_per_m2, pulloff_w_stderr=po.adhesion_J_per_m2_stderr,
+                   time_pulloff_s=time.perf_counter() - t2, time_total_s=time.perf_counter() - t0)
+    return out
+
+
+def summarise(rows, truth, key, ekey):
+    ok = [r for r in rows if r.get(key) is not None and r.get(ekey)]
+    if not ok:
+        return {"n": 0}
+    err = np.array([r[key] - truth for r in ok])
+    se = np.array([r[ekey] for r in ok])
+    return {"n": len(ok), "mean_error": float(err.mean()), "mean_stderr": float(se.mean()),
+            "bias_over_stderr": float(err.mean() / se.mean()),
+            "bias_over_sem": float(err.mean() / (err.std(ddof=1) / math.sqrt(len(ok)))) if len(ok) > 1 else None,
+            "scatter_over_stderr": float(err.std(ddof=1) / se.mean()) if len(ok) > 1 else None,
+            "coverage_2se": float(np.mean(np.abs(err) <= 2 * se))}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default="reports")
+    ap.add_argument("--cases", nargs="*", default=list(CASES))
+    a = ap.parse_args(argv)
+    jobs = [(c, s) for c in a.cases for s in range(a.seeds)]
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(a.workers) as ex:
+        rows = list(ex.map(one, jobs))
+    wall = time.perf_counter() - t0
+    load = os.getloadavg()
+    summary = {}
+    for c in a.cases:
+        rr = [r for r in rows if r["case"] == c]
+        fitted = [r for r in rr if r.get("status") in ("ok",)]
+        tr = CASES[c]
+        summary[c] = {"truth": tr, "n_seeds": len(rr), "n_ok": len(fitted),
+                      "statuses": {s: sum(1 for r in rr if r.get("status", "error") == s)
+                                   for s in sorted({r.get("status", "error") for r in rr})},
+                      "tension": summarise(fitted, tr["tension_N_per_m"], "tension", "tension_stderr"),
+                      "adhesion": summarise(fitted, tr["adhesion_J_per_m2"], "adhesion", "adhesion_stderr"),
+                      "pull_off_inversion": summarise([r for r in rr if r.get("pulloff_status") == "ok"],
+                                                      tr["adhesion_J_per_m2"], "pulloff_w", "pulloff_w_stderr"),
+                      "pull_off_statuses": {s: sum(1 for r in rr if r.get("pulloff_status") == s)
+                                            for s in sorted({str(r.get("pulloff_status")) for r in rr})},
+                      "median_fit_s": float(np.median([r["time_fit_s"] for r in rr if "time_fit_s" in r]))
+                      if any("time_fit_s" in r for r in rr) else None,
+                      "median_pulloff_s": float(np.median([r["time_pulloff_s"] for r in rr if "time_pulloff_s" in r]))
+                      if any("time_pulloff_s" in r for r in rr) else None}
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    doc = {"seeds": a.seeds, "workers": a.workers, "wall_s": wall, "load_average_at_end": load, "base": BASE,
+           "summary": summary, "rows": rows}
+    (out / "adhesive_recovery.json").write_text(json.dumps(doc, indent=1, default=str))
+    L = ["# Adhesive-tip recovery on simulated raw curves", "",
+         f"Generated by `python benchmarks/adhesive_recovery.py --seeds {a.seeds}` ({a.workers} workers, wall "
+         f"{wall:.0f} s, load average at the end {load[0]:.1f}). Geometry: R_tip 20 nm, R_pore 60 nm, κ = 20 k_BT "
+         "(fixed in the fit), k_c 0.02 N/m, thermal noise (~9 pN), trigger 150 pN, 1000 + 1000 points, baseline "
+         "offset and tilt. Every seed end to end: raw file -> pipeline -> `fit_adhesive` with its start search "
+         "(no truth passed). Bias = mean error / mean stderr; coverage = fraction of seeds whose |error| ≤ 2 stderr "
+         "(target 90–98 %). Pull-off inversion: w from the data's pull-off force (7-point moving minimum) with σ "
+         "known.", "",
+         "| case | quantity | truth | n ok / seeds | bias/stderr | scatter/stderr | coverage 2σ | median time |",
+         "|---|---|---|---|---|---|---|---|"]
+    for c, s in summary.items():
+        for q, tk, unit, fac in (("tension", "tension_N_per_m", "mN/m", 1e3), ("adhesion", "adhesion_J_per_m2", "mJ/m²", 1e3),
+                                 ("pull_off_inversion", "adhesion_J_per_m2", "mJ/m²", 1e3)):
+            m = s[q]
+            if not m.get("n"):
+                L.append(f"| {c} | {q} | {s['truth'][tk] * fac:.4g} {unit} | 0 / {s['n_seeds']} | – | – | – | – |")
+                continue
+            t = s["median_pulloff_s"] if q == "pull_off_inversion" else s["median_fit_s"]
+            fm = lambda v, f: "–" if v is None else format(v, f)
+            L.append(f"| {c} | {q} | {s['truth'][tk] * fac:.4g} {unit} | {m['n']} / {s['n_seeds']} | "
+                     f"{fm(m['bias_over_stderr'], '+.2f')} | {fm(m['scatter_over_stderr'], '.2f')} | "
+                     f"{100 * m['coverage_2se']:.0f} % | {fm(t, '.1f')} s |")
+    L += ["", "Statuses of the fits per case: " + "; ".join(f"{c}: {s['statuses']}" for c, s in summary.items()),
+          "", "Pull-off inversion statuses: " + "; ".join(f"{c}: {s['pull_off_statuses']}" for c, s in summary.items()),
+          ""]
+    (out / "adhesive_recovery.md").write_text("\n".join(L) + "\n")
+    print("\n".join(L))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
