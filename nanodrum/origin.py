@@ -35,6 +35,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import math
 import time
+from types import SimpleNamespace
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -301,8 +302,7 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
         m = int(above[0]) + 1
         m = m + int(np.argmin(np.concatenate([conv[m:], [False]])))
         res = _result(sigma, w, pore, u[:m].copy(), f_cur[:m], _take(b, m), 0, "warm", t0, nfev,
-                      f"{n_steps} homotopy step(s) from the guess")
-        res.message = "converged (warm start, " + f"{n_steps} homotopy step(s))"
+                      f"warm start, {n_steps} homotopy step(s)")
         res.interpolation_error = guess.interpolation_error
         return res
     return None
@@ -350,11 +350,8 @@ def _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine=True):
 
 
 def _take(b, n):
-    class _B:
-        pass
-    o = _B()
-    o.h0, o.psi_rim, o.max_abs_psi = b.h0[:n], b.psi_rim[:n], b.max_abs_psi[:n]
-    return o
+    """The first n lanes of a shot (the fields _result reads)."""
+    return SimpleNamespace(h0=b.h0[:n], psi_rim=b.psi_rim[:n], max_abs_psi=b.max_abs_psi[:n])
 
 
 # ----------------------------------------------------------------------------- instrument

@@ -321,12 +321,13 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     else:
         sigma0, w0 = tension_N_per_m, adhesion_J_per_m2
     model = model or AdhesiveModel(data)
+    contact_start = "start search" if search else "profiled at the start values"
     if not search:  # the contact height at the start values, profiled (a branch is cheap to reuse)
         depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
         try:
             _, hc0 = _chi2_profile_contact(model, model.branch(sigma0, kappa0, w0, 1.3 * depth), kappa0)
-        except BranchRefused:
-            pass
+        except BranchRefused as exc:  # said in the record's settings; the fit starts from the first deviation
+            contact_start = f"first deviation of the approach (the start branch was refused: {exc})"
     p = lmfit.Parameters()
     # σ bounded by the branch solver's range R_pore/λ <= MAX_FIT_PORE_OVER_LAMBDA (a fit there says at_bound)
     s_max = MAX_FIT_PORE_OVER_LAMBDA ** 2 * kappa0 / data.pore_radius_m ** 2
@@ -356,7 +357,8 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     _fill_record(rec, res, data, failures)
     rec.settings = {"free": list(free), "max_nfev": max_nfev, "fit_force_offset": fit_force_offset, "n_branches": model.n_branches,
                     "n_cold_starts": model.n_cold, "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0,
-                                                            "adhesion_J_per_m2": w0, "contact_height_m": hc0},
+                                                            "adhesion_J_per_m2": w0, "contact_height_m": hc0,
+                                                            "contact_from": contact_start},
                     "start_search": table}
     rec.elapsed_s = time.perf_counter() - t0
     return rec
