@@ -188,14 +188,18 @@ def fit_task(task: dict) -> dict:
     from ..fitting.records import FitRecord
     t0 = _t.perf_counter()
     spec, datas = task["spec"], task["datas"]
+    model = None
     try:
         rec = _fit(spec, datas, task["uncertainty"])
-        model = _model_arrays(rec, datas)
     except Exception as exc:  # recorded, the run goes on
         rec = FitRecord(strategy=spec["strategy"], model=spec["model"], status="failed", n_curves=len(datas),
                         curve_ids=[d.curve_id for d in datas], message=f"fit raised {type(exc).__name__}: "
                                                                         f"{_oneline(exc)}")
-        model = None
+    else:
+        try:  # the figure's model arrays; a failure here must not replace the fit record
+            model = _model_arrays(rec, datas)
+        except Exception as exc:
+            rec.message += f"; model curve for the figure not computed ({type(exc).__name__}: {_oneline(exc)})"
     el = _t.perf_counter() - t0
     d = rec.to_dict()
     d["elapsed_s"] = None   # timings live in provenance.json, so that results.json is reproducible
