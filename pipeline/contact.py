@@ -94,6 +94,14 @@ def _crossing(h, f, thr):
     return j, float(h[j] + t * (h[j + 1] - h[j]))
 
 
+def _first_above(f, level, start):
+    """Index of the first point at or after ``start`` that is not ``<= level`` (above it or nan;
+    ``f.size`` if none): where a walk ``while f[i] <= level: i += 1`` from ``start`` stops."""
+    start = min(max(int(start), 0), f.size)
+    above = np.flatnonzero(~(f[start:] <= level))
+    return start + int(above[0]) if above.size else f.size
+
+
 def _threshold(h, f, sigma, k_sigma, step):
     thr = k_sigma * sigma
     j, h_t = _crossing(h, f, thr)
@@ -101,9 +109,7 @@ def _threshold(h, f, sigma, k_sigma, step):
         return _result("threshold", "failed", msg="no threshold crossing"), None
     # local slope of the contact branch: points between thr and ~3 thr (at least 5)
     lo = j + 1
-    hi = lo
-    while hi < f.size and (f[hi] <= 3 * thr or hi - lo < 5):
-        hi += 1
+    hi = _first_above(f, 3 * thr, lo + 5)
     hs, fs = h[lo:hi], f[lo:hi]
     if hs.size >= 2 and np.ptp(hs) > 0:
         slope = float(np.polyfit(hs, fs, 1)[0])
@@ -121,10 +127,7 @@ def _window(h, f, sigma, k_sigma, j, step):
     """Indices (far->near) of the fit window around crossing index j."""
     fmax = float(np.max(f[j:]))
     f_lim = min(fmax, 10 * k_sigma * sigma)
-    end = j + 1
-    while end < f.size and f[end] <= f_lim:
-        end += 1
-    end = min(end + 1, f.size)
+    end = min(_first_above(f, f_lim, j + 1) + 1, f.size)
     contact_len = max(h[j] - h[end - 1], 10 * step)
     start_h = h[j] + 2 * contact_len
     start = int(np.searchsorted(-h, -start_h, side="left"))
@@ -133,23 +136,73 @@ def _window(h, f, sigma, k_sigma, j, step):
 
 _SUBSETS = ((1, 1.5, 2), (1, 1.5), (1, 2), (1.5, 2), (1,), (1.5,), (2,), ())
 
+#: elements of one stack of design matrices (grid points x window points x columns) at a time
+_STACK_ELEMENTS = 1 << 21
 
-def _profile_sse(h, f, hc):
-    """Least squares of the piecewise model at fixed ``hc`` with non-negative
-    onset coefficients (exact active set over the subsets of the basis)."""
-    d = np.clip(hc - h, 0.0, None)
-    one = np.ones_like(h)
-    powers = {1: d, 1.5: d * np.sqrt(d), 2: d * d}
-    best = None
-    for sub in _SUBSETS:
-        A = np.column_stack([one] + [powers[p] for p in sub])
-        coef, *_ = np.linalg.lstsq(A, f, rcond=None)
-        if np.any(coef[1:] < 0):
-            continue
-        r = f - A @ coef
-        sse = float(r @ r)
-        if best is None or sse < best:
-            best = sse
+try:  # the gufunc behind np.linalg.lstsq, which takes stacks of matrices (same LAPACK gelsd per matrix)
+    from numpy.linalg import _umath_linalg as _np_linalg_umath
+    _LSTSQ_STACK = getattr(_np_linalg_umath, "lstsq", None)
+except ImportError:  # pragma: no cover - other numpy layouts: the per-matrix loop below
+    _LSTSQ_STACK = None
+
+
+def _raise_lstsq(err, flag):
+    raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")
+
+
+def _lstsq_stack(A, f):
+    """``np.linalg.lstsq(A[k], f, rcond=None)[0]`` for every matrix of the stack ``A`` (K, n, p).
+
+    The same LAPACK routine (gelsd) with the same cutoff on the same matrices,
+    called once for the stack instead of once per matrix: the coefficients are
+    identical to the per-matrix calls, bit for bit (asserted in the tests)."""
+    K, n, p = A.shape
+    if _LSTSQ_STACK is None:
+        return np.array([np.linalg.lstsq(a, f, rcond=None)[0] for a in A]).reshape(K, p)
+    rcond = np.finfo(float).eps * max(n, p)
+    b = np.broadcast_to(f[:, None], (K, n, 1))
+    with np.errstate(call=_raise_lstsq, invalid="call", over="ignore", divide="ignore", under="ignore"):
+        x = _LSTSQ_STACK(A, b, rcond, signature="ddd->ddid")[0]
+    return x[:, :, 0]
+
+
+def _profile_sse(h, f, grid):
+    """Least squares of the piecewise model at each contact height of ``grid`` (m) with
+    non-negative onset coefficients (exact active set over the subsets of the basis).
+
+    One row of distances ``d = max(hc - h, 0)`` (m) per grid height; for every
+    subset of the onset terms, the least-squares problems of all grid heights are
+    solved as one stack.  Returns the smallest feasible sum of squares per grid
+    height (the constant-only subset is always feasible)."""
+    h = np.asarray(h, dtype=float)
+    f = np.asarray(f, dtype=float)
+    grid = np.asarray(grid, dtype=float)
+    # the constant alone does not depend on the contact height: one problem
+    c0 = np.linalg.lstsq(np.ones((h.size, 1)), f, rcond=None)[0]
+    r0 = f - np.ones((h.size, 1)) @ c0
+    sse_const = float(r0 @ r0)
+    best = np.full(grid.size, np.nan)
+    have = np.zeros(grid.size, dtype=bool)
+    chunk = max(1, _STACK_ELEMENTS // (4 * max(h.size, 1)))
+    for a in range(0, grid.size, chunk):
+        g = grid[a:a + chunk]
+        d = np.clip(g[:, None] - h[None, :], 0.0, None)
+        powers = {1: d, 1.5: d * np.sqrt(d), 2: d * d}
+        one = np.ones_like(d)
+        b_best, b_have = best[a:a + chunk], have[a:a + chunk]
+        for sub in _SUBSETS:
+            if not sub:
+                sse = np.full(g.size, sse_const)
+                feasible = np.ones(g.size, dtype=bool)
+            else:
+                A = np.stack([one] + [powers[p] for p in sub], axis=-1)
+                coef = _lstsq_stack(A, f)
+                feasible = ~np.any(coef[:, 1:] < 0, axis=1)
+                r = f - (A @ coef[:, :, None])[:, :, 0]
+                sse = (r[:, None, :] @ r[:, :, None])[:, 0, 0]
+            upd = feasible & (~b_have | (sse < b_best))
+            b_best[upd] = sse[upd]
+            b_have |= feasible
     return best
 
 
@@ -160,11 +213,11 @@ def _piecewise(h, f, sigma, k_sigma, j, step, n_grid=300):
         return _result("piecewise", "failed", msg=f"fit window has only {hw.size} points")
     lo, hi = float(np.min(hw)), float(np.max(hw))
     grid = np.linspace(lo, hi, n_grid)
-    sse = np.array([_profile_sse(hw, fw, g) for g in grid])
+    sse = _profile_sse(hw, fw, grid)
     i = int(np.argmin(sse))
     g_lo, g_hi = grid[max(i - 2, 0)], grid[min(i + 2, n_grid - 1)]
     fine = np.linspace(g_lo, g_hi, 201)
-    sse_f = np.array([_profile_sse(hw, fw, g) for g in fine])
+    sse_f = _profile_sse(hw, fw, fine)
     i_f = int(np.argmin(sse_f))
     hc = float(fine[i_f])
     dof = max(hw.size - 4, 1)
@@ -205,14 +258,16 @@ def _gradient(h, f, sigma, k_sigma, j, h_t, step, window_m):
     g_thr = float(np.median(g[far])) + k_sigma * g_noise
     i = int(np.searchsorted(grid, h_t))
     i = min(max(i, 0), n_grid - 1)
-    if g[i] <= g_thr:
-        # walk toward the sample until the gradient is significant
-        while i > 0 and g[i] <= g_thr:
-            i -= 1
-        if g[i] <= g_thr:
+    quiet = g <= g_thr
+    if quiet[i]:
+        # toward the sample: the nearest grid height below the crossing that is not quiet
+        loud = np.flatnonzero(~quiet[:i])
+        if loud.size == 0:
             return _result("gradient", "failed", msg="gradient never significant")
-    while i < n_grid - 1 and g[i + 1] > g_thr:
-        i += 1
+        i = int(loud[-1])
+    # toward the far side: the end of the run of significant gradients after i
+    stop = np.flatnonzero(~(g[i + 1:] > g_thr))
+    i = i + int(stop[0]) if stop.size else n_grid - 1
     if i < n_grid - 1:
         t = (g[i] - g_thr) / (g[i] - g[i + 1]) if g[i] != g[i + 1] else 0.0
         hc = grid[i] + t * dg

@@ -1,0 +1,159 @@
+"""The stacked (vectorised) contact search gives the results of the plain per-candidate loops, bit for bit.
+
+References kept here: the chi-square profile of the piecewise method as it was
+written before (one least-squares call per grid height and subset), and the
+sample-by-sample walks of the threshold, window and gradient steps.  Simulated
+curves always; real instrument files from ``../shared/data/afm`` when present.
+"""
+
+import numpy as np
+import pytest
+
+import pipeline.contact as contact
+from pipeline.baseline import correct_baseline
+from pipeline.calibration import calibrate
+from pipeline.contact import CONTACT_METHODS, contact_point
+from pipeline.segments import segment, segment_mask
+from synthcurves import make_curve
+
+
+def _profile_sse_loop(h, f, grid):
+    """The piecewise profile as written before: one ``np.linalg.lstsq`` per grid height and subset."""
+    out = []
+    for hc in grid:
+        d = np.clip(hc - h, 0.0, None)
+        one = np.ones_like(h)
+        powers = {1: d, 1.5: d * np.sqrt(d), 2: d * d}
+        best = None
+        for sub in contact._SUBSETS:
+            A = np.column_stack([one] + [powers[p] for p in sub])
+            coef, *_ = np.linalg.lstsq(A, f, rcond=None)
+            if np.any(coef[1:] < 0):
+                continue
+            r = f - A @ coef
+            sse = float(r @ r)
+            if best is None or sse < best:
+                best = sse
+        out.append(best)
+    return np.array(out)
+
+
+def _first_above_loop(f, level, start):
+    i = max(start, 0)
+    while i < f.size and f[i] <= level:  # the walks as written before (a nan stops them)
+        i += 1
+    return min(i, f.size)
+
+
+def _approach(seed=0, **kw):
+    c, _ = make_curve(seed=seed, **kw)
+    c, _ = calibrate(c)
+    c, _ = segment(c)
+    cc, rec = correct_baseline(c)
+    app = segment_mask(cc, "approach")
+    return np.asarray(cc["height_m"])[app], np.asarray(cc["force_corrected_N"])[app], rec.noise_N
+
+
+def test_stacked_lstsq_is_the_per_matrix_lstsq():
+    rng = np.random.default_rng(3)
+    for n, p in ((9, 1), (40, 2), (300, 3), (700, 4)):
+        h = np.sort(rng.uniform(0.0, 10 ** rng.uniform(-8, -6), n))[::-1]
+        grid = np.linspace(h.min(), h.max(), 17)
+        d = np.clip(grid[:, None] - h[None, :], 0.0, None)  # first row all zero: rank-deficient
+        A = np.stack([np.ones_like(d)] + [d ** e for e in (1.0, 1.5, 2.0)[:p - 1]], axis=-1)
+        f = rng.normal(size=n) * 1e-11 + 0.02 * np.clip(np.median(h) - h, 0.0, None)
+        ref = np.array([np.linalg.lstsq(a, f, rcond=None)[0] for a in A])
+        np.testing.assert_array_equal(contact._lstsq_stack(A, f), ref)
+
+
+def test_stacked_lstsq_fallback_loop(monkeypatch):
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(5, 30, 3))
+    f = rng.normal(size=30)
+    fast = contact._lstsq_stack(A, f)
+    monkeypatch.setattr(contact, "_LSTSQ_STACK", None)
+    np.testing.assert_array_equal(contact._lstsq_stack(A, f), fast)
+
+
+def test_stacked_lstsq_treats_non_finite_data_like_lstsq():
+    A = np.ones((2, 10, 2))
+    A[:, :, 1] = np.arange(10.0)
+    f = np.arange(10.0)
+    f[3] = np.nan  # nan in the data: nan coefficients, no error
+    ref = np.array([np.linalg.lstsq(a, f, rcond=None)[0] for a in A])
+    np.testing.assert_array_equal(contact._lstsq_stack(A, f), ref)
+    A[0, 2, 1] = np.nan  # nan in the matrix: LAPACK fails, the same error
+    with pytest.raises(np.linalg.LinAlgError, match="SVD did not converge"):
+        np.linalg.lstsq(A[0], np.arange(10.0), rcond=None)
+    with pytest.raises(np.linalg.LinAlgError, match="SVD did not converge"):
+        contact._lstsq_stack(A, np.arange(10.0))
+
+
+@pytest.mark.parametrize("kw", [{}, {"noise": 20e-12}, {"hertz": 40.0}, {"snap_on_N": 2e-11}],
+                         ids=["linear", "noisy", "hertz", "snap-on"])
+def test_profile_is_the_per_grid_point_profile(kw, monkeypatch):
+    h, f, noise = _approach(seed=1, **kw)
+    order = np.argsort(-h, kind="stable")
+    h, f = h[order], f[order]
+    j, _ = contact._crossing(h, f, 5.0 * noise)
+    start, end = contact._window(h, f, noise, 5.0, j, float(np.median(np.abs(np.diff(h)))))
+    hw, fw = h[start:end], f[start:end]
+    grid = np.linspace(hw.min(), hw.max(), 60)
+    np.testing.assert_array_equal(contact._profile_sse(hw, fw, grid), _profile_sse_loop(hw, fw, grid))
+    # a small stack size: the grid in several chunks, same numbers
+    monkeypatch.setattr(contact, "_STACK_ELEMENTS", 4 * hw.size * 7)
+    np.testing.assert_array_equal(contact._profile_sse(hw, fw, grid), _profile_sse_loop(hw, fw, grid))
+
+
+def test_first_above_is_the_sample_walk():
+    rng = np.random.default_rng(5)
+    f = rng.normal(size=50)
+    f[[3, 17]] = np.nan
+    for level in (-1.0, 0.0, 1.5, 10.0):
+        for start in (-2, 0, 3, 16, 17, 49, 50, 60):
+            assert contact._first_above(f, level, start) == _first_above_loop(f, level, start)
+
+
+def _piecewise_results(h, f, noise, monkeypatch):
+    new = contact_point(h, f, noise, "piecewise")
+    with monkeypatch.context() as m:
+        m.setattr(contact, "_profile_sse", _profile_sse_loop)
+        ref = contact_point(h, f, noise, "piecewise")
+    return new, ref
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_piecewise_contact_unchanged_on_simulated_curves(seed, monkeypatch):
+    for kw in ({}, {"hertz": 40.0}):
+        new, ref = _piecewise_results(*_approach(seed=seed, **kw), monkeypatch)
+        assert new.ok and new == ref
+
+
+@pytest.mark.parametrize("method", CONTACT_METHODS)
+def test_methods_agree_with_their_documented_behaviour_on_a_known_contact(method):
+    """The walks replaced by array searches still land on the known contact (within the uncertainty)."""
+    h, f, noise = _approach(seed=2)
+    r = contact_point(h, f, noise, method)
+    assert r.ok and abs(r.height_m - 0.3e-6) <= r.uncertainty_m
+
+
+@pytest.mark.realdata
+def test_piecewise_contact_unchanged_on_real_curves(monkeypatch):
+    from pipeline.io_afm import read_afm
+    from pipeline.process import ProcessOptions, process_curve
+    from test_realdata import DATA, OVERRIDES, SPOT3
+
+    names = [SPOT3, "fmt-igor-fd_SiN_FD_plot.ibw", "fmt-tab-fd_version_0.13.3.tab"]
+    if not all((DATA / n).is_file() for n in names):
+        pytest.skip(f"real AFM files not found in {DATA}")
+    seen = 0
+    for name in names:
+        for c in read_afm(DATA / name, OVERRIDES.get(name)):
+            pc = process_curve(c, ProcessOptions(overrides=OVERRIDES.get(name, {}), contact_method="threshold"))
+            app = segment_mask(pc.curve, "approach")
+            h = np.asarray(pc.curve["height_m"])[app]
+            f = np.asarray(pc.curve.derived["force_corrected_N"])[app]
+            new, ref = _piecewise_results(h, f, pc.baseline.noise_N, monkeypatch)
+            assert new == ref, name
+            seen += new.ok
+    assert seen >= 2
