@@ -242,6 +242,27 @@ def _end_reason(X, dom):
     return "domain"
 
 
+def _next_tangent(plane, pts):
+    """Unit tangent at the last accepted point pts[-1], oriented along the last chord.
+
+    Exact (up to the finite-difference step): t ⟂ ∇G at pts[-1] (3 lanes).  A tangent taken from
+    a quadratic through the last three points instead is wrong by O(chord · curvature) where the
+    curve bends within a few steps — near a tight f̃-fold (e.g. σ̃ = 0.97, w̃ = 3.89, R̃_pore = 3,
+    curvature radius ≈ 0.07 in the scaled plane) it was off by ~20°, every corrector then moved
+    by |λ| ≈ 0.35 h > 0.3 h for all h, the step underflowed and the branch was cut there
+    ("no_rim_solution").  The quadratic is kept as the fallback where ∇G is not finite."""
+    chord = pts[-1] - pts[-2]
+    t, _ = _gradient_tangent(plane, pts[-1])
+    if t is not None:
+        return t if np.dot(t, chord) >= 0 else -t
+    if len(pts) >= 3:  # derivative of the Lagrange quadratic at the last point (chord parameter)
+        a, b, c = pts[-3], pts[-2], pts[-1]
+        d1, d2 = np.linalg.norm(b - a), np.linalg.norm(c - b)
+        tt = ((c - b) / d2) + ((c - b) / d2 - (b - a) / d1) * d2 / (d1 + d2)
+        return tt / np.linalg.norm(tt)
+    return chord / np.linalg.norm(chord)
+
+
 def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_domain=_in_domain,
                end_reason=_end_reason):
     pts = [x0]
@@ -249,11 +270,12 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
     t = t0 / np.linalg.norm(t0)
     reason = "max_points"
     h_min, h_max = 1e-4, 0.3
+    use_quad = True
     while len(pts) < max_points:
         x = pts[-1]
         j = np.arange(1, K + 1)
         P = x[:, None] + h * j[None, :] * t[:, None]
-        if len(pts) >= 3:  # quadratic predictor through the last three points (chord parameter)
+        if len(pts) >= 3 and use_quad:  # quadratic predictor through the last three points (chord parameter)
             a, b = pts[-3], pts[-2]
             d2 = np.linalg.norm(x - b)
             d1 = np.linalg.norm(b - a) + d2
@@ -262,7 +284,10 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
             lb = -sj * (sj + d1) / (d2 * (d1 - d2))
             lc = (sj + d1) * (sj + d2) / (d1 * d2)
             Pq = a[:, None] * la + b[:, None] * lb + x[:, None] * lc
-            ok = np.linalg.norm(Pq - P, axis=0) < 0.5 * sj
+            # only where it bends away from the (exact) tangent line by less than the corrector may
+            # move (0.3 sj below): a quadratic through points that straddle a tight fold has the
+            # wrong slope at x, its error is O(sj) and does not shrink with h
+            ok = np.linalg.norm(Pq - P, axis=0) < 0.15 * sj
             P[:, ok] = Pq[:, ok]
         n = _perp(t)
         lam, conv = _newton_normal(plane, P, n, tol, maxit=6)
@@ -283,11 +308,13 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
             prev = Q[:, i]
             m += 1
         if m == 0:
+            use_quad = False  # retry with the tangent predictor, whose error is O(h²)
             h /= 4.0
             if h < h_min:
                 reason = "no_rim_solution"  # profiles stop reaching the rim or the Newton fails
                 break
             continue
+        use_quad = True
         acc = Q[:, :m]
         stop = False
         for i in range(m):
@@ -303,16 +330,7 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
                 break
         if stop:
             break
-        # tangent at the last point from a quadratic through the last three points
-        if len(pts) >= 3:
-            a, b, c = pts[-3], pts[-2], pts[-1]
-            d1, d2 = np.linalg.norm(b - a), np.linalg.norm(c - b)
-            tt = (c - b) / d2 * (1 + d2 / (d1 + d2)) - (b - a) / d1 * (d2 / (d1 + d2))
-            # derivative of the Lagrange quadratic at c (non-uniform spacing)
-            tt = ((c - b) / d2) + ((c - b) / d2 - (b - a) / d1) * d2 / (d1 + d2)
-            t = tt / np.linalg.norm(tt)
-        else:
-            t = (pts[-1] - pts[-2]) / np.linalg.norm(pts[-1] - pts[-2])
+        t = _next_tangent(plane, pts)
         if m == K:
             h = min(h * 1.6, h_max)
         elif m < K // 3:
@@ -426,8 +444,19 @@ def _quantity(plane, X, kind):
     return b.h0, b
 
 
-def refine_extrema(plane, X, idx, kinds, tol=1e-11, rounds=5, n_pts=5):
-    """Refine extrema of f̃ or h̃0 along the curve X near segments idx (between points i, i+1)."""
+def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=7, n_pts=9):
+    """Refine extrema of f̃ or h̃0 along the curve X near segments idx (between points i, i+1).
+
+    ``signs[i]`` = +1 for a maximum, −1 for a minimum (default: from the samples of the first round).
+    Points on the curve are addressed by the coordinate τ along the chord of segment i (corrected
+    onto the curve along the chord's normal).  Each round samples n_pts values of τ and keeps the
+    two sample intervals around the best sample (a bracket of the extremum for a unimodal quantity;
+    when the best sample is an end point the window is moved, not shrunk); the value is the vertex of
+    the parabola through the best sample and its neighbours.  (The earlier rule — shrink around the
+    vertex of a parabola fitted over the whole window — lost the extremum where the quantity is not
+    parabolic over the window, i.e. at tight folds: for σ̃ = 0.97, w̃ = 3.89 it returned a point
+    0.008 in u = ln c away from the fold.)
+    """
     if len(idx) == 0:
         return []
     idx = np.asarray(idx)
@@ -437,38 +466,52 @@ def refine_extrema(plane, X, idx, kinds, tol=1e-11, rounds=5, n_pts=5):
     L = np.linalg.norm(b - a, axis=0)
     tvec = (b - a) / L
     lo, hi = -0.5 * L, 1.5 * L
-    best = np.full((2, m), np.nan)
-    bestq = np.full(m, np.nan)
+    sg = None if signs is None else np.asarray(signs, float)
     conv_all = np.zeros(m, bool)
+    t_best = 0.5 * (lo + hi)
+    grid = np.linspace(0, 1, n_pts)
     for r in range(rounds):
-        taus = lo[None, :] + (hi - lo)[None, :] * np.linspace(0, 1, n_pts)[:, None]  # (n_pts, m)
-        base = np.tile(a, n_pts)
-        tv = np.tile(tvec, n_pts)
-        tt = taus.reshape(-1)
-        P, conv, _ = _curve_points(plane, base, tv, tt, tol)
+        taus = lo[None, :] + (hi - lo)[None, :] * grid[:, None]  # (n_pts, m)
+        P, conv, _ = _curve_points(plane, np.tile(a, n_pts), np.tile(tvec, n_pts), taus.reshape(-1), tol)
         qs = np.empty(P.shape[1])
         for kind in set(kinds):
             sel = np.array([kinds[i % m] == kind for i in range(P.shape[1])])
             q, _ = _quantity(plane, P[:, sel], kind)
             qs[sel] = q
-        qs = qs.reshape(n_pts, m)
-        conv = conv.reshape(n_pts, m)
+        qs = np.where(conv & np.isfinite(qs), qs, np.nan).reshape(n_pts, m)
+        if sg is None:  # a maximum if the middle samples lie above the chord of the end samples
+            sg = np.ones(m)
+            for i in range(m):
+                qi = qs[:, i]
+                good = np.isfinite(qi)
+                if good.sum() >= 3:
+                    lin = np.interp(taus[:, i], taus[good, i][[0, -1]], qi[good][[0, -1]])
+                    sg[i] = 1.0 if np.nanmean(qi[good] - lin[good]) >= 0 else -1.0
         for i in range(m):
-            qi = np.where(conv[:, i], qs[:, i], np.nan)
-            good = np.isfinite(qi)
-            if good.sum() < 3:
+            qi = sg[i] * qs[:, i]
+            if np.isfinite(qi).sum() < 3:
+                conv_all[i] = False
                 continue
-            x = taus[good, i]
-            y = qi[good]
-            c2 = np.polyfit(x - x.mean(), y, 2)
-            if c2[0] == 0:
+            j = int(np.nanargmax(qi))
+            step = (hi[i] - lo[i]) / (n_pts - 1)
+            if j == 0 or j == n_pts - 1:  # best at an end: move the window there, same width
+                shift = (j - (n_pts - 1) / 2) * step
+                lo[i], hi[i] = lo[i] + shift, hi[i] + shift
+                t_best[i] = taus[j, i]
+                conv_all[i] = False
                 continue
-            v = -c2[1] / (2 * c2[0]) + x.mean()
-            width = 0.4 * (hi[i] - lo[i]) / (n_pts - 1)
-            v = float(np.clip(v, lo[i], hi[i]))
-            lo[i], hi[i] = v - width, v + width
+            y0, y1, y2 = qi[j - 1], qi[j], qi[j + 1]
+            if not (np.isfinite(y0) and np.isfinite(y2)):
+                lo[i], hi[i] = taus[j - 1, i], taus[j + 1, i]
+                t_best[i] = taus[j, i]
+                conv_all[i] = False
+                continue
+            den = y0 - 2 * y1 + y2
+            v = taus[j, i] + (0.5 * step * (y0 - y2) / den if den < 0 else 0.0)
+            t_best[i] = float(np.clip(v, taus[j - 1, i], taus[j + 1, i]))
+            lo[i], hi[i] = taus[j - 1, i], taus[j + 1, i]
             conv_all[i] = True
-    taus = 0.5 * (lo + hi)
+    taus = t_best
     P, conv, _ = _curve_points(plane, a, tvec, taus, tol)
     u, k, f = plane.lanes(P)
     bsh = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt)
@@ -553,7 +596,7 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
             X = np.array([br.u, br.f / F_SCALE])
             df = np.diff(br.f)
             dh = np.diff(br.h0)
-            idx, kinds = [], []
+            idx, kinds, signs = [], [], []
             for q, kind in ((df, "f"), (dh, "h0")):
                 s = np.sign(q)
                 for i in range(len(s) - 1):
@@ -561,7 +604,8 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
                         # extremum between points i and i+2: refine around segment (i, i+1)
                         idx.append(i)
                         kinds.append(kind)
-            br.folds = sorted(refine_extrema(plane, X, idx, kinds), key=lambda fo: fo.index)
+                        signs.append(1.0 if s[i] > 0 else -1.0)  # rising then falling: a maximum
+            br.folds = sorted(refine_extrema(plane, X, idx, kinds, signs), key=lambda fo: fo.index)
     if any(not b.success for b in branches):
         status, message = 1, "some branch points did not converge to the tolerance"
     message = message or f"{len(branches)} branch(es) from {S.shape[1]} seed(s)"

@@ -1,0 +1,79 @@
+"""Branch tracer through tight f-folds, against the independent natural continuation of nanodrum.origin."""
+import math
+
+import numpy as np
+import pytest
+
+from nanodrum.adhesion import _fold_newton
+from nanodrum.branches import trace_branches, F_SCALE
+from nanodrum.origin import origin_branch
+
+CASE = (0.97, 3.89, 3.0)  # sigma, w, R_pore: a tight f-fold near f = -4.31 (curvature radius ~0.07, scaled plane)
+
+
+@pytest.fixture(scope="module")
+def traced():
+    # this domain cut the origin branch at the fold ("no_rim_solution") before the tangent/predictor fix,
+    # and a second seed then re-traced it (two origin branches)
+    return trace_branches(*CASE, f_min=-5.0, f_max=5.0)
+
+
+@pytest.fixture(scope="module")
+def reference():
+    ob = origin_branch(*CASE, f_max=5.0)
+    assert ob.success, ob.message
+    return ob
+
+
+def test_origin_branch_continuous_through_fold(traced):
+    o = [b for b in traced.branches if b.connects_to_origin]
+    assert len(o) == 1
+    br = o[0]
+    assert br.ends == ("origin", "f_max") and br.success
+    # continuous: consecutive points closer than the largest step, through the fold region
+    X = np.array([br.u, br.f / F_SCALE])
+    assert np.max(np.linalg.norm(np.diff(X, axis=1), axis=0)) <= 0.3 + 1e-6
+    near = (br.f < -4.0) & (br.u > 0.6)
+    assert near.sum() >= 3 and br.u[near].min() < 0.7599 < br.u[near].max()
+
+
+def test_traced_origin_branch_agrees_with_natural_continuation(traced, reference):
+    br = [b for b in traced.branches if b.connects_to_origin][0]
+    sh, sf = reference.splines()
+    m = (br.u > reference.u[0]) & (br.u < reference.u[-1])
+    assert m.sum() > 50
+    # same curve: f and h0 at matched contact radius, within the reference's spline error
+    assert np.max(np.abs(br.f[m] - sf(br.u[m]))) < max(reference.interpolation_error, 1e-6)
+    assert np.max(np.abs(br.h0[m] - sh(br.u[m]))) < max(reference.interpolation_error, 1e-6)
+    # h0 at matched force: every traced point near the fold (both sides) against the reference's
+    # dense curve at the same f (its crossing nearest in h0; away from the fold force itself,
+    # where dh0/df diverges)
+    uu, hh, ff = reference.dense(24)
+    sel = np.flatnonzero((br.f < -3.0) & (br.u > 0.3) & (br.f > -4.30))
+    assert sel.size >= 6
+    sides = set()
+    for i in sel:
+        fs = br.f[i]
+        j = np.flatnonzero((ff[:-1] - fs) * (ff[1:] - fs) <= 0)
+        t = (fs - ff[j]) / (ff[j + 1] - ff[j])
+        hr = hh[j] + t * (hh[j + 1] - hh[j])
+        assert np.min(np.abs(hr - br.h0[i])) < 1e-3
+        sides.add(bool(br.h0[i] > 2.6917))
+    assert sides == {True, False}
+
+
+def test_fold_location_matches_reference_and_newton(traced, reference):
+    br = [b for b in traced.branches if b.connects_to_origin][0]
+    ft = sorted([fo for fo in br.folds if fo.kind == "f"], key=lambda fo: fo.u)
+    fr = [fo for fo in reference.folds() if fo["kind"] == "f"]
+    assert len(ft) == len(fr) == 2
+    lo_t, lo_r = ft[1], fr[1]
+    assert lo_t.converged and lo_t.residual < 1e-9
+    assert lo_t.f == pytest.approx(lo_r["f"], abs=1e-6)  # -4.305721 (both)
+    assert lo_t.u == pytest.approx(lo_r["u"], abs=5e-5)  # the reference's parabola in u: 8e-6 off
+    assert lo_t.h0 == pytest.approx(lo_r["h0"], abs=2e-4)
+    # the fold as a solution of (psi_rim, d psi_rim/du) = 0 by Newton: solver precision
+    u, f, ok = _fold_newton(*CASE, 0.76, -4.3)
+    assert ok
+    assert lo_t.f == pytest.approx(f, abs=1e-9) and lo_t.u == pytest.approx(u, abs=1e-6)
+    assert lo_t.f == pytest.approx(-4.305721, abs=1e-6)
