@@ -284,7 +284,7 @@ def _adhesive_model_arrays(rec, d) -> dict:
             "height_approach_m": d.height_approach_m, "force_approach_N": d.force_approach_N, "model_approach_N": Fa,
             "height_retract_m": d.height_retract_m, "force_retract_N": d.force_retract_N, "model_retract_N": Fr,
             "noise_N": d.noise_N, "pore_radius_m": d.pore_radius_m, "tip_radius_m": d.tip_radius_m,
-            "pull_off_force_N": d.pull_off_force_N, "model_pull_off_force_N": float(min(Fr.min(), 0.0))}
+            "pull_off_force_N": _finite(d.pull_off_force_N), "model_pull_off_force_N": float(min(Fr.min(), 0.0))}
 
 
 # --- orchestration -----------------------------------------------------------------------------------------

@@ -36,6 +36,7 @@ grow monotonically in contact radius).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import functools
 import math
 import time
 
@@ -47,6 +48,7 @@ from nanodrum.origin import origin_branch, instrument_path
 from nanodrum.scaling import Scales
 
 from ..errors import MissingMetadataError, PipelineError
+from ..pulloff import PullOffEstimate, estimate_pull_off
 from ..segments import segment_mask
 from .records import FitRecord, correlations
 from .strategies import DEGENERACY_CORRELATION, initial_tension
@@ -59,7 +61,7 @@ UNITS = {"tension": 1e-3, "kappa": 1e-21, "adhesion": 1e-3, "contact": 1e-9}  # 
 _SI = {"tension": "tension_N_per_m", "kappa": "bending_rigidity_J", "adhesion": "adhesion_J_per_m2"}
 
 
-_W = 7  # moving-average width (points) for the contact start and the pull-off force
+_W = 7  # moving-average width (points) for the contact start
 
 
 def first_deviation_height(height_m, force_N, noise_N, k_sigma=5.0):
@@ -97,18 +99,20 @@ class AdhesiveData:
     def n_points(self) -> int:
         return int(self.height_approach_m.size + self.height_retract_m.size)
 
+    @functools.cached_property
+    def pull_off(self) -> PullOffEstimate:
+        """The adhesion minimum of the retraction by a local polynomial fit (:mod:`pipeline.pulloff`;
+        the lowest moving average would be biased low by about one noise/√width)."""
+        return estimate_pull_off(self.height_retract_m, self.force_retract_N, self.noise_N)
+
     @property
     def pull_off_force_N(self) -> float:
-        """The lowest 7-point moving average of the retraction force (the adhesion peak; the raw minimum
-        would be biased low by ~2–3 noise); its stderr is :attr:`pull_off_force_stderr_N`."""
-        fr = self.force_retract_N
-        if fr.size < _W:
-            return float(np.min(fr)) if fr.size else math.nan
-        return float(np.min(np.convolve(fr, np.ones(_W) / _W, mode="valid")))
+        """:attr:`pull_off` force (NaN when it failed; its status and message say why)."""
+        return self.pull_off.force_N
 
     @property
     def pull_off_force_stderr_N(self) -> float:
-        return self.noise_N / math.sqrt(_W)
+        return self.pull_off.stderr_N
 
 
 def adhesive_data_from_processed(pc, tip_radius_m=None, pore_radius_m=None, pre_contact_m=None,
@@ -223,9 +227,11 @@ def _initial_tension(d: AdhesiveData, kappa_J):
 
 
 def _initial_adhesion(d: AdhesiveData, kappa_J):
-    """w from the pull-off force with the large-w law f_det ≈ −w̃ √(1 + R̃p²)/2 (a start value only)."""
+    """w from the pull-off force with the large-w law f_det ≈ −w̃ √(1 + R̃p²)/2 (a start value only; the
+    lowest retraction force where the pull-off estimate failed)."""
     sc = Scales(d.tip_radius_m, kappa_J)
-    fp = min(d.pull_off_force_N, 0.0) / sc.force_unit_N
+    po = d.pull_off_force_N if math.isfinite(d.pull_off_force_N) else float(np.min(d.force_retract_N, initial=0.0))
+    fp = min(po, 0.0) / sc.force_unit_N
     pore = sc.length(d.pore_radius_m)
     w_t = max(1.0, -2.0 * fp / math.sqrt(1.0 + pore * pore))
     return sc.adhesion_J_per_m2(w_t)
@@ -364,6 +370,13 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     return rec
 
 
+def _pull_off_fields(data: AdhesiveData) -> dict:
+    po = data.pull_off
+    return {"pull_off_force_N": po.force_N if po.success else None,
+            "pull_off_force_stderr_N": po.stderr_N if po.success else None,
+            "pull_off_status": po.status, "pull_off_message": po.message}
+
+
 def _fill_record(rec, res, data, failures):
     p = res.params
     rec.n_points, rec.n_free, rec.nfev = int(res.ndata), int(res.nvarys), int(res.nfev)
@@ -383,7 +396,7 @@ def _fill_record(rec, res, data, failures):
     e = p["contact"].stderr
     rec.nuisance[data.curve_id] = {"contact_height_m": data.contact_height_m + p["contact"].value * 1e-9,
                                    "contact_height_m_stderr": None if e is None else float(e) * scale * 1e-9,
-                                   "pull_off_force_N": data.pull_off_force_N}
+                                   **_pull_off_fields(data)}
     if p["f0"].vary:
         e0 = p["f0"].stderr
         rec.nuisance[data.curve_id].update(force_offset_N=p["f0"].value * 1e-12,
@@ -453,12 +466,16 @@ def _model_pull_off(tension, kappa, w, tip, pore_m, k_c, depth_m, cache):
     kc = k_c / sc.spring_constant_unit_N_per_m
     Ztop = depth_m / tip
     g = cache.get("guess")
-    f_max = 0.2 * kc * Ztop + 10.0
-    br = origin_branch(sigma, wt, pore, f_max, guess=g if g is not None and g.pore == pore else None)
-    cache["n"] = cache.get("n", 0) + 1
-    if not br.success:
-        raise BranchRefused(br.message)
-    cache["guess"] = br
+    f_max = max(0.2 * kc * Ztop + 10.0, cache.get("f_max", 0.0))
+    for _ in range(5):  # the branch must reach the deepest indentation: raise f_max until it does
+        br = origin_branch(sigma, wt, pore, f_max, guess=g if g is not None and g.pore == pore else None)
+        cache["n"] = cache.get("n", 0) + 1
+        if not br.success:
+            raise BranchRefused(br.message)
+        if float(np.max(br.h0)) >= Ztop:
+            break
+        f_max, g = 2.0 * f_max, None
+    cache["guess"], cache["f_max"] = br, f_max
     # approach to the deepest indentation, then retraction to free
     Zg = np.linspace(-0.5, float(br.h0[-1] + br.f[-1] / kc), 4001)
     pa = instrument_path(br, kc, Zg)

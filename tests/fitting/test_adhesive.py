@@ -107,3 +107,17 @@ def test_pull_off_inversion_recovers_w(adhesive_file):
     assert not none.success and none.status == "undetermined"
     with pytest.raises(ValueError, match="tip_radius_m"):
         adhesion_from_pull_off(F, 0.2e-3, KAPPA, -1.0, 60e-9, 0.02, 1e-8)
+
+
+def test_pull_off_of_the_processed_curve_matches_the_truth(adhesive_file):
+    """From the raw file through the pipeline: the local-fit pull-off lies within 3 stderr of the
+    simulator's noise-free pull-off, with a stderr below one 7-point mean's."""
+    csv, js = adhesive_file
+    truth = json.loads(js.read_text())["derived"]["pull_off_force_N"]
+    pc, _ = process_simulated(csv)
+    d = adhesive_data_from_processed(pc)
+    po = d.pull_off
+    assert po.success and po.status == "ok", po.message
+    assert abs(po.force_N - truth) < 3 * po.stderr_N, (po.force_N, truth, po.stderr_N)
+    assert po.stderr_N < d.noise_N / math.sqrt(7)
+    assert d.pull_off_force_N == po.force_N and d.pull_off_force_stderr_N == po.stderr_N
