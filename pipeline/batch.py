@@ -27,6 +27,7 @@ import math
 import time
 import warnings
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Iterator
@@ -182,23 +183,10 @@ def run_batch(source, options: ProcessOptions | None = None, text_config: Any = 
 _PASS_THROUGH = (KeyboardInterrupt, SystemExit, GeneratorExit)
 
 
-def _afm_open(path: Path, meta_override: dict):
-    """afmformats datasets of ``path`` (columns stay lazy where the format allows, e.g. JPK maps)."""
-    import afmformats
-
-    log = logging.getLogger("afmformats")
-    old = log.level
-    try:
-        log.setLevel(logging.CRITICAL)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            return afmformats.load_data(path, meta_override=dict(meta_override), modality="force-distance")
-    finally:
-        log.setLevel(old)
-
-
-def _afm_columns(path: Path, fd) -> dict:
-    """One dataset materialised (the same dict :func:`pipeline.io_afm._load` builds per dataset)."""
+@contextmanager
+def _afmformats_guard(path: Path):
+    """afmformats quietly (no logged tracebacks, no warnings) and its errors as :class:`ReadError`;
+    a missing-metadata error and interrupts pass through (the guard of :func:`pipeline.io_afm._load`)."""
     from .errors import ReadError
     from .io_afm import _is_missing_meta
 
@@ -208,8 +196,8 @@ def _afm_columns(path: Path, fd) -> dict:
         log.setLevel(logging.CRITICAL)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return {"columns": {c: np.asarray(fd[c]) for c in fd.columns}, "metadata": dict(fd.metadata)}
-    except _PASS_THROUGH:
+            yield
+    except _PASS_THROUGH + (ReadError,):
         raise
     except BaseException as exc:  # afmformats errors derive from BaseException
         if _is_missing_meta(exc):
@@ -219,11 +207,18 @@ def _afm_columns(path: Path, fd) -> dict:
         log.setLevel(old)
 
 
+def _afm_columns(path: Path, fd) -> dict:
+    """One dataset materialised (the same dict :func:`pipeline.io_afm._load` builds per dataset)."""
+    with _afmformats_guard(path):
+        return {"columns": {c: np.asarray(fd[c]) for c in fd.columns}, "metadata": dict(fd.metadata)}
+
+
 def _iter_afm(path: Path, overrides) -> Iterator:
     """:func:`pipeline.io_afm.read_afm`, one curve at a time (same curves, same errors).
 
     The calibration probe (which values the file lacks) reads only the first
-    dataset; then the datasets are materialised and converted one by one."""
+    dataset; then the datasets are materialised and converted one by one (columns
+    stay lazy where the format allows, e.g. JPK maps)."""
     import afmformats
 
     from .errors import ReadError, UnsupportedFormatError
@@ -234,27 +229,18 @@ def _iter_afm(path: Path, overrides) -> Iterator:
         raise UnsupportedFormatError(path, f"afmformats has no reader for suffix {path.suffix!r}")
 
     def opened(meta_override):
-        try:
-            ds = _afm_open(path, meta_override)
-            first = _afm_columns(path, ds[0]) if len(ds) else None
-            return ds, first
-        except _PASS_THROUGH:
-            raise
-        except ReadError:
-            raise
-        except BaseException as exc:
-            if _is_missing_meta(exc):
-                raise
-            raise ReadError(path, f"{type(exc).__name__}: {exc}") from None
+        with _afmformats_guard(path):
+            ds = afmformats.load_data(path, meta_override=dict(meta_override), modality="force-distance")
+            return ds, (_afm_columns(path, ds[0]) if len(ds) else None)
 
     provenance: dict[str, str] = {}
     try:
         datasets, first = opened({})
-    except _PASS_THROUGH:
-        raise
-    except ReadError:
+    except _PASS_THROUGH + (ReadError,):
         raise
     except BaseException as exc:  # afmformats MissingMetaDataError (as in read_afm)
+        if not _is_missing_meta(exc):
+            raise
         meta_override, provenance = missing_metadata_override(path, exc, ov)
         datasets, first = opened(meta_override)
     if first is None:

@@ -175,6 +175,7 @@ def _peak(n):
     return peak, retained
 
 
+@pytest.mark.slow  # 1120 curves under tracemalloc: about a minute on this machine
 def test_memory_does_not_grow_with_the_number_of_curves():
     _peak(20)  # warm-up: imports, caches
     (p_small, r_small), (p_large, r_large) = _peak(100), _peak(1000)
@@ -183,3 +184,25 @@ def test_memory_does_not_grow_with_the_number_of_curves():
     # would add ~10 MB
     assert p_large < 1.25 * p_small + 256e3, (p_small, p_large)
     assert r_large < r_small + 256e3, (r_small, r_large)
+
+
+def test_iter_file_curves_raises_the_errors_of_read_curves(tmp_path):
+    """A damaged instrument file and (where present) files lacking calibration: the streaming reader
+    raises what read_curves raises, with the same message."""
+    bad = tmp_path / "damaged.jpk-force"
+    bad.write_bytes(b"not a zip archive")
+    from pipeline.reading import supported_suffixes
+    real = sorted(f for f in REAL.iterdir() if f.suffix in supported_suffixes()) if REAL.is_dir() else []
+    files = [bad] + real
+    compared = 0
+    for f in files:
+        try:
+            read_curves(f, None)
+            continue
+        except Exception as exc:
+            err = exc
+        with pytest.raises(type(err)) as e2:
+            list(iter_file_curves(f, None))
+        assert str(e2.value) == str(err), f
+        compared += 1
+    assert compared >= 1
