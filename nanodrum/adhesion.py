@@ -193,45 +193,184 @@ def hysteresis(sigma, w, pore, bset=None, kappa_kT=KAPPA_KT_DEFAULT):
 # ----------------------------------------------------------------------------- detachment
 @dataclass
 class Detachment:
+    """Result of the quasi-static push-and-pull protocol of :func:`detachment` (force ensemble).
+
+    ``f_det``/``h0_det``/``alpha_det``: where the pulled tip leaves the membrane (no stable contact
+    state left at that force); ``kind``: "fold" (a spinodal), "boundary" (end of a stable piece
+    without a fold: a cusp-branch exchange or an admissibility limit, located to the branch point
+    spacing) or "origin" (the tip is released continuously at f̃ = 0: no pull-off force).
+    ``f_backbend``/``h0_backbend``: the first jump on retraction, the leftmost point of the
+    back-bend of the pushed-in state (the paper's f̃_det of Fig. 9; equal to ``f_det`` when that
+    jump already detaches the tip).  ``jumps``: every jump of the protocol (direction, from, to).
+    """
+
     sigma: float
     w: float
     pore: float
-    found: bool
+    found: bool  # the tip leaves at a fold or boundary (False: released at the origin, or failure)
     f_det: float
     h0_det: float
     alpha_det: float
-    kind: str  # "fold" (a spinodal) or "boundary" (end of the stable piece at a cusp exchange / domain end)
+    kind: str
     branch_index: int
     success: bool
     message: str
+    f_backbend: float = math.nan
+    h0_backbend: float = math.nan
+    alpha_backbend: float = math.nan
+    kind_backbend: str = ""
+    jumps: list = field(default_factory=list)
 
     def to_dict(self):
         return _record_dict(self)
 
 
-def detachment(sigma, w, pore, bset=None):
-    """f̃_det: the lowest force at which a locally stable (force ensemble) regular solution exists."""
+def _stable_pieces(bset):
+    """Maximal runs of force-stable, admissible points: list of (branch index, i0, i1)."""
+    out = []
+    for ib, br in enumerate(bset.branches):
+        st = np.asarray(br.labels["stable_force"] & br.labels["admissible"], bool)
+        i = 0
+        while i < st.size:
+            if st[i]:
+                j = i
+                while j + 1 < st.size and st[j + 1]:
+                    j += 1
+                if j > i:
+                    out.append((ib, i, j))
+                i = j + 1
+            else:
+                i += 1
+    return out
+
+
+def _piece_end(bset, piece, direction):
+    """End of a stable piece in the direction of f̃ (+1 up, −1 down): dict(f, h0, alpha, kind, index)."""
+    ib, i0, i1 = piece
+    br = bset.branches[ib]
+    e = i1 if direction * (br.f[i1] - br.f[i0]) >= 0 else i0
+    for fo in br.folds:
+        if fo.kind == "f" and abs(fo.index - (e - 0.5 if e == i0 else e + 0.5)) < 1.0:
+            return {"f": fo.f, "h0": fo.h0, "alpha": fo.alpha, "kind": "fold", "index": fo.index}
+    if e in (0, br.u.size - 1):
+        reason = br.ends[0] if e == 0 else br.ends[1]
+        kind = "origin" if reason == "origin" else "branch_end:" + reason
+    else:
+        kind = "boundary"
+    return {"f": float(br.f[e]), "h0": float(br.h0[e]), "alpha": float(br.alpha[e]), "kind": kind, "index": e}
+
+
+def _landing(sigma, w, pore, bset, pieces, current, f, alpha, direction):
+    """The stable state at force f with the lowest Ẽ^F among those on the jump side (−1: smaller α)."""
+    best = None
+    for pc in pieces:
+        if pc == current:
+            continue
+        ib, i0, i1 = pc
+        br = bset.branches[ib]
+        fs = br.f[i0:i1 + 1]
+        for j in np.flatnonzero((fs[:-1] - f) * (fs[1:] - f) <= 0):
+            if fs[j] == fs[j + 1]:
+                continue
+            t = (f - fs[j]) / (fs[j + 1] - fs[j])
+            uj = br.u[i0 + j] + t * (br.u[i0 + j + 1] - br.u[i0 + j])
+            sol = solve_at_force(sigma, w, pore, f, [uj])[0]
+            if not sol.converged:
+                continue
+            if direction * (sol.alpha - alpha) <= 1e-9:
+                continue
+            if best is None or sol.energy_force < best[1].energy_force:
+                best = (pc, sol)
+    return best
+
+
+def detachment(sigma, w, pore, bset=None, max_jumps=20):
+    """f̃_det by the quasi-static protocol of an experiment in the force ensemble (see :class:`Detachment`).
+
+    Definition.  Approach: the tip touches at the origin and follows the origin branch while it is
+    force-stable, to increasing f̃; where its stable piece ends (a spinodal, or at once if the
+    origin branch starts as a maximum) it jumps, at that force, to the stable admissible solution
+    with a larger contact angle α (the side to which it slides) that has the lowest Ẽ^F (the jump
+    relaxes the energy; statics cannot say which minimum a jump reaches, the lowest one is the
+    convention), and so on up to the upper force limit of the traced domain (the pushed-in state).
+    Retraction: from there along the same stable piece to decreasing f̃; at the end of a piece the
+    tip jumps, by the same rule, to a stable solution with a smaller α at that force, if there is
+    one; where there is none the tip leaves the membrane: that force and indentation are f̃_det,
+    h̃0_det.  (The earlier rule "lowest f-fold bounding any stable piece" could pick a fold of a
+    branch the pulled tip never reaches.  The rule "nearest α" for the landing instead of "lowest
+    Ẽ^F" lands at σ̃ = 1, w̃ = 10 on the metastable overhang branch at f̃ = 0 (α = 1.143, an
+    overhang profile), whose fold at f̃ = −3.85, h̃0 = −1.17 is not the back-bend of the paper.)
+
+    At σ̃ = 1 the retraction ends at the back-bend fold of the pushed-in branch (w̃ > w̃_0) or, for
+    w̃ < w̃_0, jumps there (f̃ > 0) onto the origin branch and is released at f̃ = 0.  At σ̃ = 4 and
+    w̃ ≈ 5.3 the back-bend jump (f̃ ≈ −0.18) lands on a stable piece near the origin that ends at a
+    second fold (f̃ ≈ −0.29, h̃0 ≈ 0): the tip leaves there (tests/adhesion/test_detachment.py).
+    """
     if bset is None:
         bset = trace_branches(sigma, w, pore)
     if not all("stable_force" in b.labels for b in bset.branches):
         classify(bset)
-    best = None
-    for ib, br in enumerate(bset.branches):
-        st = br.labels["stable_force"] & br.labels["admissible"]
-        for fo in br.folds:
-            if fo.kind != "f":
-                continue
-            i = int(math.floor(fo.index))
-            near = st[max(0, i - 2):i + 4]
-            if near.any() and (best is None or fo.f < best[0]):
-                best = (fo.f, fo.h0, fo.alpha, "fold", ib)
-    if best is None:
-        return Detachment(sigma, w, pore, False, math.nan, math.nan, math.nan, "", -1, True,
-                          "no f-fold bounds a locally stable piece (no back-bend: w below threshold)")
-    return Detachment(sigma, w, pore, True, *best, True, "lowest f-fold bounding a force-stable piece")
+    nan = math.nan
+    pieces = _stable_pieces(bset)
+    ob = _origin_branch(bset)
+
+    def fail(msg, jumps=()):
+        return Detachment(sigma, w, pore, False, nan, nan, nan, "", -1, False, msg, jumps=list(jumps))
+
+    if ob is None:
+        return fail("no branch connected to the origin")
+    iob = bset.branches.index(ob)
+    io = 0 if ob.ends[0] == "origin" else ob.u.size - 1
+    cur = next((pc for pc in pieces if pc[0] == iob and pc[1] <= io <= pc[2]), None)
+    jumps = []
+    f_at, a_at = 0.0, 0.0  # the contact point: f = 0, alpha = 0
+    # approach
+    for _ in range(max_jumps):
+        if cur is not None:
+            end = _piece_end(bset, cur, +1)
+            if end["kind"] == "branch_end:f_max":
+                break
+            if end["kind"] == "origin":  # a stable piece leaving the origin to negative f: touch at f = 0
+                f_at, a_at = 0.0, 0.0
+            else:
+                f_at, a_at = end["f"], end["alpha"]
+        land = _landing(sigma, w, pore, bset, pieces, cur, f_at, a_at, +1)
+        if land is None:
+            return fail(f"approach: no stable contact state to land on at f={f_at:.6g}", jumps)
+        jumps.append({"direction": "snap_on", "f": float(f_at), "alpha_from": float(a_at),
+                      "alpha_to": float(land[1].alpha), "h0_to": float(land[1].h0)})
+        cur = land[0]
+    else:
+        return fail("approach: too many jumps", jumps)
+    # retraction
+    first = None
+    for _ in range(max_jumps):
+        end = _piece_end(bset, cur, -1)
+        if first is None:
+            first = end
+        if end["kind"] == "origin":
+            return Detachment(sigma, w, pore, False, 0.0, 0.0, 0.0, "origin", cur[0], True,
+                              "released at the origin (f = 0): no pull-off force; back-bend jump at "
+                              f"f={first['f']:.6g}" if first["kind"] != "origin" else
+                              "released at the origin (f = 0): no pull-off force, no back-bend",
+                              first["f"] if first["kind"] != "origin" else nan,
+                              first["h0"] if first["kind"] != "origin" else nan,
+                              first["alpha"] if first["kind"] != "origin" else nan, first["kind"], jumps)
+        if end["kind"].startswith("branch_end"):
+            return fail(f"retraction reached the end of a traced branch ({end['kind']}) at f={end['f']:.6g}: "
+                        "enlarge the domain", jumps)
+        land = _landing(sigma, w, pore, bset, pieces, cur, end["f"], end["alpha"], -1)
+        if land is None:
+            return Detachment(sigma, w, pore, True, end["f"], end["h0"], end["alpha"], end["kind"], cur[0], True,
+                              f"tip leaves at a {end['kind']} after {len(jumps)} jump(s) (push-and-pull protocol)",
+                              first["f"], first["h0"], first["alpha"], first["kind"], jumps)
+        jumps.append({"direction": "snap_off", "f": float(end["f"]), "alpha_from": float(end["alpha"]),
+                      "h0_from": float(end["h0"]), "alpha_to": float(land[1].alpha), "h0_to": float(land[1].h0)})
+        cur = land[0]
+    return fail("retraction: too many jumps", jumps)
 
 
-def _fold_newton(sigma, w, pore, u, f, tol=1e-10, maxit=12, d=1e-4):
+def _fold_newton(sigma, w, pore, u, f, tol=1e-10, maxit=20, d=1e-4):
     """Newton on (G, ∂_u G) = 0 in (u, f) with k = k*(u; w) (an f-fold of a regular branch)."""
     for it in range(maxit):
         U = np.array([u, u + d, u - d, u, u + d])
@@ -249,7 +388,10 @@ def _fold_newton(sigma, w, pore, u, f, tol=1e-10, maxit=12, d=1e-4):
             step = np.linalg.solve(J, -r)
         except np.linalg.LinAlgError:
             return u, f, False
-        step = np.clip(step, -0.2, 0.2 * max(1.0, abs(f)))
+        # per component: |du| <= 0.2, |df| <= 0.2 max(1, |f|) (one scalar clip had limited df to -0.2
+        # per iteration, so a first continuation step of -2.6 in f at sigma = 4 did not converge)
+        lim = np.array([0.2, 0.2 * max(1.0, abs(f))])
+        step = np.clip(step, -lim, lim)
         u, f = u + step[0], f + step[1]
         if abs(step[0]) < 1e-9 and abs(step[1]) < 1e-9 * max(1.0, abs(f)):
             return u, f, True
@@ -302,7 +444,13 @@ class DetachmentCurve:
 
 
 def detachment_curve(sigma, pore, w_start, w_max=400.0, n_up=50, n_down=40, bset=None):
-    """f̃_det(w̃) for one σ̃: the detachment fold of :func:`detachment` at ``w_start`` followed in w̃.
+    """f̃_det(w̃) for one σ̃: the back-bend fold of :func:`detachment` at ``w_start`` followed in w̃.
+
+    The back-bend fold (the first jump when the pushed-in tip is pulled back) is the paper's
+    f̃_det of Fig. 9; it is where the tip leaves the membrane except (i) below w̃_0, where the jump
+    lands on the origin branch and the tip is released at f̃ = 0, and (ii) at σ̃ = 4 just above the
+    threshold, where it lands on a stable piece near the origin that ends at a lower fold (see
+    :func:`detachment`).
 
     Up to ``w_max`` on a geometric grid and down towards the threshold on a uniform grid (the
     fold dies where it merges with the upper spinodal, the cusp at w̃_thr; the lowest w̃ reached
@@ -322,13 +470,13 @@ def detachment_curve(sigma, pore, w_start, w_max=400.0, n_up=50, n_down=40, bset
     d = detachment(sigma, w_start, pore, bset)
     lim = -math.sqrt(1.0 + pore * pore)
     nan = math.nan
-    if not d.found:
+    if d.kind_backbend != "fold":
         e = np.array([])
         return DetachmentCurve(sigma, pore, e, e, e, e, w_start, nan, nan, nan, lim, False,
-                               f"no detachment fold at w_start={w_start:g}: {d.message}")
-    u0 = math.log(math.tan(d.alpha_det))
-    up = fold_continuation(sigma, pore, np.geomspace(w_start, w_max, n_up), u0, d.f_det)
-    down = fold_continuation(sigma, pore, np.linspace(w_start, 0.0, n_down + 1)[:-1], u0, d.f_det)
+                               f"no back-bend fold at w_start={w_start:g}: {d.message}")
+    u0 = math.log(math.tan(d.alpha_backbend))
+    up = fold_continuation(sigma, pore, np.geomspace(w_start, w_max, n_up), u0, d.f_backbend)
+    down = fold_continuation(sigma, pore, np.linspace(w_start, 0.0, n_down + 1)[:-1], u0, d.f_backbend)
     pts = sorted({p["w"]: p for p in up + down}.values(), key=lambda p: p["w"])
     w = np.array([p["w"] for p in pts])
     fd = np.array([p["f"] for p in pts])

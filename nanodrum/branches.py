@@ -599,7 +599,12 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
             idx, kinds, signs = [], [], []
             for q, kind in ((df, "f"), (dh, "h0")):
                 s = np.sign(q)
+                # sign changes at the noise level of the points (|df|, |dh0| < 10 tol on both sides,
+                # e.g. f ~ 1e-16 near the origin at sigma = 4, w = 4) are not folds
+                noise = 10.0 * tol
                 for i in range(len(s) - 1):
+                    if max(abs(q[i]), abs(q[i + 1])) < noise:
+                        continue
                     if s[i] != 0 and s[i + 1] != 0 and s[i] != s[i + 1]:
                         # extremum between points i and i+2: refine around segment (i, i+1)
                         idx.append(i)

@@ -239,23 +239,29 @@ def test_detachment_fold_followed_in_w_matches_trace(w20):
 
 @pytest.mark.slow
 def test_detachment_curves_four_sigma():
-    """f_det(w) for sigma in {1/16, 1/4, 1, 4} (R_pore = 3), fold followed up to w = 400.
+    """f_det(w) for sigma in {1/16, 1/4, 1, 4} (R_pore = 3): the back-bend fold followed up to w = 400.
 
-    Decreasing beyond the threshold; f_det/w at w = 400 is -3.04 and a fit L + a w^-1/2 + b/w over
-    w > 50 gives L = -3.1616 (sigma = 1/16) and -3.1632 (sigma = 1), i.e. the geometric limit
-    -sqrt(1 + R_pore^2) = -3.1623 independent of sigma.  w_0 (f_det = 0): see the asserted values.
+    Decreasing beyond the threshold; f_det/w at w = 400 is -3.04 (sigma <= 1) and -3.005 (sigma = 4); a fit
+    L + a w^-1/2 + b/w over w > 50 gives L = -3.1616 (sigma = 1/16) and -3.1632 (sigma = 1), i.e. the
+    geometric limit -sqrt(1 + R_pore^2) = -3.1623 independent of sigma; the approach is slower at larger
+    sigma.  w_0 (f_det = 0) grows with sigma.  sigma = 4: the back-bend fold is born (w ~ 5.3) already
+    at f < 0, so it never crosses f = 0 (w_0 of the back-bend does not exist there; below ~5.4 the tip
+    leaves at a second fold near the origin instead, see tests/adhesion/test_detachment.py).
     """
-    # sigma = 4 is not included: there detachment() picks a low-h0 fold (w = 25: f = -20.1 at h0 = 0.20)
-    # that cannot be continued in w (the paper's "additional instabilities" at higher sigma) - open
-    starts = {1 / 16: 0.6, 0.25: 1.2, 1.0: 3.0}
-    w0s = {}
+    starts = {1 / 16: 0.6, 0.25: 1.2, 1.0: 3.0, 4.0: 10.0}
+    w0s, ratios, dcs = {}, {}, {}
     for s, ws in starts.items():
-        dc = A.detachment_curve(s, 3.0, ws, w_max=400.0, n_up=40, n_down=30)
+        dcs[s] = dc = A.detachment_curve(s, 3.0, ws, w_max=400.0, n_up=40, n_down=30)
         assert dc.success, dc.message
         assert np.all(np.diff(dc.f_det) < 0)
-        assert -3.06 < dc.large_w_ratio < -3.0
+        assert -3.06 < dc.large_w_ratio < -2.99
         w0s[s] = dc.w_zero
+        ratios[s] = dc.large_w_ratio
     assert w0s[1 / 16] < w0s[0.25] < w0s[1.0]
+    assert math.isnan(w0s[4.0])
+    assert ratios[1 / 16] < ratios[1.0] < ratios[4.0]  # slower approach to the limit at larger sigma
+    dc4 = dcs[4.0]
+    assert dc4.f_det[0] < 0 and 5.2 < dc4.w_low_end < 5.5
 
 
 # ----------------------------------------------------------------------------- labels with known answers

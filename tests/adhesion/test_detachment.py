@@ -1,0 +1,95 @@
+"""Detachment by the push-and-pull protocol (nanodrum.adhesion.detachment), sigma = 4 and sigma = 1."""
+import math
+
+import numpy as np
+import pytest
+
+from nanodrum import adhesion as A
+from nanodrum.branches import trace_branches
+from nanodrum.stability import classify, stability_indices
+
+
+def _stable_points(bs):
+    f, h = [], []
+    for b in bs.branches:
+        st = b.labels["stable_force"] & b.labels["admissible"]
+        f.append(b.f[st])
+        h.append(b.h0[st])
+    return np.concatenate(f), np.concatenate(h)
+
+
+def _is_fold(sigma, w, alpha, f):
+    """Newton on (psi_rim, d psi_rim/du) = 0 from the reported point returns the same point."""
+    u0 = math.log(math.tan(alpha))
+    u, ff, ok = A._fold_newton(sigma, w, 3.0, u0, f)
+    return ok and abs(ff - f) < 1e-7 and abs(u - u0) < 1e-4
+
+
+@pytest.fixture(scope="module")
+def s4w53():
+    return classify(trace_branches(4.0, 5.3, 3.0))
+
+
+def test_sigma4_w53_tip_leaves_at_second_fold_near_origin(s4w53):
+    """sigma = 4, w = 5.3: the pushed-in state's back-bend fold (f = -0.1804, h0 = 0.721) is not where the
+    tip leaves: at that force a stable state with smaller contact angle exists (a piece near the origin),
+    the tip lands there and leaves at that piece's fold, f = -0.2866, h0 = 0.0036."""
+    d = A.detachment(4.0, 5.3, 3.0, s4w53)
+    assert d.success and d.found and d.kind == "fold"
+    assert d.f_det == pytest.approx(-0.28665, abs=2e-4) and d.h0_det == pytest.approx(0.00359, abs=2e-4)
+    assert d.kind_backbend == "fold"
+    assert d.f_backbend == pytest.approx(-0.18036, abs=2e-4) and d.h0_backbend == pytest.approx(0.7208, abs=1e-3)
+    assert d.f_det < d.f_backbend
+    # both are f-folds of the regular solution set (psi_rim = d_u psi_rim = 0)
+    assert _is_fold(4.0, 5.3, d.alpha_det, d.f_det)
+    assert _is_fold(4.0, 5.3, d.alpha_backbend, d.f_backbend)
+    # the landing after the back-bend jump is a regular, force-stable solution with smaller alpha
+    off = [j for j in d.jumps if j["direction"] == "snap_off"]
+    assert len(off) == 1
+    sol = A.solve_at_force(4.0, 5.3, 3.0, off[0]["f"], [math.log(math.tan(off[0]["alpha_to"]))])[0]
+    assert sol.converged and sol.alpha < d.alpha_backbend
+    SF, Sh, K, p = stability_indices(4.0, 5.3, 3.0, [sol.u], [sol.f])
+    assert SF[0] > 0
+    # and f_det is the lowest force of any stable admissible state: nothing is left below it
+    fs, hs = _stable_points(s4w53)
+    assert fs.min() >= d.f_det - 1e-9
+
+
+@pytest.fixture(scope="module")
+def s4w10():
+    return classify(trace_branches(4.0, 10.0, 3.0))
+
+
+def test_sigma4_w10_backbend_is_detachment_and_continues_in_w(s4w10):
+    """sigma = 4, w = 10: the tip leaves at the back-bend fold (f = -10.2150, h0 = 2.9883); that fold is the
+    one followed in w from w = 6 (back-bend f = -1.12469 at alpha = 0.96813), and it keeps going up in w
+    (the fold-Newton step limit no longer stops it: before, df was clipped to -0.2 per iteration)."""
+    d = A.detachment(4.0, 10.0, 3.0, s4w10)
+    assert d.found and d.kind == "fold" and d.f_det == d.f_backbend
+    assert d.f_det == pytest.approx(-10.21496, abs=1e-4) and d.h0_det == pytest.approx(2.98831, abs=1e-3)
+    ws = np.linspace(6.0, 10.0, 9)
+    c = A.fold_continuation(4.0, 3.0, ws, math.log(math.tan(0.968134)), -1.124688)
+    assert len(c) == ws.size
+    assert c[-1]["f"] == pytest.approx(d.f_det, abs=1e-6) and c[-1]["h0"] == pytest.approx(d.h0_det, abs=1e-5)
+    assert np.all(np.diff([p["f"] for p in c]) < 0)
+    up = A.fold_continuation(4.0, 3.0, [10.0, 11.0, 12.5], math.log(math.tan(d.alpha_det)), d.f_det)
+    assert len(up) == 3 and up[-1]["f"] < up[0]["f"]
+    # the deepest stable states are at h0 > 0 (detachment below the pore rim level, as in the paper)
+    assert d.h0_det > 0
+
+
+def test_sigma1_below_w0_released_at_origin(w2_set):
+    """sigma = 1, w = 2 < w_0 = 2.057: the back-bend jump at f = 0.1162 lands on the origin branch and the tip
+    is released at f = 0 (no pull-off force)."""
+    d = A.detachment(1.0, 2.0, 3.0, w2_set)
+    assert d.success and not d.found and d.kind == "origin" and d.f_det == 0.0
+    assert d.kind_backbend == "fold" and d.f_backbend == pytest.approx(0.11624, abs=1e-4)
+    assert [j["direction"] for j in d.jumps] == ["snap_on", "snap_off"]
+    h = A.hysteresis(1.0, 2.0, 3.0, w2_set)
+    assert d.f_backbend == pytest.approx(h.f_spinodal_low, abs=1e-9)  # the lower spinodal
+    assert d.jumps[0]["f"] == pytest.approx(h.f_spinodal_high, abs=1e-9)  # snap-on at the upper one
+
+
+@pytest.fixture(scope="module")
+def w2_set():
+    return classify(trace_branches(1.0, 2.0, 3.0))
