@@ -42,7 +42,7 @@ from .data import fit_data_from_processed
 from .strategies import fit_multi_pore, fit_tension
 
 __all__ = ["fit_benchmark", "fit_speed_error", "profile_fit", "cost_vs_pore_over_lambda", "noisy_variant",
-           "write_curve_csv", "synthetic_force_map", "batch_throughput", "memory_vs_n", "load_info"]
+           "write_curve_csv", "synthetic_force_map", "batch_throughput", "profile_batch", "memory_vs_n", "load_info"]
 
 KAPPA = 1e-19
 SIGMA = 1.1e-3
@@ -157,21 +157,30 @@ def profile_fit(theory: str = "collocation", seed: int = 0, top: int = 15) -> di
         fit_tension(d, KAPPA, theory)
         pr.disable()
         dt = time.perf_counter() - t
+    return {"theory": theory, "seconds_profiled": dt, **_profile_tops(pr, top)}
+
+
+def _short_name(fn: str) -> str:
+    short = fn.replace(str(Path(sys.prefix)), "<py>")
+    for marker in ("site-packages/", "/work/main/"):
+        if marker in short:
+            short = short.split(marker, 1)[1]
+    return short
+
+
+def _profile_tops(pr: cProfile.Profile, top: int) -> dict:
+    """The ``top`` entries of a profile by cumulative and by own time (fraction of the root's time)."""
     st = pstats.Stats(pr)
     total = max([st.total_tt] + [v[3] for v in st.stats.values()] + [1e-12])  # the root's cumulative time
 
     def entries(key):
         out = []
         for (fn, line, name), (cc, nc, tt, ct, _) in sorted(st.stats.items(), key=lambda kv: -kv[1][key])[:top]:
-            short = fn.replace(str(Path(sys.prefix)), "<py>")
-            for marker in ("site-packages/", "/work/main/"):
-                if marker in short:
-                    short = short.split(marker, 1)[1]
-            out.append({"function": f"{short}:{line}({name})", "calls": nc, "own_s": tt, "cumulative_s": ct,
-                        "cumulative_fraction": ct / total})
+            out.append({"function": f"{_short_name(fn)}:{line}({name})", "calls": nc, "own_s": tt,
+                        "cumulative_s": ct, "cumulative_fraction": ct / total})
         return out
 
-    return {"theory": theory, "seconds_profiled": dt, "by_cumulative": entries(3), "by_own_time": entries(2)}
+    return {"by_cumulative": entries(3), "by_own_time": entries(2)}
 
 
 # ------------------------------------------------------------------ solver cost against R_pore / λ
@@ -321,36 +330,91 @@ def load_info() -> dict:
     return {"loadavg_1_5_15": list(la), "cpus": os.cpu_count()}
 
 
+def _batch_files(folder: Path, n: int, tensions, seed: int):
+    """``n`` simulated curve files (one curve each, 2000 points; tensions cycled, noise seed ``seed + i``):
+    (folder, {path: true σ}, reader configuration, points per curve)."""
+    params = _param_sets(tensions)
+    sims = [simulate_curve(p) for p in params]
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    truth = {}
+    for i in range(n):
+        k = i % len(params)
+        path = write_curve_csv(folder / f"c{i:05d}.csv", noisy_variant(sims[k], params[k], seed + i))
+        truth[str(path)] = params[k].tension_N_per_m
+    return folder, truth, _reader_config(params[0]), int(sims[0]["height_m"].size)
+
+
+#: stages of one curve in the batch: (label, file suffix, function) -- cumulative times from the profile
+BATCH_STAGES = (
+    ("read the file", "pipeline/batch.py", "iter_file_curves"),
+    ("process the curve", "pipeline/process.py", "process_curve"),
+    ("  baseline", "pipeline/baseline.py", "correct_baseline"),
+    ("  contact point", "pipeline/contact.py", "find_contact"),
+    ("  adhesion events", "pipeline/events.py", "find_events"),
+    ("fit σ", "pipeline/fitting/strategies.py", "fit_processed"),
+    ("  theory built for a new σ (ScaledTheory)", "pipeline/fitting/models.py", "__init__"),
+    ("    linear theory nodes (h0, f of ln c)", "nanodrum/linear.py", "h0_f_of_logc"),
+    ("write the report line", "pipeline/batch.py", "__call__"),
+)
+
+
+def profile_batch(n: int = 50, tensions=(0.5e-3, 1.1e-3, 2e-3, 4e-3), seed: int = 0, folder=None,
+                  top: int = 20) -> dict:
+    """cProfile of one batch of ``n`` curve files through :func:`pipeline.batch.stream_batch` in this
+    process (the curves and the per-curve fit of :func:`batch_throughput`; empty theory cache): the
+    cumulative time of each stage of :data:`BATCH_STAGES` and the top entries by cumulative and own time."""
+    from ..batch import FitSpec, stream_batch
+
+    tmp = tempfile.TemporaryDirectory() if folder is None else None
+    root = Path(tmp.name if tmp else folder)
+    try:
+        files, _, cfg, points = _batch_files(root / "curves", n, tensions, seed)
+        models._CACHE.clear()
+        pr = cProfile.Profile()
+        t = time.perf_counter()
+        pr.enable()
+        s = stream_batch(files, root / "reports.jsonl", text_config=cfg, fit=FitSpec("tension", "linear", KAPPA))
+        pr.disable()
+        dt = time.perf_counter() - t
+    finally:
+        if tmp:
+            tmp.cleanup()
+    st = pstats.Stats(pr)
+    stages = []
+    for label, suffix, name in BATCH_STAGES:
+        hits = [(nc, ct) for (fn, _, fname), (_, nc, _, ct, _) in st.stats.items()
+                if fname == name and fn.endswith(suffix)]
+        cum = sum(ct for _, ct in hits)
+        stages.append({"stage": label, "function": f"{suffix}:{name}", "calls": sum(nc for nc, _ in hits),
+                       "cumulative_s": cum, "per_curve_s": cum / max(n, 1), "fraction": cum / dt if dt > 0 else None})
+    return {"n": n, "points_per_curve": points, "seconds_profiled": dt, "by_status": s.by_status,
+            "stages": stages, **_profile_tops(pr, top)}
+
+
 def batch_throughput(n: int = 1000, workers=(1, 2), tensions=(0.5e-3, 1.1e-3, 2e-3, 4e-3), seed: int = 0,
-                     folder=None) -> dict:
+                     folder=None, profile_n: int | None = 50) -> dict:
     """Curves per second of a batch of ``n`` simulated curve files (one curve each, 2000 points):
     read + process + a linear-theory σ fit (κ = 1e-19 J fixed) per curve, streamed to a JSON Lines file.
 
     ``workers``: 1 runs in this process; k > 1 uses a ``ProcessPoolExecutor(k)``
     (pool start-up included in the time).  The theory cache is cleared before
     each run.  Checks: the reports of all runs are identical (timings removed),
-    and the fitted σ against the truth.
+    and the fitted σ against the truth.  ``profile_n``: after the timed runs, an
+    untimed :func:`profile_batch` of that many curves (at most ``n``; None: none)
+    says where the time goes.
     """
     import concurrent.futures as cf
 
     from ..batch import FitSpec, stream_batch
 
-    params = _param_sets(tensions)
-    sims = [simulate_curve(p) for p in params]
     own = folder is None
     tmp = tempfile.TemporaryDirectory() if own else None
     root = Path(tmp.name if own else folder)
     try:
-        files = root / "curves"
-        files.mkdir(parents=True, exist_ok=True)
-        truth = {}
         t = time.perf_counter()
-        for i in range(n):
-            k = i % len(params)
-            path = write_curve_csv(files / f"c{i:05d}.csv", noisy_variant(sims[k], params[k], seed + i))
-            truth[str(path)] = params[k].tension_N_per_m
+        files, truth, cfg, points = _batch_files(root / "curves", n, tensions, seed)
         t_write = time.perf_counter() - t
-        cfg = _reader_config(params[0])
         fit = FitSpec("tension", "linear", KAPPA)
         runs, reports = [], {}
         for w in workers:
@@ -380,11 +444,14 @@ def batch_throughput(n: int = 1000, workers=(1, 2), tensions=(0.5e-3, 1.1e-3, 2e
         base = runs[0]["seconds"]
         for r in runs:
             r["speedup_vs_1"] = base / r["seconds"]
-        return {"n": n, "points_per_curve": int(sims[0]["height_m"].size), "tensions_N_per_m": list(tensions),
+        out = {"n": n, "points_per_curve": points, "tensions_N_per_m": list(tensions),
                 "fit": dataclasses.asdict(fit), "write_seconds_untimed": t_write, "runs": runs,
                 "reports_identical_across_workers": identical,
                 "sigma_rel_error_vs_truth": {"n": len(rel), "median": float(np.median(rel)) if rel else None,
                                              "p90_abs": float(np.percentile(np.abs(rel), 90)) if rel else None}}
+        if profile_n:
+            out["profile"] = profile_batch(min(int(profile_n), n), tensions, seed, folder=root / "profiled")
+        return out
     finally:
         if own:
             tmp.cleanup()

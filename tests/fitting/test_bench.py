@@ -61,7 +61,8 @@ def test_cost_rows_carry_the_accuracy_at_each_ratio():
 
 
 def test_batch_throughput_same_reports_on_one_and_two_workers():
-    b = bench.batch_throughput(n=6, workers=(1, 2))
+    b = bench.batch_throughput(n=6, workers=(1, 2), profile_n=None)
+    assert "profile" not in b
     assert b["reports_identical_across_workers"]
     for r in b["runs"]:
         assert r["curves"] == 6 and r["by_status"] == {"ok": 6}
@@ -94,3 +95,18 @@ def test_bench_cli_writes_the_report(tmp_path):
     assert data["memory"]["rows"][0]["n"] == 3 and data["batch"]["n"] == 2
     assert "Batch throughput" in (tmp_path / "speed_vs_error.md").read_text()
     assert main(["bench", "--batch-n", "0", "--out", str(tmp_path)]) == 2
+
+
+def test_batch_profile_names_the_stages_of_a_curve():
+    pr = bench.profile_batch(n=3)
+    assert pr["n"] == 3 and pr["by_status"] == {"ok": 3}
+    stages = {r["stage"].strip(): r for r in pr["stages"]}
+    assert [r["stage"] for r in pr["stages"]] == [s for s, _, _ in bench.BATCH_STAGES]
+    for name in ("process the curve", "contact point", "fit σ", "read the file", "write the report line"):
+        assert stages[name]["calls"] >= 3 and stages[name]["cumulative_s"] > 0, name
+    assert stages["contact point"]["cumulative_s"] <= stages["process the curve"]["cumulative_s"]
+    top = (stages["read the file"]["cumulative_s"] + stages["process the curve"]["cumulative_s"]
+           + stages["fit σ"]["cumulative_s"])
+    assert top <= 1.05 * pr["seconds_profiled"]
+    assert any("stream_batch" in e["function"] for e in pr["by_cumulative"])
+    json.dumps(pr)  # plain data
