@@ -79,7 +79,9 @@ class OriginBranch:
     u_lin: np.ndarray = field(default_factory=lambda: np.empty(0))  # linear theory below u_min (c → 0)
     h0_lin: np.ndarray = field(default_factory=lambda: np.empty(0))
     f_lin: np.ndarray = field(default_factory=lambda: np.empty(0))
+    dt: float = DEFAULT_DT  # integration step of every solve of this branch (nanodrum.batchshoot)
     _splines: tuple = field(default=None, repr=False)
+    _lin_pred: tuple = field(default=None, repr=False)  # (u, linear-theory f̃ on u) for warm starts
 
     @property
     def max_residual(self) -> float:
@@ -117,7 +119,7 @@ class OriginBranch:
                 u_star = float(r)
                 if refine:
                     uu = u_star + np.linspace(-2e-3, 2e-3, 5)
-                    f, b, conv, n = _newton_f(self.sigma, self.w, self.pore, uu, sf(uu), 1e-11)
+                    f, b, conv, n = _newton_f(self.sigma, self.w, self.pore, uu, sf(uu), 1e-11, dt=self.dt)
                     self.nfev += n
                     if conv.all():
                         q = b.h0 if kind == "h0" else f
@@ -145,30 +147,46 @@ class OriginBranch:
 
 
 def _newton_f(sigma, w, pore, u, f, tol, maxit=12, dt=DEFAULT_DT):
-    """Newton in f̃ at fixed u for every lane at once; returns (f, shot, converged, lanes integrated)."""
+    """Newton in f̃ at fixed u for every lane at once; returns (f, shot, converged, lanes integrated).
+
+    The derivative dψ_rim/df̃ (a forward difference, one extra lane per lane) is recomputed only where
+    the residual fell by less than a factor 4 in the last step (chord steps otherwise: one lane per
+    lane).  The returned shot is the one at the returned f̃."""
     f = np.asarray(f, float).copy()
+    n = u.size
     k = contact_curvature(u, w)
     d = 1e-7 * (1.0 + np.abs(f))
-    conv = np.zeros(u.size, bool)
     nfev = 0
-    g0 = np.full(u.size, np.nan)
+    der = np.full(n, np.nan)
+    g_prev = np.full(n, np.inf)
+    b0, stale = None, True
     for _ in range(maxit):
-        b = shoot_batch(np.concatenate([u, u]), np.concatenate([k, k]), np.concatenate([f, f + d]), sigma, pore,
-                        dt=dt)
-        nfev += 2 * u.size
-        g0, g1 = b.psi_rim[:u.size], b.psi_rim[u.size:]
-        conv = np.abs(g0) < tol
-        if conv.all():
+        need = ~np.isfinite(der)
+        if need.any():
+            j = np.flatnonzero(need)
+            b = shoot_batch(np.concatenate([u, u[j]]), np.concatenate([k, k[j]]), np.concatenate([f, f[j] + d[j]]),
+                            sigma, pore, dt=dt)
+            nfev += n + j.size
+            g0 = b.psi_rim[:n]
+            der[j] = (b.psi_rim[n:] - g0[j]) / d[j]
+        else:
+            b = shoot_batch(u, k, f, sigma, pore, dt=dt)
+            nfev += n
+            g0 = b.psi_rim
+        b0, stale = b, False
+        if np.all(np.abs(g0) < tol):
             break
-        der = (g1 - g0) / d
-        ok = np.isfinite(g0) & np.isfinite(der) & (der != 0)
-        if not ok.all():
+        if not np.all(np.isfinite(g0) & np.isfinite(der) & (der != 0)):
             break
-        step = -g0 / der
-        f = f + np.clip(step, -0.25 * (1.0 + np.abs(f)), 0.25 * (1.0 + np.abs(f)))
-    b = shoot_batch(u, k, f, sigma, pore, dt=dt)
-    nfev += u.size
-    return f, b, np.abs(b.psi_rim) < tol, nfev
+        f = f + np.clip(-g0 / der, -0.25 * (1.0 + np.abs(f)), 0.25 * (1.0 + np.abs(f)))
+        stale = True
+        # lanes whose residual fell by less than a factor 4 get a fresh derivative at the next iterate
+        der = np.where(np.abs(g0) > 0.25 * g_prev, np.nan, der)
+        g_prev = np.abs(g0)
+    if stale:  # the last update moved f̃ after the last shot: one shot at the returned f̃
+        b0 = shoot_batch(u, k, f, sigma, pore, dt=dt)
+        nfev += n
+    return f, _take(b0, n), np.abs(b0.psi_rim[:n]) < tol, nfev
 
 
 def _result(sigma, w, pore, u, f, b, status, start, t0, nfev, extra=""):
@@ -219,7 +237,7 @@ def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True):
     u_top = math.log(pore) - 1e-4
     lin = LinearProblem(sigma, w, pore)
     _, f_lin = lin.h0_f_of_logc(np.array([u_min]))
-    f_seed, b, conv, nfev = _newton_f(sigma, w, pore, np.array([u_min]), np.asarray(f_lin, float), tol)
+    f_seed, b, conv, nfev = _newton_f(sigma, w, pore, np.array([u_min]), np.asarray(f_lin, float), tol, dt=dt)
     if not conv[0]:
         ratio = pore * math.sqrt(sigma)
         if ratio > 8.0:
@@ -236,7 +254,7 @@ def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True):
         return _result(sigma, w, pore, u, f, None, 4, "cold", t0, nfev, f"continuation ended: {reason} at "
                        f"u = {u[-1]:.4f}, f = {f[-1]:.4f}")
     # a final solve of every point
-    f, b, conv, n2 = _newton_f(sigma, w, pore, u, f, tol)
+    f, b, conv, n2 = _newton_f(sigma, w, pore, u, f, tol, dt=dt)
     nfev += n2
     status = 0 if conv.all() else 1
     res = _result(sigma, w, pore, u, f, b, status, "cold", t0, nfev)
@@ -244,7 +262,7 @@ def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True):
     # ~ 1/16 of the measured one: cubic splines, halved spacing)
     um = 0.5 * (u[1:] + u[:-1])
     sh, sf = res.splines()
-    fm, bm, cm, n3 = _newton_f(sigma, w, pore, um, sf(um), tol)
+    fm, bm, cm, n3 = _newton_f(sigma, w, pore, um, sf(um), tol, dt=dt)
     res.nfev += n3
     if not cm.all():
         res.interpolation_error = math.nan
@@ -269,13 +287,21 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
     u = guess.u
     nfev = 0
 
-    def lin_f(s_, w_):
-        return np.asarray(LinearProblem(s_, w_, pore).h0_f_of_logc(u)[1], float)
+    # linear theory on every 4th grid point (and the ends), interpolated in u: only a predictor
+    nodes = np.unique(np.concatenate([np.arange(0, u.size, 4), [u.size - 1]]))
 
+    def lin_f(s_, w_):
+        fl = np.asarray(LinearProblem(s_, w_, pore).h0_f_of_logc(u[nodes])[1], float)
+        ok = np.isfinite(fl)
+        if ok.sum() < 2:
+            return np.full(u.size, np.nan)
+        return np.interp(u, u[nodes][ok], fl[ok])
+
+    cached = getattr(guess, "_lin_pred", None)
+    fl_guess = cached[1] if cached is not None and np.array_equal(cached[0], u) else lin_f(guess.sigma, guess.w)
     for n_steps in (1, 4, 16):
         f_cur, ok = guess.f.copy(), True
-        s_prev, w_prev = guess.sigma, guess.w
-        fl_prev = lin_f(s_prev, w_prev)
+        fl_prev = fl_guess
         for j in range(1, n_steps + 1):
             t = j / n_steps
             s_j, w_j = guess.sigma + t * (sigma - guess.sigma), guess.w + t * (w - guess.w)
@@ -285,7 +311,7 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
             dlin = fl_j - fl_prev
             pred = f_cur + np.where(np.isfinite(dlin), dlin, 0.0)
             fl_prev = fl_j
-            f_new, b, conv, n = _newton_f(s_j, w_j, pore, u, pred, tol)
+            f_new, b, conv, n = _newton_f(s_j, w_j, pore, u, pred, tol, dt=dt)
             nfev += n
             above = np.flatnonzero(np.isfinite(f_new) & (f_new >= f_max))
             lim = int(above[0]) + 1 if above.size else u.size
@@ -304,6 +330,8 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
         res = _result(sigma, w, pore, u[:m].copy(), f_cur[:m], _take(b, m), 0, "warm", t0, nfev,
                       f"warm start, {n_steps} homotopy step(s)")
         res.interpolation_error = guess.interpolation_error
+        if m == u.size:  # the next warm start from this branch reuses its predictor values
+            res._lin_pred = (u, fl_prev)
         return res
     return None
 
@@ -328,7 +356,9 @@ def origin_branch(sigma: float, w: float, pore: float, f_max: float, u_min: floa
 
     ``refine``: on a cold start, add the mid-points (where the spline error was measured) to the grid —
     four times the accuracy for twice the points (and twice the cost of later warm starts)."""
-    return _with_linear_piece(_origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine))
+    res = _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine)
+    res.dt = float(dt)
+    return _with_linear_piece(res)
 
 
 def _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine=True):
@@ -417,25 +447,18 @@ def instrument_path(branch: OriginBranch, k_c: float, Z_approach, Z_retract=None
     # retraction: last index s <= jt with Z(s) <= Z, i.e. a running minimum from jt backwards
     back = Zb[:jt + 1][::-1]
     runmin = np.minimum.accumulate(back)  # non-increasing
-    hr = np.empty_like(Zr)
-    fr = np.empty_like(Zr)
-    cr = np.zeros(Zr.size, bool)
-    for i, Zq in enumerate(Zr):
-        # first position (from the top, going back) where back <= Zq
-        m = int(np.searchsorted(-runmin, -Zq, side="left"))
-        if m >= back.size:  # nothing left: detached
-            hr[i], fr[i] = Zq, 0.0
-            continue
-        if m == 0:
-            hr[i], fr[i] = hh[jt], ff[jt]
-            cr[i] = True
-            continue
-        j1 = jt - m  # branch index with Z <= Zq; j1 + 1 has Z > Zq
-        z0, z1 = Zb[j1], Zb[j1 + 1]
-        s = (Zq - z0) / (z1 - z0) if z1 != z0 else 0.0
-        hr[i] = hh[j1] + s * (hh[j1 + 1] - hh[j1])
-        fr[i] = ff[j1] + s * (ff[j1 + 1] - ff[j1])
-        cr[i] = j1 > 0 or Zq >= 0
+    # first position (from the top, going back) where back <= Zq: m = 0 holds at the top, m = back.size
+    # means nothing is left (detached, free cantilever at Zq)
+    m = np.searchsorted(-runmin, -Zr, side="left")
+    free_ = m >= back.size
+    top_ = m == 0
+    j1 = np.clip(jt - m, 0, max(jt - 1, 0))  # branch index with Z <= Zq; j1 + 1 has Z > Zq
+    z0, z1 = Zb[j1], Zb[np.minimum(j1 + 1, Zb.size - 1)]
+    s_ = np.where(z1 != z0, (Zr - z0) / np.where(z1 != z0, z1 - z0, 1.0), 0.0)
+    j2 = np.minimum(j1 + 1, Zb.size - 1)
+    hr = np.where(free_, Zr, np.where(top_, hh[jt], hh[j1] + s_ * (hh[j2] - hh[j1])))
+    fr = np.where(free_, 0.0, np.where(top_, ff[jt], ff[j1] + s_ * (ff[j2] - ff[j1])))
+    cr = ~free_ & (top_ | (j1 > 0) | (Zr >= 0))
     scale = 1e-9 * (1.0 + float(np.max(np.abs(hh))) + float(np.max(np.abs(ff))))
     real = lambda js: [j for j in js if abs(j[3] - j[1]) + abs(j[4] - j[2]) > scale]  # drop round-off "jumps"
     snap_on = real(_jumps(Zb, hh, ff, run, forward=True, upto=jt))
@@ -443,42 +466,33 @@ def instrument_path(branch: OriginBranch, k_c: float, Z_approach, Z_retract=None
     return InstrumentPath(k_c, Za, ha, fa, ca, Zr, hr, fr, cr, snap_on, snap_off, covered, float(run[-1]))
 
 
+def _gaps(rec):
+    """(i, j) for every run of False in ``rec`` preceded by a True at i; j is the next True (or
+    rec.size when the run reaches the end)."""
+    r = np.concatenate([np.asarray(rec, bool), [True]])
+    starts = np.flatnonzero(r[:-1] & ~r[1:])  # last record before a gap
+    ends = np.flatnonzero(~r[:-1] & r[1:]) + 1  # next record after a gap (rec.size: none)
+    return list(zip(starts.tolist(), ends[np.searchsorted(ends, starts, side="right")].tolist()))
+
+
 def _jumps(Zb, hh, ff, run, forward, upto=None):
-    """Jumps along the path: forward at new maxima of Z (approach), backward at new minima (retraction)."""
+    """Jumps along the path: forward at new maxima of Z (approach), backward at new minima (retraction).
+    A jump joins the last record point before a gap of non-records to the first record after it; going
+    back with no record left, the tip detaches to the free state at that Z."""
     out = []
     if forward:
         n = (upto if upto is not None else Zb.size - 1) + 1
-        # a jump where the running maximum is flat over an interval: from the last record to the next
-        rec = Zb[:n] >= run[:n] - 0.0
-        i = 0
-        while i < n - 1:
-            if rec[i] and not rec[i + 1]:
-                j = i + 1
-                while j < n and not rec[j]:
-                    j += 1
-                if j < n:
-                    out.append((float(Zb[i]), float(hh[i]), float(ff[i]), float(hh[j]), float(ff[j])))
-                i = j
-            else:
-                i += 1
+        for i, j in _gaps(Zb[:n] >= run[:n]):
+            if j < n:
+                out.append((float(Zb[i]), float(hh[i]), float(ff[i]), float(hh[j]), float(ff[j])))
         return out
     back = Zb[::-1]
-    runmin = np.minimum.accumulate(back)
-    rec = back <= runmin
     n = back.size
-    i = 0
-    while i < n - 1:
-        if rec[i] and not rec[i + 1]:
-            j = i + 1
-            while j < n and not rec[j]:
-                j += 1
-            a = n - 1 - i
-            if j < n:
-                b = n - 1 - j
-                out.append((float(Zb[a]), float(hh[a]), float(ff[a]), float(hh[b]), float(ff[b])))
-            else:  # no branch point left below: detaches to the free state at this Z
-                out.append((float(Zb[a]), float(hh[a]), float(ff[a]), float(Zb[a]), 0.0))
-            i = j
+    for i, j in _gaps(back <= np.minimum.accumulate(back)):
+        a = n - 1 - i
+        if j < n:
+            b = n - 1 - j
+            out.append((float(Zb[a]), float(hh[a]), float(ff[a]), float(hh[b]), float(ff[b])))
         else:
-            i += 1
+            out.append((float(Zb[a]), float(hh[a]), float(ff[a]), float(Zb[a]), 0.0))
     return out

@@ -57,6 +57,11 @@ __all__ = ["AdhesiveData", "adhesive_data_from_processed", "AdhesiveModel", "Bra
            "fit_adhesive", "PullOffResult", "adhesion_from_pull_off", "UNITS"]
 
 MAX_FIT_PORE_OVER_LAMBDA = 8.0  # single shooting keeps its digits below this (nanodrum.origin)
+# RK4 step of the fit's branches (nanodrum.batchshoot; error ∝ dt⁴): 0.2 puts the path force within
+# 3e-5 noise (σ̃ 1, w̃ 3.4) to 7e-4 noise (σ̃ 0.24, w̃ 7.8) of dt = 0.05 at 2–3× less cost; every fit
+# measures its own error against REFERENCE_DT at the result (record settings "solver")
+FIT_DT = 0.2
+REFERENCE_DT = 0.05
 UNITS = {"tension": 1e-3, "kappa": 1e-21, "adhesion": 1e-3, "contact": 1e-9}  # mN/m, zJ, mJ/m², nm
 _SI = {"tension": "tension_N_per_m", "kappa": "bending_rigidity_J", "adhesion": "adhesion_J_per_m2"}
 
@@ -171,8 +176,9 @@ def path_force_N(height_approach_m, height_retract_m, branch, contact_height_m, 
 class AdhesiveModel:
     """Branch cache + evaluation of the path forces for one curve's geometry."""
 
-    def __init__(self, data: AdhesiveData):
+    def __init__(self, data: AdhesiveData, dt: float | None = None):
         self.data = data
+        self.dt = FIT_DT if dt is None else float(dt)
         self.guess = None
         self.n_branches = 0
         self.n_cold = 0
@@ -187,7 +193,7 @@ class AdhesiveModel:
         f_need = max(float(np.max(d.force_approach_N)) / sc.force_unit_N, 0.0)
         f_max = 1.3 * f_need + 0.1 * kc * depth_m / d.tip_radius_m + 2.0
         g = self.guess if (self.guess is not None and self.guess.pore == pore) else None
-        br = origin_branch(sigma, w, pore, f_max, guess=g, refine=False)
+        br = origin_branch(sigma, w, pore, f_max, guess=g, refine=False, dt=self.dt)
         self.n_branches += 1
         self.n_cold += br.start == "cold"
         self.last_message = br.message
@@ -206,7 +212,7 @@ class AdhesiveModel:
         except BranchRefused:
             # deeper than f_max: one retry with a branch to twice the force
             self.guess = None
-            br = origin_branch(br.sigma, br.w, br.pore, 2.0 * float(br.f[-1]) + 5.0, refine=False)
+            br = origin_branch(br.sigma, br.w, br.pore, 2.0 * float(br.f[-1]) + 5.0, refine=False, dt=self.dt)
             if not br.success:
                 raise BranchRefused(br.message)
             self.guess = br
@@ -361,13 +367,47 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     mini = lmfit.Minimizer(resid, p)
     res = mini.minimize(method="least_squares", max_nfev=max_nfev, diff_step=1e-5, x_scale="jac")
     _fill_record(rec, res, data, failures)
-    rec.settings = {"free": list(free), "max_nfev": max_nfev, "fit_force_offset": fit_force_offset, "n_branches": model.n_branches,
+    solver = _solver_check(model, rec, data)
+    rec.settings = {"free": list(free), "max_nfev": max_nfev, "fit_force_offset": fit_force_offset,
+                    "solver": solver, "n_branches": model.n_branches,
                     "n_cold_starts": model.n_cold, "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0,
                                                             "adhesion_J_per_m2": w0, "contact_height_m": hc0,
                                                             "contact_from": contact_start},
                     "start_search": table}
     rec.elapsed_s = time.perf_counter() - t0
     return rec
+
+
+def _solver_check(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData) -> dict:
+    """The fit's solver error at its result: the path forces at ``model.dt`` against a branch at
+    REFERENCE_DT (warm from the fit's last branch), and the branch spline's error, both in noise units.
+    An error above 0.05 noise goes into the record's message."""
+    out = {"dt": model.dt, "reference_dt": REFERENCE_DT, "max_path_error_over_noise": None,
+           "spline_error_over_noise": None}
+    if rec.tension_N_per_m is None or rec.adhesion_J_per_m2 is None or model.guess is None:
+        return out
+    nu = rec.nuisance.get(data.curve_id, {})
+    hc = nu.get("contact_height_m")
+    if hc is None:
+        return out
+    kappa = rec.bending_rigidity_J
+    try:
+        Fa, Fr, _ = model.forces(rec.tension_N_per_m, kappa, rec.adhesion_J_per_m2, hc)
+        ref = AdhesiveModel(data, dt=REFERENCE_DT)
+        ref.guess = model.guess
+        Ra, Rr, _ = ref.forces(rec.tension_N_per_m, kappa, rec.adhesion_J_per_m2, hc)
+    except BranchRefused as exc:
+        out["message"] = f"reference solve refused: {exc}"
+        return out
+    err = float(np.max(np.abs(np.concatenate([Fa - Ra, Fr - Rr])))) / data.noise_N
+    fu = Scales(data.tip_radius_m, kappa).force_unit_N
+    spl = float(model.guess.interpolation_error) * fu / data.noise_N
+    out.update(max_path_error_over_noise=err, spline_error_over_noise=spl if math.isfinite(spl) else None)
+    worst = max(err, spl if math.isfinite(spl) else 0.0)
+    if worst > 0.05:
+        rec.message = (rec.message + "; " if rec.message and rec.message != "ok" else "") + (
+            f"solver error {worst:.2g} noise at the result (dt={model.dt}, spline); the fit's numbers carry it")
+    return out
 
 
 def _pull_off_fields(data: AdhesiveData) -> dict:

@@ -97,3 +97,41 @@ def test_instrument_path_force_and_indentation_control_limits(w10_branch):
     # every contact state on the path satisfies the base-position relation
     for Z, h, f, c in ((stiff.Z_retract, stiff.h0_retract, stiff.f_retract, stiff.contact_retract),):
         assert np.allclose(h[c] + f[c] / 100.0, Z[c], atol=1e-6)
+
+
+# --- the instrument's jump bookkeeping and the step size of a branch -------------------------------------
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+from nanodrum.origin import _gaps  # noqa: E402
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.booleans(), min_size=1, max_size=40))
+def test_gaps_are_exactly_the_runs_of_non_records_after_a_record(rec):
+    rec = np.array(rec, bool)
+    gaps = _gaps(rec)
+    for i, j in gaps:
+        assert rec[i] and not rec[i + 1:j].any() and j > i + 1
+        assert j == rec.size or rec[j]
+    # every False that follows some True lies in exactly one gap
+    covered = np.zeros(rec.size, int)
+    for i, j in gaps:
+        covered[i + 1:j] += 1
+    after_true = np.maximum.accumulate(rec) & ~rec
+    assert np.array_equal(covered, after_true.astype(int))
+
+
+def test_branch_step_size_is_used_by_every_solve_and_is_recorded():
+    """dt reaches the final solves (not only the march): the RK4 error ∝ dt⁴ shows between dt = 0.1 and
+    0.3, and a warm start reuses the guess's dt-dependent values consistently."""
+    a = origin_branch(1.0, 2.0, 3.0, 3.0, dt=0.1, refine=False)
+    b = origin_branch(1.0, 2.0, 3.0, 3.0, dt=0.3, refine=False)
+    assert a.success and b.success and a.dt == 0.1 and b.dt == 0.3
+    n = min(a.u.size, b.u.size)
+    assert np.array_equal(a.u[:n], b.u[:n])  # same march grid
+    diff = np.max(np.abs(a.f[:n] - b.f[:n]))
+    assert 1e-9 < diff < 1e-3, diff
+    c = origin_branch(1.0, 2.0, 3.0, 3.0, dt=0.3, guess=a)
+    assert c.start == "warm" and c.dt == 0.3
+    m = min(c.u.size, b.u.size)
+    assert np.max(np.abs(c.f[:m] - b.f[:m])) < 1e-8
