@@ -135,3 +135,26 @@ def test_branch_step_size_is_used_by_every_solve_and_is_recorded():
     assert c.start == "warm" and c.dt == 0.3
     m = min(c.u.size, b.u.size)
     assert np.max(np.abs(c.f[:m] - b.f[:m])) < 1e-8
+
+
+def test_adhesive_branch_matches_collocation_at_its_nodes():
+    """Independent check with adhesion (w̃ = 3.4, past the threshold, through the adhesion minimum):
+    the boundary-value solver (scipy solve_bvp in nanodrum.nonlinear, another discretisation and
+    another formulation) at the indentation of branch nodes returns the same force and contact radius
+    as the shooting branch (fixed-step RK4, Newton in f̃ at fixed contact radius)."""
+    br = origin_branch(0.97, 3.4, 3.0, 3.0, refine=False)
+    assert br.success
+    prob = NonlinearProblem(0.97, 3.4, 3.0)
+    picked = 0
+    for target in (0.3, 1.0, 2.0, 2.8):
+        i = int(np.argmin(np.abs(br.h0 - target)))
+        t = br.h0[i]
+        if np.any((br.h0[:-1] - t) * (br.h0[1:] - t) < 0):  # another branch point at this h0: skip
+            continue
+        s = prob.solve_h0(float(br.h0[i]))
+        assert s.success, s.message
+        assert abs(s.f - br.f[i]) < 1e-6 * (1 + abs(br.f[i])), (br.h0[i], s.f, br.f[i])  # measured 2e-8
+        assert abs(s.contact_radius - math.exp(br.u[i])) < 1e-6 * math.exp(br.u[i])
+        picked += 1
+    assert picked >= 3
+    assert br.f.min() < -2.0  # the comparison covered pulling (negative) forces
