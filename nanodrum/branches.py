@@ -193,14 +193,17 @@ def _perp(t):
     return np.array([-t[1], t[0]])
 
 
-def _newton_normal(plane, P, n, tol, maxit=8, lam0=None):
-    """Correct points P (2, m) onto G = 0 along the (common or per-point) normal n."""
+def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False):
+    """Correct points P (2, m) onto G = 0 along the (common or per-point) normal n.
+
+    ``return_slope``: also return dG/dn at the last iterate of every point (NaN if never evaluated)."""
     m = P.shape[1]
     nn = n.reshape(2, 1) if n.ndim == 1 else n
     lam = np.zeros(m) if lam0 is None else lam0.copy()
     conv = np.zeros(m, bool)
     Gv = np.full(m, np.nan)
     gprev = np.full(m, np.inf)
+    slope = np.full(m, np.nan)
     for _ in range(maxit):
         act = np.flatnonzero(~conv & np.isfinite(lam))
         if act.size == 0:
@@ -211,6 +214,7 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None):
         g0, g1 = g[:act.size], g[act.size:]
         Gv[act] = g0
         d = (g1 - g0) / _DELTA
+        slope[act] = d
         ok = np.isfinite(g0) & np.isfinite(d) & (np.abs(d) > 0) & (np.abs(g0) < 0.9 * gprev[act])
         gprev[act] = np.abs(g0)
         conv[act[ok & (np.abs(g0) < tol)]] = True
@@ -221,6 +225,8 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None):
         # quadratic convergence: a Newton step from |G| < sqrt(tol)/10 lands below tol
         conv[act[upd & (np.abs(g0) < 0.1 * math.sqrt(tol))]] = True
         lam[act[~ok]] = np.nan
+    if return_slope:
+        return lam, conv, slope
     return lam, conv
 
 
@@ -252,15 +258,15 @@ def _next_tangent(plane, pts):
     by |λ| ≈ 0.35 h > 0.3 h for all h, the step underflowed and the branch was cut there
     ("no_rim_solution").  The quadratic is kept as the fallback where ∇G is not finite."""
     chord = pts[-1] - pts[-2]
-    t, _ = _gradient_tangent(plane, pts[-1])
+    t, _, grad = _gradient_tangent(plane, pts[-1], with_gradient=True)
     if t is not None:
-        return t if np.dot(t, chord) >= 0 else -t
+        return (t if np.dot(t, chord) >= 0 else -t), grad
     if len(pts) >= 3:  # derivative of the Lagrange quadratic at the last point (chord parameter)
         a, b, c = pts[-3], pts[-2], pts[-1]
         d1, d2 = np.linalg.norm(b - a), np.linalg.norm(c - b)
         tt = ((c - b) / d2) + ((c - b) / d2 - (b - a) / d1) * d2 / (d1 + d2)
-        return tt / np.linalg.norm(tt)
-    return chord / np.linalg.norm(chord)
+        return tt / np.linalg.norm(tt), None
+    return chord / np.linalg.norm(chord), None
 
 
 def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_domain=_in_domain,
@@ -271,6 +277,7 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
     reason = "max_points"
     h_min, h_max = 1e-4, 0.3
     use_quad = True
+    _, _, grad = _gradient_tangent(plane, x0, with_gradient=True)
     while len(pts) < max_points:
         x = pts[-1]
         j = np.arange(1, K + 1)
@@ -290,13 +297,19 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
             ok = np.linalg.norm(Pq - P, axis=0) < 0.15 * sj
             P[:, ok] = Pq[:, ok]
         n = _perp(t)
-        lam, conv = _newton_normal(plane, P, n, tol, maxit=6)
+        lam, conv, slope = _newton_normal(plane, P, n, tol, maxit=6, return_slope=True)
+        # along one smooth branch dG/dn keeps the sign it has at x (∇G ⟂ t); a corrected point
+        # where it has the other sign lies on a neighbouring branch (a near-crossing, e.g. close to a
+        # branch splitting): reject it, the step shrinks and the tracer turns with its own branch
+        s_ref = np.sign(np.dot(grad, n)) if grad is not None else 0.0
         Q = P + lam * n[:, None]
         m = 0
         prev = x
         prev_dir = t
         for i in range(K):
             if not conv[i] or abs(lam[i]) > 0.3 * h * (i + 1):
+                break
+            if s_ref != 0 and not np.sign(slope[i]) == s_ref:
                 break
             d = Q[:, i] - prev
             dist = np.linalg.norm(d)
@@ -330,7 +343,7 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
                 break
         if stop:
             break
-        t = _next_tangent(plane, pts)
+        t, grad = _next_tangent(plane, pts)
         if m == K:
             h = min(h * 1.6, h_max)
         elif m < K // 3:
@@ -338,12 +351,13 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
     return np.array(pts).T, reason
 
 
-def _gradient_tangent(plane, x):
+def _gradient_tangent(plane, x, with_gradient=False):
     g, _ = plane.G(np.array([[x[0], x[0] + _DELTA, x[0]], [x[1], x[1], x[1] + _DELTA]]))
     grad = np.array([(g[1] - g[0]) / _DELTA, (g[2] - g[0]) / _DELTA])
     if not np.all(np.isfinite(grad)) or not np.any(grad):
-        return None, g[0]
-    return _perp(grad) / np.linalg.norm(grad), g[0]
+        return (None, g[0], None) if with_gradient else (None, g[0])
+    t = _perp(grad) / np.linalg.norm(grad)
+    return (t, g[0], grad) if with_gradient else (t, g[0])
 
 
 def trace_curve(plane, seed, dom, tol=1e-10, K=12, h0=0.02, max_points=600, in_domain=_in_domain,
@@ -424,6 +438,45 @@ def _densify(curve):
         return curve
     mids = [curve[:, :-1] + (curve[:, 1:] - curve[:, :-1]) * s for s in np.linspace(0.1, 0.9, 9)]
     return np.concatenate([curve] + mids, axis=1)
+
+
+def _merge_curve(raw, Y, endsY, radius=0.08):
+    """Add the traced curve Y to the list ``raw`` of (X, ends), merging it with curves it overlaps.
+
+    Two traces of one component (a trace cut short by ``max_points`` or by a step underflow, and a
+    later seed beyond its end) must give one branch, not two overlapping ones.  A point of Y is
+    *covered* by X when it lies within ``radius`` of X's densified polyline (the seed-skip rule).
+    Y entirely covered: dropped.  X entirely covered by Y: X is replaced by Y.  Otherwise, when the
+    uncovered points of Y form one run at an end of Y that leaves X at one of X's ends, that run is
+    appended there (ends updated).  Overlaps of other shapes keep both curves.
+    Returns (raw, 1 if Y was merged or dropped else 0)."""
+    for k, (X, ends) in enumerate(raw):
+        cY = _covered(Y, _densify(X), radius)
+        if not cY.any():
+            continue
+        if cY.all():
+            return raw, 1
+        cX = _covered(X, _densify(Y), radius)
+        if cX.all():
+            out = raw[:k] + raw[k + 1:]
+            return _merge_curve(out, Y, endsY, radius)[0], 1
+        unc = np.flatnonzero(~cY)
+        if not np.all(np.diff(unc) == 1) or not (unc[0] == 0 or unc[-1] == Y.shape[1] - 1):
+            continue
+        if unc[0] == 0:  # uncovered prefix: reverse so that it becomes a suffix
+            Y, endsY, unc = Y[:, ::-1], (endsY[1], endsY[0]), Y.shape[1] - 1 - unc[::-1]
+        tail, tail_end = Y[:, unc[0]:], endsY[1]
+        d_first = np.linalg.norm(tail[:, 0] - X[:, 0])
+        d_last = np.linalg.norm(tail[:, 0] - X[:, -1])
+        if min(d_first, d_last) > 3 * radius + 0.6:  # the new part does not leave X at an end
+            continue
+        if d_last <= d_first:
+            new = (np.concatenate([X, tail], axis=1), (ends[0], tail_end))
+        else:
+            new = (np.concatenate([tail[:, ::-1], X], axis=1), (tail_end, ends[1]))
+        out = raw[:k] + raw[k + 1:]
+        return _merge_curve(out, new[0], new[1], radius)[0], 1
+    return raw + [(Y, endsY)], 0
 
 
 # ----------------------------------------------------------------------------- folds
@@ -578,6 +631,8 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
     margin = 0.6 * F_SCALE * 0.3
     fS = S[1] * F_SCALE
     remaining = S[:, (fS > dom["f_min"] + margin) & (fS < dom["f_max"] - margin)]
+    raw = []  # traced curves (X, ends), merged where they overlap
+    n_merged = 0
     while remaining.shape[1]:
         s = remaining[:, 0]
         X, ends = trace_curve(plane, s, dom, tol=tol, max_points=max_points)
@@ -589,8 +644,9 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
         remaining = remaining[:, ~_covered(remaining, dense, 0.08)]
         if X.shape[1] < 3:
             continue
-        br = _make_branch(plane, X, ends, tol)
-        branches.append(br)
+        raw, merged = _merge_curve(raw, X, ends)
+        n_merged += merged
+    branches = [_make_branch(plane, X, ends, tol) for X, ends in raw]
     if refine_folds:
         for br in branches:
             X = np.array([br.u, br.f / F_SCALE])
@@ -613,6 +669,7 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
             br.folds = sorted(refine_extrema(plane, X, idx, kinds, signs), key=lambda fo: fo.index)
     if any(not b.success for b in branches):
         status, message = 1, "some branch points did not converge to the tolerance"
-    message = message or f"{len(branches)} branch(es) from {S.shape[1]} seed(s)"
+    message = message or (f"{len(branches)} branch(es) from {S.shape[1]} seed(s)"
+                          + (f", {n_merged} overlapping trace(s) merged" if n_merged else ""))
     return BranchSet(sigma, w, pore, branches, status == 0, status, message, plane.nfev,
                      time.perf_counter() - t0, dom)

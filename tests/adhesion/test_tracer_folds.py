@@ -77,3 +77,24 @@ def test_fold_location_matches_reference_and_newton(traced, reference):
     assert ok
     assert lo_t.f == pytest.approx(f, abs=1e-9) and lo_t.u == pytest.approx(u, abs=1e-6)
     assert lo_t.f == pytest.approx(-4.305721, abs=1e-6)
+
+
+def test_overlapping_traces_of_one_branch_are_merged():
+    """Two seeds on the origin branch of sigma = 1, w = 2; with max_points = 30 per direction the first trace
+    stops short of the second seed, which is traced again over the same stretch.  The result must be one
+    branch (before: two overlapping ones), continuous (no reversal), with the folds of the full trace."""
+    seeds = np.array([[-0.9291578014830808, 0.8143303622889962], [0.8353100884846859, 1.3241092399570964]])
+    bs = trace_branches(1.0, 2.0, 3.0, f_min=-3.0, f_max=8.0, seeds=seeds, max_points=30)
+    assert len(bs.branches) == 1 and "merged" in bs.message
+    b = bs.branches[0]
+    X = np.array([b.u, b.f / F_SCALE])
+    d = np.diff(X, axis=1)
+    ch = np.linalg.norm(d, axis=0)
+    assert ch.min() > 1e-3 and ch.max() <= 0.3 + 1e-6
+    turn = np.sum(d[:, 1:] * d[:, :-1], axis=0) / (ch[1:] * ch[:-1])
+    assert turn.min() > 0.5  # consecutive chords never reverse
+    assert b.u.min() < seeds[0, 0] and b.u.max() > seeds[0, 1]
+    full = trace_branches(1.0, 2.0, 3.0, f_min=-3.0, f_max=8.0)
+    ff = sorted(fo.f for fo in full.branches[0].folds if fo.kind == "f")
+    fm = sorted(fo.f for fo in b.folds if fo.kind == "f")
+    assert fm == pytest.approx(ff, abs=1e-8)  # 0.116241, 0.856154: the spinodals
