@@ -6,11 +6,14 @@ Scope (scaled units of the paper; energies in πκ unless stated):
 * :func:`hysteresis` — on the branch connected to the origin: the two f̃-folds (spinodals), the
   equal-energy transition force (Ẽ^F equal on the two stable pieces) and the barrier
   Ẽ^F(unstable) − Ẽ^F(stable) at any force between the spinodals, in πκ, κ and k_BT.
-* :func:`detachment` — f̃_det: the lowest force of a locally stable regular solution, i.e. the
-  leftmost f̃-fold that bounds a force-stable piece of any branch (the paper's "leftmost point
-  of the back-bend"), with the indentation there.
-* :func:`fold_continuation` — that fold followed in w̃ (Newton on ψ_rim = 0, dψ_rim/du = 0 along
-  the curvature condition), for f̃_det(w̃) curves.
+* :func:`detachment` — f̃_det by the quasi-static push-and-pull protocol (force ensemble): the tip
+  approaches from the origin, jumps at spinodals to the lowest-Ẽ^F stable state on the jump side,
+  is pushed to the top of the traced force range and pulled back along the stable piece it is on;
+  it leaves the membrane where no stable contact state is left (with the indentation there).  The
+  first jump on retraction is reported too (the back-bend fold, the paper's "leftmost point of the
+  back-bend").
+* :func:`fold_continuation` — the back-bend fold followed in w̃ (Newton on ψ_rim = 0, dψ_rim/du = 0
+  along the curvature condition), for f̃_det(w̃) curves (:func:`detachment_curve`).
 * :func:`threshold_adhesion` — w̃_thr: the smallest w̃ at which the origin branch has a vertical
   tangent, df̃/dh̃0 = 0 (two f̃-folds born in a cusp); computed as the root in w̃ of
   min_u df̃/du along the origin branch (u = ln c is monotone along it there).

@@ -20,7 +20,11 @@ h̃0 = h with respect to (u, k, f̃) and k*(u) = cos³α − √w̃, D_u = ∂_u
 
 S_F's numerator vanishes at the f̃-folds (spinodals), its denominator where the
 branch crosses the cusp branch (boundary of the constrained family) — the
-max/min exchanges without a fold that the paper describes for w̃ = 20.  For
+max/min exchanges without a fold that the paper describes for w̃ = 20.  Where a
+fold and a cusp crossing lie close together, S_F changes sign twice within a
+short stretch: at σ̃ = 1, w̃ = 20 the fold at f̃ = −2.5125183 and the crossing at
+f̃ = −2.5125512 are 1.8·10⁻⁴ apart in ln c and the solutions between them are
+force-stable (a sliver, not a labelling error; tests/adhesion/test_adhesion.py).  For
 w̃ = 0 the family is restricted to Δk ≥ 0 (no tip penetration) and the same sign
 test decides whether the boundary point is a minimum.
 

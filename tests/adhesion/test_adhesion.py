@@ -121,14 +121,71 @@ def test_w20_detachment_and_cusp_exchanges(w20):
     assert ok and abs(uu - u) < 0.02 and abs(hh - h) < 0.02
 
 
+def _w20_point(u):
+    """Regular solution of sigma = 1, w = 20 at contact radius e^u near the f-fold at f = -2.5125:
+    (f, h0, S_F, D_uG, G_k, G_u, K)."""
+    u = np.atleast_1d(np.asarray(u, float))
+    f, h, res = A._f_of_u(1.0, 20.0, 3.0, u, np.full(u.size, -2.5126))
+    assert np.all(res < 1e-11)
+    SF, Sh, K, p = stability_indices(1.0, 20.0, 3.0, u, f)
+    c = np.exp(u)
+    DuG = p["G_u"] - 3 * c * c * (1 + c * c) ** -2.5 * p["G_k"]
+    return f, h, SF, DuG, p["G_k"], p["G_u"], K
+
+
+def _root(fun, a, b, n=26):
+    fa = fun(a)
+    for _ in range(n):
+        m = 0.5 * (a + b)
+        fm = fun(m)
+        if fa * fm <= 0:
+            b = m
+        else:
+            a, fa = m, fm
+    return 0.5 * (a + b)
+
+
+def _w20_sliver():
+    """(u_fold, u_cusp): the f-fold (D_uG = 0) and the crossing with the cusp branch (G_k = 0) near f = -2.5125."""
+    u_fold = _root(lambda x: _w20_point(x)[3][0], -0.2610, -0.2617)
+    u_cusp = _root(lambda x: _w20_point(x)[4][0], -0.2610, -0.2620)
+    return u_fold, u_cusp
+
+
+def test_w20_fold_and_cusp_crossing_bound_a_stable_sliver():
+    """sigma = 1, w = 20, origin branch: the f-fold at f = -2.512519 (a maximum of f along the branch) and the
+    crossing with the cusp branch (d psi_rim/dk = 0) are distinct points, 1.8e-4 apart in u = ln c
+    (h0 -4.30848 vs -4.31535, f -2.5125183 vs -2.5125512).  S_F = D_uG/G_k changes sign through 0 at the fold and through infinity at the
+    crossing, so between them (and only there, locally) the solutions are force-stable minima: a sliver of
+    width 3.3e-5 in f.  This is the 'label kink' seen on sampled branches: a branch point may fall into it.
+    Outside it both sides are maxima (the paper's max-max back-bend near the end of the branch)."""
+    u_fold, u_cusp = _w20_sliver()
+    assert u_fold == pytest.approx(-0.2613387, abs=2e-6) and u_cusp == pytest.approx(-0.2615204, abs=2e-6)
+    assert u_fold - u_cusp > 1.5e-4
+    f, h, SF, DuG, Gk, Gu, K = _w20_point([u_fold + 5e-5, 0.5 * (u_fold + u_cusp), u_cusp - 5e-5])
+    assert SF[0] < 0 and SF[1] > 0 and SF[2] < 0
+    assert K[1] > 0  # stable => df/dh0 > 0 along the branch
+    ff, hf = _w20_point(u_fold)[:2]
+    fc, hc = _w20_point(u_cusp)[:2]
+    assert ff[0] == pytest.approx(-2.5125183, abs=1e-6) and hf[0] == pytest.approx(-4.30848, abs=1e-4)
+    assert hc[0] == pytest.approx(-4.31535, abs=1e-4) and 0 < ff[0] - fc[0] < 1e-4  # 3.3e-5
+    # the crossing lies on the cusp branch, which is computed without w
+    k_c = (1 + math.exp(2 * u_cusp)) ** -1.5 - math.sqrt(20.0)
+    uu, kk, hh, ok = cusp_point(1.0, 3.0, float(fc[0]), u_cusp + 1e-3, k_c + 1e-3)
+    assert ok and abs(uu - u_cusp) < 1e-5 and abs(hh - hc[0]) < 1e-4
+
+
 def test_w20_pulled_up_stable_window(w20):
+    """The locally stable pulled-up (h0 < 0) solutions of the origin branch: the window near f = -5 and the
+    sliver between the fold at f = -2.5125 and the cusp crossing (test above); nothing else."""
     br = A._origin_branch(w20)
     st = br.labels["stable_force"] & (br.h0 < 0)
-    # labels are ill-conditioned where an f-fold and a cusp crossing coincide (f = -2.5125): skip those
-    for fo in br.folds:
-        st &= np.abs(br.f - fo.f) > 1e-3
     assert st.any()
-    assert np.all((br.f[st] < -4.6) & (br.f[st] > -5.1))  # window near f = -5
+    u_fold, u_cusp = _w20_sliver()
+    in_sliver = (br.u <= u_fold) & (br.u >= u_cusp) & (np.abs(br.f + 2.5125) < 1e-3)
+    window = (br.f < -4.6) & (br.f > -5.1)
+    assert np.all(window[st] | in_sliver[st])
+    assert np.any(st & window)
 
 
 @pytest.mark.slow
