@@ -93,3 +93,20 @@ def test_sigma1_below_w0_released_at_origin(w2_set):
 @pytest.fixture(scope="module")
 def w2_set():
     return classify(trace_branches(1.0, 2.0, 3.0))
+
+
+def test_origin_branch_enters_third_quadrant_above_w4():
+    """Near the origin (c = e^-8) the origin branch has f < 0 exactly when w > 4, for every sigma (the linear
+    theory gives the same root): above w = 4 it starts into the third quadrant as a maximum.  At sigma = 4
+    this is where a pull-off force first appears (traced: f_det = -0.0275 at w = 4.2, -0.1048 at 4.6,
+    -0.2015 at 5.0, all at the fold near the origin; released at f = 0 at w = 4), before the back-bend of the
+    pushed-in state is born (w ~ 5.25, already at f < 0): at sigma = 4 the pull-off force is nonzero
+    from w = 4 on."""
+    from scipy.optimize import brentq
+    from nanodrum.linear import LinearProblem
+    for s in (1.0, 4.0):
+        g = lambda w: float(A._f_of_u(s, w, 3.0, np.array([-8.0]), np.array([0.0]))[0][0])
+        assert g(3.9) > 0 > g(4.1)
+        assert brentq(g, 3.9, 4.1, xtol=1e-10) == pytest.approx(4.0, abs=5e-5)
+        gl = lambda w: float(np.asarray(LinearProblem(s, w, 3.0).h0_f_of_logc(np.array([-12.0]))[1])[0])
+        assert brentq(gl, 3.9, 4.1, xtol=1e-10) == pytest.approx(4.0, abs=1e-6)
