@@ -155,8 +155,8 @@ def _w20_sliver():
 def test_w20_fold_and_cusp_crossing_bound_a_stable_sliver():
     """sigma = 1, w = 20, origin branch: the f-fold at f = -2.512519 (a maximum of f along the branch) and the
     crossing with the cusp branch (d psi_rim/dk = 0) are distinct points, 1.8e-4 apart in u = ln c
-    (h0 -4.30848 vs -4.31535, f -2.5125183 vs -2.5125512).  S_F = D_uG/G_k changes sign through 0 at the fold and through infinity at the
-    crossing, so between them (and only there, locally) the solutions are force-stable minima: a sliver of
+    (h0 -4.30848 vs -4.31535, f -2.5125183 vs -2.5125512).  S_F = D_uG/G_k changes sign through 0 at the
+    fold and through infinity at the crossing, so between them (and only there, locally) the solutions are force-stable minima: a sliver of
     width 3.3e-5 in f.  This is the 'label kink' seen on sampled branches: a branch point may fall into it.
     Outside it both sides are maxima (the paper's max-max back-bend near the end of the branch)."""
     u_fold, u_cusp = _w20_sliver()
