@@ -51,13 +51,15 @@ def one(args):
     po = data.pull_off
     fr = data.force_retract_N
     out.update(true_N=side["derived"]["pull_off_force_N"], status=po.status, estimate_N=po.force_N,
-               stderr_N=po.stderr_N, n_points=po.n_points, noise_N=data.noise_N,
+               stderr_N=data.pull_off_force_stderr_N, fit_stderr_N=po.stderr_N,
+               baseline_stderr_N=data.baseline_stderr_N(po.height_m) if po.success else None,
+               n_points=po.n_points, noise_N=data.noise_N,
                moving_min_N=float(np.min(np.convolve(fr, np.ones(7) / 7, "valid"))))
     if invert and po.success:
         t0 = time.perf_counter()
         r = adhesion_from_pull_off(po.force_N, par["tension_N_per_m"], KT20, par["tip_radius_m"], par["pore_radius_m"],
                                    par["spring_constant_N_per_m"], side["derived"]["max_indentation_m"],
-                                   pull_off_force_stderr_N=po.stderr_N)
+                                   pull_off_force_stderr_N=data.pull_off_force_stderr_N)
         out.update(inversion_status=r.status, w=r.adhesion_J_per_m2, w_stderr=r.adhesion_J_per_m2_stderr,
                    w_true=par["adhesion_J_per_m2"], inversion_s=time.perf_counter() - t0)
     return out
@@ -93,6 +95,8 @@ def main(argv=None):
         summary[c] = {
             "n_seeds": len(rr), "statuses": {s: sum(r["status"] == s for r in rr) for s in sorted({r["status"] for r in rr})},
             "local_fit": _stats([r["estimate_N"] - r["true_N"] for r in ok], [r["stderr_N"] for r in ok]),
+            "local_fit_without_baseline_error": _stats([r["estimate_N"] - r["true_N"] for r in ok],
+                                                       [r["fit_stderr_N"] for r in ok]),
             "moving_min": _stats([r["moving_min_N"] - r["true_N"] for r in ok], ma_se),
             "inversion": _stats([r["w"] - r["w_true"] for r in inv], [r["w_stderr"] for r in inv]),
             "inversion_statuses": {s: sum(r.get("inversion_status") == s for r in rr)
@@ -112,13 +116,16 @@ def main(argv=None):
          "κ 20 k_BT, thermal noise, 1000 + 1000 points, baseline offset and tilt; end to end from the raw file. "
          "Truth: the simulator's noise-free pull-off. Bias = mean error / mean stderr, scatter = sd(error) / mean "
          "stderr (1 for an honest stderr), coverage of ±2 stderr. `local fit` = `pipeline.pulloff` (the "
-         "estimator); `moving min` = the lowest 7-point moving average with stderr noise/√7 (the previous "
+         "estimator) with its stderr combined with the subtracted baseline line's stderr at the pull-off height "
+         "(`AdhesiveData.pull_off_force_stderr_N`); `local fit without baseline error` = the same estimates "
+         "against the local fit's stderr alone; `moving min` = the lowest 7-point moving average with stderr noise/√7 (the previous "
          "estimator); `inversion` = w from the local-fit pull-off with σ and κ known "
          "(`adhesion_from_pull_off`).", "",
          "| case | estimator | n | bias/stderr | scatter/stderr | coverage 2σ | mean stderr |",
          "|---|---|---|---|---|---|---|"]
     for c, s in summary.items():
-        for k, unit, fac in (("local_fit", "pN", 1e12), ("moving_min", "pN", 1e12), ("inversion", "mJ/m²", 1e3)):
+        for k, unit, fac in (("local_fit", "pN", 1e12), ("local_fit_without_baseline_error", "pN", 1e12),
+                             ("moving_min", "pN", 1e12), ("inversion", "mJ/m²", 1e3)):
             m = s[k]
             if m is None:
                 L.append(f"| {c} | {k.replace('_', ' ')} | 0 | – | – | – | – |")

@@ -28,6 +28,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import math
+
 import numpy as np
 
 from nanodrum.errors import check_positive
@@ -143,6 +145,11 @@ class BaselineRecord:
     drag_offset_N: float
     iterations: int
     converged: bool
+    # covariance of (offset, slope) of the final fit (weighted least squares at the Huber weights):
+    # the baseline's own uncertainty, common to every corrected point
+    offset_stderr_N: float = math.nan
+    slope_stderr_N_per_m: float = math.nan
+    offset_slope_covariance_N2_per_m: float = math.nan
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -152,6 +159,14 @@ class BaselineRecord:
     def line(self, height_m) -> np.ndarray:
         """The fitted baseline at ``height_m`` (N)."""
         return self.offset_N + self.slope_N_per_m * (np.asarray(height_m, dtype=float) - self.reference_height_m)
+
+    def line_stderr(self, height_m) -> np.ndarray:
+        """Standard error of the fitted baseline at ``height_m`` (N): the error every corrected force
+        there shares (it grows with the distance extrapolated from the fitted region)."""
+        x = np.asarray(height_m, dtype=float) - self.reference_height_m
+        v = (self.offset_stderr_N ** 2 + 2.0 * x * self.offset_slope_covariance_N2_per_m
+             + (x * self.slope_stderr_N_per_m) ** 2)
+        return np.sqrt(np.maximum(v, 0.0))
 
 
 def correct_baseline(curve: Curve, prelim_fraction: float = 0.3, margin_fraction: float = 0.05,
@@ -196,6 +211,11 @@ def correct_baseline(curve: Curve, prelim_fraction: float = 0.3, margin_fraction
             "contact starts too early in the approach")
     # 3. final fit
     a, b, noise, w, it, conv = huber_line(h[region] - h_ref, f[region])
+    A = np.column_stack([np.ones(n_region), h[region] - h_ref])
+    try:
+        cov = noise ** 2 * np.linalg.inv(A.T @ (A * w[:, None]))
+    except np.linalg.LinAlgError:
+        cov = np.full((2, 2), np.nan)
     base_all = a + b * (h_all - h_ref)
     corrected = f_all - base_all
     drag = 0.0
@@ -220,6 +240,9 @@ def correct_baseline(curve: Curve, prelim_fraction: float = 0.3, margin_fraction
         drag_offset_N=drag,
         iterations=it,
         converged=conv,
+        offset_stderr_N=float(np.sqrt(cov[0, 0])),
+        slope_stderr_N_per_m=float(np.sqrt(cov[1, 1])),
+        offset_slope_covariance_N2_per_m=float(cov[0, 1]),
     )
     cols = {"baseline_N": base_all, "force_corrected_N": corrected}
     k = curve.metadata.spring_constant_N_per_m

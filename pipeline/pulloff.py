@@ -6,8 +6,10 @@ the force along the branch (df/dh0 = 0 there, which the cantilever passes withou
 later, where dF/dh0 = -k_c) — or sits at an end of the contact stretch (the turnaround, for strong
 adhesion, or right before a jump).  So the estimate is the minimum of a polynomial fitted to the
 points around it, not the lowest (moving-average) point: the minimum over many noisy samples is
-biased low by about one noise/sqrt(width) (measured: 1.0–1.7 stderr on simulated curves,
-``tests/pipeline/test_pulloff.py``).
+biased low by about one noise/sqrt(width) (measured: 1.0–1.9 of its stderr on simulated curves,
+``tests/fitting/test_pulloff.py``, ``reports/pull_off_recovery.md``).  The stderr here is the local
+fit's; the corrected force also carries the subtracted baseline's error at that height
+(``BaselineRecord.line_stderr``), which ``AdhesiveData.pull_off_force_stderr_N`` adds.
 
 Algorithm (distances in metres; only the coarse locator counts points):
 1. coarse minimum of a ``coarse_points`` moving average; upward jumps (``pipeline.events.detect_jumps``)
@@ -37,7 +39,7 @@ from nanodrum.errors import check_positive
 from .errors import CurveDataError
 from .events import detect_jumps
 
-__all__ = ["PullOffEstimate", "estimate_pull_off"]
+__all__ = ["PullOffEstimate", "estimate_pull_off", "refine_split"]
 
 
 @dataclass(frozen=True)
@@ -97,7 +99,7 @@ def _poly_min(x, y, deg):
     return float(vals[k]), se, x0 + tm * L, edge
 
 
-def _split(F, p, w):
+def refine_split(F, p, w):
     """The first index after a step detected near ``p``, moved point by point to the level each point
     is closer to (the windowed step score can miss the split by one point)."""
     w = max(int(w), 1)
@@ -137,7 +139,7 @@ def estimate_pull_off(height_m, force_N, noise_N: float, *, rise_noise: float = 
     if not m[i0] < -k_sigma / math.sqrt(max(min(coarse_points, n), 1)):
         return _fail("no_minimum", f"the retraction force never leaves the noise band (lowest "
                      f"{coarse_points}-point mean {m[i0] * noise:.3g} N)", n)
-    jumps = [_split(F, p, jump_window_points) for p, _ in detect_jumps(F, noise, jump_window_points, k_sigma,
+    jumps = [refine_split(F, p, jump_window_points) for p, _ in detect_jumps(F, noise, jump_window_points, k_sigma,
                                                                         direction=+1)]
     left = max([p for p in jumps if p <= i0], default=0)
     right = min([p - 1 for p in jumps if p > i0], default=n - 1)

@@ -17,6 +17,14 @@ Scope
   adhesion peak, snap-off to the free cantilever.  The force is a function of the base position even
   where it is not one of the indentation — which is why the fit is done against height, not
   indentation; jumps, pull-off force and detachment height all enter the residual.
+* Jumps: the hard path is a step function of the jump position, so finite-difference Jacobians
+  across a jump are meaningless (measured: a soft-cantilever curve, k_c = 0.002 N/m, snap-on and
+  snap-off of ~150 pN, fitted to σ, w 60 stderr off with status ok before this was handled).  Two
+  measures: (1) :func:`soften_jumps` spreads each model jump over ± one sample spacing (continuous in
+  the parameters); (2) every *observed* jump above JUMP_MIN_NOISE noise (:attr:`AdhesiveData.jumps`)
+  enters as a position — the points within ``exclude_m`` of it leave the force residual and one term
+  (model jump height − observed) / position_stderr_m joins it (:func:`residual`), the stderr being
+  the sample spacing and the tip's thermal excursion noise/k_c.
 * Fit (:func:`fit_adhesive`): weighted least squares (weights 1/noise) with lmfit; free parameters
   ``adhesion`` (mJ/m²), ``contact`` (nm, height of the flat membrane) and any of ``tension``
   (mN/m), ``kappa`` (zJ) — the paper's experiment fixes κ.  Warm starts: every evaluation starts from
@@ -48,12 +56,14 @@ from nanodrum.origin import origin_branch, instrument_path
 from nanodrum.scaling import Scales
 
 from ..errors import MissingMetadataError, PipelineError
-from ..pulloff import PullOffEstimate, estimate_pull_off
+from ..events import detect_jumps
+from ..pulloff import PullOffEstimate, estimate_pull_off, refine_split
 from ..segments import segment_mask
 from .records import FitRecord, correlations
 from .strategies import DEGENERACY_CORRELATION, initial_tension
 
 __all__ = ["AdhesiveData", "adhesive_data_from_processed", "AdhesiveModel", "BranchRefused", "path_force_N",
+           "soften_jumps",
            "fit_adhesive", "PullOffResult", "adhesion_from_pull_off", "UNITS"]
 
 MAX_FIT_PORE_OVER_LAMBDA = 8.0  # single shooting keeps its digits below this (nanodrum.origin)
@@ -67,6 +77,8 @@ _SI = {"tension": "tension_N_per_m", "kappa": "bending_rigidity_J", "adhesion": 
 
 
 _W = 7  # moving-average width (points) for the contact start
+_JUMP_W = 5  # step-detector window (points) for the observed jumps
+JUMP_MIN_NOISE = 8.0  # an observed jump enters the fit as a position when its step exceeds this many noise
 
 
 def first_deviation_height(height_m, force_N, noise_N, k_sigma=5.0):
@@ -99,6 +111,51 @@ class AdhesiveData:
     pore_radius_m: float
     contact_height_m: float
     info: dict = field(default_factory=dict)
+    # the baseline line's uncertainty, shared by every corrected force: (reference height m,
+    # var(offset) N², cov(offset, slope) N²/m, var(slope) N²/m²); None when unknown
+    baseline_covariance: tuple | None = None
+
+    @functools.cached_property
+    def jumps(self) -> tuple:
+        """Observed cantilever jumps larger than JUMP_MIN_NOISE noise: snap-on on the approach (force
+        down), snap-off on the retraction (force up).  Each: segment, height_m (between the last point
+        before and the first after), step_N, position_stderr_m = hypot(spacing/√12, noise/k_c) (the
+        sample spacing and the tip's thermal excursion, which triggers a jump near a fold early or late)
+        and exclude_m (the half-width of the window of points left out of the force residual)."""
+        out = []
+        for seg, h, F, direction in (("approach", self.height_approach_m, self.force_approach_N, -1),
+                                     ("retract", self.height_retract_m, self.force_retract_N, +1)):
+            for p_, _ in detect_jumps(F, self.noise_N, _JUMP_W, 5.0, direction=direction):
+                p_ = refine_split(F, p_, _JUMP_W)
+                if not 1 <= p_ < F.size:
+                    continue
+                step = float(np.mean(F[p_:p_ + _JUMP_W]) - np.mean(F[max(p_ - _JUMP_W, 0):p_]))
+                if abs(step) < JUMP_MIN_NOISE * self.noise_N:
+                    continue
+                spacing = abs(float(h[p_] - h[p_ - 1]))
+                se = math.hypot(spacing / math.sqrt(12.0), self.noise_N / self.spring_constant_N_per_m)
+                out.append({"segment": seg, "height_m": 0.5 * float(h[p_] + h[p_ - 1]), "step_N": step,
+                            "position_stderr_m": se, "exclude_m": max(4.0 * se, 2.0 * spacing)})
+        return tuple(out)
+
+    def jump_masks(self):
+        """Boolean masks (approach, retraction) of the points the force residual uses: all but those
+        within ``exclude_m`` of an observed jump (their side of the jump is what the jump-position
+        residual fits)."""
+        ma = np.ones(self.height_approach_m.size, bool)
+        mr = np.ones(self.height_retract_m.size, bool)
+        for j in self.jumps:
+            h, m = (self.height_approach_m, ma) if j["segment"] == "approach" else (self.height_retract_m, mr)
+            m &= np.abs(h - j["height_m"]) > j["exclude_m"]
+        return ma, mr
+
+    def baseline_stderr_N(self, height_m: float) -> float:
+        """Standard error of the subtracted baseline at ``height_m`` (0 when unknown)."""
+        if self.baseline_covariance is None:
+            return 0.0
+        h_ref, v_a, c_ab, v_b = self.baseline_covariance
+        x = float(height_m) - h_ref
+        return math.sqrt(max(v_a + 2.0 * x * c_ab + x * x * v_b, 0.0))
 
     @property
     def n_points(self) -> int:
@@ -117,7 +174,10 @@ class AdhesiveData:
 
     @property
     def pull_off_force_stderr_N(self) -> float:
-        return self.pull_off.stderr_N
+        """The local fit's stderr combined with the baseline's at the pull-off height (the corrected
+        force there carries the error of the subtracted line, which the local fit cannot see)."""
+        po = self.pull_off
+        return math.hypot(po.stderr_N, self.baseline_stderr_N(po.height_m)) if po.success else math.nan
 
 
 def adhesive_data_from_processed(pc, tip_radius_m=None, pore_radius_m=None, pre_contact_m=None,
@@ -152,10 +212,16 @@ def adhesive_data_from_processed(pc, tip_radius_m=None, pore_radius_m=None, pre_
     lift = max(0.0, float(held.max() - hc)) if held.size else 0.0
     sa = ma & (h <= hc + pre)
     sr = mr & (h <= hc + pre + lift)
+    bl = pc.baseline
+    cov = None
+    if math.isfinite(getattr(bl, "offset_stderr_N", math.nan)):
+        cov = (bl.reference_height_m, bl.offset_stderr_N ** 2, bl.offset_slope_covariance_N2_per_m,
+               bl.slope_stderr_N_per_m ** 2)
     return AdhesiveData(cid, h[sa], F[sa], h[sr], F[sr], noise, float(md.spring_constant_N_per_m), float(tip),
                         float(pore), hc, info={"source_path": md.source_path, "pre_contact_m": pre,
                                                "retract_lift_m": lift, "contact_start": "first_deviation",
-                                               "pipeline_contact_height_m": pc.contact.height_m})
+                                               "pipeline_contact_height_m": pc.contact.height_m},
+                        baseline_covariance=cov)
 
 
 def path_force_N(height_approach_m, height_retract_m, branch, contact_height_m, tip_radius_m, kappa_J,
@@ -170,7 +236,39 @@ def path_force_N(height_approach_m, height_retract_m, branch, contact_height_m, 
     if not path.covered:
         raise BranchRefused(f"the branch ends at base position {path.Z_top * tip_radius_m:.3g} m below the "
                             f"deepest data point {max(Za.max(initial=0), Zr.max(initial=0)) * tip_radius_m:.3g} m")
-    return path.f_approach * sc.force_unit_N, path.f_retract * sc.force_unit_N, path
+    fa = soften_jumps(Za, path.f_approach, path.snap_on, rising=True)
+    fr = soften_jumps(Zr, path.f_retract, path.snap_off, rising=False)
+    return fa * sc.force_unit_N, fr * sc.force_unit_N, path
+
+
+def soften_jumps(Z, F, jumps, rising: bool):
+    """The path force with each jump spread over ±δ (δ = the median spacing of Z): within that window
+    F = (1 − S)·F_before + S·F_after, S ramping 0 → 1 across the jump, F_before/F_after the path's own
+    values on their side and the jump's end values beyond it.  The hard path is discontinuous in the
+    jump position, so a least-squares Jacobian across a jump is meaningless (finite differences of a
+    step); spread over one sample spacing the force is continuous in every parameter and the jump
+    position is resolved to about a sample, which is what the data resolve.  ``rising``: Z increases
+    through the jumps (approach); else it decreases (retraction).  Jumps = (Z, h0_from, f_from,
+    h0_to, f_to) as in nanodrum.origin.InstrumentPath."""
+    Z = np.asarray(Z, float)
+    F = np.asarray(F, float)
+    if not jumps or Z.size < 2:
+        return F
+    delta = float(np.median(np.abs(np.diff(Z))))
+    if not delta > 0:
+        return F
+    out = F.copy()
+    for Zj, _, f_from, _, f_to in jumps:
+        near = np.abs(Z - Zj) < delta
+        if not near.any():
+            continue
+        z, f = Z[near], F[near]
+        ahead = (z - Zj) if rising else (Zj - z)  # > 0: past the jump
+        S = np.clip(ahead / (2.0 * delta) + 0.5, 0.0, 1.0)
+        f_before = np.where(ahead <= 0, f, f_from)
+        f_after = np.where(ahead > 0, f, f_to)
+        out[near] = (1.0 - S) * f_before + S * f_after
+    return out
 
 
 class AdhesiveModel:
@@ -220,6 +318,33 @@ class AdhesiveModel:
                                 kappa_J, d.spring_constant_N_per_m)
 
 
+def residual(data: AdhesiveData, Fa, Fr, path, contact_height_m, kappa_J, force_offset_N=0.0):
+    """The fit's residual (noise units): the forces at the points outside the observed-jump windows,
+    then one term per observed jump, (model jump height − observed) / position_stderr_m.  The model jump
+    matched to an observed one is the nearest of the path's jumps on that segment whose size is at least
+    a quarter of the observed step; with none, the term is JUMP_MISSING (a model without that jump)."""
+    ma, mr = data.jump_masks()
+    r = [(Fa[ma] + force_offset_N - data.force_approach_N[ma]) / data.noise_N,
+         (Fr[mr] + force_offset_N - data.force_retract_N[mr]) / data.noise_N]
+    if data.jumps:
+        fu = Scales(data.tip_radius_m, kappa_J).force_unit_N
+        jr = []
+        for j in data.jumps:
+            model_j = path.snap_on if j["segment"] == "approach" else path.snap_off
+            hs = [contact_height_m - z * data.tip_radius_m for z, _, f_from, _, f_to in model_j
+                  if abs(f_to - f_from) * fu >= 0.25 * abs(j["step_N"])]
+            if not hs:
+                jr.append(JUMP_MISSING)
+                continue
+            hm = min(hs, key=lambda x: abs(x - j["height_m"]))
+            jr.append((hm - j["height_m"]) / j["position_stderr_m"])
+        r.append(np.array(jr))
+    return np.concatenate(r)
+
+
+JUMP_MISSING = 30.0  # residual (noise units) of an observed jump the model does not make
+
+
 def _initial_tension(d: AdhesiveData, kappa_J):
     """σ from the secant of the approach over the deepest half of the contact part (w = 0 linear theory)."""
     ins = d.height_approach_m < d.contact_height_m
@@ -247,15 +372,14 @@ def _chi2_profile_contact(model, br, kappa_J, n_grid=41):
     """min over the contact height of χ² for a fixed branch (grid, then bounded Brent): (χ², h_c)."""
     d = model.data
     depth = d.contact_height_m - min(d.height_approach_m.min(), d.height_retract_m.min())
-    y = np.concatenate([d.force_approach_N, d.force_retract_N])
 
     def chi2(hc):
         try:
-            Fa, Fr, _ = path_force_N(d.height_approach_m, d.height_retract_m, br, hc, d.tip_radius_m, kappa_J,
-                                     d.spring_constant_N_per_m)
+            Fa, Fr, path = path_force_N(d.height_approach_m, d.height_retract_m, br, hc, d.tip_radius_m, kappa_J,
+                                        d.spring_constant_N_per_m)
         except BranchRefused:
             return math.inf
-        return float(np.sum(((np.concatenate([Fa, Fr]) - y) / d.noise_N) ** 2))
+        return float(np.sum(residual(d, Fa, Fr, path, hc, kappa_J) ** 2))
     grid = d.contact_height_m + np.linspace(-0.3, 0.3, n_grid) * depth
     vals = np.array([chi2(h) for h in grid])
     i = int(np.argmin(vals))
@@ -266,7 +390,7 @@ def _chi2_profile_contact(model, br, kappa_J, n_grid=41):
     return (float(r.fun), float(r.x)) if r.fun < vals[i] else (float(vals[i]), float(grid[i]))
 
 
-def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=None, refine=False):
+def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=None, refine=False, dt=None):
     """Coarse search for start values: χ² (contact height profiled out) on a (σ̃, w̃) grid at fixed κ,
     visited in a snake so that every branch is a warm start from its neighbour.  Returns the table
     (list of dicts) and the best entry."""
@@ -277,7 +401,7 @@ def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=Non
         sigma_grid = np.geomspace(min(0.05, s_top / 10), s_top, 5)
     if w_grid is None:
         w_grid = np.array([0.5, 1.0, 2.0, 3.0, 4.5, 6.0])
-    model = AdhesiveModel(data)
+    model = AdhesiveModel(data, dt=dt)
     table = []
     depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
     for i, st in enumerate(sigma_grid):
@@ -296,7 +420,8 @@ def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=Non
 
 def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, tension_N_per_m: float | None = None,
                  adhesion_J_per_m2: float | None = None, free=("tension", "adhesion"), max_nfev: int = 200,
-                 strategy: str = "adhesive", search: bool | None = None, fit_force_offset: bool = True) -> FitRecord:
+                 strategy: str = "adhesive", search: bool | None = None, fit_force_offset: bool = True,
+                 dt: float | None = None) -> FitRecord:
     """Fit the adhesive-tip path model; ``free`` ⊆ {tension, kappa, adhesion} (contact is always free).
 
     Start values: κ = ``bending_rigidity_J`` (required when κ is fixed; default 20 k_BT when free);
@@ -305,7 +430,9 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     ``fit_force_offset``: a constant force offset (pN) as a nuisance parameter — the baseline line is
     extrapolated from the far approach into the contact region, and its error (≈ the noise over
     √N times the lever arm) is otherwise fitted as membrane force; the free parts before contact and
-    after snap-off pin the offset."""
+    after snap-off pin the offset.
+    ``dt``: the RK4 step of the branch solves (default FIT_DT); the record's settings["solver"] gives the
+    path error it caused at the result, measured against REFERENCE_DT."""
     t0 = time.perf_counter()
     free = tuple(free)
     bad = set(free) - {"tension", "kappa", "adhesion"}
@@ -320,7 +447,7 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     hc0, table = data.contact_height_m, []
     model = None
     if search:
-        table, best, model = start_search(data, kappa0)
+        table, best, model = start_search(data, kappa0, dt=dt)
         if not math.isfinite(best["chi2"]):
             rec = FitRecord(strategy=strategy, model="nonlinear-origin-branch", n_curves=1, curve_ids=[data.curve_id],
                             status="failed", message="no start value: the branch solver refused every grid point, "
@@ -332,7 +459,7 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
         hc0 = best["contact_height_m"]
     else:
         sigma0, w0 = tension_N_per_m, adhesion_J_per_m2
-    model = model or AdhesiveModel(data)
+    model = model or AdhesiveModel(data, dt=dt)
     contact_start = "start search" if search else "profiled at the start values"
     if not search:  # the contact height at the start values, profiled (a branch is cheap to reuse)
         depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
@@ -350,26 +477,40 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     off0 = (hc0 - data.contact_height_m) / 1e-9
     p.add("contact", off0, min=off0 - 200.0, max=off0 + 200.0)  # nm relative to the data's contact start
     p.add("f0", 0.0, vary=fit_force_offset)  # pN added to the model force
-    y = np.concatenate([data.force_approach_N, data.force_retract_N]) / data.noise_N
+    ma, mr = data.jump_masks()
+    n_res = int(ma.sum() + mr.sum()) + len(data.jumps)
     failures = []
 
     def resid(pp):
         v = pp.valuesdict()
+        hc = data.contact_height_m + v["contact"] * 1e-9
         try:
-            Fa, Fr, _ = model.forces(v["tension"] * UNITS["tension"], v["kappa"] * UNITS["kappa"],
-                                     v["adhesion"] * UNITS["adhesion"], data.contact_height_m + v["contact"] * 1e-9)
+            Fa, Fr, path = model.forces(v["tension"] * UNITS["tension"], v["kappa"] * UNITS["kappa"],
+                                        v["adhesion"] * UNITS["adhesion"], hc)
         except BranchRefused as exc:
             failures.append(str(exc))
-            return np.full(y.size, 1e3)
-        return (np.concatenate([Fa, Fr]) + v["f0"] * 1e-12) / data.noise_N - y
+            return np.full(n_res, 1e3)
+        return residual(data, Fa, Fr, path, hc, v["kappa"] * UNITS["kappa"], v["f0"] * 1e-12)
 
     rec = FitRecord(strategy=strategy, model="nonlinear-origin-branch", n_curves=1, curve_ids=[data.curve_id])
     mini = lmfit.Minimizer(resid, p)
     res = mini.minimize(method="least_squares", max_nfev=max_nfev, diff_step=1e-5, x_scale="jac")
     _fill_record(rec, res, data, failures)
     solver = _solver_check(model, rec, data)
+    jumps = [dict(j) for j in data.jumps]
+    if jumps and rec.tension_N_per_m is not None:
+        hc = rec.nuisance.get(data.curve_id, {}).get("contact_height_m")
+        try:
+            Fa, Fr, path = model.forces(rec.tension_N_per_m, rec.bending_rigidity_J, rec.adhesion_J_per_m2, hc)
+            terms = residual(data, Fa, Fr, path, hc, rec.bending_rigidity_J)[-len(jumps):]
+            for j, t in zip(jumps, terms):
+                j["model_offset_over_stderr"] = float(t)
+        except BranchRefused as exc:
+            for j in jumps:
+                j["model_offset_over_stderr"] = None
+            solver["jump_message"] = f"model at the result refused: {exc}"
     rec.settings = {"free": list(free), "max_nfev": max_nfev, "fit_force_offset": fit_force_offset,
-                    "solver": solver, "n_branches": model.n_branches,
+                    "solver": solver, "observed_jumps": jumps, "n_branches": model.n_branches,
                     "n_cold_starts": model.n_cold, "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0,
                                                             "adhesion_J_per_m2": w0, "contact_height_m": hc0,
                                                             "contact_from": contact_start},
@@ -413,7 +554,8 @@ def _solver_check(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData) -> d
 def _pull_off_fields(data: AdhesiveData) -> dict:
     po = data.pull_off
     return {"pull_off_force_N": po.force_N if po.success else None,
-            "pull_off_force_stderr_N": po.stderr_N if po.success else None,
+            "pull_off_force_stderr_N": data.pull_off_force_stderr_N if po.success else None,
+            "pull_off_fit_stderr_N": po.stderr_N if po.success else None,
             "pull_off_status": po.status, "pull_off_message": po.message}
 
 

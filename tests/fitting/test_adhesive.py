@@ -111,13 +111,88 @@ def test_pull_off_inversion_recovers_w(adhesive_file):
 
 def test_pull_off_of_the_processed_curve_matches_the_truth(adhesive_file):
     """From the raw file through the pipeline: the local-fit pull-off lies within 3 stderr of the
-    simulator's noise-free pull-off, with a stderr below one 7-point mean's."""
+    simulator's noise-free pull-off, the fit's stderr below one 7-point mean's."""
     csv, js = adhesive_file
     truth = json.loads(js.read_text())["derived"]["pull_off_force_N"]
     pc, _ = process_simulated(csv)
     d = adhesive_data_from_processed(pc)
     po = d.pull_off
     assert po.success and po.status == "ok", po.message
-    assert abs(po.force_N - truth) < 3 * po.stderr_N, (po.force_N, truth, po.stderr_N)
+    se = d.pull_off_force_stderr_N
+    assert abs(po.force_N - truth) < 3 * se, (po.force_N, truth, se)
     assert po.stderr_N < d.noise_N / math.sqrt(7)
-    assert d.pull_off_force_N == po.force_N and d.pull_off_force_stderr_N == po.stderr_N
+    # the stderr carries the subtracted baseline's error at the pull-off height as well
+    base = d.baseline_stderr_N(po.height_m)
+    assert 0 < base < d.noise_N and se == pytest.approx(math.hypot(po.stderr_N, base))
+    assert d.pull_off_force_N == po.force_N
+
+
+@pytest.mark.slow
+def test_fit_adhesive_with_kappa_free_says_what_one_curve_cannot_determine(adhesive_file):
+    """σ, κ and w free on one curve: the three are strongly correlated (σ–w ≈ 0.996 here), so the record
+    must either recover all three within 3 stderr or say 'degenerate' and name the parameter — with every
+    parameter marked free and given an error, never a silently confident number."""
+    csv, _ = adhesive_file
+    pc, _ = process_simulated(csv)
+    d = adhesive_data_from_processed(pc)
+    rec = fit_adhesive(d, bending_rigidity_J=1.3 * KAPPA, tension_N_per_m=0.26e-3, adhesion_J_per_m2=0.25e-3,
+                       free=("tension", "kappa", "adhesion"))
+    assert rec.status in ("ok", "degenerate"), (rec.status, rec.message)
+    truth = {"tension_N_per_m": 0.2e-3, "bending_rigidity_J": KAPPA, "adhesion_J_per_m2": 0.35e-3}
+    for name, t in truth.items():
+        assert not getattr(rec, name + "_fixed")
+        e = getattr(rec, name + "_stderr")
+        assert e is not None and e > 0
+        assert abs(getattr(rec, name) - t) < 3 * e, (name, getattr(rec, name), e)
+    if rec.status == "degenerate":
+        assert not rec.success and "not separately determined" in rec.message
+    assert abs(rec.correlations["tension:adhesion"]) > 0.9
+    assert rec.settings["solver"]["max_path_error_over_noise"] < 0.05
+
+
+def test_soften_jumps_is_continuous_in_the_jump_position():
+    """A jump moving through a sample changes that sample's model force continuously (the hard step
+    would flip it), and far from the jump the path is untouched."""
+    from pipeline.fitting.adhesive import soften_jumps
+    Z = np.linspace(0.0, 1.0, 101)  # spacing 0.01
+    before = lambda z: -1.0 - 0.5 * z   # the piece the tip leaves
+    after = lambda z: np.zeros_like(z)  # free cantilever
+    vals = []
+    for Zj in np.linspace(0.495, 0.525, 61):
+        hard = np.where(Z <= Zj, before(Z), after(Z))
+        jump = [(Zj, 0.0, float(before(np.array(Zj))), 0.0, 0.0)]
+        out = soften_jumps(Z, hard, jump, rising=True)
+        assert np.array_equal(out[np.abs(Z - Zj) >= 0.01], hard[np.abs(Z - Zj) >= 0.01])
+        vals.append(out[50:53].copy())
+    steps = np.abs(np.diff(np.array(vals), axis=0))
+    assert steps.max() < 0.05  # 61 positions over 3 spacings: no flip of size ~1
+    # retraction (Z decreasing through the jump) mirrors it
+    Zr = Z[::-1]
+    hard = np.where(Zr >= 0.5, before(Zr), 0.0)
+    out = soften_jumps(Zr, hard, [(0.5, 0.0, -1.25, 0.0, 0.0)], rising=False)
+    assert out[np.argmin(np.abs(Zr - 0.5))] == pytest.approx(0.5 * (-1.25 + 0.0))
+
+
+SOFT = dict(ADHESIVE, spring_constant_N_per_m=0.002, adhesion_J_per_m2=0.8e-3, approach_distance_m=150e-9,
+            n_approach=1000, n_retract=1000)
+
+
+@pytest.mark.slow
+def test_soft_cantilever_jumps_give_an_honest_record(tmp_path):
+    """k_c = 0.002 N/m, w = 0.8 mJ/m²: snap-on and snap-off of ~150 pN (50 noise).  The observed jumps
+    are found, enter as positions, and the fit either recovers σ and w within 3 stderr or says it could
+    not separate them — it must not report 'ok' with stderrs that miss the truth (it did, 60 stderr off,
+    before jumps were handled)."""
+    csv, js = write_simulated(tmp_path / "soft.csv", SimulationParameters(seed=400, **SOFT))
+    pc, _ = process_simulated(csv)
+    d = adhesive_data_from_processed(pc)
+    kinds = sorted(j["segment"] for j in d.jumps)
+    assert kinds == ["approach", "retract"], d.jumps
+    assert all(abs(j["step_N"]) > 30 * d.noise_N for j in d.jumps)
+    rec = fit_adhesive(d, bending_rigidity_J=KAPPA, tension_N_per_m=0.21e-3, adhesion_J_per_m2=0.78e-3)
+    assert rec.status in ("ok", "degenerate"), (rec.status, rec.message)
+    for name, truth in (("tension_N_per_m", 0.2e-3), ("adhesion_J_per_m2", 0.8e-3)):
+        v, e = getattr(rec, name), getattr(rec, name + "_stderr")
+        assert e is not None and abs(v - truth) < 3 * e, (name, v, e, rec.status)
+    assert len(rec.settings["observed_jumps"]) == 2
+    assert all(abs(j["model_offset_over_stderr"]) < 3 for j in rec.settings["observed_jumps"])

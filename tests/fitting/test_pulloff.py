@@ -92,3 +92,35 @@ def test_invariant_to_the_sampling_direction_in_height_units():
     wa = np.mean([e.window_m[1] - e.window_m[0] for e in a])
     wb = np.mean([e.window_m[1] - e.window_m[0] for e in b])
     assert abs(wa / wb - 1) < 0.25, (wa, wb)
+
+
+def test_baseline_line_stderr_matches_its_scatter():
+    """BaselineRecord.line_stderr: the scatter of the fitted baseline, extrapolated into the contact
+    region, over noise realisations (what the pull-off stderr adds for the subtracted line)."""
+    from pipeline.baseline import correct_baseline
+    from pipeline.calibration import calibrate
+    from pipeline.curve import Curve, CurveMetadata
+    from pipeline.segments import segment
+
+    k, sens, n, noise = 0.02, 50e-9, 600, 9e-12
+    ha, hr = np.linspace(1e-6, 0.0, n), np.linspace(0.0, 1e-6, n)
+    h = np.concatenate([ha, hr])
+    contact = np.clip(0.3e-6 - h, 0, None) * 0.01
+    line = 2e-10 - 3e-4 * h
+    md = CurveMetadata(source_path="synthetic", spring_constant_N_per_m=k, sensitivity_m_per_V=sens,
+                       format="synthetic")
+    rng = np.random.default_rng(11)
+    at = np.array([0.25e-6, 0.05e-6])  # inside contact, near and far from the fitted region
+    errs, ses = [], []
+    for _ in range(200):
+        f = contact + line + rng.normal(0, noise, h.size)
+        c = Curve(raw={"height_m": h, "deflection_V": f / (k * sens), "segment_file": np.repeat([0, 1], n),
+                       "time_s": np.arange(h.size) * 1e-3}, metadata=md)
+        c, _ = calibrate(c)
+        c, _ = segment(c)
+        _, rec = correct_baseline(c)
+        errs.append(rec.line(at) - (2e-10 - 3e-4 * at))
+        ses.append(rec.line_stderr(at))
+    ratio = np.std(errs, axis=0, ddof=1) / np.mean(ses, axis=0)
+    assert np.all(np.abs(ratio - 1) < 0.15), ratio
+    assert np.mean(ses, axis=0)[1] > np.mean(ses, axis=0)[0]  # extrapolating further costs more
