@@ -11,6 +11,10 @@ late on weak curves; the fit's contact offset then recovers it) up to
 domain limit R_pore²/(2R_tip); the parabolic-tip model is best at small
 indentation, so a smaller window is often wise).  Points beyond the domain are
 counted in ``n_excluded_domain``, never silently fitted.
+
+``push_m`` is the piezo push ``h_c - h`` of the same points (the fits' default
+abscissa: unlike the indentation it carries no deflection noise; see
+:mod:`pipeline.fitting.strategies`).
 """
 
 from __future__ import annotations
@@ -42,6 +46,16 @@ class FitData:
     contact_uncertainty_m: float = 0.0
     n_excluded_domain: int = 0
     info: dict = field(default_factory=dict)
+    push_m: np.ndarray | None = None      # piezo push h_c - h [m]; None: x + F/k_c
+
+    @property
+    def piezo_push_m(self) -> np.ndarray:
+        """The piezo push u = h_c - h = x + F/k_c [m] (``push_m``, else from the indentation and force)."""
+        if self.push_m is not None:
+            return self.push_m
+        if not self.spring_constant_N_per_m:
+            raise ValueError(f"{self.curve_id}: the piezo push needs the spring constant")
+        return self.indentation_m + self.force_N / self.spring_constant_N_per_m
 
     @property
     def n_points(self) -> int:
@@ -78,6 +92,7 @@ def fit_data_from_processed(pc, tip_radius_m: float | None = None, pore_radius_m
         mask = mask | segment_mask(c, "retract")
     x = np.asarray(c.derived["indentation_m"], dtype=float)[mask]
     f = np.asarray(c.derived["force_corrected_N"], dtype=float)[mask]
+    push = float(pc.contact.height_m) - np.asarray(c["height_m"], dtype=float)[mask]
     u = float(pc.contact.uncertainty_m or 0.0)
     x_top = float(np.max(x))
     if x_top <= 0:
@@ -90,6 +105,6 @@ def fit_data_from_processed(pc, tip_radius_m: float | None = None, pore_radius_m
     n_dom = int(np.count_nonzero(x > limit))
     return FitData(curve_id=cid, indentation_m=x[sel], force_N=f[sel], noise_N=float(pc.baseline.noise_N),
                    spring_constant_N_per_m=md.spring_constant_N_per_m, tip_radius_m=float(tip),
-                   pore_radius_m=float(pore), contact_uncertainty_m=u, n_excluded_domain=n_dom,
+                   pore_radius_m=float(pore), contact_uncertainty_m=u, n_excluded_domain=n_dom, push_m=push[sel],
                    info={"source_path": md.source_path, "pre_contact_m": pre, "max_indentation_m": top,
                          "n_contact_points": int(np.count_nonzero(x[sel] > 0))})

@@ -35,6 +35,14 @@ Theories (``theory=``):
 Every theory evaluation is cached by its exact arguments (σ̃, R̃_pore, theory,
 grid), so a fit that only moves δ or F0 never re-solves the theory.
 
+Against the piezo push (``*_at_push_N``): the indentation measured by the
+pipeline, ``x = h_c - h - d``, carries the deflection noise of the force
+``F = k_c d`` (errors in variables); the piezo push ``u = h_c - h = x + F/k_c``
+does not.  The force at a push solves the cantilever–membrane force balance
+``h0 + F(h0)/k_c = u + δ - F0/k_c`` for h0 (monotone for w = 0: tabulated start,
+Newton steps on the interpolated theory), so that δ and F0 keep their meaning
+above (on noise-free data ``h0 = x + δ``).
+
 All SI <-> scaled conversion goes through :class:`nanodrum.scaling.Scales`.
 """
 
@@ -53,6 +61,7 @@ from nanodrum.scaling import Scales
 
 __all__ = ["THEORIES", "NONLINEAR_THEORIES", "ScaledTheory", "theory_cache", "valid_mask",
            "max_indentation_m", "force_slope_N", "force_theory_N", "stiffness_theory_N_per_m",
+           "force_slope_at_push_N", "force_theory_at_push_N",
            "apparent_spring_constant_N_per_m", "make_lmfit_model", "FIT_UNITS"]
 
 THEORIES = ("slope", "linear", "collocation", "fast", "table")
@@ -244,3 +253,59 @@ def make_lmfit_model(theory: str = "linear", tip_radius_m: float = 20e-9, pore_r
         return force_theory_N(x, tension * FIT_UNITS["tension"], kappa * FIT_UNITS["kappa"], tip_radius_m,
                               pore_radius_m, offset * FIT_UNITS["offset"], f0 * FIT_UNITS["f0"], theory=theory)
     return lmfit.Model(theory_model, independent_vars=["x"], nan_policy="raise")
+
+
+# ---------------------------------------------------------------- against the piezo push (no errors in variables)
+def force_slope_at_push_N(push_m, spring_constant_N_per_m, cantilever_N_per_m, contact_offset_m=0.0,
+                          force_offset_N=0.0):
+    """Apparent spring constant model against the piezo push u: F = K h0 + F0 with h0 (1 + K/k_c) = U,
+    U = u + δ - F0/k_c (zero before contact)."""
+    K, kc = float(spring_constant_N_per_m), float(cantilever_N_per_m)
+    U = np.asarray(push_m, dtype=float) + contact_offset_m - force_offset_N / kc
+    return K * np.clip(U, 0.0, None) / (1.0 + K / kc) + force_offset_N
+
+
+def _solve_push(t: "ScaledTheory", U, kc, top, n_newton: int = 4):
+    """Scaled h0 >= 0 with h0 + f(h0)/kc = U (scaled); nan where U lies beyond the theory's grid top ``top``."""
+    h0 = np.zeros_like(U)
+    pos = U > 0
+    if not pos.any():
+        return h0
+    grid = np.concatenate([[0.0], np.geomspace(top * 1e-9, top, 400)])
+    g = grid + t.force(grid) / kc
+    u = U[pos]
+    h = np.interp(u, g, grid)
+    beyond = u > g[-1]
+    for _ in range(n_newton):
+        f = t.force(h)
+        k = t.stiffness(h)
+        h = np.clip(h - (h + f / kc - u) / (1.0 + k / kc), 0.0, top)
+    h[beyond] = np.nan
+    h0[pos] = h
+    return h0
+
+
+def force_theory_at_push_N(push_m, tension_N_per_m, bending_rigidity_J, tip_radius_m, pore_radius_m,
+                           cantilever_N_per_m, contact_offset_m=0.0, force_offset_N=0.0, theory="linear",
+                           h_max_m=None, n_grid=16, return_h0=False):
+    """F [N] of the linear or nonlinear theory at piezo pushes u [m] for a cantilever k_c [N/m].
+
+    Solves ``h0 + F(h0)/k_c = u + δ - F0/k_c`` (see the module docstring); ``h_max_m`` is the top of the
+    nonlinear grid (required for the nonlinear theories).  Points whose h0 would lie beyond the grid or the
+    domain give nan.  ``return_h0``: also return h0 [m].
+    """
+    sc = Scales(tip_radius_m, bending_rigidity_J)
+    kc = float(cantilever_N_per_m)
+    U = (np.asarray(push_m, dtype=float) + contact_offset_m - force_offset_N / kc) / tip_radius_m
+    pore = sc.length(pore_radius_m)
+    if h_max_m is None and theory in NONLINEAR_THEORIES:
+        raise InputError("force_theory_at_push_N: the nonlinear theories need h_max_m (top of the grid)")
+    h_max = None if h_max_m is None else sc.length(h_max_m)
+    t = theory_cache(sc.sigma(tension_N_per_m), pore, theory, h_max, n_grid)
+    top = min(t.h_hi, 0.5 * pore**2) * (1.0 - 1e-12)
+    h0 = _solve_push(t, U, kc / sc.spring_constant_unit_N_per_m, top)
+    f = np.where(np.isfinite(h0), t.force(np.nan_to_num(h0)), np.nan)
+    h0_m = h0 * tip_radius_m
+    f = np.where(valid_mask(np.nan_to_num(h0_m, nan=np.inf), tip_radius_m, pore_radius_m), f, np.nan)
+    F = f * sc.force_unit_N + force_offset_N
+    return (F, h0_m) if return_h0 else F

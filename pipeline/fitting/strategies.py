@@ -4,14 +4,24 @@ and the multi-pore-radius global fit (σ, κ shared; one contact offset per curv
 Scope: least squares with lmfit (``leastsq``) of the models of
 :mod:`pipeline.fitting.models` to :class:`pipeline.fitting.data.FitData`.
 
-Weights.  The residual of point i is ``(F_i - M_i) / s_i`` with the baseline
-noise ``noise_N`` inflated by the errors-in-variables factor of the tip
-position: the indentation x = h_c - h - d carries the same deflection noise δd
-as F = k_c d, so ``s_i = noise_N (1 + K_i / k_c)`` in contact, with K_i the
-model's local stiffness dF/dh0 ("effective variance"); ``s_i = noise_N``
-before contact.  The weights are held fixed during a minimisation (weights that
-move with the parameters bias the fit toward stiff models): pass 1 uses the
-data's slope, pass 2 the pass-1 model (iteratively reweighted least squares).
+Abscissa and weights.  The pipeline's indentation x = h_c - h - d carries the
+deflection noise δd of the force F = k_c d (errors in variables: a point moves
+along the slope -k_c), so a fit of F against x is biased low in σ even with
+effective-variance weights (curves of the multi-pore example, κ fixed, 40 seeds:
+mean pull -1.0, -0.6, -0.3 for the 60, 90, 150 nm pores at the thermal noise,
+-0.95 for 150 nm at 3x the noise; against the push -0.2, -0.1, 0.0 and -0.2,
+each ± 0.15: ``benchmarks/single_curve_bias.py``, ``reports/single_curve_bias.md``).  The default abscissa is
+therefore the noise-free piezo push u = h_c - h = x + F/k_c
+(``abscissa="push"``): the model force at u solves the cantilever–membrane
+force balance (:func:`pipeline.fitting.models.force_theory_at_push_N`), the
+residual of point i is ``(F_i - M(u_i)) / noise_N`` with the baseline noise, and
+the contact offset δ keeps its meaning (h0 = x + δ on noise-free data).
+``abscissa="indentation"`` (and data without a spring constant) fits F against
+x instead, with the "effective variance" ``s_i = noise_N (1 + K_i/k_c)`` in
+contact (K_i = dF/dh0 of the model, held fixed during a minimisation: pass 1
+from the data's slope, pass 2 from the pass-1 model) — kept for comparison: its
+weights are right to first order, but the noise in the regressor x, correlated with
+the force residual, still biases σ (by an amount that grows with the noise).
 
 Covariance.  The noise is measured, so the covariance is *not* scaled by the
 reduced chi-square (``scale_covar=False``) unless ``redchi`` is significantly
@@ -42,11 +52,12 @@ from nanodrum.scaling import Scales
 
 from .data import FitData
 from .models import (FIT_UNITS, NONLINEAR_THEORIES, THEORIES, apparent_spring_constant_N_per_m,
-                     force_slope_N, force_theory_N, stiffness_theory_N_per_m)
+                     force_slope_at_push_N, force_slope_N, force_theory_at_push_N, force_theory_N,
+                     stiffness_theory_N_per_m)
 from .records import FitRecord, correlation_matrix, correlations
 
 __all__ = ["fit_curves", "fit_processed", "fit_tension", "fit_kappa", "fit_both", "fit_slope", "fit_multi_pore",
-           "FitContext", "initial_tension", "DEFAULT_BOUNDS", "DEGENERACY_CORRELATION"]
+           "FitContext", "initial_tension", "DEFAULT_BOUNDS", "DEGENERACY_CORRELATION", "ABSCISSAE"]
 
 #: bounds in fit units (mN/m, zJ): σ in [0, 1000] mN/m, κ in [1, 1e5] zJ
 DEFAULT_BOUNDS = {"tension": (0.0, 1000.0), "kappa": (1.0, 1e5)}
@@ -54,6 +65,8 @@ DEFAULT_BOUNDS = {"tension": (0.0, 1000.0), "kappa": (1.0, 1e5)}
 DEGENERACY_CORRELATION = 0.98
 _PENALTY = 1e3  # residual of a point outside the theory's domain
 _SI_NAME = {"tension": "tension_N_per_m", "kappa": "bending_rigidity_J"}
+#: what the model force is a function of: the piezo push (default) or the measured indentation
+ABSCISSAE = ("push", "indentation")
 
 
 @dataclass
@@ -68,6 +81,42 @@ class FitContext:
     h_max_m: list
     max_nfev: int | None = None
     stiffness: list | None = None   # per-curve local dF/dh0 used in the weights (fixed during a pass)
+    abscissa: str = "push"          # "push" (piezo push u = x + F/k_c) or "indentation" (x, effective variance)
+
+    @property
+    def push(self) -> bool:
+        return self.abscissa == "push"
+
+    def model(self, i: int, v: dict, theory: str | None = None) -> np.ndarray:
+        """Model force [N] on the points of curve ``i`` for parameter values ``v`` (fit units)."""
+        d = self.datas[i]
+        theory = theory or self.theory
+        off = v[f"offset_{i}"] * FIT_UNITS["offset"]
+        f0 = v.get(f"f0_{i}", 0.0) * FIT_UNITS["f0"]
+        kc = d.spring_constant_N_per_m
+        if theory == "slope":
+            K = v["slope"] * FIT_UNITS["slope"]
+            if self.push:
+                return force_slope_at_push_N(d.piezo_push_m, K, kc, off, f0)
+            return force_slope_N(d.indentation_m, K, off, f0)
+        s, k = v["tension"] * FIT_UNITS["tension"], v["kappa"] * FIT_UNITS["kappa"]
+        if self.push:
+            return force_theory_at_push_N(d.piezo_push_m, s, k, d.tip_radius_m, d.pore_radius_m, kc, off, f0,
+                                          theory=theory, h_max_m=self.h_max_m[i], n_grid=self.n_grid)
+        return force_theory_N(d.indentation_m, s, k, d.tip_radius_m, d.pore_radius_m, off, f0,
+                              theory=theory, h_max_m=self.h_max_m[i], n_grid=self.n_grid)
+
+    def sigma(self, i: int, v: dict) -> np.ndarray:
+        """Per-point noise [N] of curve ``i`` (the effective variance only for ``abscissa="indentation"``)."""
+        d = self.datas[i]
+        if self.push:
+            return np.full(d.n_points, d.noise_N)
+        if self.stiffness is None:
+            self.set_weights()
+        h0 = d.indentation_m + v[f"offset_{i}"] * FIT_UNITS["offset"]
+        Kloc = np.where(h0 > 0, self.stiffness[i], 0.0)
+        kc = d.spring_constant_N_per_m
+        return d.noise_N * (1.0 + (np.nan_to_num(Kloc) / kc if kc else 0.0))
 
     def set_weights(self, p=None):
         """Fix the effective-variance stiffness: from ``p`` (a previous pass) or the data's slope."""
@@ -91,23 +140,7 @@ class FitContext:
         self.n_outside = 0
         v = p.valuesdict()
         for i, d in enumerate(self.datas):
-            off = v[f"offset_{i}"] * FIT_UNITS["offset"]
-            f0 = v.get(f"f0_{i}", 0.0) * FIT_UNITS["f0"]
-            h0 = d.indentation_m + off
-            if self.theory == "slope":
-                K = v["slope"] * FIT_UNITS["slope"]
-                m = force_slope_N(d.indentation_m, K, off, f0)
-            else:
-                s = v["tension"] * FIT_UNITS["tension"]
-                k = v["kappa"] * FIT_UNITS["kappa"]
-                m = force_theory_N(d.indentation_m, s, k, d.tip_radius_m, d.pore_radius_m, off, f0,
-                                   theory=self.theory, h_max_m=self.h_max_m[i], n_grid=self.n_grid)
-            if self.stiffness is None:
-                self.set_weights()
-            Kloc = np.where(h0 > 0, self.stiffness[i], 0.0)
-            kc = d.spring_constant_N_per_m
-            sig = d.noise_N * (1.0 + (np.nan_to_num(Kloc) / kc if kc else 0.0))
-            r = (d.force_N - m) / sig
+            r = (d.force_N - self.model(i, v)) / self.sigma(i, v)
             bad = ~np.isfinite(r)
             self.n_outside += int(np.count_nonzero(bad))
             out.append(np.where(bad, _PENALTY, r))
@@ -165,9 +198,13 @@ def _offset_bound_nm(d: FitData) -> float:
     return max(5.0 * d.contact_uncertainty_m, 0.2 * max(x_top, 0.0), pre, 2e-9) / FIT_UNITS["offset"]
 
 
-def _build(datas, theory, free, tension, kappa, fit_force_offset, bounds, n_grid, max_nfev):
+def _build(datas, theory, free, tension, kappa, fit_force_offset, bounds, n_grid, max_nfev, abscissa="push"):
     if theory not in THEORIES:
         raise ValueError(f"theory: expected one of {THEORIES}, got {theory!r}")
+    if abscissa not in ABSCISSAE:
+        raise ValueError(f"abscissa: expected one of {ABSCISSAE}, got {abscissa!r}")
+    if abscissa == "push" and any(not d.spring_constant_N_per_m for d in datas):
+        abscissa = "indentation"      # no spring constant: the push is unknown
     bounds = {**DEFAULT_BOUNDS, **(bounds or {})}
     p = lmfit.Parameters()
     h_max = []
@@ -176,8 +213,9 @@ def _build(datas, theory, free, tension, kappa, fit_force_offset, bounds, n_grid
         p.add(f"offset_{i}", value=0.0, min=-ob, max=ob)
         if fit_force_offset:
             p.add(f"f0_{i}", value=0.0)
-        h_max.append(float(np.max(d.indentation_m)) + ob * FIT_UNITS["offset"] if theory in NONLINEAR_THEORIES
-                     else None)
+        # top of the nonlinear grid: above every h0 the fit can reach (h0 <= push + offset against the push)
+        x_top = float(np.max(d.piezo_push_m if abscissa == "push" else d.indentation_m))
+        h_max.append(x_top + ob * FIT_UNITS["offset"] if theory in NONLINEAR_THEORIES else None)
     if theory == "slope":
         if len(datas) != 1:
             raise ValueError("the slope model is for one curve")
@@ -197,7 +235,7 @@ def _build(datas, theory, free, tension, kappa, fit_force_offset, bounds, n_grid
         k_init = min(max(k0 / FIT_UNITS["kappa"], lo * 1.01), 0.99 * hi)
         p.add("kappa", value=k_init if "kappa" in free else k0 / FIT_UNITS["kappa"], min=lo, max=hi,
               vary="kappa" in free)
-    return FitContext(list(datas), theory, p, fit_force_offset, n_grid, h_max, max_nfev)
+    return FitContext(list(datas), theory, p, fit_force_offset, n_grid, h_max, max_nfev, abscissa=abscissa)
 
 
 def _at_bound(par) -> bool:
@@ -212,7 +250,7 @@ def _record_from_result(ctx: FitContext, res, strategy: str, t0: float) -> FitRe
     rec = FitRecord(strategy=strategy, model=ctx.theory, n_curves=len(datas),
                     curve_ids=[d.curve_id for d in datas], n_points=int(res.ndata), n_free=int(res.nvarys),
                     nfev=int(res.nfev), settings={"fit_force_offset": ctx.fit_force_offset, "n_grid": ctx.n_grid,
-                                                  "max_nfev": ctx.max_nfev})
+                                                  "max_nfev": ctx.max_nfev, "abscissa": ctx.abscissa})
     p = res.params
     problems, status = [], "ok"
     rec.chisqr, rec.redchi = float(res.chisqr), float(res.redchi)
@@ -303,7 +341,8 @@ def _record_from_result(ctx: FitContext, res, strategy: str, t0: float) -> FitRe
         _apparent_K(ctx, res, rec, scale)
         if rec.determined == "apparent_spring_constant":
             # along the degenerate valley the propagated K is not reliable: fit the slope model
-            sl = fit_curves([datas[0]], "slope", (), strategy="single:slope", max_nfev=ctx.max_nfev)
+            sl = fit_curves([datas[0]], "slope", (), strategy="single:slope", max_nfev=ctx.max_nfev,
+                            abscissa=ctx.abscissa)
             rec.apparent_spring_constant_N_per_m = sl.apparent_spring_constant_N_per_m
             rec.apparent_spring_constant_N_per_m_stderr = sl.apparent_spring_constant_N_per_m_stderr
             problems.append(f"apparent spring constant K = {sl.apparent_spring_constant_N_per_m:.6g} N/m from the "
@@ -344,11 +383,13 @@ def _apparent_K(ctx, res, rec, scale):
 def fit_curves(datas, theory: str = "linear", free=("tension",), tension_N_per_m: float | None = None,
                bending_rigidity_J: float | None = None, fit_force_offset: bool = False, strategy: str | None = None,
                max_nfev: int | None = None, n_grid: int = 12, bounds: dict | None = None, profile: str = "auto",
-               return_context: bool = False):
+               return_context: bool = False, abscissa: str = "push"):
     """The general fit: one or several curves sharing σ and κ (those in ``free`` vary).
 
     Returns a :class:`FitRecord` (and the :class:`FitContext` and lmfit result
-    with ``return_context``).  ``profile``: ``"auto"`` computes profile-likelihood
+    with ``return_context``).  ``abscissa``: ``"push"`` (default; the model against the
+    noise-free piezo push) or ``"indentation"`` (against the noisy indentation with
+    effective-variance weights; see the module docstring).  ``profile``: ``"auto"`` computes profile-likelihood
     intervals of the free σ/κ when the covariance is not trustworthy (missing,
     relative stderr > 30 %, or at a bound), ``"always"`` or ``"never"``.
     """
@@ -362,11 +403,13 @@ def fit_curves(datas, theory: str = "linear", free=("tension",), tension_N_per_m
                         message="curve(s) without enough contact points to fit: " + ", ".join(
                             f"{d.curve_id} ({np.count_nonzero(d.indentation_m > 0)} contact points)" for d in bad))
         return (rec, None, None) if return_context else rec
-    ctx = _build(datas, theory, free, tension_N_per_m, bending_rigidity_J, fit_force_offset, bounds, n_grid, max_nfev)
+    ctx = _build(datas, theory, free, tension_N_per_m, bending_rigidity_J, fit_force_offset, bounds, n_grid, max_nfev,
+                 abscissa)
     try:
-        ctx.set_weights()                 # pass 1: weights from the data's slope
+        if not ctx.push:
+            ctx.set_weights()             # pass 1: weights from the data's slope
         res = ctx.minimize()
-        if res.success:                   # pass 2: weights from the pass-1 model, refit from there
+        if res.success and not ctx.push:  # pass 2: weights from the pass-1 model, refit from there
             ctx.set_weights(res.params)
             res2 = ctx.minimize(res.params)
             res2.nfev += res.nfev

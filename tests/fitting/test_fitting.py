@@ -14,13 +14,15 @@ import numpy as np
 import pytest
 from scipy.stats import binom
 
+from pipeline.fitting.models import (force_slope_N, force_slope_at_push_N, force_theory_N,
+                                     force_theory_at_push_N)
 from pipeline.fitting.records import records_to_csv
 from pipeline.fitting.selection import choose_model
 from pipeline.fitting.strategies import fit_both, fit_curves, fit_multi_pore, fit_processed, fit_slope, fit_tension
 from pipeline.fitting.uncertainty import systematic_mc
 from pipeline.simulate import SimulationParameters, process_simulated, write_simulated
 
-from fitsim import simulate_data
+from fitsim import oracle_fit_data, simulate_data
 
 KAPPA = 1e-19
 SIGMA = 1.1e-3
@@ -89,6 +91,42 @@ def test_recovery_high_tension_linear_fit_of_nonlinear_truth(simdir):
     _check_recovery(errs, ses, "high tension sigma (nonlinear truth, linear fit)")
     sel = choose_model(d, bending_rigidity_J=KAPPA, profile="never")
     assert sel.model == "linear" and "below noise" in sel.model_selection["reason"], sel.model_selection
+
+
+def test_push_model_is_the_indentation_model_on_noise_free_data():
+    # F(x) at the indentation x and the force at the piezo push u = x + F/k_c are the same curve, also with a
+    # contact offset and a force offset (h0 = x + delta keeps its meaning against the push)
+    x = np.linspace(-60e-9, 112e-9, 400)
+    geo = (SIGMA, KAPPA, 20e-9, 150e-9)
+    for off, f0 in ((0.0, 0.0), (2.5e-9, -3e-12)):
+        F = force_theory_N(x, *geo, off, f0)
+        G, h0 = force_theory_at_push_N(x + F / 0.01, *geo, 0.01, off, f0, return_h0=True)
+        assert np.max(np.abs(G - F)) < 1e-9 * np.max(F)
+        assert np.allclose(h0, np.clip(x + off, 0, None), rtol=0, atol=1e-15)
+        S = force_slope_N(x, 4e-3, off, f0)
+        assert np.max(np.abs(force_slope_at_push_N(x + S / 0.01, 4e-3, 0.01, off, f0) - S)) < 1e-20
+    Fn = force_theory_N(x, *geo, theory="collocation", h_max_m=130e-9, n_grid=12)
+    Gn = force_theory_at_push_N(x + Fn / 0.01, *geo, 0.01, theory="collocation", h_max_m=130e-9, n_grid=12)
+    assert np.max(np.abs(Gn - Fn)) < 1e-9 * np.max(Fn)
+
+
+def test_deep_indentation_sigma_unbiased_against_the_push():
+    # Errors in variables: the indentation x = h_c - h - d carries the deflection noise of F = k_c d.  150 nm
+    # pore indented to 112 nm (stiffness K ~ k_c), 3x thermal noise to make the effect plain, true contact and
+    # baseline (no pipeline estimates): against x (effective-variance weights) sigma comes out low by ~0.85
+    # stderr (80 seeds: -0.85 +- 0.11); against the noise-free piezo push (the default) it is unbiased
+    # (80 seeds: -0.03 +- 0.09).  See benchmarks/single_curve_bias.py.
+    pulls = {"push": [], "indentation": []}
+    for seed in range(12):
+        d = oracle_fit_data(seed=7000 + seed, pore_radius_m=150e-9, deflection_noise_m=3 * 0.6416e-9)
+        for ab in pulls:
+            r = fit_tension(d, KAPPA, "linear", profile="never", abscissa=ab)
+            assert r.success and r.settings["abscissa"] == ab, r.message
+            pulls[ab].append((r.tension_N_per_m - SIGMA) / r.tension_N_per_m_stderr)
+    push, ind = np.asarray(pulls["push"]), np.asarray(pulls["indentation"])
+    print(f"\nmean pull: push {push.mean():+.2f} (sd {push.std(ddof=1):.2f}), indentation {ind.mean():+.2f}")
+    assert abs(push.mean()) < 0.6 and 0.5 < push.std(ddof=1) < 1.5
+    assert ind.mean() < -0.35          # the bias the push abscissa removes (if this fails, the test is moot)
 
 
 def test_paper_experiment_single_curve(simdir):
