@@ -67,11 +67,14 @@ def test_single_curve_fits_of_the_multi_pore_example(multi_pore_report):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "known: single-curve sigma (kappa fixed) on the 150 nm pores, indented to 112 nm, comes out low (pulls "
-    "-1.2..-2.1 on all four curves; seeds 300-305 give mean pull -1.2); the weighted mean of the 12 curves is "
-    "2.9 stderr below the truth.  Independent of the baseline tilt, pulls nearly unchanged at 1/4 of the noise, "
-    "gone with a 60 nm fit window; fit model and simulator theory agree to 1e-6 -- a pipeline/fitting bias at "
-    "deep indentation, reported in issue 6"))
+    "this realisation: the weighted mean of the 12 single-curve sigma fits is ~2.7 stderr low (was 2.9).  The "
+    "fitting bias is fixed (fits against the piezo push, no errors in variables: 40 seeds per pore radius give "
+    "mean pulls -0.2/-0.1/0.0 +- 0.15, reports/single_curve_bias.md); what is left is chance in the 150 nm "
+    "curves (94 % of the weight; seeds 300-303): with the true contact, baseline and noise the fitter gives "
+    "pulls -0.58/-1.00/-0.48/-0.79, and the pipeline's baseline tilt estimate, off by +0.7..+1.2 of its own "
+    "error on all four curves, lowers them to -0.79/-1.68/-1.16/-1.33 (and its noise is 5-10 % low on them).  "
+    "The baseline's uncertainty is not in the fit stderr (150 nm, 40 seeds: pull sd 0.93 / 1.12 at 1x / 3x "
+    "noise vs 0.84 / 0.98 with the true baseline): pipeline/baseline.py, issue 6"))
 def test_combined_single_curve_sigma_within_2_stderr(multi_pore_report):
     cfg, _, _, _ = multi_pore_report
     truth = _truth(cfg.parent)["tension_N_per_m"]

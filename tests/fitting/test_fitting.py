@@ -113,9 +113,9 @@ def test_push_model_is_the_indentation_model_on_noise_free_data():
 def test_deep_indentation_sigma_unbiased_against_the_push():
     # Errors in variables: the indentation x = h_c - h - d carries the deflection noise of F = k_c d.  150 nm
     # pore indented to 112 nm (stiffness K ~ k_c), 3x thermal noise to make the effect plain, true contact and
-    # baseline (no pipeline estimates): against x (effective-variance weights) sigma comes out low by ~0.85
-    # stderr (80 seeds: -0.85 +- 0.11); against the noise-free piezo push (the default) it is unbiased
-    # (80 seeds: -0.03 +- 0.09).  See benchmarks/single_curve_bias.py.
+    # baseline (no pipeline estimates): against x (effective-variance weights) sigma comes out low by ~0.9
+    # stderr; against the noise-free piezo push (the default) it is unbiased (40 seeds: -0.89 +- 0.16 and
+    # -0.09 +- 0.16, reports/single_curve_bias.md, benchmarks/single_curve_bias.py).
     pulls = {"push": [], "indentation": []}
     for seed in range(12):
         d = oracle_fit_data(seed=7000 + seed, pore_radius_m=150e-9, deflection_noise_m=3 * 0.6416e-9)
