@@ -160,9 +160,13 @@ def profile_fit(theory: str = "collocation", seed: int = 0, top: int = 15) -> di
     return {"theory": theory, "seconds_profiled": dt, **_profile_tops(pr, top)}
 
 
+_REPO_ROOT = str(Path(__file__).resolve().parents[2]) + "/"
+
+
 def _short_name(fn: str) -> str:
+    """A profiled file name relative to site-packages or to this checkout."""
     short = fn.replace(str(Path(sys.prefix)), "<py>")
-    for marker in ("site-packages/", "/work/main/"):
+    for marker in ("site-packages/", _REPO_ROOT):
         if marker in short:
             short = short.split(marker, 1)[1]
     return short

@@ -108,5 +108,5 @@ def test_batch_profile_names_the_stages_of_a_curve():
     top = (stages["read the file"]["cumulative_s"] + stages["process the curve"]["cumulative_s"]
            + stages["fit σ"]["cumulative_s"])
     assert top <= 1.05 * pr["seconds_profiled"]
-    assert any("stream_batch" in e["function"] for e in pr["by_cumulative"])
+    assert any(e["function"].startswith("pipeline/batch.py") for e in pr["by_cumulative"])  # relative to the checkout
     json.dumps(pr)  # plain data
