@@ -18,8 +18,10 @@ Algorithm
   converged, evenly spaced candidates is accepted, the tangent is taken from a
   quadratic through the last three points, and h is adapted.  Tracing stops at
   the domain ends (u → u_min: c → 0, the origin; u → ln R̃_pore: contact at the
-  pore edge; f̃ outside [f_min, f_max]), when the profiles stop reaching the rim
-  (step underflow), when the branch closes on itself, or at ``max_points``.
+  pore edge; f̃ outside [f_min, f_max]), when the step underflows — where the
+  profiles nearby stop reaching the rim ("no_rim_solution"), where ψ_rim jumps because
+  the profile touches ρ = R̃_pore before its end ("rim_crossing_switch"), or else
+  ("step_underflow") — when the branch closes on itself, or at ``max_points``.
   Seeds lying on an already traced branch are skipped.
 * Folds: sign changes of df̃/ds and dh̃0/ds along the branch are refined to an
   extremum of f̃ (spinodal) or h̃0 by two rounds of parabolic fits through
@@ -269,6 +271,24 @@ def _next_tangent(plane, pts):
     return chord / np.linalg.norm(chord), None
 
 
+def _underflow_reason(plane, x, t, h_min):
+    """Why the step underflowed at x (tangent t): G on a short normal segment a few steps ahead.
+
+    "no_rim_solution": some of those profiles do not reach the rim (|ψ| ≥ 3π/2 or too long);
+    "rim_crossing_switch": ψ_rim jumps along the segment (the profile touches ρ = R̃_pore before its
+    end, the first crossing switches: the curve ends at a discontinuity of the shooting residual);
+    "step_underflow": neither (a turn sharper than the smallest step, or a near-crossing)."""
+    n = _perp(t)
+    lam = np.linspace(-0.05, 0.05, 11)
+    P = (x + 4 * h_min * t)[:, None] + lam[None, :] * n[:, None]
+    g, _ = plane.G(P)
+    if not np.all(np.isfinite(g)):
+        return "no_rim_solution"
+    if np.max(np.abs(np.diff(g))) > 0.5:
+        return "rim_crossing_switch"
+    return "step_underflow"
+
+
 def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_domain=_in_domain,
                end_reason=_end_reason):
     pts = [x0]
@@ -324,7 +344,7 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
             use_quad = False  # retry with the tangent predictor, whose error is O(h²)
             h /= 4.0
             if h < h_min:
-                reason = "no_rim_solution"  # profiles stop reaching the rim or the Newton fails
+                reason = _underflow_reason(plane, x, t, h_min)
                 break
             continue
         use_quad = True

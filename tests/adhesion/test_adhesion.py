@@ -368,3 +368,20 @@ def test_admissibility_flags_w2(w2):
             r, z, _ = sh.profiles[j]
             assert pen[j] or self_intersects(r, z)
     assert all(b.labels["admissible"].all() for b in w2.branches if b.connects_to_origin)
+
+
+def test_rim_crossing_switch_end_is_a_tangential_touch_of_the_pore_radius(w2):
+    """A branch end labelled 'rim_crossing_switch' is where the overhanging profile touches rho = R_pore
+    tangentially before its end (beyond it the first crossing of the pore radius switches and psi_rim jumps):
+    the profile there has an interior maximum of rho at R_pore with psi = -pi/2.  (sigma = 1, w = 2: the
+    overhang branch ends there at f = 9.88; rho_max = 2.99992, psi = -1.5741.)"""
+    ends = [(b, i) for b in w2.branches for side, i in ((0, 0), (1, -1)) if b.ends[side] == "rim_crossing_switch"]
+    assert ends
+    for b, i in ends:
+        sb = shoot_batch(b.u[[i]], b.k[[i]], b.f[[i]], 1.0, 3.0, profiles=True)
+        r, z, psi = sb.profiles[0]
+        inner = np.arange(1, r.size - 3)
+        lm = inner[(r[inner] >= r[inner - 1]) & (r[inner] >= r[inner + 1])]
+        assert lm.size >= 1
+        j = lm[np.argmax(r[lm])]
+        assert abs(r[j] - 3.0) < 2e-3 and abs(abs(psi[j]) - math.pi / 2) < 0.02
