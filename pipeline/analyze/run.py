@@ -242,31 +242,42 @@ def _fit(spec, datas, unc):
 
 
 def _model_arrays(rec, datas) -> list[dict] | None:
-    """The fitted model on each curve's points (same theory grid as the fit), for the figures."""
-    from ..fitting.models import FIT_UNITS, NONLINEAR_THEORIES, force_slope_N, force_theory_N
+    """The fitted model on each curve's points (same theory, grid and abscissa as the fit), for the
+    figures; residuals in units of the noise the fit weighted with."""
+    from ..fitting.models import (FIT_UNITS, NONLINEAR_THEORIES, force_slope_at_push_N, force_slope_N,
+                                  force_theory_at_push_N, force_theory_N)
     from ..fitting.strategies import _offset_bound_nm
     if rec.status in ("failed", "no_contact"):
         return None
     if rec.model == "nonlinear-origin-branch":
         return [_adhesive_model_arrays(rec, d) for d in datas]
+    push = rec.settings.get("abscissa", "indentation") == "push"
     out = []
     for d in datas:
         nu = rec.nuisance.get(d.curve_id, {})
         off = nu.get("contact_offset_m") or 0.0
         f0 = nu.get("force_offset_N") or 0.0
         x = d.indentation_m
+        kc = d.spring_constant_N_per_m or 0.0
+        u = d.piezo_push_m if push else x
+        hm = (float(np.max(u)) + _offset_bound_nm(d) * FIT_UNITS["offset"]) if rec.model in NONLINEAR_THEORIES \
+            else None
         if rec.model == "slope":
-            m = force_slope_N(x, rec.apparent_spring_constant_N_per_m, off, f0)
+            m = (force_slope_at_push_N(u, rec.apparent_spring_constant_N_per_m, kc, off, f0) if push
+                 else force_slope_N(x, rec.apparent_spring_constant_N_per_m, off, f0))
+        elif push:
+            m = force_theory_at_push_N(u, rec.tension_N_per_m, rec.bending_rigidity_J, d.tip_radius_m,
+                                       d.pore_radius_m, kc, off, f0, theory=rec.model, h_max_m=hm,
+                                       n_grid=rec.settings.get("n_grid", 12))
         else:
-            hm = (float(np.max(x)) + _offset_bound_nm(d) * FIT_UNITS["offset"]) if rec.model in NONLINEAR_THEORIES \
-                else None
             m = force_theory_N(x, rec.tension_N_per_m, rec.bending_rigidity_J, d.tip_radius_m, d.pore_radius_m,
                                off, f0, theory=rec.model, h_max_m=hm, n_grid=rec.settings.get("n_grid", 12))
-        kc = d.spring_constant_N_per_m or 0.0
-        K = rec.nuisance.get(d.curve_id, {}).get("apparent_spring_constant_N_per_m") or \
-            rec.apparent_spring_constant_N_per_m or 0.0
         h0 = x + off
-        sig = d.noise_N * (1.0 + np.where(h0 > 0, K / kc if kc else 0.0, 0.0))
+        if push:  # the fit weights with the plain noise (the push carries none)
+            sig = np.full(x.size, d.noise_N)
+        else:     # effective variance of the indentation fit
+            K = nu.get("apparent_spring_constant_N_per_m") or rec.apparent_spring_constant_N_per_m or 0.0
+            sig = d.noise_N * (1.0 + np.where(h0 > 0, K / kc if kc else 0.0, 0.0))
         out.append({"curve_id": d.curve_id, "h0_m": h0, "force_N": d.force_N, "model_N": m,
                     "residual_sigma": (d.force_N - m) / sig, "pore_radius_m": d.pore_radius_m,
                     "tip_radius_m": d.tip_radius_m})
