@@ -45,16 +45,21 @@ _SMALL = 2.0  # series / scipy switch in x
 class Basis:
     """Four basis functions (indices 0..3 = 1, ln r, B3, B4) for one (xp, x_c)."""
 
-    def __init__(self, xp: float, log_rc: float):
+    def __init__(self, xp: float, log_rc):
+        """``log_rc``: one contact point, or an array of them evaluated elementwise (one contact point
+        per evaluated point; all on the same side of x_c = 2, so that one K-basis serves them)."""
         self.xp = float(xp)
-        self.log_rc = float(log_rc)
+        self.log_rc = np.asarray(log_rc, dtype=float) if np.ndim(log_rc) else float(log_rc)
         if self.xp <= _SMALL:
             self.kind = "series"
             self.Q = self.xp**2 / 4.0
         else:
             self.kind = "bessel"
             xc = self.xp * np.exp(self.log_rc)
-            self.k_kind = "log-regular" if xc <= _SMALL else "scaled"
+            small = np.asarray(xc <= _SMALL)
+            if small.any() and not small.all():
+                raise ValueError("Basis: contact points on both sides of x_c = 2; split them (one K-basis each)")
+            self.k_kind = "log-regular" if small.all() else "scaled"
             self.xc = xc
             if self.k_kind == "scaled":
                 self._k0c = special.kve(0, xc)  # K0(xc) e^{xc}

@@ -241,10 +241,55 @@ class LinearProblem:
         return float(d1), float(d2), float(hm - hc), float(e_in)
 
     def h0_f_of_logc(self, log_c):
-        """Vectorised (h0, f) for an array of ln c."""
+        """(h0, f) for an array of ln c: the five boundary conditions of every c built and solved as one
+        stack (the same column-equilibrated system as :meth:`solve_contact`; a singular system gives NaN)."""
         log_c = np.atleast_1d(np.asarray(log_c, dtype=float))
-        out = np.array([self._solve_one(l)[:2] for l in log_c])
-        return out[:, 0], out[:, 1]
+        N = log_c.size
+        h0, f = np.full(N, np.nan), np.full(N, np.nan)
+        if N == 0:
+            return h0, f
+        Rp = self.pore
+        lrc = log_c - self.log_pore
+        ec = {k: np.zeros((N, 4)) for k in ("v", "d1", "d1r", "d2", "lap", "lap1")}
+        er = {k: np.zeros((N, 4)) for k in ec}
+        if self.xp <= 2.0:
+            groups = [np.ones(N, bool)]
+        else:  # the K-basis changes at x_c = 2 (see nanodrum._bessel_basis)
+            small = self.xp * np.exp(lrc) <= 2.0
+            groups = [small, ~small]
+        for g in groups:
+            if not g.any():
+                continue
+            b = self.basis(log_c[g])
+            e1, e2 = b.eval(lrc[g]), b.eval(np.zeros(int(g.sum())))
+            for k in ec:
+                ec[k][g], er[k][g] = e1[k], e2[k]
+        rc2 = np.exp(2.0 * lrc)
+        A = np.zeros((N, 5, 5))
+        y = np.zeros((N, 5))
+        A[:, 0, 0], A[:, 0, 1], A[:, 0, 2], A[:, 0, 3], A[:, 0, 4] = 1.0, rc2 * lrc, ec["v"][:, 2], ec["v"][:, 3], 1.0
+        y[:, 0] = 0.5 * np.exp(2.0 * log_c)
+        A[:, 1, 1], A[:, 1, 2], A[:, 1, 3] = 1.0, ec["d1r"][:, 2], ec["d1r"][:, 3]
+        y[:, 1] = Rp**2
+        A[:, 2, 1], A[:, 2, 2], A[:, 2, 3] = -1.0, ec["d2"][:, 2], ec["d2"][:, 3]
+        y[:, 2] = Rp**2 * (1.0 - math.sqrt(self.w))
+        A[:, 3, 0], A[:, 3, 2], A[:, 3, 3] = 1.0, er["v"][:, 2], er["v"][:, 3]
+        A[:, 4, 1], A[:, 4, 2], A[:, 4, 3] = rc2, er["d1"][:, 2], er["d1"][:, 3]
+        sc = np.max(np.abs(A), axis=1)
+        sc[sc == 0] = 1.0
+        As = A / sc[:, None, :]
+        try:
+            x = np.linalg.solve(As, y[..., None])[..., 0] / sc
+        except np.linalg.LinAlgError:  # some c -> R_pore: solve one by one, NaN for the singular ones
+            x = np.full((N, 5), np.nan)
+            for i in range(N):
+                try:
+                    x[i] = np.linalg.solve(As[i], y[i]) / sc[i]
+                except np.linalg.LinAlgError:
+                    pass
+        h0 = x[:, 4]
+        f = -2.0 * (x[:, 2] * er["lap1"][:, 2] + x[:, 3] * er["lap1"][:, 3]) / Rp**2
+        return h0, f
 
     # --------------------------------------------------------------- queries
     def _logc_grid(self, n: int = 200):

@@ -119,3 +119,24 @@ def test_empirical_spring_constant_law():
 def test_bad_arguments(kwargs, name):
     with pytest.raises(InputError, match=name):
         LinearProblem(**kwargs)
+
+
+@pytest.mark.parametrize("w", [0.0, 2.0])
+@pytest.mark.parametrize("sigma, pore", [(0.0, 3.0), (0.05, 1.2), (1.0, 3.0), (30.0, 4.5), (1e3, 30.0)])
+def test_stacked_h0_f_equals_the_one_by_one_solve(sigma, w, pore):
+    """h0_f_of_logc solves all contact radii as one stack (both K-bases at x_c = 2 in one call): the same
+    numbers as solve_contact per c, from ln c = -1e8 to just below ln R_pore."""
+    from nanodrum.linear import LinearProblem
+    prob = LinearProblem(sigma, w, pore)
+    top = prob.log_pore - 1e-6
+    L = np.unique(np.concatenate([-np.geomspace(1.0, 1e8, 12)[::-1], np.linspace(top - 12.0, top, 40)]))
+    h, f = prob.h0_f_of_logc(L)
+    for l, hi, fi in zip(L, h, f):
+        s = prob.solve_contact(float(l))
+        assert hi == pytest.approx(s.h0, rel=1e-12, abs=1e-300) and fi == pytest.approx(s.f, rel=1e-12, abs=1e-300)
+
+
+def test_basis_refuses_contact_points_on_both_sides_of_the_k_switch():
+    from nanodrum._bessel_basis import Basis
+    with pytest.raises(ValueError, match="both sides"):
+        Basis(10.0, np.log(np.array([0.05, 0.5])))  # x_c = 0.5 and 5
