@@ -170,13 +170,18 @@ def _profile_sse(h, f, grid):
     """Least squares of the piecewise model at each contact height of ``grid`` (m) with
     non-negative onset coefficients (exact active set over the subsets of the basis).
 
-    One row of distances ``d = max(hc - h, 0)`` (m) per grid height; for every
-    subset of the onset terms, the least-squares problems of all grid heights are
-    solved as one stack.  Returns the smallest feasible sum of squares per grid
-    height (the constant-only subset is always feasible)."""
+    One row of distances ``d = max(hc - h, 0) / L`` per grid height, in units of the window length
+    L = ptp(h): the sums of squares do not depend on that scale, but the rank cutoff of the least
+    squares does — with d in metres the d^1.5 and d^2 columns are ~1e-12 and 1e-14 of the constant and
+    fell below the cutoff, so the result depended on the length unit (the d² term was dropped for
+    curves in metres).  For every subset of the onset terms, the least-squares problems of all grid
+    heights are solved as one stack.  Returns the smallest feasible sum of squares per grid height
+    (the constant-only subset is always feasible)."""
     h = np.asarray(h, dtype=float)
     f = np.asarray(f, dtype=float)
     grid = np.asarray(grid, dtype=float)
+    L = float(np.ptp(h)) if h.size else 0.0
+    L = L if L > 0 else 1.0
     # the constant alone does not depend on the contact height: one problem
     c0 = np.linalg.lstsq(np.ones((h.size, 1)), f, rcond=None)[0]
     r0 = f - np.ones((h.size, 1)) @ c0
@@ -186,7 +191,7 @@ def _profile_sse(h, f, grid):
     chunk = max(1, _STACK_ELEMENTS // (4 * max(h.size, 1)))
     for a in range(0, grid.size, chunk):
         g = grid[a:a + chunk]
-        d = np.clip(g[:, None] - h[None, :], 0.0, None)
+        d = np.clip(g[:, None] - h[None, :], 0.0, None) / L
         powers = {1: d, 1.5: d * np.sqrt(d), 2: d * d}
         one = np.ones_like(d)
         b_best, b_have = best[a:a + chunk], have[a:a + chunk]

@@ -18,10 +18,12 @@ from synthcurves import make_curve
 
 
 def _profile_sse_loop(h, f, grid):
-    """The piecewise profile as written before: one ``np.linalg.lstsq`` per grid height and subset."""
+    """The piecewise profile as one ``np.linalg.lstsq`` per grid height and subset (distances in units of
+    the window length, as in the stacked version)."""
     out = []
+    L = float(np.ptp(h)) or 1.0
     for hc in grid:
-        d = np.clip(hc - h, 0.0, None)
+        d = np.clip(hc - h, 0.0, None) / L
         one = np.ones_like(h)
         powers = {1: d, 1.5: d * np.sqrt(d), 2: d * d}
         best = None
@@ -157,3 +159,39 @@ def test_piecewise_contact_unchanged_on_real_curves(monkeypatch):
             assert new == ref, name
             seen += new.ok
     assert seen >= 2
+
+
+@pytest.mark.parametrize("kw", [{}, {"hertz": 40.0}, {"noise": 20e-12}], ids=["linear", "hertz", "noisy"])
+def test_piecewise_profile_does_not_depend_on_the_length_unit(kw):
+    """The chi-square profile of one window in metres and in nanometres is the same (it was not while the
+    distances were in the caller's unit: the d^1.5, d^2 columns fell below the least-squares rank cutoff
+    in metres), and so is its minimum."""
+    h, f, noise = _approach(seed=3, **kw)
+    order = np.argsort(-h, kind="stable")
+    h, f = h[order], f[order]
+    j, _ = contact._crossing(h, f, 5.0 * noise)
+    start, end = contact._window(h, f, noise, 5.0, j, float(np.median(np.abs(np.diff(h)))))
+    hw, fw = h[start:end], f[start:end]
+    grid = np.linspace(hw.min(), hw.max(), 120)
+    m, nm = contact._profile_sse(hw, fw, grid), contact._profile_sse(hw * 1e9, fw, grid * 1e9)
+    np.testing.assert_allclose(nm, m, rtol=1e-10)
+    assert int(np.argmin(nm)) == int(np.argmin(m))
+    # the distances in the caller's unit (as before): metres and nanometres disagree
+    old_m, old_nm = _profile_sse_unscaled(hw, fw, grid), _profile_sse_unscaled(hw * 1e9, fw, grid * 1e9)
+    assert np.max(np.abs(old_m - old_nm) / old_nm) > 1e-6
+
+
+def _profile_sse_unscaled(h, f, grid):
+    out = []
+    for hc in grid:
+        d = np.clip(hc - h, 0.0, None)
+        best = None
+        for sub in contact._SUBSETS:
+            A = np.column_stack([np.ones_like(h)] + [{1: d, 1.5: d * np.sqrt(d), 2: d * d}[p] for p in sub])
+            coef, *_ = np.linalg.lstsq(A, f, rcond=None)
+            if np.any(coef[1:] < 0):
+                continue
+            r = f - A @ coef
+            best = float(r @ r) if best is None else min(best, float(r @ r))
+        out.append(best)
+    return np.array(out)
