@@ -12,8 +12,11 @@ Scope (scaled units of the paper; energies in πκ unless stated):
   it leaves the membrane where no stable contact state is left (with the indentation there).  The
   first jump on retraction is reported too (the back-bend fold, the paper's "leftmost point of the
   back-bend").
-* :func:`fold_continuation` — the back-bend fold followed in w̃ (Newton on ψ_rim = 0, dψ_rim/du = 0
-  along the curvature condition), for f̃_det(w̃) curves (:func:`detachment_curve`).
+* :func:`fold_continuation` — an f̃-fold followed in w̃ (Newton on ψ_rim = 0, dψ_rim/du = 0 along the
+  curvature condition).  :func:`detachment_curve` — f̃_det(w̃) by the protocol: the back-bend fold
+  and, above :func:`w_third_quadrant` (w̃ = 4, where the origin branch starts into f̃ < 0), the
+  near-origin fold of the origin branch; the tip leaves at the lower of the two, the exchange
+  w̃_x (σ̃ = 4: 5.4287) is located by brentq to 1e-9 in w̃.
 * :func:`threshold_adhesion` — w̃_thr: the smallest w̃ at which the origin branch has a vertical
   tangent, df̃/dh̃0 = 0 (two f̃-folds born in a cusp); computed as the root in w̃ of
   min_u df̃/du along the origin branch (u = ln c is monotone along it there).
@@ -39,7 +42,8 @@ from .stability import classify, stability_indices
 
 __all__ = ["ForceSolution", "solve_at_force", "Hysteresis", "hysteresis", "Detachment", "detachment",
            "fold_continuation", "Threshold", "threshold_adhesion", "w_zero", "InstrumentJump",
-           "instrument_jumps", "KAPPA_KT_DEFAULT", "Splitting", "splitting_point", "DetachmentCurve", "detachment_curve"]
+           "instrument_jumps", "KAPPA_KT_DEFAULT", "Splitting", "splitting_point", "DetachmentCurve", "detachment_curve",
+           "w_third_quadrant", "near_origin_fold_seed", "detachment_at"]
 
 KAPPA_KT_DEFAULT = 20.0  # κ in k_BT for the k_BT column ("typical bilayer", paper Sec. IV.B)
 
@@ -425,39 +429,205 @@ def fold_continuation(sigma, pore, w_values, u0, f0):
 
 @dataclass
 class DetachmentCurve:
+    """f̃_det(w̃) for one σ̃ by the push-and-pull protocol, assembled from the folds where the tip leaves.
+
+    Per point (ascending w̃, arrays of equal length): ``fold`` names the fold where the tip leaves
+    ("back_bend" or "near_origin"); ``leaves`` is False for back-bend points with f̃ > 0 below w̃_0 (the
+    back-bend jump lands on the origin branch and the tip is released at f̃ = 0: no pull-off force;
+    the point is kept as the paper's f̃_det curve).  Scalars: ``w_low_end`` is the lowest w̃ of the
+    back-bend (it dies in the threshold cusp below); ``w_zero`` is where the back-bend crosses
+    f̃ = 0, with ``w_zero_status`` ("found", "does_not_exist", "not_bracketed") and the reason in
+    ``w_zero_message``; ``w_third_quadrant`` is the w̃ above which the origin branch starts into
+    f̃ < 0 (a near-origin fold exists); ``w_exchange``/``f_exchange`` the adhesion and force where
+    the leaving point switches between the near-origin fold and the back-bend (f̃_det continuous
+    there, h̃0_det jumps from ``h0_exchange_near_origin`` to ``h0_exchange_back_bend``),
+    ``exchange_bracket`` the final bracket width in w̃ and ``exchange_mismatch`` |f̃_bb − f̃_no| at
+    the root.
+    """
+
     sigma: float
     pore: float
-    w: np.ndarray  # adhesion values where the detachment fold was followed (ascending)
+    w: np.ndarray  # adhesion values (ascending)
     f_det: np.ndarray
     h0_det: np.ndarray
     alpha_det: np.ndarray
-    w_start: float  # where the fold was taken from a traced branch set (detachment())
-    w_low_end: float  # lowest w reached going down (the fold dies in the threshold cusp below it)
-    w_zero: float  # f_det(w_0) = 0 (NaN if not bracketed)
+    w_start: float  # where the back-bend was taken from a traced branch set (detachment())
+    w_low_end: float  # lowest w of the back-bend reached going down (it dies in the threshold cusp below)
+    w_zero: float  # back-bend f_det(w_0) = 0 (NaN unless w_zero_status == "found")
     large_w_ratio: float  # f_det/w at the largest w followed
     limit_geometric: float  # −√(1 + R̃_pore²), the w → ∞ limit of f_det/w (see detachment_curve)
     success: bool
     message: str
+    fold: list = field(default_factory=list)
+    leaves: np.ndarray = field(default_factory=lambda: np.array([], bool))
+    w_zero_status: str = ""
+    w_zero_message: str = ""
+    w_third_quadrant: float = math.nan
+    w_exchange: float = math.nan
+    f_exchange: float = math.nan
+    h0_exchange_near_origin: float = math.nan
+    h0_exchange_back_bend: float = math.nan
+    exchange_bracket: float = math.nan
+    exchange_mismatch: float = math.nan
+    near_origin: list = field(default_factory=list)  # the near-origin fold followed in w (all points)
+    back_bend: list = field(default_factory=list)  # the back-bend fold followed in w (all points)
 
     def to_dict(self):
         d = _record_dict(self)
         for k in ("w", "f_det", "h0_det", "alpha_det"):
             d[k] = [float(v) for v in d[k]]
+        d["leaves"] = [bool(v) for v in d["leaves"]]
         return d
 
 
-def detachment_curve(sigma, pore, w_start, w_max=400.0, n_up=50, n_down=40, bset=None):
-    """f̃_det(w̃) for one σ̃: the back-bend fold of :func:`detachment` at ``w_start`` followed in w̃.
+def w_third_quadrant(sigma, pore, u=-8.0, w_scan=(0.5, 12.0, 0.5), xtol=1e-9):
+    """w̃ above which the origin branch starts into the third quadrant: root in w̃ of f̃ at c = e^u.
 
-    The back-bend fold (the first jump when the pushed-in tip is pulled back) is the paper's
-    f̃_det of Fig. 9; it is where the tip leaves the membrane except (i) below w̃_0, where the jump
-    lands on the origin branch and the tip is released at f̃ = 0, and (ii) at σ̃ = 4 just above the
-    threshold, where it lands on a stable piece near the origin that ends at a lower fold (see
-    :func:`detachment`).
+    Near the origin (c = e^-8) the regular solution at fixed contact radius has f̃ < 0 exactly when
+    w̃ is above this root (4 for every σ̃ to 5e-5; the linear theory gives 4).  The root of the
+    linear theory (scan ``w_scan``, then brentq) brackets the nonlinear one (±0.1, widened once
+    to ±0.5), whose Newton in f̃ starts from the linear f̃.  Returns (w, message); NaN if no sign
+    change."""
+    from .linear import LinearProblem
+    sigma = check_nonnegative("sigma", sigma)
+    pore = check_positive("pore", pore)
+    uu = np.array([float(u)])
 
-    Up to ``w_max`` on a geometric grid and down towards the threshold on a uniform grid (the
-    fold dies where it merges with the upper spinodal, the cusp at w̃_thr; the lowest w̃ reached
-    is ``w_low_end``).  w̃_0 is interpolated where f̃_det changes sign.
+    def g_lin(w):
+        return float(np.asarray(LinearProblem(sigma, w, pore).h0_f_of_logc(uu)[1])[0])
+
+    def g(w):
+        return float(_f_of_u(sigma, w, pore, uu, np.array([g_lin(w)]))[0][0])
+
+    ws = np.arange(w_scan[0], w_scan[1] + 1e-12, w_scan[2])
+    gl = [g_lin(w) for w in ws]
+    i = next((i for i in range(ws.size - 1) if gl[i] > 0 > gl[i + 1]), None)
+    if i is None:
+        return math.nan, f"linear f at c=e^{u:g} has no + to - sign change for w in [{ws[0]:g}, {ws[-1]:g}]"
+    wl = optimize.brentq(g_lin, ws[i], ws[i + 1], xtol=xtol)
+    for half in (0.1, 0.5):
+        a, b = wl - half, wl + half
+        ga, gb = g(a), g(b)
+        if ga > 0 > gb:
+            wt = optimize.brentq(g, a, b, xtol=xtol)
+            return float(wt), (f"nonlinear f at c=e^{u:g} changes sign at w={wt:.8g} (linear theory: "
+                               f"{wl:.8g})")
+    return math.nan, f"nonlinear f at c=e^{u:g} not bracketed near the linear root w={wl:.8g}: f={ga:.3g}, {gb:.3g}"
+
+
+def near_origin_fold_seed(sigma, pore, w, f_window=1.0):
+    """The first f̃-fold of the origin branch counted from the origin, at w̃ (traced in |f̃| < f_window).
+
+    For w̃ above :func:`w_third_quadrant` the origin branch starts into f̃ < 0 as a maximum and turns
+    at this fold into a stable piece; returns the Fold or None (no f-fold in the window)."""
+    bs = trace_branches(sigma, w, pore, f_min=-f_window, f_max=f_window)
+    ob = _origin_branch(bs)
+    if ob is None:
+        return None
+    ff = [fo for fo in ob.folds if fo.kind == "f" and fo.converged]
+    if not ff:
+        return None
+    return min(ff, key=lambda fo: fo.index) if ob.ends[0] == "origin" else max(ff, key=lambda fo: fo.index)
+
+
+def _fold_at(sigma, pore, w, curve):
+    """Refine the fold of a followed curve at w (guess interpolated in w); (u, f, h0, ok)."""
+    ws = np.array([p["w"] for p in curve])
+    o = np.argsort(ws)
+    u0 = float(np.interp(w, ws[o], np.array([p["u"] for p in curve])[o]))
+    f0 = float(np.interp(w, ws[o], np.array([p["f"] for p in curve])[o]))
+    u, f, ok = _fold_newton(sigma, w, pore, u0, f0)
+    b = shoot_batch(np.array([u]), contact_curvature(np.array([u]), w), f, sigma, pore)
+    return u, f, float(b.h0[0]), ok
+
+
+def _fold_sense(sigma, w, pore, u, f, d=1e-4):
+    """+1 if f̃ has a local minimum in u at the fold (−ψ_uu/ψ_f > 0), −1 for a maximum."""
+    U = np.array([u, u + d, u - d, u])
+    g = shoot_batch(U, contact_curvature(U, w), np.array([f, f, f, f + d]), sigma, pore).psi_rim
+    return float(np.sign(-((g[1] - 2 * g[0] + g[2]) / d**2) / ((g[3] - g[0]) / d)))
+
+
+def _extend(sigma, pore, curve, step, direction=-1, min_step=1e-3):
+    """Continue a fold (list ordered along ``direction`` in w, −1 descending) beyond its last point
+    with halving steps until the step is below ``min_step`` (the fold ends in a cusp there); a
+    point whose fold sense (minimum or maximum of f̃ in u) differs from the last one is rejected
+    (no jump onto the partner fold)."""
+    pts = list(curve)
+    if not pts:
+        return pts
+    sense = _fold_sense(sigma, pts[-1]["w"], pore, pts[-1]["u"], pts[-1]["f"])
+    while step >= min_step:
+        p = pts[-1]
+        wn = p["w"] + direction * step
+        if wn <= 0:
+            step /= 2
+            continue
+        ws = [pts[-2]["w"], p["w"], wn] if len(pts) >= 2 else [p["w"], wn]
+        c = fold_continuation(sigma, pore, ws, pts[-2]["u"] if len(pts) >= 2 else p["u"],
+                              pts[-2]["f"] if len(pts) >= 2 else p["f"])
+        if len(c) == len(ws) and _fold_sense(sigma, wn, pore, c[-1]["u"], c[-1]["f"]) == sense:
+            pts.append(c[-1])
+        else:
+            step /= 2
+    return pts
+
+
+def _exchanges(sigma, pore, no, bb, xtol=1e-9):
+    """Adhesions where the near-origin fold and the back-bend have the same force (brentq in w)."""
+    if len(no) < 2 or len(bb) < 2:
+        return []
+    lo = max(min(p["w"] for p in no), min(p["w"] for p in bb))
+    hi = min(max(p["w"] for p in no), max(p["w"] for p in bb))
+    if not lo < hi:
+        return []
+    grid = sorted({p["w"] for p in no + bb if lo <= p["w"] <= hi} | {lo, hi})
+
+    def D(w):
+        _, fb, _, okb = _fold_at(sigma, pore, w, bb)
+        _, fn, _, okn = _fold_at(sigma, pore, w, no)
+        if not (okb and okn):
+            raise RuntimeError(f"fold Newton failed at w={w:.10g} (back-bend {okb}, near-origin {okn})")
+        return fb - fn
+
+    out = []
+    dv = [D(w) for w in grid]
+    for i in range(len(grid) - 1):
+        if dv[i] * dv[i + 1] < 0:
+            wx, r = optimize.brentq(D, grid[i], grid[i + 1], xtol=xtol, full_output=True)
+            ub, fb, hb, _ = _fold_at(sigma, pore, wx, bb)
+            un, fn, hn, _ = _fold_at(sigma, pore, wx, no)
+            out.append({"w": float(wx), "f": 0.5 * (fb + fn), "mismatch": abs(fb - fn), "bracket": xtol,
+                        "h0_back_bend": hb, "h0_near_origin": hn, "u_back_bend": ub, "u_near_origin": un,
+                        "iterations": r.iterations})
+    return out
+
+
+def detachment_curve(sigma, pore, w_start, w_max=400.0, n_up=50, n_down=40, bset=None, near_origin=True,
+                     near_origin_step=0.05):
+    """f̃_det(w̃) for one σ̃ following the detachment of the push-and-pull protocol (:func:`detachment`).
+
+    Two folds can be where the pulled tip leaves:
+
+    * the back-bend fold (the first jump when the pushed-in tip is pulled back; the paper's f̃_det
+      of Fig. 9), taken from :func:`detachment` at ``w_start`` and followed up to ``w_max`` on a
+      geometric grid and down towards the threshold on a uniform grid (it dies in the cusp with the
+      upper spinodal; the lowest w̃ reached is ``w_low_end``);
+    * the near-origin fold: above :func:`w_third_quadrant` (w̃ = 4) the origin branch starts into
+      f̃ < 0 and has an f̃-fold near h̃0 = 0 (seeded by :func:`near_origin_fold_seed` at
+      w_third_quadrant + 1 rounded to ``near_origin_step``, followed in steps ``near_origin_step`` down to w_third_quadrant and up
+      until the fold dies).
+
+    The protocol's leaving point: where only the near-origin fold exists (σ̃ = 4 below the birth of
+    the back-bend) the pulled tip runs down the origin branch's stable piece to it; where both exist
+    the back-bend jump at f̃_bb lands on that stable piece if f̃_bb > f̃_no (it exists from f̃_no up)
+    and the tip leaves at f̃_no; if f̃_bb < f̃_no no stable state is left and it leaves at the back-bend.
+    So f̃_det = min(f̃_bb, f̃_no) where both exist: continuous at the exchange w̃_x (f̃_bb = f̃_no,
+    located by brentq in w̃ to 2e-9 with both folds refined by Newton at every evaluation), with a
+    jump of h̃0_det there.  This assumes the landing is the origin-branch piece (the lowest-Ẽ^F
+    stable state of smaller α); tests/adhesion/test_detachment.py checks it against
+    :func:`detachment` on traced branch sets on both sides of w̃_x.  Below w̃_0 (back-bend at
+    f̃ > 0, σ̃ ≤ 1) the tip is released at f̃ = 0: those back-bend points carry ``leaves`` False.
 
     Large w̃: the deformation energy is O(κ, σ) while adhesion is O(w̃), so with the bound energy
     −w̃ ∫ρ√(1+ρ²)dρ of the paraboloid and h̃0 ≈ c²/2 (contact pulled to the pore level),
@@ -476,20 +646,103 @@ def detachment_curve(sigma, pore, w_start, w_max=400.0, n_up=50, n_down=40, bset
     if d.kind_backbend != "fold":
         e = np.array([])
         return DetachmentCurve(sigma, pore, e, e, e, e, w_start, nan, nan, nan, lim, False,
-                               f"no back-bend fold at w_start={w_start:g}: {d.message}")
+                               f"no back-bend fold at w_start={w_start:g}: {d.message}",
+                               w_zero_status="not_bracketed", w_zero_message="no back-bend")
     u0 = math.log(math.tan(d.alpha_backbend))
     up = fold_continuation(sigma, pore, np.geomspace(w_start, w_max, n_up), u0, d.f_backbend)
     down = fold_continuation(sigma, pore, np.linspace(w_start, 0.0, n_down + 1)[:-1], u0, d.f_backbend)
-    pts = sorted({p["w"]: p for p in up + down}.values(), key=lambda p: p["w"])
-    w = np.array([p["w"] for p in pts])
-    fd = np.array([p["f"] for p in pts])
+    ended = len(down) < n_down
+    if ended:  # the back-bend ended between two grid points: locate its end to 1e-3 in w
+        down = _extend(sigma, pore, down, w_start / n_down)
     ok = len(up) == n_up and len(down) >= 2
-    w0 = w_zero(sigma, pore, pts)
-    msg = (f"fold followed from w={w_start:g} up to {w[-1]:g} and down to {w[0]:g}" if ok else
-           f"fold continuation stopped early (up {len(up)}/{n_up} steps, down {len(down)})")
-    return DetachmentCurve(sigma, pore, w, fd, np.array([p["h0"] for p in pts]),
-                           np.array([p["alpha"] for p in pts]), w_start, float(w[0]), w0, float(fd[-1] / w[-1]),
-                           lim, bool(ok), msg)
+    bb = sorted({p["w"]: p for p in up + down}.values(), key=lambda p: p["w"])
+    msgs = [f"back-bend followed from w={w_start:g} up to {bb[-1]['w']:g} and down to {bb[0]['w']:g}" if ok else
+            f"back-bend continuation stopped early (up {len(up)}/{n_up} steps, down {len(down)})"]
+    # near-origin fold
+    w_tq, tq_msg = (w_third_quadrant(sigma, pore) if near_origin else (nan, "not computed"))
+    no = []
+    ws0 = round((w_tq + 1.0) / near_origin_step) * near_origin_step if math.isfinite(w_tq) else nan
+    if math.isfinite(w_tq) and ws0 < w_max:
+        seed = near_origin_fold_seed(sigma, pore, ws0)
+        same = False
+        if seed is not None:
+            if bb[0]["w"] <= ws0 <= bb[-1]["w"]:
+                ub, fb, _, okb = _fold_at(sigma, pore, ws0, bb)
+                same = okb and abs(ub - seed.u) < 1e-5 and abs(fb - seed.f) < 1e-7
+        if seed is None or same:
+            msgs.append(f"no separate near-origin fold at w={ws0:g} (|f| < 1)")
+        else:
+            nd = max(2, int(round((ws0 - w_tq) / near_origin_step)))
+            dn = fold_continuation(sigma, pore, np.linspace(ws0, w_tq, nd + 1)[:-1], seed.u, seed.f)
+            upn = fold_continuation(sigma, pore, np.arange(ws0, w_max, near_origin_step), seed.u, seed.f)
+            dn = _extend(sigma, pore, dn, near_origin_step, min_step=0.01)  # towards its birth (w_tq), to 0.01
+            upn = _extend(sigma, pore, upn, near_origin_step, direction=+1)  # its upper end to 1e-3 in w
+            no = sorted({p["w"]: p for p in dn + upn}.values(), key=lambda p: p["w"])
+            msgs.append(f"near-origin fold followed from w={ws0:g} down to {no[0]['w']:.4g} and up to "
+                        f"{no[-1]['w']:.4g} (where it ends)")
+    try:
+        ex = _exchanges(sigma, pore, no, bb)
+    except RuntimeError as exc:
+        ex = []
+        ok = False
+        msgs.append(f"exchange search failed: {exc}")
+
+    # assemble: at each w the fold with the lower force where both exist
+    def other_f(w, curve):
+        ws = [p["w"] for p in curve]
+        if not curve or not (ws[0] <= w <= ws[-1]):
+            return math.inf
+        return float(np.interp(w, ws, [p["f"] for p in curve]))
+
+    rows = []
+    for name, cur, oth in (("back_bend", bb, no), ("near_origin", no, bb)):
+        for p in cur:
+            if p["f"] <= other_f(p["w"], oth):
+                rows.append((p["w"], p["f"], p["h0"], p["alpha"], name))
+    rows.sort()
+    w = np.array([r[0] for r in rows])
+    fd = np.array([r[1] for r in rows])
+    # back-bend above f = 0 where no near-origin fold exists: released at the origin (no pull-off force)
+    leaves = np.array([not (r[4] == "back_bend" and r[1] > 0) for r in rows], bool)
+    # w_0 of the back-bend
+    w0 = w_zero(sigma, pore, bb)
+    fbb = np.array([p["f"] for p in bb])
+    if math.isfinite(w0):
+        z_status, z_msg = "found", f"back-bend crosses f=0 at w={w0:.6g}"
+    elif np.all(fbb < 0) and ended:
+        z_status = "does_not_exist"
+        z_msg = (f"the back-bend fold is born at w~{bb[0]['w']:.4g} (cusp with the upper spinodal, "
+                 f"continuation ends there) already at f={bb[0]['f']:.4g} < 0 and f_det decreases with w: "
+                 "it never touches f=0")
+    else:
+        z_status, z_msg = "not_bracketed", (f"back-bend f in [{fbb.min():.4g}, {fbb.max():.4g}] on "
+                                            f"w in [{bb[0]['w']:.4g}, {bb[-1]['w']:.4g}]: no sign change")
+    x = ex[0] if ex else {}
+    if len(ex) > 1:
+        msgs.append(f"{len(ex)} exchanges between near-origin fold and back-bend; the first is reported")
+    return DetachmentCurve(sigma, pore, w, fd, np.array([r[2] for r in rows]), np.array([r[3] for r in rows]),
+                           w_start, float(bb[0]["w"]), w0, float(fd[-1] / w[-1]), lim, bool(ok), "; ".join(msgs),
+                           fold=[r[4] for r in rows], leaves=leaves, w_zero_status=z_status, w_zero_message=z_msg,
+                           w_third_quadrant=w_tq, w_exchange=x.get("w", nan), f_exchange=x.get("f", nan),
+                           h0_exchange_near_origin=x.get("h0_near_origin", nan),
+                           h0_exchange_back_bend=x.get("h0_back_bend", nan), exchange_bracket=x.get("bracket", nan),
+                           exchange_mismatch=x.get("mismatch", nan), near_origin=no, back_bend=bb)
+
+
+def detachment_at(dc, w):
+    """f̃_det at one w̃ from a :class:`DetachmentCurve`: the followed folds refined by Newton at w̃ (guess
+    interpolated), the lower force kept where both exist (the protocol rule of :func:`detachment_curve`).
+
+    Returns dict(w, f, h0, alpha, fold, converged) or None where no fold of the curve covers w̃."""
+    best = None
+    for name, curve in (("back_bend", dc.back_bend), ("near_origin", dc.near_origin)):
+        if len(curve) < 2 or not (curve[0]["w"] <= w <= curve[-1]["w"]):
+            continue
+        u, f, h0, ok = _fold_at(dc.sigma, dc.pore, w, curve)
+        if best is None or f < best["f"]:
+            best = {"w": float(w), "f": float(f), "h0": float(h0), "alpha": math.atan(math.exp(u)), "fold": name,
+                    "converged": bool(ok)}
+    return best
 
 
 # ----------------------------------------------------------------------------- threshold

@@ -319,6 +319,11 @@ def test_detachment_curves_four_sigma():
     assert ratios[1 / 16] < ratios[1.0] < ratios[4.0]  # slower approach to the limit at larger sigma
     dc4 = dcs[4.0]
     assert dc4.f_det[0] < 0 and 5.2 < dc4.w_low_end < 5.5
+    # sigma = 4: near-origin fold from w = 4 to the exchange with the back-bend (w_x = 5.4287), then back-bend
+    assert dc4.fold[0] == "near_origin" and dc4.fold[-1] == "back_bend" and dc4.w[0] < 4.1
+    assert dc4.w_exchange == pytest.approx(5.428742, abs=2e-6) and dc4.w_zero_status == "does_not_exist"
+    for s in (1 / 16, 0.25, 1.0):
+        assert set(dcs[s].fold) == {"back_bend"} and dcs[s].w_zero_status == "found"
 
 
 # ----------------------------------------------------------------------------- labels with known answers

@@ -110,3 +110,75 @@ def test_origin_branch_enters_third_quadrant_above_w4():
         assert brentq(g, 3.9, 4.1, xtol=1e-10) == pytest.approx(4.0, abs=5e-5)
         gl = lambda w: float(np.asarray(LinearProblem(s, w, 3.0).h0_f_of_logc(np.array([-12.0]))[1])[0])
         assert brentq(gl, 3.9, 4.1, xtol=1e-10) == pytest.approx(4.0, abs=1e-6)
+
+
+@pytest.fixture(scope="module")
+def dc4(s4w53):
+    """sigma = 4 detachment curve from w = 5.3 (back-bend from the traced set) up to w = 6."""
+    return A.detachment_curve(4.0, 3.0, 5.3, w_max=6.0, n_up=8, n_down=10, bset=s4w53, near_origin_step=0.1)
+
+
+@pytest.mark.slow
+def test_sigma4_detachment_curve_near_origin_fold_and_exchange(dc4, s4w53):
+    """sigma = 4: f_det(w) follows the near-origin fold from w = 4 (where the origin branch enters the third
+    quadrant) to the exchange w_x with the back-bend, then the back-bend.  At w_x both are f-folds with the
+    same force (f_det continuous, located by brentq to 1e-9 in w); h0_det jumps there (near 0 -> ~0.87)."""
+    dc = dc4
+    assert dc.success, dc.message
+    assert dc.w_third_quadrant == pytest.approx(4.0, abs=5e-5)
+    assert dc.w[0] < 4.1 and -0.01 < dc.f_det[0] < 0  # the near-origin fold is born at f = 0 at w = 4
+    assert 5.3 < dc.w_exchange < 6.0 and dc.exchange_mismatch < 1e-9
+    assert dc.h0_exchange_back_bend - dc.h0_exchange_near_origin > 0.5
+    w = np.asarray(dc.w)
+    fold = np.array(dc.fold)
+    assert np.all(fold[w < dc.w_exchange] == "near_origin") and np.all(fold[w > dc.w_exchange] == "back_bend")
+    assert np.any(fold == "back_bend") and np.all(dc.leaves)
+    assert np.all(np.diff(dc.f_det) < 0)
+    # at w_x both folds solve psi_rim = d_u psi_rim = 0 at the same force
+    for curve in (dc.near_origin, dc.back_bend):
+        u, f, h0, ok = A._fold_at(4.0, 3.0, dc.w_exchange, curve)
+        assert ok and f == pytest.approx(dc.f_exchange, abs=1e-8)
+        assert _is_fold(4.0, dc.w_exchange, math.atan(math.exp(u)), f)
+    # on either side the lower fold is the one kept: just below w_x the back-bend lies above the near-origin fold
+    for dw, lower in ((-0.02, "near_origin"), (0.02, "back_bend")):
+        fn = A._fold_at(4.0, 3.0, dc.w_exchange + dw, dc.near_origin)[1]
+        fb = A._fold_at(4.0, 3.0, dc.w_exchange + dw, dc.back_bend)[1]
+        assert (fn < fb) == (lower == "near_origin")
+    # the protocol on the traced set at w = 5.3 (< w_x) leaves at the near-origin fold of the curve
+    d = A.detachment(4.0, 5.3, 3.0, s4w53)
+    assert A._fold_at(4.0, 3.0, 5.3, dc.near_origin)[1] == pytest.approx(d.f_det, abs=1e-7)
+    # values found earlier by tracing and the protocol at w = 4.2, 4.6, 5.0
+    for wv, fv in ((4.2, -0.0275), (4.6, -0.1048), (5.0, -0.2015)):
+        assert A._fold_at(4.0, 3.0, wv, dc.near_origin)[1] == pytest.approx(fv, abs=1e-4)
+    # the back-bend is born in a cusp at w ~ 5.24 already at f < 0: w_0 does not exist
+    assert 5.2 < dc.w_low_end < 5.3 and dc.w_zero_status == "does_not_exist" and math.isnan(dc.w_zero)
+    assert all(p["f"] < 0 for p in dc.back_bend)
+
+
+@pytest.mark.slow
+def test_sigma4_protocol_above_exchange_leaves_at_back_bend(dc4):
+    """Above w_x (w = 5.5) the traced protocol leaves at the back-bend fold of the curve, not near the origin."""
+    d = A.detachment(4.0, 5.5, 3.0, classify(trace_branches(4.0, 5.5, 3.0)))
+    assert d.found and d.kind == "fold" and d.f_det == d.f_backbend
+    assert A._fold_at(4.0, 3.0, 5.5, dc4.back_bend)[1] == pytest.approx(d.f_det, abs=1e-7)
+    assert d.h0_det > 0.5
+
+
+def test_sigma4_exchange_of_near_origin_fold_and_back_bend():
+    """Cheap version of the exchange: both folds followed over w in [5.4, 5.5] from rough guesses (near-origin
+    fold u = -1.71, f = -0.318; back-bend u = 0.039, f = -0.293 at w = 5.4); they cross once (f_bb - f_no
+    changes sign from + to -), at w_x = 5.42874 with f = -0.32716, where both solve the fold equations."""
+    ws = [5.4, 5.45, 5.5]
+    no = A.fold_continuation(4.0, 3.0, ws, -1.71, -0.318)
+    bb = A.fold_continuation(4.0, 3.0, ws, 0.039, -0.293)
+    assert len(no) == len(bb) == 3
+    d = [b["f"] - n["f"] for b, n in zip(bb, no)]
+    assert d[0] > 0 > d[-1]  # below w_x the back-bend jump lands above the near-origin fold; above, not
+    ex = A._exchanges(4.0, 3.0, no, bb)
+    assert len(ex) == 1
+    x = ex[0]
+    assert x["w"] == pytest.approx(5.428742, abs=2e-6) and x["f"] == pytest.approx(-0.327162, abs=2e-6)
+    assert x["mismatch"] < 1e-9
+    assert _is_fold(4.0, x["w"], math.atan(math.exp(x["u_near_origin"])), x["f"])
+    assert _is_fold(4.0, x["w"], math.atan(math.exp(x["u_back_bend"])), x["f"])
+    assert x["h0_near_origin"] < 0.05 < 0.5 < x["h0_back_bend"]  # h0_det jumps at the exchange
