@@ -287,15 +287,8 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
     u = guess.u
     nfev = 0
 
-    # linear theory on every 4th grid point (and the ends), interpolated in u: only a predictor
-    nodes = np.unique(np.concatenate([np.arange(0, u.size, 4), [u.size - 1]]))
-
     def lin_f(s_, w_):
-        fl = np.asarray(LinearProblem(s_, w_, pore).h0_f_of_logc(u[nodes])[1], float)
-        ok = np.isfinite(fl)
-        if ok.sum() < 2:
-            return np.full(u.size, np.nan)
-        return np.interp(u, u[nodes][ok], fl[ok])
+        return np.asarray(LinearProblem(s_, w_, pore).h0_f_of_logc(u)[1], float)
 
     cached = getattr(guess, "_lin_pred", None)
     fl_guess = cached[1] if cached is not None and np.array_equal(cached[0], u) else lin_f(guess.sigma, guess.w)

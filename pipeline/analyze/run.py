@@ -272,6 +272,9 @@ def _model_arrays(rec, datas) -> list[dict] | None:
         else:
             m = force_theory_N(x, rec.tension_N_per_m, rec.bending_rigidity_J, d.tip_radius_m, d.pore_radius_m,
                                off, f0, theory=rec.model, h_max_m=hm, n_grid=rec.settings.get("n_grid", 12))
+        # the baseline-error nuisances (see pipeline.fitting.strategies.FitContext.tilt_force)
+        lever = d.piezo_push_m if kc else x
+        m = m + (nu.get("baseline_offset_N") or 0.0) - (nu.get("baseline_tilt_N_per_m") or 0.0) * lever
         h0 = x + off
         if push:  # the fit weights with the plain noise (the push carries none)
             sig = np.full(x.size, d.noise_N)

@@ -47,6 +47,10 @@ class FitData:
     n_excluded_domain: int = 0
     info: dict = field(default_factory=dict)
     push_m: np.ndarray | None = None      # piezo push h_c - h [m]; None: x + F/k_c
+    # covariance of the subtracted baseline's error (offset at the contact height h_c, tilt):
+    # (var offset N², cov N²/m, var tilt N²/m²); its error adds offset − tilt·push to every force.
+    # The fits carry it as nuisance parameters with this Gaussian prior; None: not known, not carried
+    baseline_covariance: tuple | None = None
 
     @property
     def piezo_push_m(self) -> np.ndarray:
@@ -69,8 +73,9 @@ class FitData:
         """Forces and noise times ``factor`` (a different spring constant; indentation unchanged)."""
         import dataclasses
         k = None if self.spring_constant_N_per_m is None else self.spring_constant_N_per_m * factor
+        b = None if self.baseline_covariance is None else tuple(c * factor**2 for c in self.baseline_covariance)
         return dataclasses.replace(self, force_N=self.force_N * factor, noise_N=self.noise_N * factor,
-                                   spring_constant_N_per_m=k)
+                                   spring_constant_N_per_m=k, baseline_covariance=b)
 
 
 def fit_data_from_processed(pc, tip_radius_m: float | None = None, pore_radius_m: float | None = None,
@@ -107,4 +112,19 @@ def fit_data_from_processed(pc, tip_radius_m: float | None = None, pore_radius_m
                    spring_constant_N_per_m=md.spring_constant_N_per_m, tip_radius_m=float(tip),
                    pore_radius_m=float(pore), contact_uncertainty_m=u, n_excluded_domain=n_dom, push_m=push[sel],
                    info={"source_path": md.source_path, "pre_contact_m": pre, "max_indentation_m": top,
-                         "n_contact_points": int(np.count_nonzero(x[sel] > 0))})
+                         "n_contact_points": int(np.count_nonzero(x[sel] > 0))},
+                   baseline_covariance=_baseline_covariance(pc.baseline, float(pc.contact.height_m)))
+
+
+def _baseline_covariance(bl, contact_height_m):
+    """(var offset at the contact height, cov, var tilt) of the baseline record; None when unknown."""
+    try:
+        va, vb = float(bl.offset_stderr_N) ** 2, float(bl.slope_stderr_N_per_m) ** 2
+        cab = float(bl.offset_slope_covariance_N2_per_m)
+        lever = contact_height_m - float(bl.reference_height_m)
+    except (AttributeError, TypeError, ValueError):
+        return None
+    if not all(np.isfinite(v) for v in (va, vb, cab, lever)) or not (va > 0 and vb > 0):
+        return None
+    # offset at h_c: a + b (h_c - h_ref); the error along the curve is offset(h_c) + b (h - h_c) = offset - b·push
+    return (va + 2.0 * lever * cab + lever * lever * vb, cab + lever * vb, vb)

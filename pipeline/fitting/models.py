@@ -73,6 +73,7 @@ FIT_UNITS = {"tension": 1e-3,        # mN/m
              "kappa": 1e-21,         # zJ
              "slope": 1e-3,          # N/m -> mN/m
              "offset": 1e-9,         # nm
+             "tilt": 1e-3,           # baseline-tilt nuisance: pN/nm = mN/m
              "f0": 1e-12}            # pN
 
 

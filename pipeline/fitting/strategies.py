@@ -23,6 +23,16 @@ from the data's slope, pass 2 from the pass-1 model) — kept for comparison: it
 weights are right to first order, but the noise in the regressor x, correlated with
 the force residual, still biases σ (by an amount that grows with the noise).
 
+Baseline error.  The subtracted baseline line was fitted on the far approach and is extrapolated
+into the contact region; its error (offset at h_c and tilt, covariance from the baseline fit,
+:class:`pipeline.baseline.BaselineRecord`) is common to all points of a curve, which independent
+weights cannot express.  Each curve therefore carries nuisance parameters ``boff_i`` (pN) and
+``tilt_i`` (pN/nm; the model force gains boff − tilt·u) with that covariance as a Gaussian prior (two
+whitened prior residuals) — with a free force offset only the tilt, the offset being the same
+constant.  So σ and κ carry the baseline's uncertainty (measured without it on the multi-pore
+example's 150 nm curves: pull spread 0.93 with the pipeline's baseline against 0.84 with the true one,
+``reports/single_curve_bias.md``).
+
 Covariance.  The noise is measured, so the covariance is *not* scaled by the
 reduced chi-square (``scale_covar=False``) unless ``redchi`` is significantly
 above one (more than 3 standard deviations of a chi-square/dof), in which case
@@ -97,14 +107,41 @@ class FitContext:
         if theory == "slope":
             K = v["slope"] * FIT_UNITS["slope"]
             if self.push:
-                return force_slope_at_push_N(d.piezo_push_m, K, kc, off, f0)
-            return force_slope_N(d.indentation_m, K, off, f0)
+                return force_slope_at_push_N(d.piezo_push_m, K, kc, off, f0) + self.tilt_force(i, v)
+            return force_slope_N(d.indentation_m, K, off, f0) + self.tilt_force(i, v)
         s, k = v["tension"] * FIT_UNITS["tension"], v["kappa"] * FIT_UNITS["kappa"]
         if self.push:
             return force_theory_at_push_N(d.piezo_push_m, s, k, d.tip_radius_m, d.pore_radius_m, kc, off, f0,
-                                          theory=theory, h_max_m=self.h_max_m[i], n_grid=self.n_grid)
+                                          theory=theory, h_max_m=self.h_max_m[i], n_grid=self.n_grid) \
+                + self.tilt_force(i, v)
         return force_theory_N(d.indentation_m, s, k, d.tip_radius_m, d.pore_radius_m, off, f0,
-                              theory=theory, h_max_m=self.h_max_m[i], n_grid=self.n_grid)
+                              theory=theory, h_max_m=self.h_max_m[i], n_grid=self.n_grid) + self.tilt_force(i, v)
+
+    def tilt_force(self, i: int, v: dict) -> np.ndarray | float:
+        """The baseline-error nuisances' force on curve ``i``: b₀ − t·u [N] (u the push, or the indentation
+        without a spring constant; b₀ only without a free force offset, which is the same constant)."""
+        t = v.get(f"tilt_{i}")
+        if t is None:
+            return 0.0
+        d = self.datas[i]
+        lever = d.piezo_push_m if d.spring_constant_N_per_m else d.indentation_m
+        return v.get(f"boff_{i}", 0.0) * FIT_UNITS["f0"] - t * FIT_UNITS["tilt"] * lever
+
+    def baseline_priors(self, v: dict) -> list:
+        """Whitened prior residuals of the baseline-error nuisances (their covariance is the baseline
+        fit's: see FitData.baseline_covariance)."""
+        out = []
+        for i, d in enumerate(self.datas):
+            if f"tilt_{i}" not in v:
+                continue
+            va, cab, vb = d.baseline_covariance
+            t = v[f"tilt_{i}"] * FIT_UNITS["tilt"]
+            if f"boff_{i}" not in v:
+                out.append(np.array([t / math.sqrt(vb)]))
+                continue
+            L = np.linalg.cholesky(np.array([[va, cab], [cab, vb]]))
+            out.append(np.linalg.solve(L, np.array([v[f"boff_{i}"] * FIT_UNITS["f0"], t])))
+        return out
 
     def sigma(self, i: int, v: dict) -> np.ndarray:
         """Per-point noise [N] of curve ``i`` (the effective variance only for ``abscissa="indentation"``)."""
@@ -144,6 +181,7 @@ class FitContext:
             bad = ~np.isfinite(r)
             self.n_outside += int(np.count_nonzero(bad))
             out.append(np.where(bad, _PENALTY, r))
+        out.extend(self.baseline_priors(v))
         return np.concatenate(out)
 
     def minimize(self, params=None, max_nfev=None):
@@ -198,7 +236,8 @@ def _offset_bound_nm(d: FitData) -> float:
     return max(5.0 * d.contact_uncertainty_m, 0.2 * max(x_top, 0.0), pre, 2e-9) / FIT_UNITS["offset"]
 
 
-def _build(datas, theory, free, tension, kappa, fit_force_offset, bounds, n_grid, max_nfev, abscissa="push"):
+def _build(datas, theory, free, tension, kappa, fit_force_offset, bounds, n_grid, max_nfev, abscissa="push",
+           baseline_tilt=True):
     if theory not in THEORIES:
         raise ValueError(f"theory: expected one of {THEORIES}, got {theory!r}")
     if abscissa not in ABSCISSAE:
@@ -213,6 +252,13 @@ def _build(datas, theory, free, tension, kappa, fit_force_offset, bounds, n_grid
         p.add(f"offset_{i}", value=0.0, min=-ob, max=ob)
         if fit_force_offset:
             p.add(f"f0_{i}", value=0.0)
+        if baseline_tilt and d.baseline_covariance is not None:
+            # the subtracted line's error (offset at h_c and tilt) with the baseline fit's covariance as a
+            # Gaussian prior, so that the baseline's uncertainty reaches σ and κ; with a free force offset
+            # only the tilt (the offset is the same constant)
+            p.add(f"tilt_{i}", value=0.0)
+            if not fit_force_offset:
+                p.add(f"boff_{i}", value=0.0)
         # top of the nonlinear grid: above every h0 the fit can reach (h0 <= push + offset against the push)
         x_top = float(np.max(d.piezo_push_m if abscissa == "push" else d.indentation_m))
         h_max.append(x_top + ob * FIT_UNITS["offset"] if theory in NONLINEAR_THEORIES else None)
@@ -248,9 +294,14 @@ def _at_bound(par) -> bool:
 def _record_from_result(ctx: FitContext, res, strategy: str, t0: float) -> FitRecord:
     datas = ctx.datas
     rec = FitRecord(strategy=strategy, model=ctx.theory, n_curves=len(datas),
-                    curve_ids=[d.curve_id for d in datas], n_points=int(res.ndata), n_free=int(res.nvarys),
+                    curve_ids=[d.curve_id for d in datas], n_points=sum(d.n_points for d in datas),
+                    n_free=int(res.nvarys),
                     nfev=int(res.nfev), settings={"fit_force_offset": ctx.fit_force_offset, "n_grid": ctx.n_grid,
-                                                  "max_nfev": ctx.max_nfev, "abscissa": ctx.abscissa})
+                                                  "max_nfev": ctx.max_nfev, "abscissa": ctx.abscissa,
+                                                  "baseline_error": "nuisance with the baseline fit's covariance"
+                                                  if any(n.startswith("tilt_") for n in ctx.params)
+                                                  else "not carried (no baseline covariance)",
+                                                  "n_prior_residuals": int(res.ndata) - sum(d.n_points for d in datas)})
     p = res.params
     problems, status = [], "ok"
     rec.chisqr, rec.redchi = float(res.chisqr), float(res.redchi)
@@ -289,6 +340,10 @@ def _record_from_result(ctx: FitContext, res, strategy: str, t0: float) -> FitRe
         if ctx.fit_force_offset:
             nu["force_offset_N"] = p[f"f0_{i}"].value * FIT_UNITS["f0"]
             nu["force_offset_N_stderr"] = None if err(f"f0_{i}") is None else err(f"f0_{i}") * FIT_UNITS["f0"]
+        for name, unit, key in ((f"tilt_{i}", "tilt", "baseline_tilt_N_per_m"), (f"boff_{i}", "f0", "baseline_offset_N")):
+            if name in p:
+                nu[key] = p[name].value * FIT_UNITS[unit]
+                nu[key + "_stderr"] = None if err(name) is None else err(name) * FIT_UNITS[unit]
         if ctx.theory != "slope":
             nu["apparent_spring_constant_N_per_m"] = apparent_spring_constant_N_per_m(
                 rec.tension_N_per_m, rec.bending_rigidity_J, d.tip_radius_m, d.pore_radius_m)

@@ -225,3 +225,31 @@ def test_benchmark():
     print(b)
     assert set(b) == {"single_linear", "single_nonlinear", "multi_pore_3_linear"}
     assert all(v["status"] == "ok" for v in b.values())
+
+
+def test_baseline_error_reaches_the_stderr_through_its_nuisances():
+    """A baseline error common to a curve's points (offset + tilt drawn from the covariance the baseline fit
+    reports) is invisible to independent weights: without the nuisances the σ pulls spread far beyond 1;
+    with them (FitData.baseline_covariance, the default when the covariance is known) the spread is ~1 and
+    the mean ~0 (25 seeds, oracle data, the 150 nm pore)."""
+    import dataclasses
+    rng = np.random.default_rng(5)
+    pulls = {"with": [], "without": []}
+    for seed in range(25):
+        d = oracle_fit_data(seed=9000 + seed, pore_radius_m=150e-9)
+        va, cab, vb = (0.3 * d.noise_N) ** 2, 0.0, (d.noise_N / 30e-9) ** 2
+        a, b = rng.normal(0, math.sqrt(va)), rng.normal(0, math.sqrt(vb))
+        dd = dataclasses.replace(d, force_N=d.force_N + a - b * d.piezo_push_m)
+        for key, data in (("with", dataclasses.replace(dd, baseline_covariance=(va, cab, vb))), ("without", dd)):
+            r = fit_tension(data, KAPPA, "linear", profile="never")
+            assert r.success, r.message
+            pulls[key].append((r.tension_N_per_m - SIGMA) / r.tension_N_per_m_stderr)
+        if seed == 0:
+            assert r.settings["baseline_error"].startswith("not carried")
+            nu = fit_tension(dataclasses.replace(dd, baseline_covariance=(va, cab, vb)), KAPPA, "linear",
+                             profile="never").nuisance[d.curve_id]
+            assert {"baseline_tilt_N_per_m", "baseline_offset_N"} <= set(nu)
+    w, wo = np.asarray(pulls["with"]), np.asarray(pulls["without"])
+    print(f"\npull sd with {w.std(ddof=1):.2f} (mean {w.mean():+.2f}), without {wo.std(ddof=1):.2f}")
+    assert 0.7 < w.std(ddof=1) < 1.35 and abs(w.mean()) < 0.6
+    assert wo.std(ddof=1) > 2.0  # the error the nuisances carry (if this fails, the test is moot)
