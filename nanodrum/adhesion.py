@@ -563,11 +563,17 @@ def _extend(sigma, pore, curve, step, direction=-1, min_step=1e-3):
         if wn <= 0:
             step /= 2
             continue
-        ws = [pts[-2]["w"], p["w"], wn] if len(pts) >= 2 else [p["w"], wn]
-        c = fold_continuation(sigma, pore, ws, pts[-2]["u"] if len(pts) >= 2 else p["u"],
-                              pts[-2]["f"] if len(pts) >= 2 else p["f"])
-        if len(c) == len(ws) and _fold_sense(sigma, wn, pore, c[-1]["u"], c[-1]["f"]) == sense:
-            pts.append(c[-1])
+        if len(pts) >= 2:  # linear extrapolation in w from the last two points
+            q = pts[-2]
+            t = (wn - p["w"]) / (p["w"] - q["w"])
+            ug, fg = p["u"] + t * (p["u"] - q["u"]), p["f"] + t * (p["f"] - q["f"])
+        else:
+            ug, fg = p["u"], p["f"]
+        u, f, ok = _fold_newton(sigma, wn, pore, ug, fg)
+        if ok and u <= math.log(pore) and _fold_sense(sigma, wn, pore, u, f) == sense:
+            b = shoot_batch(np.array([u]), contact_curvature(np.array([u]), wn), f, sigma, pore)
+            pts.append({"w": float(wn), "f": float(f), "h0": float(b.h0[0]), "u": float(u),
+                        "alpha": math.atan(math.exp(u)), "residual": float(abs(b.psi_rim[0])), "converged": True})
         else:
             step /= 2
     return pts
@@ -611,8 +617,10 @@ def detachment_curve(sigma, pore, w_start, w_max=400.0, n_up=50, n_down=40, bset
 
     * the back-bend fold (the first jump when the pushed-in tip is pulled back; the paper's f̃_det
       of Fig. 9), taken from :func:`detachment` at ``w_start`` and followed up to ``w_max`` on a
-      geometric grid and down towards the threshold on a uniform grid (it dies in the cusp with the
-      upper spinodal; the lowest w̃ reached is ``w_low_end``);
+      geometric grid and down towards the threshold on a uniform grid, then with halving steps
+      (:func:`_extend`, down to 1e-3) to where it dies in the cusp with the upper spinodal; the lowest
+      w̃ reached is ``w_low_end`` (σ̃ = 4: 5.237-5.238 from different grids, i.e. the end to ~2e-3:
+      Newton convergence near the cusp limits it);
     * the near-origin fold: above :func:`w_third_quadrant` (w̃ = 4) the origin branch starts into
       f̃ < 0 and has an f̃-fold near h̃0 = 0 (seeded by :func:`near_origin_fold_seed` at
       w_third_quadrant + 1 rounded to ``near_origin_step``, followed in steps ``near_origin_step`` down to w_third_quadrant and up

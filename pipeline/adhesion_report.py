@@ -44,8 +44,11 @@ def write_adhesion_report(out_dir, quick=False) -> bool:
     ws = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0] if not quick else [0.0, 2.0]
     for w in ws + ([10.0, 15.0, 20.0] if not quick else [20.0]):
         t = time.perf_counter()
-        sets[w] = classify(trace_branches(1.0, w, 3.0))
-        res["timing_s"][f"trace+classify sigma=1 w={w:g}"] = time.perf_counter() - t
+        bs = trace_branches(1.0, w, 3.0)
+        t1 = time.perf_counter()
+        sets[w] = classify(bs)
+        res["timing_s"][f"trace sigma=1 w={w:g} ({len(bs.branches)} branches)"] = t1 - t
+        res["timing_s"][f"classify sigma=1 w={w:g}"] = time.perf_counter() - t1
     h = A.hysteresis(1.0, 2.0, 3.0, sets[2.0])
     res["hysteresis_w2"] = h.to_dict()
     r05 = A.barrier_at(1.0, 2.0, 3.0, A._origin_branch(sets[2.0]), 0.5)
@@ -60,6 +63,8 @@ def write_adhesion_report(out_dir, quick=False) -> bool:
     res["detachment_curves"] = {}
     for s_, ws_ in (((1.0, 3.0),) if quick else ((1 / 16, 0.6), (0.25, 1.2), (1.0, 3.0), (4.0, 25.0))):
         res["detachment_curves"][f"{s_:g}"] = A.detachment_curve(s_, 3.0, ws_, n_up=30, n_down=25).to_dict()
+    if "4" in res["detachment_curves"]:
+        res["sigma4"] = _sigma4_detachment(A, res["detachment_curves"]["4"], res["timing_s"])
     with open(os.path.join(out_dir, "adhesion_results.json"), "w") as fh:
         json.dump(res, fh, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else float(o))
     # figures
@@ -91,9 +96,13 @@ def write_adhesion_report(out_dir, quick=False) -> bool:
     sp = res["splitting"]
     md.append(f"| branch splitting w (sigma=1) | ~15.3 | {sp['w_split']:.5f} (f={sp['f']:.3f}, h0={sp['h0']:.3f}) |")
     for s_, dc in res["detachment_curves"].items():
-        md.append(f"| w_0 (f_det=0), sigma={s_} | - | {dc['w_zero']:.4f} |")
+        w0 = (f"{dc['w_zero']:.4f}" if dc["w_zero_status"] == "found" else
+              f"{dc['w_zero_status'].replace('_', ' ')}: {dc['w_zero_message']}")
+        md.append(f"| w_0 (back-bend touches f=0), sigma={s_} | - | {w0} |")
         md.append(f"| f_det/w at w={dc['w'][-1]:g}, sigma={s_} (limit -sqrt(1+R_pore^2)={dc['limit_geometric']:.4f}) |"
                   f" geometry only | {dc['large_w_ratio']:.4f} |")
+    if "sigma4" in res:
+        md += _sigma4_markdown(res["sigma4"], res["detachment_curves"]["4"])
     md += ["", "Timing (s): " + ", ".join(f"{k}: {v:.1f}" for k, v in res["timing_s"].items()),
            f"", f"total {time.perf_counter() - t0:.0f} s"]
     with open(os.path.join(out_dir, "adhesion_report.md"), "w") as fh:
@@ -101,10 +110,71 @@ def write_adhesion_report(out_dir, quick=False) -> bool:
     return ok
 
 
+def _sigma4_detachment(A, dc, timing):
+    """sigma = 4 (R_pore = 3): f_det against w from the detachment curve, and the protocol on traced sets."""
+    from nanodrum.branches import trace_branches
+    from nanodrum.stability import classify
+    rows = []
+    for w in (4.2, 4.6, 5.0, 5.3, 5.4, dc["w_exchange"], 5.5, 6.0, 10.0, 25.0, 100.0, 400.0):
+        if math.isfinite(w):
+            r = A.detachment_at(_Curve(dc), w)
+            if r is not None:
+                rows.append(r)
+    checks = []
+    for w in (5.0, 5.3, 10.0):
+        t = time.perf_counter()
+        bs = classify(trace_branches(4.0, w, 3.0))
+        d = A.detachment(4.0, w, 3.0, bs)
+        timing[f"trace+classify sigma=4 w={w:g}"] = time.perf_counter() - t
+        r = A.detachment_at(_Curve(dc), w)
+        checks.append({"w": w, "protocol_f_det": d.f_det, "protocol_h0_det": d.h0_det, "protocol_kind": d.kind,
+                       "protocol_f_backbend": d.f_backbend, "curve_f_det": r["f"] if r else math.nan,
+                       "curve_fold": r["fold"] if r else "", "message": d.message})
+    return {"table": rows, "protocol_checks": checks}
+
+
+class _Curve:
+    """Attribute view of a DetachmentCurve dict (for adhesion.detachment_at)."""
+
+    def __init__(self, d):
+        self.__dict__.update(d)
+
+
+def _sigma4_markdown(s4, dc):
+    md = ["", "## Detachment at sigma = 4 (R_pore = 3)", "",
+          f"- The origin branch starts into the third quadrant (f < 0 at c = e^-8) above w = {dc['w_third_quadrant']:.6f}"
+          " (4 in the limit c -> 0; linear theory 4): from there a pull-off force exists, at a fold of the"
+          " origin branch near h0 = 0 (near-origin fold).",
+          f"- The back-bend fold is born at w = {dc['w_low_end']:.4f} (cusp with the upper spinodal) already at f < 0.",
+          f"- The leaving point exchanges from the near-origin fold to the back-bend at w_x = {dc['w_exchange']:.6f}"
+          f" (brentq bracket {dc['exchange_bracket']:.0e} in w, |f_bb - f_no| = {dc['exchange_mismatch']:.1e} there):"
+          f" f_det = {dc['f_exchange']:.5f} is continuous, h0_det jumps from {dc['h0_exchange_near_origin']:.4f}"
+          f" to {dc['h0_exchange_back_bend']:.4f}.",
+          f"- w_0: {dc['w_zero_status'].replace('_', ' ')} ({dc['w_zero_message']}).", "",
+          "| w | f_det | h0_det | f_det/w | fold |", "|---|---|---|---|---|"]
+    for r in s4["table"]:
+        md.append(f"| {r['w']:.6g} | {r['f']:.5f} | {r['h0']:.4f} | {r['f'] / r['w']:.4f} | {r['fold']} |")
+    md += ["", "Cross-check: the push-and-pull protocol (`detachment`) on traced branch sets against the curve.", "",
+           "| w | protocol f_det | protocol h0_det | back-bend f | curve f_det | curve fold |", "|---|---|---|---|---|---|"]
+    for c in s4["protocol_checks"]:
+        md.append(f"| {c['w']:g} | {c['protocol_f_det']:.6f} | {c['protocol_h0_det']:.4f} | "
+                  f"{c['protocol_f_backbend']:.6f} | {c['curve_f_det']:.6f} | {c['curve_fold']} |")
+    return md
+
+
+def _load():
+    try:
+        return ", ".join(f"{v:.1f}" for v in os.getloadavg()) + " (1, 5, 15 min)"
+    except OSError:
+        return "unknown"
+
+
 def _write_timing(out_dir, res):
     lines = ["# Adhesion: timing of tracing all branches", "",
-             "Wall time of `trace_branches` (all branches, folds refined) and `classify` for sigma = 1,",
-             "R_pore = 3, default domain; measured by `write_adhesion_report` on this machine.", "",
+             "Wall time of `trace_branches` (all branches, folds refined) and of `classify`, R_pore = 3,",
+             "default domain (sigma = 4 rows: trace + classify + detachment); measured by the run that",
+             f"wrote this file on this machine (2 cores shared with other jobs; load at the end:",
+             f"{_load()}).", "",
              "| case | seconds |", "|---|---|"]
     for k, v in res["timing_s"].items():
         lines.append(f"| {k} | {v:.1f} |")
@@ -204,7 +274,9 @@ def _extra_figures(out_dir, plt, sets, res, quick):
     for s_, dc in res["detachment_curves"].items():
         w = np.array(dc["w"]); m = w <= 20
         ax.plot(w[m], np.array(dc["f_det"])[m], "-", label=f"sigma={s_}")
+        if math.isfinite(dc.get("w_exchange", math.nan)):
+            ax.plot([dc["w_exchange"]], [dc["f_exchange"]], "o", ms=4, color="k")
     ax.axhline(0, color="0.7", lw=0.5)
-    ax.set(xlabel="w", ylabel="f_det", title="detachment force (R_pore=3)")
+    ax.set(xlabel="w", ylabel="f_det", title="detachment force (R_pore=3); dot: near-origin/back-bend exchange")
     ax.legend()
     fig.savefig(os.path.join(out_dir, "adhesion_detachment_vs_w.png"), dpi=120); plt.close(fig)
