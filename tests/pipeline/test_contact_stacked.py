@@ -17,11 +17,11 @@ from pipeline.segments import segment, segment_mask
 from synthcurves import make_curve
 
 
-def _profile_sse_loop(h, f, grid):
+def _profile_sse_loop(h, f, grid, scaled=True):
     """The piecewise profile as one ``np.linalg.lstsq`` per grid height and subset (distances in units of
-    the window length, as in the stacked version)."""
+    the window length, as in the stacked version; ``scaled=False``: in the caller's unit, as before)."""
     out = []
-    L = float(np.ptp(h)) or 1.0
+    L = (float(np.ptp(h)) or 1.0) if scaled else 1.0
     for hc in grid:
         d = np.clip(hc - h, 0.0, None) / L
         one = np.ones_like(h)
@@ -54,6 +54,15 @@ def _approach(seed=0, **kw):
     cc, rec = correct_baseline(c)
     app = segment_mask(cc, "approach")
     return np.asarray(cc["height_m"])[app], np.asarray(cc["force_corrected_N"])[app], rec.noise_N
+
+
+def _fit_window(h, f, noise):
+    """The piecewise method's fit window (far -> near) of an approach."""
+    order = np.argsort(-h, kind="stable")
+    h, f = h[order], f[order]
+    j, _ = contact._crossing(h, f, 5.0 * noise)
+    start, end = contact._window(h, f, noise, 5.0, j, float(np.median(np.abs(np.diff(h)))))
+    return h[start:end], f[start:end]
 
 
 def test_stacked_lstsq_is_the_per_matrix_lstsq():
@@ -94,12 +103,7 @@ def test_stacked_lstsq_treats_non_finite_data_like_lstsq():
 @pytest.mark.parametrize("kw", [{}, {"noise": 20e-12}, {"hertz": 40.0}, {"snap_on_N": 2e-11}],
                          ids=["linear", "noisy", "hertz", "snap-on"])
 def test_profile_is_the_per_grid_point_profile(kw, monkeypatch):
-    h, f, noise = _approach(seed=1, **kw)
-    order = np.argsort(-h, kind="stable")
-    h, f = h[order], f[order]
-    j, _ = contact._crossing(h, f, 5.0 * noise)
-    start, end = contact._window(h, f, noise, 5.0, j, float(np.median(np.abs(np.diff(h)))))
-    hw, fw = h[start:end], f[start:end]
+    hw, fw = _fit_window(*_approach(seed=1, **kw))
     grid = np.linspace(hw.min(), hw.max(), 60)
     np.testing.assert_array_equal(contact._profile_sse(hw, fw, grid), _profile_sse_loop(hw, fw, grid))
     # a small stack size: the grid in several chunks, same numbers
@@ -166,32 +170,13 @@ def test_piecewise_profile_does_not_depend_on_the_length_unit(kw):
     """The chi-square profile of one window in metres and in nanometres is the same (it was not while the
     distances were in the caller's unit: the d^1.5, d^2 columns fell below the least-squares rank cutoff
     in metres), and so is its minimum."""
-    h, f, noise = _approach(seed=3, **kw)
-    order = np.argsort(-h, kind="stable")
-    h, f = h[order], f[order]
-    j, _ = contact._crossing(h, f, 5.0 * noise)
-    start, end = contact._window(h, f, noise, 5.0, j, float(np.median(np.abs(np.diff(h)))))
-    hw, fw = h[start:end], f[start:end]
+    hw, fw = _fit_window(*_approach(seed=3, **kw))
     grid = np.linspace(hw.min(), hw.max(), 120)
     m, nm = contact._profile_sse(hw, fw, grid), contact._profile_sse(hw * 1e9, fw, grid * 1e9)
     np.testing.assert_allclose(nm, m, rtol=1e-10)
     assert int(np.argmin(nm)) == int(np.argmin(m))
     # the distances in the caller's unit (as before): metres and nanometres disagree
-    old_m, old_nm = _profile_sse_unscaled(hw, fw, grid), _profile_sse_unscaled(hw * 1e9, fw, grid * 1e9)
+    old_m = _profile_sse_loop(hw, fw, grid, scaled=False)
+    old_nm = _profile_sse_loop(hw * 1e9, fw, grid * 1e9, scaled=False)
     assert np.max(np.abs(old_m - old_nm) / old_nm) > 1e-6
 
-
-def _profile_sse_unscaled(h, f, grid):
-    out = []
-    for hc in grid:
-        d = np.clip(hc - h, 0.0, None)
-        best = None
-        for sub in contact._SUBSETS:
-            A = np.column_stack([np.ones_like(h)] + [{1: d, 1.5: d * np.sqrt(d), 2: d * d}[p] for p in sub])
-            coef, *_ = np.linalg.lstsq(A, f, rcond=None)
-            if np.any(coef[1:] < 0):
-                continue
-            r = f - A @ coef
-            best = float(r @ r) if best is None else min(best, float(r @ r))
-        out.append(best)
-    return np.array(out)
