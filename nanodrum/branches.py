@@ -517,7 +517,7 @@ def _quantity(plane, X, kind):
     return b.h0, b
 
 
-def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=7, n_pts=9):
+def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=7, n_pts=9, report_idx=None):
     """Refine extrema of f̃ or h̃0 along the curve X near segments idx (between points i, i+1).
 
     ``signs[i]`` = +1 for a maximum, −1 for a minimum (default: from the samples of the first round).
@@ -533,6 +533,7 @@ def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=7, n_pts=
     if len(idx) == 0:
         return []
     idx = np.asarray(idx)
+    ridx = idx if report_idx is None else np.asarray(report_idx)  # segment index stored in Fold.index
     m = idx.size
     a = X[:, idx]
     b = X[:, idx + 1]
@@ -592,7 +593,7 @@ def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=7, n_pts=
     for i in range(m):
         c = math.exp(u[i])
         E = bsh.energy_free[i] + bound_energy(c, plane.sigma, plane.w) - plane.sigma * c * c
-        frac = float(idx[i] + np.clip(taus[i] / L[i], -0.5, 1.5))
+        frac = float(ridx[i] + np.clip(taus[i] / L[i], -0.5, 1.5))
         folds.append(Fold(kinds[i], frac, float(u[i]), math.atan(c), float(f[i]), float(bsh.h0[i]), float(E),
                           float(abs(bsh.psi_rim[i])), bool(conv[i] and conv_all[i])))
     return folds
@@ -621,12 +622,14 @@ def _make_branch(plane, X, ends, tol):
 
 
 def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-10, dt=DEFAULT_DT,
-                   max_points=600, refine_folds=True, seeds=None):
+                   max_points=600, refine_folds=True, seeds=None, batch_folds=True):
     """All branches of regular stationary solutions for (σ̃, w̃, R̃_pore) in the domain.
 
     Returns a :class:`BranchSet`; each branch has its f̃- and h̃0-folds refined
     (``refine_folds``).  Stability labels are added by
-    :func:`nanodrum.stability.classify`.
+    :func:`nanodrum.stability.classify`.  ``batch_folds``: the folds of all branches are refined in
+    one call of :func:`refine_extrema` (its lanes are independent per fold, so the result is that of
+    one call per branch, ``batch_folds=False``, up to rounding; fewer sequential integrations).
     """
     sigma, w, pore = check_problem(sigma, w, pore)
     for name, v in (("f_min", f_min), ("f_max", f_max), ("u_min", u_min)):
@@ -668,6 +671,7 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
         n_merged += merged
     branches = [_make_branch(plane, X, ends, tol) for X, ends in raw]
     if refine_folds:
+        jobs = []  # per branch: (X, idx, kinds, signs)
         for br in branches:
             X = np.array([br.u, br.f / F_SCALE])
             df = np.diff(br.f)
@@ -686,7 +690,26 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
                         idx.append(i)
                         kinds.append(kind)
                         signs.append(1.0 if s[i] > 0 else -1.0)  # rising then falling: a maximum
-            br.folds = sorted(refine_extrema(plane, X, idx, kinds, signs), key=lambda fo: fo.index)
+            jobs.append((X, idx, kinds, signs))
+        if batch_folds:
+            # every fold's segment (points i, i+1) side by side in one array: pair j at columns 2j, 2j+1
+            cols, owner, kinds_all, signs_all, ridx = [], [], [], [], []
+            for ib, (X, idx, kinds, signs) in enumerate(jobs):
+                for i, kd, sg in zip(idx, kinds, signs):
+                    cols += [X[:, i], X[:, i + 1]]
+                    owner.append(ib)
+                    kinds_all.append(kd)
+                    signs_all.append(sg)
+                    ridx.append(i)
+            folds = []
+            if cols:
+                XP = np.array(cols).T
+                folds = refine_extrema(plane, XP, 2 * np.arange(len(owner)), kinds_all, signs_all, report_idx=ridx)
+            for ib, br in enumerate(branches):
+                br.folds = sorted([fo for fo, o in zip(folds, owner) if o == ib], key=lambda fo: fo.index)
+        else:
+            for br, (X, idx, kinds, signs) in zip(branches, jobs):
+                br.folds = sorted(refine_extrema(plane, X, idx, kinds, signs), key=lambda fo: fo.index)
     if any(not b.success for b in branches):
         status, message = 1, "some branch points did not converge to the tolerance"
     message = message or (f"{len(branches)} branch(es) from {S.shape[1]} seed(s)"

@@ -49,6 +49,7 @@ def write_adhesion_report(out_dir, quick=False) -> bool:
         sets[w] = classify(bs)
         res["timing_s"][f"trace sigma=1 w={w:g} ({len(bs.branches)} branches)"] = t1 - t
         res["timing_s"][f"classify sigma=1 w={w:g}"] = time.perf_counter() - t1
+    res["timing_compare"] = [] if quick else _compare_fold_batching(trace_branches, sets, res["timing_s"])
     h = A.hysteresis(1.0, 2.0, 3.0, sets[2.0])
     res["hysteresis_w2"] = h.to_dict()
     r05 = A.barrier_at(1.0, 2.0, 3.0, A._origin_branch(sets[2.0]), 0.5)
@@ -162,6 +163,24 @@ def _sigma4_markdown(s4, dc):
     return md
 
 
+def _compare_fold_batching(trace_branches, sets, timing, ws=(2.0, 10.0, 20.0)):
+    """Same run: trace_branches with the folds refined per branch (batch_folds=False, the earlier code
+    path) against the batched default already timed in ``timing``; folds compared value by value."""
+    out = []
+    for w in ws:
+        t = time.perf_counter()
+        old = trace_branches(1.0, w, 3.0, batch_folds=False)
+        t_old = time.perf_counter() - t
+        key = next(k for k in timing if k.startswith(f"trace sigma=1 w={w:g} "))
+        fa = [fo for b in old.branches for fo in b.folds]
+        fb = [fo for b in sets[w].branches for fo in b.folds]
+        diff = (max([max(abs(x.f - y.f), abs(x.h0 - y.h0), abs(x.u - y.u), abs(x.index - y.index))
+                     for x, y in zip(fa, fb)] + [0.0]) if len(fa) == len(fb) else math.inf)
+        out.append({"w": w, "per_branch_s": t_old, "batched_s": timing[key], "ratio": t_old / timing[key],
+                    "n_folds": len(fb), "max_fold_difference": diff})
+    return out
+
+
 def _load():
     try:
         return ", ".join(f"{v:.1f}" for v in os.getloadavg()) + " (1, 5, 15 min)"
@@ -178,6 +197,13 @@ def _write_timing(out_dir, res):
              "| case | seconds |", "|---|---|"]
     for k, v in res["timing_s"].items():
         lines.append(f"| {k} | {v:.1f} |")
+    if res.get("timing_compare"):
+        lines += ["", "Same run, sigma = 1: folds of all branches refined in one batch (default) against one",
+                  "refinement per branch (`trace_branches(..., batch_folds=False)`, the earlier code path).", "",
+                  "| w | per branch (s) | batched (s) | ratio | folds | max fold difference |", "|---|---|---|---|---|---|"]
+        for c in res["timing_compare"]:
+            lines.append(f"| {c['w']:g} | {c['per_branch_s']:.1f} | {c['batched_s']:.1f} | {c['ratio']:.2f} | "
+                         f"{c['n_folds']} | {c['max_fold_difference']:.1e} |")
     with open(os.path.join(out_dir, "adhesion_timing.md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
 

@@ -98,3 +98,24 @@ def test_overlapping_traces_of_one_branch_are_merged():
     ff = sorted(fo.f for fo in full.branches[0].folds if fo.kind == "f")
     fm = sorted(fo.f for fo in b.folds if fo.kind == "f")
     assert fm == pytest.approx(ff, abs=1e-8)  # 0.116241, 0.856154: the spinodals
+
+
+def test_batched_fold_refinement_equals_per_branch():
+    """sigma = 1, w = 2 (2 branches, folds on both): refining the folds of all branches in one refine_extrema
+    call gives the same folds as one call per branch (lanes are independent per fold), each on its own branch at the
+    same fractional index, and every refined f-fold is an extremum of f along its branch's points."""
+    from nanodrum.branches import trace_branches
+    a = trace_branches(1.0, 2.0, 3.0, batch_folds=False)
+    b = trace_branches(1.0, 2.0, 3.0)
+    assert sum(1 for br in b.branches if br.folds) >= 2  # batching across branches is exercised
+    for x, y in zip(a.branches, b.branches):
+        assert len(x.folds) == len(y.folds)
+        for p, q in zip(x.folds, y.folds):
+            assert p.kind == q.kind and p.converged == q.converged
+            assert abs(p.f - q.f) < 1e-12 and abs(p.h0 - q.h0) < 1e-12 and abs(p.index - q.index) < 1e-12
+        for fo in y.folds:
+            if fo.kind == "f":
+                i = int(round(fo.index))
+                lo, hi = max(i - 3, 0), min(i + 4, y.f.size)
+                near = y.f[lo:hi]
+                assert fo.f >= near.max() - 1e-9 or fo.f <= near.min() + 1e-9
