@@ -22,12 +22,9 @@ from __future__ import annotations
 import gc
 import glob as _glob
 import json
-import logging
 import math
 import time
-import warnings
 from collections import deque
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Iterator
@@ -183,28 +180,10 @@ def run_batch(source, options: ProcessOptions | None = None, text_config: Any = 
 _PASS_THROUGH = (KeyboardInterrupt, SystemExit, GeneratorExit)
 
 
-@contextmanager
 def _afmformats_guard(path: Path):
-    """afmformats quietly (no logged tracebacks, no warnings) and its errors as :class:`ReadError`;
-    a missing-metadata error and interrupts pass through (the guard of :func:`pipeline.io_afm._load`)."""
-    from .errors import ReadError
-    from .io_afm import _is_missing_meta
-
-    log = logging.getLogger("afmformats")
-    old = log.level
-    try:
-        log.setLevel(logging.CRITICAL)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            yield
-    except _PASS_THROUGH + (ReadError,):
-        raise
-    except BaseException as exc:  # afmformats errors derive from BaseException
-        if _is_missing_meta(exc):
-            raise
-        raise ReadError(path, f"{type(exc).__name__}: {exc}") from None
-    finally:
-        log.setLevel(old)
+    """The guard of :func:`pipeline.io_afm._load` (afmformats quiet, its errors as ReadError)."""
+    from .io_afm import afmformats_guard
+    return afmformats_guard(path)
 
 
 def _afm_columns(path: Path, fd) -> dict:

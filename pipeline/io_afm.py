@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import logging
 import warnings
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -106,23 +107,19 @@ def _is_ntmdt(path: Path) -> bool:
         return False
 
 
-def _load(path: Path, meta_override: dict) -> list[dict]:
-    """afmformats.load_data, fully materialised (lazy columns read inside the guard)."""
-    import afmformats
-
+@contextmanager
+def afmformats_guard(path: Path):
+    """afmformats quietly (no logged tracebacks — it logs one for every failure it re-raises — no
+    warnings) and its errors as :class:`ReadError`; a missing-metadata error (handled by the caller with
+    the overrides) and interrupts pass through."""
     log = logging.getLogger("afmformats")
     old_level = log.level
     try:
-        log.setLevel(logging.CRITICAL)  # afmformats logs a traceback for every failure it re-raises
+        log.setLevel(logging.CRITICAL)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            datasets = afmformats.load_data(path, meta_override=dict(meta_override), modality="force-distance")
-            out = []
-            for fd in datasets:
-                cols = {c: np.asarray(fd[c]) for c in fd.columns}
-                md = dict(fd.metadata)
-                out.append({"columns": cols, "metadata": md})
-    except _PASS_THROUGH:
+            yield
+    except _PASS_THROUGH + (ReadError,):
         raise
     except BaseException as exc:  # afmformats errors derive from BaseException
         if _is_missing_meta(exc):
@@ -130,6 +127,16 @@ def _load(path: Path, meta_override: dict) -> list[dict]:
         raise ReadError(path, f"{type(exc).__name__}: {exc}") from None
     finally:
         log.setLevel(old_level)
+
+
+def _load(path: Path, meta_override: dict) -> list[dict]:
+    """afmformats.load_data, fully materialised (lazy columns read inside the guard)."""
+    import afmformats
+
+    with afmformats_guard(path):
+        datasets = afmformats.load_data(path, meta_override=dict(meta_override), modality="force-distance")
+        out = [{"columns": {c: np.asarray(fd[c]) for c in fd.columns}, "metadata": dict(fd.metadata)}
+               for fd in datasets]
     if not out:
         raise ReadError(path, "afmformats found no force-distance curve in the file")
     return out
