@@ -138,16 +138,20 @@ class AdhesiveData:
                             "position_stderr_m": se, "exclude_m": max(4.0 * se, 2.0 * spacing)})
         return tuple(out)
 
-    def jump_masks(self):
-        """Boolean masks (approach, retraction) of the points the force residual uses: all but those
-        within ``exclude_m`` of an observed jump (their side of the jump is what the jump-position
-        residual fits)."""
+    @functools.cached_property
+    def _jump_masks(self):
         ma = np.ones(self.height_approach_m.size, bool)
         mr = np.ones(self.height_retract_m.size, bool)
         for j in self.jumps:
             h, m = (self.height_approach_m, ma) if j["segment"] == "approach" else (self.height_retract_m, mr)
             m &= np.abs(h - j["height_m"]) > j["exclude_m"]
         return ma, mr
+
+    def jump_masks(self):
+        """Boolean masks (approach, retraction) of the points the force residual uses: all but those
+        within ``exclude_m`` of an observed jump (their side of the jump is what the jump-position
+        residual fits)."""
+        return self._jump_masks
 
     def baseline_stderr_N(self, height_m: float) -> float:
         """Standard error of the subtracted baseline at ``height_m`` (0 when unknown)."""
@@ -496,19 +500,16 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     mini = lmfit.Minimizer(resid, p)
     res = mini.minimize(method="least_squares", max_nfev=max_nfev, diff_step=1e-5, x_scale="jac")
     _fill_record(rec, res, data, failures)
-    solver = _solver_check(model, rec, data)
+    at = _at_result(model, rec, data)
+    solver = _solver_check(model, rec, data, at)
     jumps = [dict(j) for j in data.jumps]
-    if jumps and rec.tension_N_per_m is not None:
-        hc = rec.nuisance.get(data.curve_id, {}).get("contact_height_m")
-        try:
-            Fa, Fr, path = model.forces(rec.tension_N_per_m, rec.bending_rigidity_J, rec.adhesion_J_per_m2, hc)
-            terms = residual(data, Fa, Fr, path, hc, rec.bending_rigidity_J)[-len(jumps):]
-            for j, t in zip(jumps, terms):
-                j["model_offset_over_stderr"] = float(t)
-        except BranchRefused as exc:
-            for j in jumps:
-                j["model_offset_over_stderr"] = None
-            solver["jump_message"] = f"model at the result refused: {exc}"
+    if jumps:
+        terms = [None] * len(jumps)
+        if isinstance(at, tuple):
+            hc, Fa, Fr, path = at
+            terms = [float(t) for t in residual(data, Fa, Fr, path, hc, rec.bending_rigidity_J)[-len(jumps):]]
+        for j, t in zip(jumps, terms):
+            j["model_offset_over_stderr"] = t
     rec.settings = {"free": list(free), "max_nfev": max_nfev, "fit_force_offset": fit_force_offset,
                     "solver": solver, "observed_jumps": jumps, "n_branches": model.n_branches,
                     "n_cold_starts": model.n_cold, "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0,
@@ -519,21 +520,32 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     return rec
 
 
-def _solver_check(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData) -> dict:
-    """The fit's solver error at its result: the path forces at ``model.dt`` against a branch at
-    REFERENCE_DT (warm from the fit's last branch), and the branch spline's error, both in noise units.
-    An error above 0.05 noise goes into the record's message."""
+def _at_result(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData):
+    """(contact height, approach and retraction forces, path) of the model at the fit's result, or a
+    message (str) saying why there is none."""
+    if rec.tension_N_per_m is None or rec.adhesion_J_per_m2 is None or model.guess is None:
+        return "no fitted values"
+    hc = rec.nuisance.get(data.curve_id, {}).get("contact_height_m")
+    if hc is None:
+        return "no fitted contact height"
+    try:
+        return (hc, *model.forces(rec.tension_N_per_m, rec.bending_rigidity_J, rec.adhesion_J_per_m2, hc))
+    except BranchRefused as exc:
+        return f"model at the result refused: {exc}"
+
+
+def _solver_check(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData, at) -> dict:
+    """The fit's solver error at its result (``at`` from :func:`_at_result`): the path forces at
+    ``model.dt`` against a branch at REFERENCE_DT (warm from the result's branch), and the branch
+    spline's error, both in noise units.  An error above 0.05 noise goes into the record's message."""
     out = {"dt": model.dt, "reference_dt": REFERENCE_DT, "max_path_error_over_noise": None,
            "spline_error_over_noise": None}
-    if rec.tension_N_per_m is None or rec.adhesion_J_per_m2 is None or model.guess is None:
+    if not isinstance(at, tuple):
+        out["message"] = at
         return out
-    nu = rec.nuisance.get(data.curve_id, {})
-    hc = nu.get("contact_height_m")
-    if hc is None:
-        return out
+    hc, Fa, Fr, _ = at
     kappa = rec.bending_rigidity_J
     try:
-        Fa, Fr, _ = model.forces(rec.tension_N_per_m, kappa, rec.adhesion_J_per_m2, hc)
         ref = AdhesiveModel(data, dt=REFERENCE_DT)
         ref.guess = model.guess
         Ra, Rr, _ = ref.forces(rec.tension_N_per_m, kappa, rec.adhesion_J_per_m2, hc)
