@@ -185,14 +185,17 @@ def estimate_pull_off(height_m, force_N, noise_N: float, *, rise_noise: float = 
             return _fail("too_few_points", "the window around the minimum has no extent in height", n, d)
         centre = min(max(res[2], h_lo), h_hi)
     val, se, xm, edge = res
-    at_limit = (edge == "low" and sel[0] == left) or (edge == "high" and sel[-1] == right)
+    # which end in time the edge is (heights usually rise along a retraction, but need not)
+    first_is_low = h[sel[0]] <= h[sel[-1]]
+    end = None if edge is None else ("first" if (edge == "low") == first_is_low else "last")
+    at_limit = (end == "first" and sel[0] == left) or (end == "last" and sel[-1] == right)
     window = (float(h[sel].min()), float(h[sel].max()))
-    if edge is not None and not at_limit:
+    if end is not None and not at_limit:
         return _fail("no_minimum", "the fitted force keeps falling at the edge of its window (no smooth "
                      "minimum found)", n, d)
-    status = "edge" if edge is not None else "ok"
-    where = {"low": "the first point of the stretch" if left == 0 else "the point after a jump",
-             "high": "the last point before a jump" if right < n - 1 else "the last retraction point"}
+    status = "edge" if end is not None else "ok"
+    where = {"first": "the first point of the stretch" if left == 0 else "the point after a jump",
+             "last": "the last point before a jump" if right < n - 1 else "the last retraction point"}
     msg = (f"degree-{d} fit over {sel.size} points ({window[1] - window[0]:.3g} m)"
-           + (f"; the minimum sits at {where[edge]} (fitted force there)" if edge else ""))
+           + (f"; the minimum sits at {where[end]} (fitted force there)" if end else ""))
     return PullOffEstimate(val * noise, se * noise, float(xm), window, int(sel.size), d, True, status, msg)

@@ -124,3 +124,13 @@ def test_baseline_line_stderr_matches_its_scatter():
     ratio = np.std(errs, axis=0, ddof=1) / np.mean(ses, axis=0)
     assert np.all(np.abs(ratio - 1) < 0.15), ratio
     assert np.mean(ses, axis=0)[1] > np.mean(ses, axis=0)[0]  # extrapolating further costs more
+
+
+def test_heights_falling_in_time_give_the_same_estimate():
+    """The estimate is a property of the curve F(h), not of the sampling order's sign of dh/dt."""
+    F = np.where(H < 60e-9, -1e-12 * (H / 1e-9), 0.0)
+    y = F + np.random.default_rng(8).normal(0, NOISE, H.size)
+    a = estimate_pull_off(H, y, NOISE)
+    b = estimate_pull_off(H[::-1] * -1.0 + H[-1], y, NOISE)  # same order in time, heights mirrored
+    assert a.success and b.success and a.status == b.status
+    assert b.force_N == pytest.approx(a.force_N, rel=1e-9) and b.stderr_N == pytest.approx(a.stderr_N, rel=1e-9)
