@@ -31,13 +31,13 @@ quadrature and check f̃ = dẼ/dh̃0.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 
 import numpy as np
 from scipy import optimize
 
-from .errors import InputError, check_nonnegative, check_positive, check_finite, check_problem
+from .errors import InputError, check_positive, check_finite, check_problem
 from ._bessel_basis import Basis
 
 __all__ = [

@@ -208,11 +208,16 @@ def _fig_adhesive(f, k, folder, dpi, title):
             a2.plot(z, (m[f"force_{seg}_N"] - m[f"model_{seg}_N"]) / m["noise_N"], ".", ms=1.5, color=col, alpha=0.5)
         a1.axhline(m["model_pull_off_force_N"] * 1e12, color="m", lw=0.6, ls=":", label="model pull-off")
     a1.axhline(0, color="k", lw=0.4)
-    a2.axhline(0, color="k", lw=0.6)
     a1.legend(fontsize=7)
+    return _finish_fit_figure(fig, a1, a2, f, k, folder, dpi, title, "piezo push from the fitted contact height [nm]")
+
+
+def _finish_fit_figure(fig, a1, a2, f, k, folder, dpi, title, xlabel):
+    """Axes labels, the record's title line and the file of a fit figure (force above, residual below)."""
+    a2.axhline(0, color="k", lw=0.6)
     a1.set_ylabel("force [pN]")
     a2.set_ylabel("residual [σ]")
-    a2.set_xlabel("piezo push from the fitted contact height [nm]")
+    a2.set_xlabel(xlabel)
     rec = f["record"]
     a1.set_title(f"{title}\n{rec.get('model')}: {_label(rec)}; χ²_red={rec.get('redchi') or float('nan'):.3g}",
                  fontsize=8)
@@ -238,15 +243,7 @@ def _fig_fit(f, k, folder, dpi, title):
         a1.plot([], [], "-", color=cmap(radii.index(R) / max(len(radii) - 1, 1)), label=f"R_pore={R * 1e9:.0f} nm")
     if len(radii) > 1:
         a1.legend(fontsize=7)
-    a2.axhline(0, color="k", lw=0.6)
-    a1.set_ylabel("force [pN]")
-    a2.set_ylabel("residual [σ]")
-    a2.set_xlabel("indentation h0 = x + offset [nm]")
-    rec = f["record"]
-    a1.set_title(f"{title}\n{rec.get('model')}: {_label(rec)}; χ²_red={rec.get('redchi') or float('nan'):.3g}",
-                 fontsize=8)
-    fig.tight_layout()
-    return _save(fig, folder, f"fit_{_safe(f['fit'])}_{k:03d}.png", dpi)
+    return _finish_fit_figure(fig, a1, a2, f, k, folder, dpi, title, "indentation h0 = x + offset [nm]")
 
 
 def _fig_sigma_kappa(f, folder, dpi):
