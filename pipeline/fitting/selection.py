@@ -5,9 +5,13 @@ Rule (:func:`choose_model`):
 1. Fit the linear theory.
 2. Evaluate the nonlinear theory at the linear best-fit parameters on the data
    and compute ``delta_chi2 = sum(((F_nl - F_lin) / s_i)^2)`` with the fit's
-   weights.  If ``delta_chi2 < threshold`` (default 1: the nonlinear corrections
-   are below the noise over the whole fit window) the linear theory is chosen
-   without fitting the nonlinear one ("nonlinear corrections below noise").
+   weights s_i.  Both model forces are the fit's own model (same abscissa — the
+   piezo push by default, so the nonlinear force solves the cantilever–membrane
+   balance at each push exactly as in the nonlinear fit —, same contact offset,
+   force offset and baseline nuisances; only the theory differs).  If
+   ``delta_chi2 < threshold`` (default 1: the nonlinear corrections are below
+   the noise over the whole fit window) the linear theory is chosen without
+   fitting the nonlinear one ("nonlinear corrections below noise").
 3. Otherwise fit the nonlinear theory too and choose the lower AIC (BIC is
    reported alongside; both models have the same number of parameters, so AIC
    and BIC order them the same way).
@@ -18,27 +22,34 @@ model tried, ``delta_chi2`` and the reason.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
-from .models import FIT_UNITS, force_theory_N
-from .strategies import fit_curves
+from .models import FIT_UNITS, NONLINEAR_THEORIES
+from .strategies import _offset_bound_nm, fit_curves
 
 __all__ = ["choose_model", "nonlinear_delta_chi2"]
 
 
 def nonlinear_delta_chi2(ctx, res, nonlinear: str = "collocation") -> float:
-    """chi² distance between the nonlinear and the linear theory at the linear fit's parameters."""
+    """chi² distance between the nonlinear and the linear theory at the linear fit's parameters.
+
+    ``ctx``/``res``: the linear fit's :class:`~pipeline.fitting.strategies.FitContext` and lmfit result.
+    The forces are ``ctx.model`` for both theories (the fit's abscissa and nuisances), weighted with the
+    fit's own per-point noise ``ctx.sigma``; the nonlinear grid reaches the same top as a nonlinear fit's
+    would (largest abscissa plus the contact-offset bound)."""
+    if nonlinear not in NONLINEAR_THEORIES:
+        raise ValueError(f"nonlinear: expected one of {NONLINEAR_THEORIES}, got {nonlinear!r}")
     v = res.params.valuesdict()
-    s, k = v["tension"] * FIT_UNITS["tension"], v["kappa"] * FIT_UNITS["kappa"]
+    h_max = [float(np.max(d.piezo_push_m if ctx.push else d.indentation_m)) + _offset_bound_nm(d) * FIT_UNITS["offset"]
+             for d in ctx.datas]
+    nl = replace(ctx, theory=nonlinear, h_max_m=h_max)
     total = 0.0
-    for i, d in enumerate(ctx.datas):
-        off = v[f"offset_{i}"] * FIT_UNITS["offset"]
-        x = d.indentation_m
-        h_max = float(np.max(x)) + abs(off) + 1e-12
-        fl = force_theory_N(x, s, k, d.tip_radius_m, d.pore_radius_m, off, theory="linear")
-        fn = force_theory_N(x, s, k, d.tip_radius_m, d.pore_radius_m, off, theory=nonlinear, h_max_m=h_max,
-                            n_grid=ctx.n_grid)
-        total += float(np.nansum(((fn - fl) / d.noise_N) ** 2))
+    for i in range(len(ctx.datas)):
+        fl = ctx.model(i, v, theory="linear")
+        fn = nl.model(i, v)
+        total += float(np.nansum(((fn - fl) / ctx.sigma(i, v)) ** 2))
     return total
 
 
