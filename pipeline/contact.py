@@ -135,9 +135,14 @@ def _window(h, f, sigma, k_sigma, j, step):
 
 
 _SUBSETS = ((1, 1.5, 2), (1, 1.5), (1, 2), (1.5, 2), (1,), (1.5,), (2,), ())
+#: column of each onset power in the design matrix [1, d, d^1.5, d^2 | f] of one grid height
+_COLUMN = {1: 1, 1.5: 2, 2: 3}
 
-#: elements of one stack of design matrices (grid points x window points x columns) at a time
-_STACK_ELEMENTS = 1 << 21
+#: elements of one block of design matrices (grid heights x 5 columns x window points) at a time: about
+#: 1 MB, so that the block is built and factorised while it is in the cache
+_STACK_ELEMENTS = 1 << 17
+#: a subset's triangular factor with a diagonal ratio below this is solved by gelsd (rank cutoff) instead
+_TRIANGULAR_RATIO = 1e-8
 
 try:  # the gufunc behind np.linalg.lstsq, which takes stacks of matrices (same LAPACK gelsd per matrix)
     from numpy.linalg import _umath_linalg as _np_linalg_umath
@@ -150,20 +155,74 @@ def _raise_lstsq(err, flag):
     raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")
 
 
-def _lstsq_stack(A, f):
-    """``np.linalg.lstsq(A[k], f, rcond=None)[0]`` for every matrix of the stack ``A`` (K, n, p).
+def _lstsq_stack(A, f, rcond=None):
+    """``np.linalg.lstsq(A[k], b[k], rcond)[0]`` for every matrix of the stack ``A`` (K, n, p), with
+    ``b = f`` (n,) for all or ``b[k] = f[k]`` for ``f`` (K, n); ``rcond`` None: numpy's default
+    ``eps * max(n, p)``.
 
     The same LAPACK routine (gelsd) with the same cutoff on the same matrices,
     called once for the stack instead of once per matrix: the coefficients are
     identical to the per-matrix calls, bit for bit (asserted in the tests)."""
     K, n, p = A.shape
+    rcond = np.finfo(float).eps * max(n, p) if rcond is None else float(rcond)
+    bs = np.broadcast_to(f, (K, n)) if np.ndim(f) == 1 else np.asarray(f)
     if _LSTSQ_STACK is None:
-        return np.array([np.linalg.lstsq(a, f, rcond=None)[0] for a in A]).reshape(K, p)
-    rcond = np.finfo(float).eps * max(n, p)
-    b = np.broadcast_to(f[:, None], (K, n, 1))
+        return np.array([np.linalg.lstsq(a, b, rcond=rcond)[0] for a, b in zip(A, bs)]).reshape(K, p)
     with np.errstate(call=_raise_lstsq, invalid="call", over="ignore", divide="ignore", under="ignore"):
-        x = _LSTSQ_STACK(A, b, rcond, signature="ddd->ddid")[0]
+        x = _LSTSQ_STACK(A, bs[:, :, None], rcond, signature="ddd->ddid")[0]
     return x[:, :, 0]
+
+
+def _design_factors(h, f, grid, L, out):
+    """The triangular factors R (K, 5, 5) of the augmented design matrices [1, d, d^1.5, d^2 | f]
+    (window points x 5) of the grid heights, d = max(hc - h, 0) / L, written to ``out``: one stacked
+    Householder QR per block of grid heights."""
+    n = h.size
+    rows = max(n, 5)  # fewer points than columns: zero rows, which do not change a least-squares problem
+    chunk = max(1, min(grid.size, _STACK_ELEMENTS // (5 * rows)))
+    buf = np.zeros((chunk, 5, rows))  # (grid, column, point): each column contiguous, as LAPACK reads it
+    for a in range(0, grid.size, chunk):
+        g = grid[a:a + chunk]
+        M = buf[:g.size]
+        d = M[:, 1, :n]
+        np.subtract(g[:, None], h[None, :], out=d)
+        np.maximum(d, 0.0, out=d)
+        d /= L
+        np.sqrt(d, out=M[:, 2, :n])
+        M[:, 2, :n] *= d
+        np.multiply(d, d, out=M[:, 3, :n])
+        M[:, 0, :n] = 1.0
+        M[:, 4, :n] = f
+        out[a:a + g.size] = np.linalg.qr(M.transpose(0, 2, 1), mode="r")
+    return out
+
+
+def _subset_fit(R, cols, rcond):
+    """Least squares of f on the columns ``cols`` of every grid height's design, from its factor R
+    (K, 5, 5): ``||f - A_S c||² = ||r - R_S c||²`` (r the last column of R; the orthogonal factor
+    keeps norms).  Re-triangularised per subset (QR of the 5 x (k+1) block [R_S | r]): coefficients
+    by back substitution, the sum of squares is the last diagonal element squared.  Grid heights whose
+    factor is (nearly) rank deficient — a diagonal ratio below :data:`_TRIANGULAR_RATIO`, e.g. fewer
+    contact points than onset terms — are solved by gelsd with the rank cutoff ``rcond`` instead.
+    Returns (coefficients (K, k), sums of squares (K,))."""
+    k = len(cols)
+    T = np.linalg.qr(R[:, :, list(cols) + [4]], mode="r")  # (K, k+1, k+1)
+    sse = T[:, k, k] * T[:, k, k]
+    coef = np.empty((R.shape[0], k))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for i in range(k - 1, -1, -1):
+            s = T[:, i, k] - np.einsum("kj,kj->k", T[:, i, i + 1:k], coef[:, i + 1:])
+            coef[:, i] = s / T[:, i, i]
+    dg = np.abs(np.diagonal(T[:, :k, :k], axis1=1, axis2=2))
+    bad = ~(dg.min(axis=1) > _TRIANGULAR_RATIO * dg.max(axis=1))  # also nan
+    if bad.any():
+        A = R[bad][:, :, list(cols)]
+        b = R[bad][:, :, 4]
+        c = _lstsq_stack(A, b, rcond)
+        r = b - np.einsum("kij,kj->ki", A, c)
+        coef[bad] = c
+        sse[bad] = np.einsum("ki,ki->k", r, r)
+    return coef, sse
 
 
 def _profile_sse(h, f, grid):
@@ -174,8 +233,14 @@ def _profile_sse(h, f, grid):
     L = ptp(h): the sums of squares do not depend on that scale, but the rank cutoff of the least
     squares does — with d in metres the d^1.5 and d^2 columns are ~1e-12 and 1e-14 of the constant and
     fell below the cutoff, so the result depended on the length unit (the d² term was dropped for
-    curves in metres).  For every subset of the onset terms, the least-squares problems of all grid
-    heights are solved as one stack.  Returns the smallest feasible sum of squares per grid height
+    curves in metres).
+
+    Per grid height, the augmented design [1, d, d^1.5, d^2 | f] is factorised once (Householder QR,
+    stacked over the grid): every subset's problem is then a 5-row problem on the factor
+    (:func:`_subset_fit`), instead of one gelsd on the window's points per subset.  The same
+    minimisers and sums of squares as the per-subset gelsd (both backward stable; agreement to
+    ~1e-15 relative in the sums of squares, asserted in the tests), the same rank cutoff for the
+    (nearly) rank-deficient designs.  Returns the smallest feasible sum of squares per grid height
     (the constant-only subset is always feasible)."""
     h = np.asarray(h, dtype=float)
     f = np.asarray(f, dtype=float)
@@ -188,26 +253,18 @@ def _profile_sse(h, f, grid):
     sse_const = float(r0 @ r0)
     best = np.full(grid.size, np.nan)
     have = np.zeros(grid.size, dtype=bool)
-    chunk = max(1, _STACK_ELEMENTS // (4 * max(h.size, 1)))
-    for a in range(0, grid.size, chunk):
-        g = grid[a:a + chunk]
-        d = np.clip(g[:, None] - h[None, :], 0.0, None) / L
-        powers = {1: d, 1.5: d * np.sqrt(d), 2: d * d}
-        one = np.ones_like(d)
-        b_best, b_have = best[a:a + chunk], have[a:a + chunk]
-        for sub in _SUBSETS:
-            if not sub:
-                sse = np.full(g.size, sse_const)
-                feasible = np.ones(g.size, dtype=bool)
-            else:
-                A = np.stack([one] + [powers[p] for p in sub], axis=-1)
-                coef = _lstsq_stack(A, f)
-                feasible = ~np.any(coef[:, 1:] < 0, axis=1)
-                r = f - (A @ coef[:, :, None])[:, :, 0]
-                sse = (r[:, None, :] @ r[:, :, None])[:, 0, 0]
-            upd = feasible & (~b_have | (sse < b_best))
-            b_best[upd] = sse[upd]
-            b_have |= feasible
+    R = _design_factors(h, f, grid, L, np.empty((grid.size, 5, 5)))
+    for sub in _SUBSETS:
+        if not sub:
+            sse = np.full(grid.size, sse_const)
+            feasible = np.ones(grid.size, dtype=bool)
+        else:
+            cols = (0,) + tuple(_COLUMN[p] for p in sub)
+            coef, sse = _subset_fit(R, cols, np.finfo(float).eps * max(h.size, len(cols)))
+            feasible = ~np.any(coef[:, 1:] < 0, axis=1)
+        upd = feasible & (~have | (sse < best))
+        best[upd] = sse[upd]
+        have |= feasible
     return best
 
 

@@ -1,9 +1,13 @@
-"""The stacked (vectorised) contact search gives the results of the plain per-candidate loops, bit for bit.
+"""The stacked (vectorised) contact search gives the results of the plain per-candidate loops.
 
 References kept here: the chi-square profile of the piecewise method as it was
 written before (one least-squares call per grid height and subset), and the
-sample-by-sample walks of the threshold, window and gradient steps.  Simulated
-curves always; real instrument files from ``../shared/data/afm`` when present.
+sample-by-sample walks of the threshold, window and gradient steps.  The walks
+are reproduced bit for bit; the profile, now from one QR factor per grid height
+(``contact._profile_sse``), agrees with the per-subset least squares to rounding
+(sums of squares within 1e-12 relative, the same minimum and the same contact
+height and uncertainty).  Simulated curves always; real instrument files from
+``../shared/data/afm`` when present.
 """
 
 import numpy as np
@@ -105,10 +109,53 @@ def test_stacked_lstsq_treats_non_finite_data_like_lstsq():
 def test_profile_is_the_per_grid_point_profile(kw, monkeypatch):
     hw, fw = _fit_window(*_approach(seed=1, **kw))
     grid = np.linspace(hw.min(), hw.max(), 60)
-    np.testing.assert_array_equal(contact._profile_sse(hw, fw, grid), _profile_sse_loop(hw, fw, grid))
-    # a small stack size: the grid in several chunks, same numbers
+    ref = _profile_sse_loop(hw, fw, grid)
+    fast = contact._profile_sse(hw, fw, grid)
+    np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=0)
+    assert int(np.argmin(fast)) == int(np.argmin(ref))
+    # a small stack size: the grid in several blocks, the same numbers as one block
     monkeypatch.setattr(contact, "_STACK_ELEMENTS", 4 * hw.size * 7)
-    np.testing.assert_array_equal(contact._profile_sse(hw, fw, grid), _profile_sse_loop(hw, fw, grid))
+    np.testing.assert_array_equal(contact._profile_sse(hw, fw, grid), fast)
+
+
+def test_profile_near_rank_deficient_heights_and_tiny_windows():
+    """Grid heights with no, one, two or three contact points (the onset columns are rank deficient and
+    the rank cutoff decides) and windows with fewer points than the model has columns: the same sums of
+    squares as the per-subset least squares."""
+    hw, fw = _fit_window(*_approach(seed=4))
+    order = np.sort(hw)
+    grid = np.concatenate([[order[0]], 0.5 * (order[:4] + order[1:5]), np.linspace(order[0], order[-1], 7)])
+    np.testing.assert_allclose(contact._profile_sse(hw, fw, grid), _profile_sse_loop(hw, fw, grid),
+                               rtol=1e-12, atol=0)
+    rng = np.random.default_rng(8)
+    for n in (2, 3, 4, 5, 6):
+        h = np.sort(rng.uniform(0.0, 1e-7, n))[::-1]
+        f = 1e-11 * rng.normal(size=n) + 0.05 * np.clip(np.median(h) - h, 0.0, None)
+        g = np.linspace(h.min(), h.max(), 9)
+        np.testing.assert_allclose(contact._profile_sse(h, f, g), _profile_sse_loop(h, f, g), rtol=1e-12,
+                                   atol=1e-12 * float(f @ f))
+
+
+def test_subset_least_squares_from_the_factor_is_gelsd_on_the_design():
+    """Each subset's problem solved on the 5 x 5 QR factor of the grid height's design: the sum of squares
+    and the sign pattern of the coefficients (what the profile uses) of gelsd on the window's points, also
+    where the onset columns are (nearly) rank deficient — no, one, two or three contact points."""
+    hw, fw = _fit_window(*_approach(seed=4))
+    order = np.sort(hw)
+    grid = np.concatenate([[order[0]], 0.5 * (order[:4] + order[1:5]), np.linspace(order[0], order[-1], 7)])
+    L = float(np.ptp(hw))
+    R = contact._design_factors(hw, fw, grid, L, np.empty((grid.size, 5, 5)))
+    d = np.clip(grid[:, None] - hw[None, :], 0.0, None) / L
+    powers = {1: d, 1.5: d * np.sqrt(d), 2: d * d}
+    for sub in contact._SUBSETS[:-1]:
+        cols = (0,) + tuple(contact._COLUMN[p] for p in sub)
+        coef, sse = contact._subset_fit(R, cols, np.finfo(float).eps * hw.size)
+        for k in range(grid.size):
+            A = np.column_stack([np.ones_like(hw)] + [powers[p][k] for p in sub])
+            c_ref = np.linalg.lstsq(A, fw, rcond=None)[0]
+            r = fw - A @ c_ref
+            assert abs(sse[k] - r @ r) <= 1e-12 * (r @ r), (sub, k)
+            assert np.array_equal(coef[k, 1:] < 0, c_ref[1:] < 0), (sub, k, coef[k], c_ref)
 
 
 def test_first_above_is_the_sample_walk():
@@ -128,11 +175,22 @@ def _piecewise_results(h, f, noise, monkeypatch):
     return new, ref
 
 
+def _same_contact(new, ref):
+    """The same contact result: height, uncertainty, status and window exactly; the profile's minimum
+    chi-square (a sum of squares) to rounding."""
+    if new.details.get("chi2_min") is None or ref.details.get("chi2_min") is None:
+        return new == ref
+    a, b = dict(new.details), dict(ref.details)
+    ca, cb = a.pop("chi2_min"), b.pop("chi2_min")
+    return (new.status, new.height_m, new.uncertainty_m, new.index, new.message, a) == \
+        (ref.status, ref.height_m, ref.uncertainty_m, ref.index, ref.message, b) and abs(ca - cb) <= 1e-12 * abs(cb)
+
+
 @pytest.mark.parametrize("seed", range(2))
 def test_piecewise_contact_unchanged_on_simulated_curves(seed, monkeypatch):
     for kw in ({}, {"hertz": 40.0}):
         new, ref = _piecewise_results(*_approach(seed=seed, **kw), monkeypatch)
-        assert new.ok and new == ref
+        assert new.ok and _same_contact(new, ref)
 
 
 @pytest.mark.parametrize("method", CONTACT_METHODS)
@@ -160,7 +218,7 @@ def test_piecewise_contact_unchanged_on_real_curves(monkeypatch):
             h = np.asarray(pc.curve["height_m"])[app]
             f = np.asarray(pc.curve.derived["force_corrected_N"])[app]
             new, ref = _piecewise_results(h, f, pc.baseline.noise_N, monkeypatch)
-            assert new == ref, name
+            assert _same_contact(new, ref), name
             seen += new.ok
     assert seen >= 2
 
