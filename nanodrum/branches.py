@@ -20,7 +20,10 @@ Algorithm
   the domain ends (u → u_min: c → 0, the origin; u → ln R̃_pore: contact at the
   pore edge; f̃ outside [f_min, f_max]), when the step underflows — where the
   profiles nearby stop reaching the rim ("no_rim_solution"), where ψ_rim jumps because
-  the profile touches ρ = R̃_pore before its end ("rim_crossing_switch"), or else
+  the profile touches ρ = R̃_pore before its end ("rim_crossing_switch": the free membrane
+  touches the pore wall below the rim; the rim equation continued beyond has solutions whose
+  profiles pass through the wall, so the branch of the pore problem ends there — e.g.
+  σ̃ = 4, w̃ = 25, R̃_pore = 3 at u ≈ 0.854, f̃ ≈ −0.30, tests/adhesion/test_tracer_crossing.py), or else
   ("step_underflow") — when the branch closes on itself, or at ``max_points``.
   Seeds lying on an already traced branch are skipped.
 * Folds: sign changes of df̃/ds and dh̃0/ds along the branch are refined to an
@@ -290,12 +293,12 @@ def _underflow_reason(plane, x, t, h_min):
 
 
 def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_domain=_in_domain,
-               end_reason=_end_reason):
+               end_reason=_end_reason, h_min=1e-4):
     pts = [x0]
     h = h0
     t = t0 / np.linalg.norm(t0)
     reason = "max_points"
-    h_min, h_max = 1e-4, 0.3
+    h_max = 0.3
     use_quad = True
     _, _, grad = _gradient_tangent(plane, x0, with_gradient=True)
     while len(pts) < max_points:
@@ -381,16 +384,17 @@ def _gradient_tangent(plane, x, with_gradient=False):
 
 
 def trace_curve(plane, seed, dom, tol=1e-10, K=12, h0=0.02, max_points=600, in_domain=_in_domain,
-                end_reason=_end_reason):
+                end_reason=_end_reason, h_min=1e-4):
     """Trace the component of the zero set through ``seed`` (already on it) in both directions."""
     t, _ = _gradient_tangent(plane, seed)
     if t is None:
         return None, ("no_gradient", "no_gradient")
     fw, r1 = _trace_dir(plane, seed, t, dom, h0, tol, K, max_points, stop_near=seed, in_domain=in_domain,
-                        end_reason=end_reason)
+                        end_reason=end_reason, h_min=h_min)
     if r1 == "closed_loop":
         return fw, ("closed_loop", "closed_loop")
-    bw, r2 = _trace_dir(plane, seed, -t, dom, h0, tol, K, max_points, in_domain=in_domain, end_reason=end_reason)
+    bw, r2 = _trace_dir(plane, seed, -t, dom, h0, tol, K, max_points, in_domain=in_domain, end_reason=end_reason,
+                        h_min=h_min)
     X = np.concatenate([bw[:, ::-1], fw[:, 1:]], axis=1)
     return X, (r2, r1)
 
@@ -622,7 +626,7 @@ def _make_branch(plane, X, ends, tol):
 
 
 def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-10, dt=DEFAULT_DT,
-                   max_points=600, refine_folds=True, seeds=None, batch_folds=True):
+                   max_points=600, refine_folds=True, seeds=None, batch_folds=True, h_min=1e-4):
     """All branches of regular stationary solutions for (σ̃, w̃, R̃_pore) in the domain.
 
     Returns a :class:`BranchSet`; each branch has its f̃- and h̃0-folds refined
@@ -630,6 +634,7 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
     :func:`nanodrum.stability.classify`.  ``batch_folds``: the folds of all branches are refined in
     one call of :func:`refine_extrema` (its lanes are independent per fold, so the result is that of
     one call per branch, ``batch_folds=False``, up to rounding; fewer sequential integrations).
+    ``h_min``: smallest continuation step in the scaled plane before a branch is ended.
     """
     sigma, w, pore = check_problem(sigma, w, pore)
     for name, v in (("f_min", f_min), ("f_max", f_max), ("u_min", u_min)):
@@ -658,7 +663,7 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
     n_merged = 0
     while remaining.shape[1]:
         s = remaining[:, 0]
-        X, ends = trace_curve(plane, s, dom, tol=tol, max_points=max_points)
+        X, ends = trace_curve(plane, s, dom, tol=tol, max_points=max_points, h_min=h_min)
         remaining = remaining[:, 1:]
         if X is None:
             continue

@@ -1,0 +1,130 @@
+"""Branch ends of the tracer at sigma = 4, w = 25, R_pore = 3, checked against an independent DOP853 integration.
+
+The overhang branch that ends at u = ln c ~ 0.854, f ~ -0.30 ('rim_crossing_switch') does not end at a crossing of
+two solution curves, nor at a bifurcation point (grad psi_rim is finite and nonzero there): it ends where its profile
+touches the pore wall (rho = R_pore, about one unit below the rim, psi = pi/2).  The rim equation continued beyond
+that point (psi = 0 at the crossing of rho = R_pore that continues the rim crossing) has solutions, but their
+profiles cross rho = R_pore twice below the rim, i.e. pass through the solid pore wall: they are not solutions of the
+pore-spanning membrane problem, whose residual (psi at the first crossing of rho = R_pore) is far from 0 there.
+"""
+import math
+
+import numpy as np
+import pytest
+from scipy import integrate, optimize
+
+from nanodrum.batchshoot import shoot_batch, contact_curvature
+from nanodrum.branches import trace_branches, probe, F_SCALE
+from nanodrum.shape import rhs, contact_state
+
+SIGMA, W, PORE = 4.0, 25.0, 3.0
+
+
+@pytest.fixture(scope="module")
+def window():
+    # a force window around the end (the full domain takes ~35 s)
+    return trace_branches(SIGMA, W, PORE, f_min=-2.0, f_max=3.0, refine_folds=False)
+
+
+def _crossings(u, f, smax=15.0):
+    """DOP853 from the contact point: every crossing of rho = R_pore (s, psi, z relative to the contact point)."""
+    y0 = contact_state(math.atan(math.exp(u)), f, SIGMA, W)
+
+    def cross(s, y):
+        return y[1] - PORE
+
+    def curl(s, y):
+        return 1.5 * math.pi - abs(y[0])
+
+    curl.terminal = True
+    sol = integrate.solve_ivp(lambda s, y: rhs(y, f, SIGMA), (0.0, smax), y0, method="DOP853", rtol=1e-11,
+                              atol=1e-13, events=(cross, curl), dense_output=True)
+    return sol.t_events[0], sol.y_events[0], sol
+
+
+def _continued_residual(u, f):
+    """psi at the first crossing of rho = R_pore above the contact height: the rim crossing, continued through the
+    switch line (where the profile starts to cross rho = R_pore below the rim first)."""
+    _, ye, _ = _crossings(u, f)
+    above = [y for y in ye if y[2] > 0.0]
+    return above[0][0] if above else math.nan
+
+
+def _end(window):
+    ends = [(b, i) for b in window.branches for side, i in ((0, 0), (1, -1)) if b.ends[side] == "rim_crossing_switch"]
+    assert len(ends) == 1
+    return ends[0]
+
+
+def test_end_is_where_the_profile_touches_the_pore_wall(window):
+    b, i = _end(window)
+    u0, f0 = b.u[i], b.f[i]
+    assert abs(u0 - 0.854) < 2e-3 and abs(f0 + 0.30) < 0.02
+    # not a bifurcation point: grad psi_rim finite and nonzero at the end
+    p = probe(SIGMA, W, PORE, u0, contact_curvature(u0, W), f0)
+    gu = p["G_u"][0] + p["G_k"][0] * (contact_curvature(u0 + 1e-6, W) - contact_curvature(u0, W)) / 1e-6
+    assert np.isfinite(gu) and np.isfinite(p["G_f"][0]) and math.hypot(gu, p["G_f"][0]) > 0.1
+    # independent integration: the profile reaches rho = R_pore with psi = 0 at the rim (z above the contact) and,
+    # before that, has an interior maximum of rho at R_pore (psi = pi/2, about 1 below the rim): a touch of the wall
+    te, ye, sol = _crossings(u0, f0)
+    s_rim = te[0]
+    assert abs(ye[0][0]) < 1e-6 and ye[0][2] > 0
+    s = np.linspace(0.0, s_rim, 20001)[1:-200]
+    y = sol.sol(s)
+    j = int(np.argmax(y[1]))
+    assert abs(y[1, j] - PORE) < 1e-4
+    assert abs(y[0, j] - math.pi / 2) < 0.05
+    assert y[2, j] - ye[0][2] < -0.5  # below the rim: the pore wall
+
+
+def test_solution_set_is_complete_around_the_end(window):
+    """Every zero of the first-crossing residual on a fine grid around the end (sign changes between neighbours
+    where psi_rim is continuous) lies on the traced branch; the only other sign changes are across the jump of
+    psi_rim (the switch line), i.e. not zeros."""
+    b, i = _end(window)
+    X = np.array([b.u, b.f / F_SCALE])
+    dense = np.concatenate([X[:, :-1] + (X[:, 1:] - X[:, :-1]) * s for s in np.linspace(0, 1, 21)], axis=1)
+    uu = np.linspace(b.u[i] - 0.04, b.u[i] + 0.04, 161)
+    ff = np.linspace(b.f[i] - 1.5, b.f[i] + 1.5, 61)
+    U, Fg = np.meshgrid(uu, ff, indexing="ij")
+    G = shoot_batch(U.ravel(), contact_curvature(U.ravel(), W), Fg.ravel(), SIGMA, PORE).psi_rim.reshape(U.shape)
+    n_zero = n_jump = 0
+    for a, c, ua, fa in ((G[:-1], G[1:], U[:-1], Fg[:-1]), (G[:, :-1], G[:, 1:], U[:, :-1], Fg[:, :-1])):
+        sc = np.isfinite(a) & np.isfinite(c) & (a * c < 0)
+        jump = np.abs(a - c) > 0.5
+        n_jump += int((sc & jump).sum())
+        pts = np.array([ua[sc & ~jump], fa[sc & ~jump] / F_SCALE])
+        n_zero += pts.shape[1]
+        d = np.min(np.linalg.norm(pts[:, :, None] - dense[:, None, :], axis=0), axis=1)
+        assert np.all(d < 2 * (uu[1] - uu[0]) + 1e-3)  # within two grid cells of the traced curve
+    assert n_zero > 20 and n_jump > 5
+    # the branch reaches the end of its zero set: below the end force the zero set of psi_rim near the branch is empty
+    below = Fg < b.f[i] - 0.05
+    near = np.abs(U - b.u[i]) < 0.02
+    a, c = G[:-1], G[1:]
+    sc = np.isfinite(a) & np.isfinite(c) & (a * c < 0) & (np.abs(a - c) < 0.5)
+    assert not np.any(sc & below[:-1] & near[:-1])
+
+
+def test_continuation_beyond_the_end_passes_through_the_pore_wall(window):
+    b, i = _end(window)
+    o = np.argsort(b.f)
+    for df, beyond in ((0.2, False), (-0.2, True)):
+        f = b.f[i] + df
+        u = optimize.brentq(lambda x: _continued_residual(x, f), b.u[i] - 0.03, b.u[i] + 0.03, xtol=1e-13)
+        te, ye, _ = _crossings(u, f)
+        k = [j for j in range(len(te)) if ye[j][2] > 0][0]  # the rim crossing
+        z_rim = ye[k][2]
+        first = shoot_batch([u], contact_curvature(np.array([u]), W), [f], SIGMA, PORE)
+        if not beyond:
+            # before the end: the continued solution is the traced point (same curve, independent integrator),
+            # with no crossing of rho = R_pore before the rim
+            assert k == 0
+            assert abs(first.psi_rim[0]) < 1e-5  # RK4 (dt = 0.05) against DOP853 at a near-touch of the wall
+            assert u == pytest.approx(np.interp(f, b.f[o], b.u[o]), abs=2e-4)
+        else:
+            # beyond: two crossings below the rim (out through the wall and back in) precede it; the membrane
+            # problem's residual (the first crossing) is not zero there: no solution of the pore problem
+            assert k == 2
+            assert all(ye[j][2] - z_rim < -0.5 for j in range(k))
+            assert abs(first.psi_rim[0]) > 1.0
