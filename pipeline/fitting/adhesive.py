@@ -64,7 +64,8 @@ from .strategies import DEGENERACY_CORRELATION, initial_tension
 
 __all__ = ["AdhesiveData", "adhesive_data_from_processed", "AdhesiveModel", "BranchRefused", "path_force_N",
            "soften_jumps",
-           "fit_adhesive", "PullOffResult", "adhesion_from_pull_off", "UNITS"]
+           "fit_adhesive", "fit_adhesive_joint", "JointAdhesiveModel", "adhesion_decision", "ADHESION_Z_MIN",
+           "ADHESION_MODES", "PullOffResult", "adhesion_from_pull_off", "UNITS"]
 
 MAX_FIT_PORE_OVER_LAMBDA = 8.0  # single shooting keeps its digits below this (nanodrum.origin)
 # RK4 step of the fit's branches (nanodrum.batchshoot; error ∝ dt⁴): 0.2 puts the path force within
@@ -571,7 +572,10 @@ def _pull_off_fields(data: AdhesiveData) -> dict:
             "pull_off_status": po.status, "pull_off_message": po.message}
 
 
-def _fill_record(rec, res, data, failures):
+def _fill_record(rec, res, data, failures, curves=None):
+    """Fill ``rec`` from an lmfit result.  ``curves``: [(data, contact parameter, force-offset parameter)]
+    of the fit's curves (default: the one curve ``data`` with parameters ``contact`` and ``f0``)."""
+    curves = curves or [(data, "contact", "f0")]
     p = res.params
     rec.n_points, rec.n_free, rec.nfev = int(res.ndata), int(res.nvarys), int(res.nfev)
     rec.chisqr, rec.redchi, rec.aic, rec.bic = float(res.chisqr), float(res.redchi), float(res.aic), float(res.bic)
@@ -587,14 +591,15 @@ def _fill_record(rec, res, data, failures):
         e = p[short].stderr
         ok = p[short].vary and e is not None and np.isfinite(e)
         setattr(rec, name + "_stderr", float(e) * scale * UNITS[short] if ok else None)
-    e = p["contact"].stderr
-    rec.nuisance[data.curve_id] = {"contact_height_m": data.contact_height_m + p["contact"].value * 1e-9,
-                                   "contact_height_m_stderr": None if e is None else float(e) * scale * 1e-9,
-                                   **_pull_off_fields(data)}
-    if p["f0"].vary:
-        e0 = p["f0"].stderr
-        rec.nuisance[data.curve_id].update(force_offset_N=p["f0"].value * 1e-12,
-                                           force_offset_N_stderr=None if e0 is None else float(e0) * scale * 1e-12)
+    for d, cn, fn in curves:
+        e = p[cn].stderr
+        rec.nuisance[d.curve_id] = {"contact_height_m": d.contact_height_m + p[cn].value * 1e-9,
+                                    "contact_height_m_stderr": None if e is None else float(e) * scale * 1e-9,
+                                    **_pull_off_fields(d)}
+        if p[fn].vary:
+            e0 = p[fn].stderr
+            rec.nuisance[d.curve_id].update(force_offset_N=p[fn].value * 1e-12,
+                                            force_offset_N_stderr=None if e0 is None else float(e0) * scale * 1e-12)
     rec.correlations = correlations(res)
     if failures:
         problems.append(f"{len(failures)} model evaluation(s) refused by the branch solver, e.g.: {failures[-1]}")
@@ -614,9 +619,9 @@ def _fill_record(rec, res, data, failures):
             else "singular covariance") + ")")
     elif failures and res.chisqr >= 1e5 * max(res.ndata, 1):
         status = "failed"
-    nuis = ("contact", "f0")
+    nuis = {n for _, cn, fn in curves for n in (cn, fn)}
     big = {k: v for k, v in rec.correlations.items() if abs(v) > DEGENERACY_CORRELATION
-           and not any(n in k.split(":") for n in nuis)}
+           and not any(n in nuis for n in k.split(":"))}
     rel = {n: getattr(rec, _SI[n] + "_stderr") / abs(getattr(rec, _SI[n]))
            for n in _SI if p[n].vary and getattr(rec, _SI[n] + "_stderr") and getattr(rec, _SI[n])}
     loose = [n for n, r in rel.items() if r > 0.5]
@@ -631,6 +636,311 @@ def _fill_record(rec, res, data, failures):
     rec.status = status
     rec.success = status == "ok"
     rec.message = "; ".join(problems) if problems else "ok"
+
+
+# ----------------------------------------------------------------------------- joint fit of several curves
+#: the adhesion choice (``adhesion="auto"``): adhesion is fitted when the pooled pull-off statistic
+#: Z = Σ z_i / √n (Stouffer), z_i = −F_pull-off,i / stderr_i (0 where the retraction has no minimum below
+#: the noise band), exceeds this threshold; else the w = 0 theory is fitted
+ADHESION_Z_MIN = 5.0
+ADHESION_MODES = ("auto", "fit", "none")
+
+
+def adhesion_decision(datas, threshold: float = ADHESION_Z_MIN) -> dict:
+    """Is there adhesion above the noise?  Per curve z_i = −F_po/stderr(F_po) of the retraction's pull-off
+    force (:attr:`AdhesiveData.pull_off`, baseline error included); z_i = 0 where no pull-off minimum was
+    found (status and message kept).  Pooled Z = Σ z_i / √n; ``include`` = Z > ``threshold``."""
+    per = []
+    for d in datas:
+        po = d.pull_off
+        se = d.pull_off_force_stderr_N
+        if po.success and math.isfinite(po.force_N) and se and math.isfinite(se) and se > 0:
+            z = -po.force_N / se
+        else:
+            z = 0.0
+        per.append({"curve_id": d.curve_id, "pull_off_force_N": po.force_N if po.success else None,
+                    "pull_off_force_stderr_N": se if po.success else None, "z": float(z),
+                    "pull_off_status": po.status, "pull_off_message": po.message,
+                    "pull_off_over_noise": float(-po.force_N / d.noise_N) if po.success else None})
+    Z = float(sum(r["z"] for r in per) / math.sqrt(len(per))) if per else 0.0
+    include = Z > threshold
+    reason = (f"pooled pull-off statistic Z = {Z:.3g} {'>' if include else '<='} {threshold:g} (Z = sum of "
+              f"-F_pull-off/stderr over {len(per)} curve(s) / sqrt(n)): "
+              + ("adhesion above the noise, w fitted" if include else
+                 "no adhesion above the noise, the w = 0 theory fitted (w fixed at 0)"))
+    return {"statistic": "stouffer_pull_off_z", "Z": Z, "threshold": float(threshold), "include": bool(include),
+            "per_curve": per, "reason": reason}
+
+
+def _geometry_key(d: AdhesiveData):
+    return (float(d.tip_radius_m), float(d.pore_radius_m))
+
+
+class JointAdhesiveModel:
+    """Path forces of several curves sharing σ, κ, w: one branch per geometry (tip radius, pore radius) per
+    evaluation, warm-started from that geometry's last branch, reaching the deepest base position of its
+    curves; every curve then follows its own cantilever path (own k_c, contact height)."""
+
+    def __init__(self, datas, dt: float | None = None):
+        self.datas = list(datas)
+        self.dt = FIT_DT if dt is None else float(dt)
+        self.groups: dict = {}
+        for i, d in enumerate(self.datas):
+            self.groups.setdefault(_geometry_key(d), []).append(i)
+        self.guess: dict = {}
+        self.n_branches = 0
+        self.n_cold = 0
+
+    def _f_max(self, key, kappa_J, contacts):
+        tip = key[0]
+        sc = Scales(tip, kappa_J)
+        top = 2.0
+        for i in self.groups[key]:
+            d = self.datas[i]
+            kc = d.spring_constant_N_per_m / sc.spring_constant_unit_N_per_m
+            depth = contacts[i] - min(d.height_approach_m.min(), d.height_retract_m.min())
+            f_need = max(float(np.max(d.force_approach_N)) / sc.force_unit_N, 0.0)
+            top = max(top, 1.3 * f_need + 0.1 * kc * depth / tip + 2.0)
+        return top
+
+    def branch(self, key, tension_N_per_m, kappa_J, adhesion_J_per_m2, f_max, warm=True):
+        tip, pore_m = key
+        sc = Scales(tip, kappa_J)
+        sigma, w, pore = sc.sigma(max(tension_N_per_m, 0.0)), sc.w(max(adhesion_J_per_m2, 0.0)), sc.length(pore_m)
+        g = self.guess.get(key) if warm else None
+        g = g if (g is not None and g.pore == pore) else None
+        br = origin_branch(sigma, w, pore, f_max, guess=g, refine=False, dt=self.dt)
+        self.n_branches += 1
+        self.n_cold += br.start == "cold"
+        if not br.success:
+            raise BranchRefused(f"branch solver (sigma~={sigma:.4g}, w~={w:.4g}, pore~={pore:.4g}): {br.message}")
+        self.guess[key] = br
+        return br
+
+    def forces(self, tension_N_per_m, kappa_J, adhesion_J_per_m2, contacts):
+        """[(F_approach, F_retract, path)] per curve (contacts: contact heights in m, one per curve)."""
+        out = [None] * len(self.datas)
+        for key, idx in self.groups.items():
+            f_max = self._f_max(key, kappa_J, contacts)
+            br = self.branch(key, tension_N_per_m, kappa_J, adhesion_J_per_m2, f_max)
+            for attempt in range(2):
+                try:
+                    for i in idx:
+                        d = self.datas[i]
+                        out[i] = path_force_N(d.height_approach_m, d.height_retract_m, br, contacts[i], key[0],
+                                              kappa_J, d.spring_constant_N_per_m)
+                    break
+                except BranchRefused:
+                    if attempt:
+                        raise
+                    # deeper than f_max: one retry with a branch to twice the force
+                    br = self.branch(key, tension_N_per_m, kappa_J, adhesion_J_per_m2, 2.0 * float(br.f[-1]) + 5.0,
+                                     warm=False)
+        return out
+
+
+def _informative_index(datas) -> int:
+    """The curve with the largest force range in noise units (max approach force − min retraction force):
+    the start search runs on it."""
+    return int(np.argmax([(float(np.max(d.force_approach_N)) - float(np.min(d.force_retract_N))) / d.noise_N
+                          for d in datas]))
+
+
+def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N_per_m: float | None = None,
+                       adhesion_J_per_m2: float | None = None, free=("tension", "adhesion"), max_nfev: int = 300,
+                       strategy: str = "adhesive_joint", search: bool | None = None, fit_force_offset: bool = True,
+                       dt: float | None = None, adhesion: str = "fit",
+                       adhesion_threshold: float = ADHESION_Z_MIN) -> FitRecord:
+    """One least-squares fit of several adhesive curves (possibly of different pore and tip radii) sharing
+    σ, w and κ (each shared parameter free when in ``free``), each curve with its own contact height
+    ``contact_i`` (nm) and force offset ``f0_i`` (pN, with ``fit_force_offset``): the residuals of
+    :func:`residual` (forces outside the observed-jump windows, one term per observed jump) stacked.
+
+    Start values: σ, w as given; else :func:`start_search` (at the start κ) on the curve with the largest
+    force range in noise units; then every curve's contact height profiled at the start values.
+    ``adhesion``: ``fit`` (w free if in ``free``), ``none`` (w fixed at 0: the non-adhesive theory on the same
+    branch), ``auto`` (:func:`adhesion_decision` with ``adhesion_threshold``: w fitted only when the pooled
+    pull-off statistic exceeds it); the record's ``model_selection`` states the decision and the statistic.
+    The record: shared values with stderr, per-curve nuisances (contact height, force offset, pull-off) in
+    ``nuisance``, settings["per_curve"] (points, χ², observed jumps and their model offsets),
+    settings["solver"] (path error at the result against REFERENCE_DT, worst over the curves)."""
+    t0 = time.perf_counter()
+    datas = list(datas)
+    if not datas:
+        raise ValueError("datas: expected at least one AdhesiveData")
+    ids = [d.curve_id for d in datas]
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"datas: curve ids must be unique, got {ids}")
+    free = tuple(free)
+    bad = set(free) - {"tension", "kappa", "adhesion"}
+    if bad:
+        raise ValueError(f"free: expected a subset of tension, kappa, adhesion, got {sorted(bad)}")
+    if adhesion not in ADHESION_MODES:
+        raise ValueError(f"adhesion: expected one of {', '.join(ADHESION_MODES)}, got {adhesion!r}")
+    if "kappa" not in free and bending_rigidity_J is None:
+        raise ValueError("bending_rigidity_J: required when kappa is fixed")
+    decision = {"adhesion": adhesion}
+    if adhesion == "auto":
+        decision.update(adhesion_decision(datas, adhesion_threshold))
+        with_w = decision["include"]
+    else:
+        with_w = adhesion == "fit"
+        decision["reason"] = ("adhesion fitted (set in the config)" if with_w else
+                              "w = 0 theory (adhesion: none in the config)")
+        decision["include"] = with_w
+    if not with_w:
+        free = tuple(n for n in free if n != "adhesion")
+        adhesion_J_per_m2 = 0.0
+    kappa0 = bending_rigidity_J if bending_rigidity_J is not None else 20 * 4.11e-21
+    n_geom = len({_geometry_key(d) for d in datas})
+    rec0 = dict(strategy=strategy, model="nonlinear-origin-branch", n_curves=len(datas), curve_ids=ids)
+    if search is None:
+        search = tension_N_per_m is None or adhesion_J_per_m2 is None
+    model = JointAdhesiveModel(datas, dt=dt)
+    table, i0 = [], _informative_index(datas)
+    contacts0 = [d.contact_height_m for d in datas]
+    if search:
+        sc = Scales(datas[i0].tip_radius_m, kappa0)
+        w_grid = None if with_w else np.array([0.0])
+        table, best, _ = start_search(datas[i0], kappa0, w_grid=w_grid, dt=dt)
+        if not math.isfinite(best["chi2"]):
+            rec = FitRecord(**rec0, status="failed", message="no start value: the branch solver refused every grid "
+                            f"point of the start search on {ids[i0]}, e.g. {table[-1]['message']}",
+                            n_points=sum(d.n_points for d in datas))
+            rec.model_selection = decision
+            rec.elapsed_s = time.perf_counter() - t0
+            return rec
+        sigma0 = tension_N_per_m if tension_N_per_m is not None else sc.tension_N_per_m(best["sigma"])
+        w0 = adhesion_J_per_m2 if adhesion_J_per_m2 is not None else sc.adhesion_J_per_m2(best["w"])
+    else:
+        sigma0, w0 = tension_N_per_m, adhesion_J_per_m2
+    # every curve's contact height profiled at the start values (one branch per geometry)
+    contact_from = []
+    for key, idx in model.groups.items():
+        try:
+            br = model.branch(key, sigma0, kappa0, w0, 1.3 * model._f_max(key, kappa0, contacts0))
+        except BranchRefused as exc:
+            contact_from += [(i, f"first deviation of the approach (the start branch was refused: {exc})")
+                             for i in idx]
+            continue
+        for i in idx:
+            chi, hc = _chi2_profile_contact(AdhesiveModel(datas[i]), br, kappa0)
+            if math.isfinite(chi):
+                contacts0[i] = hc
+                contact_from.append((i, "profiled at the start values"))
+            else:
+                contact_from.append((i, "first deviation of the approach (no finite chi2 in the profile)"))
+    contact_from = [m for _, m in sorted(contact_from)]
+    p = lmfit.Parameters()
+    # σ bounded by the branch solver's range R_pore/λ <= MAX_FIT_PORE_OVER_LAMBDA at the largest pore
+    s_max = MAX_FIT_PORE_OVER_LAMBDA ** 2 * kappa0 / max(d.pore_radius_m for d in datas) ** 2
+    p.add("tension", min(sigma0, 0.9 * s_max) / UNITS["tension"], min=0.0, max=s_max / UNITS["tension"],
+          vary="tension" in free)
+    p.add("kappa", kappa0 / UNITS["kappa"], min=1.0, max=1e4, vary="kappa" in free)
+    p.add("adhesion", w0 / UNITS["adhesion"], min=0.0, max=1e3, vary="adhesion" in free)
+    curves = []
+    for i, d in enumerate(datas):
+        off0 = (contacts0[i] - d.contact_height_m) / 1e-9
+        p.add(f"contact_{i}", off0, min=off0 - 200.0, max=off0 + 200.0)
+        p.add(f"f0_{i}", 0.0, vary=fit_force_offset)
+        curves.append((d, f"contact_{i}", f"f0_{i}"))
+    masks = [d.jump_masks() for d in datas]
+    sizes = [int(ma.sum() + mr.sum()) + len(d.jumps) for d, (ma, mr) in zip(datas, masks)]
+    n_res = sum(sizes)
+    failures = []
+
+    def hcs(v):
+        return [d.contact_height_m + v[f"contact_{i}"] * 1e-9 for i, d in enumerate(datas)]
+
+    def resid(pp):
+        v = pp.valuesdict()
+        hc = hcs(v)
+        kappa = v["kappa"] * UNITS["kappa"]
+        try:
+            outs = model.forces(v["tension"] * UNITS["tension"], kappa, v["adhesion"] * UNITS["adhesion"], hc)
+        except BranchRefused as exc:
+            failures.append(str(exc))
+            return np.full(n_res, 1e3)
+        return np.concatenate([residual(d, Fa, Fr, path, hc[i], kappa, v[f"f0_{i}"] * 1e-12)
+                               for i, (d, (Fa, Fr, path)) in enumerate(zip(datas, outs))])
+
+    rec = FitRecord(**rec0)
+    mini = lmfit.Minimizer(resid, p)
+    res = mini.minimize(method="least_squares", max_nfev=max_nfev, diff_step=1e-5, x_scale="jac")
+    _fill_record(rec, res, None, failures, curves)
+    if "kappa" in free and n_geom < 2 and rec.status == "ok":
+        rec.message = (rec.message + "; " if rec.message != "ok" else "") + (
+            "κ free with one geometry (pore and tip radius): σ, κ, w are separated only by the curve's shape")
+    # the model at the result: per-curve χ², jump offsets, solver check
+    v = res.params.valuesdict()
+    hc = hcs(v)
+    per_curve = []
+    at = None
+    try:
+        at = model.forces(rec.tension_N_per_m, rec.bending_rigidity_J, rec.adhesion_J_per_m2, hc)
+    except BranchRefused as exc:
+        at = f"model at the result refused: {exc}"
+    for i, d in enumerate(datas):
+        row = {"curve_id": d.curve_id, "n_points": d.n_points, "n_residuals": sizes[i],
+               "pore_radius_m": d.pore_radius_m, "tip_radius_m": d.tip_radius_m,
+               "spring_constant_N_per_m": d.spring_constant_N_per_m, "noise_N": d.noise_N,
+               "contact_from": contact_from[i], "chisqr": None, "observed_jumps": [dict(j) for j in d.jumps]}
+        if isinstance(at, list):
+            Fa, Fr, path = at[i]
+            r = residual(d, Fa, Fr, path, hc[i], rec.bending_rigidity_J, v[f"f0_{i}"] * 1e-12)
+            row["chisqr"] = float(np.sum(r ** 2))
+            if d.jumps:
+                for j, t in zip(row["observed_jumps"], r[-len(d.jumps):]):
+                    j["model_offset_over_stderr"] = float(t)
+        per_curve.append(row)
+    solver = _joint_solver_check(model, rec, datas, hc, at)
+    rec.model_selection = decision
+    rec.settings = {"free": list(free), "max_nfev": max_nfev, "fit_force_offset": fit_force_offset,
+                    "solver": solver, "per_curve": per_curve, "n_branches": model.n_branches,
+                    "n_cold_starts": model.n_cold, "n_geometries": n_geom,
+                    "geometries": [{"tip_radius_m": k[0], "pore_radius_m": k[1], "curves": [ids[i] for i in idx]}
+                                   for k, idx in model.groups.items()],
+                    "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0, "adhesion_J_per_m2": w0,
+                              "contact_height_m": contacts0, "search_curve": ids[i0] if search else None},
+                    "start_search": table}
+    rec.elapsed_s = time.perf_counter() - t0
+    return rec
+
+
+def _joint_solver_check(model: JointAdhesiveModel, rec: FitRecord, datas, hc, at) -> dict:
+    """As :func:`_solver_check`, over every curve of a joint fit: the path forces at ``model.dt`` against
+    branches at REFERENCE_DT (warm from the result's), and the branch splines' errors, in noise units
+    (worst over the curves; per curve in ``per_curve``)."""
+    out = {"dt": model.dt, "reference_dt": REFERENCE_DT, "max_path_error_over_noise": None,
+           "spline_error_over_noise": None, "per_curve": []}
+    if not isinstance(at, list):
+        out["message"] = at if isinstance(at, str) else "no model at the result"
+        return out
+    kappa = rec.bending_rigidity_J
+    ref = JointAdhesiveModel(datas, dt=REFERENCE_DT)
+    ref.guess = dict(model.guess)
+    try:
+        R = ref.forces(rec.tension_N_per_m, kappa, rec.adhesion_J_per_m2, hc)
+    except BranchRefused as exc:
+        out["message"] = f"reference solve refused: {exc}"
+        return out
+    worst_path, worst_spl = 0.0, 0.0
+    for i, d in enumerate(datas):
+        Fa, Fr, _ = at[i]
+        Ra, Rr, _ = R[i]
+        err = float(np.max(np.abs(np.concatenate([Fa - Ra, Fr - Rr])))) / d.noise_N
+        g = model.guess.get(_geometry_key(d))
+        spl = float(g.interpolation_error) * Scales(d.tip_radius_m, kappa).force_unit_N / d.noise_N if g else math.nan
+        out["per_curve"].append({"curve_id": d.curve_id, "path_error_over_noise": err,
+                                 "spline_error_over_noise": spl if math.isfinite(spl) else None})
+        worst_path = max(worst_path, err)
+        worst_spl = max(worst_spl, spl if math.isfinite(spl) else 0.0)
+    out.update(max_path_error_over_noise=worst_path, spline_error_over_noise=worst_spl)
+    worst = max(worst_path, worst_spl)
+    if worst > 0.05:
+        rec.message = (rec.message + "; " if rec.message and rec.message != "ok" else "") + (
+            f"solver error {worst:.2g} noise at the result (dt={model.dt}, spline); the fit's numbers carry it")
+    return out
 
 
 # ----------------------------------------------------------------------------- pull-off inversion
