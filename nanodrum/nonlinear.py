@@ -23,6 +23,16 @@ and is matched there to the exact *linear* solution on c ≤ ρ ≤ ρm
 (:meth:`nanodrum.linear.LinearProblem.inner_state`), carrying ln c as the
 unknown; on that inner annulus all slopes are O(f̃ ρm ln ρm), so the neglected
 nonlinear terms are far below the collocation tolerance.
+
+Point-force limit (σ̃ = w̃ = 0).  Where the contact radius is below
+e^{LOG_C_CROSSOVER} = e^{−50} (tiny indentations, and large pores at large
+indentations: c < e^{−450} at R̃_pore = 40, u ≈ 0.17) the free membrane is, to
+relative O(c² ln² c) < 1e-39, the exact point-force shape — an inverted catenoid
+with Ẽ = 8x²/(1+x²), f̃ = 16x/(R̃(1+x²)²), x = h̃0/R̃_pore
+(:mod:`nanodrum.pointforce`, derivation there).  :meth:`NonlinearProblem.solve_h0`
+returns it (``method="point_force"``) instead of collocating; its admissibility is
+checked on the whole profile (status 8 if it enters the tip: at R̃_pore = 40 from
+u = 0.17294 on, where it touches the tip at ρ ≈ 15.5).
 """
 
 from __future__ import annotations
@@ -37,6 +47,7 @@ from .linear import LinearProblem, LinearSolution
 from .shape import bound_energy, hamiltonian, rhs
 from .collocation import solve_collocation, solve_collocation_tau, graded_mesh
 from . import shooting as _shooting
+from . import pointforce as _pointforce
 
 __all__ = ["NonlinearSolution", "NonlinearProblem", "METHODS"]
 
@@ -71,7 +82,8 @@ class NonlinearSolution:
     collocation_residual: float  # max rms residual of the collocation (0 for closed forms)
     n_nodes: int
     n_iterations: int  # Newton iterations (collocation) or RHS evaluations (shooting)
-    tolerance: float = math.nan  # collocation tolerance reached (relative residual)
+    tolerance: float = math.nan  # collocation tolerance reached (relative residual); closed forms: error bound
+    log_contact_radius: float = math.nan  # ln c where it is known directly (point-force limit: c underflows)
     s: np.ndarray = field(repr=False, default=None)
     psi: np.ndarray = field(repr=False, default=None)
     rho: np.ndarray = field(repr=False, default=None)
@@ -81,6 +93,16 @@ class NonlinearSolution:
     @property
     def contact_radius(self) -> float:
         return math.tan(self.alpha)
+
+    @property
+    def log_c(self) -> float:
+        """ln c (also where c itself underflows, e.g. in the point-force limit)."""
+        if math.isfinite(self.log_contact_radius):
+            return self.log_contact_radius
+        c = self.contact_radius
+        if math.isnan(c):
+            return math.nan
+        return math.log(c) if c > 0 else -math.inf
 
     @property
     def energy_force_ensemble(self) -> float:
@@ -99,7 +121,7 @@ class NonlinearSolution:
             "rim_residual": self.rim_residual, "hamiltonian_residual": self.hamiltonian_residual,
             "collocation_residual": self.collocation_residual, "n_nodes": self.n_nodes,
             "n_iterations": self.n_iterations, "tolerance": self.tolerance,
-            "overhang": self.overhang,
+            "overhang": self.overhang, "log_contact_radius": self.log_c if math.isfinite(self.log_c) else None,
         }
         if profile and self.rho is not None:
             d["profile"] = {"s": self.s.tolist(), "psi": self.psi.tolist(), "rho": self.rho.tolist(),
@@ -219,20 +241,94 @@ class NonlinearProblem:
                                      r.message, method, math.inf, r.hamiltonian_residual, r.max_residual, r.n_nodes,
                                      r.niter)
         c = math.tan(r.alpha)
+        # ln c is the first parameter of the matched start and of the log-radius form
+        logc = float(r.p[0]) if (rho_m is not None or r.guess is not None) else (math.log(c) if c > 0 else -math.inf)
         energy = r.energy_free + bound_energy(c, self.sigma, self.w) - self.sigma * c * c
         y = r.y
         rim = max(abs(y[0, -1]), abs(y[1, -1] - self.pore))
         return NonlinearSolution(
             self.sigma, self.w, self.pore, r.f, r.h0, r.alpha, float(energy), True, 0,
             f"converged: {r.message}", method, float(rim), r.hamiltonian_residual, r.max_residual, r.n_nodes,
-            r.niter, r.tol, r.x * r.arclength, y[0].copy(), y[1].copy(), y[2].copy(),
+            r.niter, r.tol, logc, r.x * r.arclength, y[0].copy(), y[1].copy(), y[2].copy(),
             (r.x, r.y, np.array([r.p[0], r.arclength, r.f]), rho_m) if r.guess is None else
             (r.guess[0], r.guess[1], np.array([r.guess[2][0], r.guess[2][1], r.f]), None, "tau"))
 
+    # ------------------------------------------------------- point-force limit
+    def point_force_applies(self, h0: float) -> bool:
+        """True where :meth:`solve_h0` uses the closed point-force limit: σ̃ = w̃ = 0 and the
+        matched contact radius of the limit below e^{LOG_C_CROSSOVER}."""
+        return (self.sigma == 0.0 and self.w == 0.0
+                and _pointforce.cap_log_contact_radius(h0, self.pore) < _pointforce.LOG_C_CROSSOVER)
+
+    def solve_point_force(self, h0: float) -> NonlinearSolution:
+        """The σ̃ = w̃ = 0 point-force limit at h0 (:mod:`nanodrum.pointforce`), refused with
+        status 8 if the closed-form membrane enters the tip and with status 9 where the limit
+        is not valid (contact radius above e^{LOG_C_CROSSOVER}, or σ̃, w̃ ≠ 0)."""
+        h0 = check_finite("h0", h0)
+        hmax = 0.5 * self.pore**2
+        if not 0.0 < h0 < hmax:
+            raise InputError(f"h0: expected 0 < h0 < R_pore^2/2 = {hmax!r}, got {h0!r}")
+        if self.sigma != 0.0 or self.w != 0.0:
+            return _failure(self, f"point-force limit needs sigma = w = 0 (got sigma={self.sigma!r}, w={self.w!r})",
+                            9, h0=h0, method="point_force")
+        cap = _pointforce.point_force_cap(h0, self.pore)
+        logc = cap.log_c
+        if not logc < _pointforce.LOG_C_CROSSOVER:
+            return _failure(self, f"point-force limit not valid at h0={h0!r}: ln c = {logc:.4g} is above the "
+                                  f"crossover {_pointforce.LOG_C_CROSSOVER:g} (the tip size matters)", 9, h0=h0,
+                            method="point_force")
+        # the same admissibility criterion as the collocation (status 8)
+        if not cap.min_gap >= -TIP_GAP_TOL * max(1.0, h0):
+            return _failure(self, f"point-force limit (sigma=0, ln c = {logc:.6g}): the free membrane touches the "
+                                  f"tip away from the contact point (z_tip - z = {cap.min_gap:.3g} at rho = "
+                                  f"{cap.rho_min_gap:.4g}: it penetrates the tip; a second contact region is not "
+                                  "part of the model)", 8, h0=h0, method="point_force")
+        y = np.vstack([cap.psi, cap.rho, cap.z, cap.p_psi, cap.p_rho])
+        H = hamiltonian(y, cap.f, 0.0)
+        err = math.exp(2.0 * logc) * logc * logc  # neglected terms O(c^2 ln^2 c), relative (underflows to 0)
+        c = math.exp(logc)
+        energy = cap.energy + bound_energy(c, 0.0, 0.0)
+        msg = (f"point-force limit (closed form, sigma=0: inverted catenoid; ln c = {logc:.6g} < "
+               f"{_pointforce.LOG_C_CROSSOVER:g}, neglected terms O(c^2 ln^2 c) = {err:.1e} relative); "
+               f"admissible: min gap to the tip {cap.min_gap:.3g} on rho >= {_pointforce.PROFILE_START:g}")
+        return NonlinearSolution(
+            self.sigma, self.w, self.pore, cap.f, h0, math.atan(c), float(energy), True, 0, msg, "point_force",
+            cap.rim_residual, float(np.max(np.abs(H))), 0.0, int(cap.rho.size), 0, max(err, 1e-16), logc,
+            cap.s, cap.psi.copy(), cap.rho.copy(), cap.z.copy(), self._point_force_guess(cap))
+
+    def _point_force_guess(self, cap):
+        """Matched-start collocation guess (x, y, p, ρm) from a closed-form profile (for a
+        continuation that leaves the point-force regime, or a check by collocation)."""
+        rho_m = self.matching_radius(0.0)
+        i = int(np.searchsorted(cap.rho, rho_m))
+        if i == 0 or i >= cap.rho.size - 10 or np.any(np.diff(cap.rho[:i + 1]) <= 0):
+            return None
+        w = (math.log(rho_m) - math.log(cap.rho[i - 1])) / (math.log(cap.rho[i]) - math.log(cap.rho[i - 1]))
+        cols = [cap.psi, cap.rho, cap.z, cap.p_psi, cap.p_rho, cap.s]
+        ym = np.array([(1 - w) * v[i - 1] + w * v[i] for v in cols])
+        ym[1] = rho_m
+        yy = np.hstack([ym[:, None], np.vstack(cols)[:, i:]])
+        s = yy[5] - ym[5]
+        dens = 0.25 * yy[3]**2 / yy[1]
+        e_in = self.linear.inner_state(cap.log_c, cap.f, rho_m)[3]
+        E = e_in + np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]) * np.diff(s))])
+        L = float(s[-1])
+        x, keep = np.unique(s / L, return_index=True)
+        y = np.vstack([yy[:5], E])[:, keep]
+        if x.size > MAX_GUESS_NODES:
+            k = int(math.ceil(x.size / MAX_GUESS_NODES))
+            idx = np.unique(np.r_[np.arange(0, x.size, k), x.size - 1])
+            x, y = x[idx], y[:, idx]
+        return x, y, np.array([cap.log_c, L, cap.f]), rho_m
+
     # ----------------------------------------------------------------- solves
     def solve_h0(self, h0: float, guess=None, tol: float = 1e-8, continuation: bool = True,
-                 max_nodes: int = 12000) -> NonlinearSolution:
+                 max_nodes: int = 12000, point_force: bool | None = None) -> NonlinearSolution:
         """Stationary profile at indentation h0.
+
+        ``point_force``: None (default) uses the closed point-force limit where it applies
+        (:meth:`point_force_applies`: σ̃ = w̃ = 0, ln c < LOG_C_CROSSOVER), True uses it
+        (refusing with status 9 where it is not valid), False never (collocation only).
 
         With ``guess`` (a solution's ``_guess``): one collocation from it.  Without: from
         the linear solution (:meth:`_solve_from_linear`); if that fails — or converges to a
@@ -245,6 +341,8 @@ class NonlinearProblem:
         hmax = 0.5 * self.pore**2
         if not 0.0 < h0 < hmax:
             raise InputError(f"h0: expected 0 < h0 < R_pore^2/2 = {hmax!r}, got {h0!r}")
+        if point_force or (point_force is None and self.point_force_applies(h0)):
+            return self.solve_point_force(h0)
         if guess is not None:
             return self._collocate("h0", guess, h0=h0, tol=tol, max_nodes=max_nodes)
         lins = self.linear.solutions_at_h0(h0)
@@ -354,7 +452,7 @@ class NonlinearProblem:
                 out.append(NonlinearSolution(
                     self.sigma, self.w, self.pore, f, h0, a, energy, True, 0, res.message, "shooting",
                     abs(shot.psi_rim), abs(shot.hamiltonian_residual), 0.0, len(s), res.nfev, math.nan,
-                    s, sol.y[0], sol.y[1], sol.y[2] - sol.y[2][-1]))
+                    math.log(c) if c > 0 else -math.inf, s, sol.y[0], sol.y[1], sol.y[2] - sol.y[2][-1]))
             return out
         if method != "collocation":
             raise InputError(f"method: expected one of ('collocation', 'shooting'), got {method!r}")
@@ -389,7 +487,7 @@ class NonlinearProblem:
         for i in order:
             target = float(h0_values[i])
             sol = self.solve_h0(target, tol=tol, continuation=False)
-            if not sol.success:
+            if not sol.success and sol.method != "point_force":
                 if prev is None:
                     sol = self.solve_h0(target, tol=tol)
                 elif blocked is not None and blocked[0] is prev:
@@ -450,6 +548,8 @@ class NonlinearProblem:
         contact radius that changes by orders of magnitude), switched to the matched start
         once the contact radius is tiny."""
         g = sol._guess
+        if g is None:
+            return None
         if len(g) == 4 and g[3] is None and self.pore / self.lam <= 20.0 and g[2][0] > 0:
             g = self._s_to_tau(g)
             sol = replace(sol, _guess=g)
@@ -478,11 +578,14 @@ class NonlinearProblem:
             g = self._continuation_guess(cur)
             # a round-off plateau persists along a branch: start at the tolerance reached before
             t_step = cur.tolerance if (math.isfinite(cur.tolerance) and cur.tolerance > tol) else tol
-            trial = self.solve_h0(nxt, guess=g, tol=t_step, max_nodes=CONTINUATION_NODES)
+            if g is None:
+                trial = self.solve_h0(nxt, tol=tol, continuation=False)
+            else:
+                trial = self.solve_h0(nxt, guess=g, tol=t_step, max_nodes=CONTINUATION_NODES)
             if trial.success and t_step > tol:
                 trial = replace(trial, message=f"{trial.message} (tolerance {t_step:g} carried along the continuation: "
                                                f"{tol:g} hit the round-off plateau of the collocation residual before)")
-            if not trial.success and len(g) == 4 and g[3] is not None:
+            if not trial.success and g is not None and len(g) == 4 and g[3] is not None:
                 trial = self.solve_h0(nxt, tol=tol, continuation=False)
             if trial.success:
                 cur, h = trial, nxt
