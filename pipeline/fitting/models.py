@@ -97,7 +97,8 @@ class ScaledTheory:
             raise InputError(f"pore: expected R_pore/R_tip > 1, got {pore!r}")
         self.sigma, self.pore, self.theory = float(sigma), float(pore), theory
         self.hmax = 0.5 * self.pore**2
-        self.K0 = linear_spring_constant(self.sigma, self.pore)
+        self._K0 = None
+        self._push_grids: dict = {}
         self.n_failed = 0
         self.messages: tuple = ()
         self.linear = None
@@ -134,6 +135,14 @@ class ScaledTheory:
             self._g_lo = 0.0
             self._interp = PchipInterpolator(np.log(h0), np.log(r), extrapolate=False)
 
+    @property
+    def K0(self) -> float:
+        """K̃0 = df̃/dh̃0 at h̃0 -> 0 of the linear theory (solved when first needed: a fit against the
+        push rarely evaluates the stiffness before contact)."""
+        if self._K0 is None:
+            self._K0 = linear_spring_constant(self.sigma, self.pore)
+        return self._K0
+
     def _linear_nodes(self):
         prob = LinearProblem(self.sigma, 0.0, self.pore)
         top = prob.log_pore - 1e-6
@@ -157,6 +166,10 @@ class ScaledTheory:
     def force(self, h0) -> np.ndarray:
         """f̃ at scaled indentations h̃0: 0 for h̃0 <= 0, nan beyond the grid / domain."""
         h0 = np.asarray(h0, dtype=float)
+        if h0.ndim == 1 and h0.size and float(h0.min()) > self.h_lo and float(h0.max()) <= self.h_hi:
+            # every point inside the interpolated range (the usual case in a fit): no masks, same numbers
+            g = self._interp(np.log(h0))
+            return h0 * np.exp(g) if self.linear is None else self.linear.force(h0) * np.exp(g)
         out = np.zeros_like(h0)
         pos = h0 > 0
         hp = h0[pos]
@@ -168,13 +181,34 @@ class ScaledTheory:
 
     def stiffness(self, h0) -> np.ndarray:
         """df̃/dh̃0 (by a central difference of :meth:`force`; K̃0 before contact)."""
+        return self.force_stiffness(h0, need_force=False)[1]
+
+    def force_stiffness(self, h0, need_force: bool = True):
+        """(:meth:`force`, :meth:`stiffness`) at ``h0`` from one evaluation of the interpolant on the
+        points and their central-difference neighbours (the force is elementwise, so the numbers are
+        those of the separate calls); ``need_force=False``: (None, stiffness)."""
         h0 = np.asarray(h0, dtype=float)
-        out = np.full(h0.shape, self.K0)
         pos = h0 > 0
         hp = np.clip(h0[pos], None, self.h_hi / 1.002)
         d = 1e-3 * hp
-        out[pos] = (self.force(hp + d) - self.force(np.clip(hp - d, 1e-300, None))) / (2 * d)
-        return out
+        m = hp.size
+        parts = ([h0.reshape(-1)] if need_force else []) + [hp + d, np.clip(hp - d, 1e-300, None)]
+        f_all = self.force(np.concatenate(parts))
+        off = h0.size if need_force else 0
+        out = np.full(h0.shape, self.K0) if not pos.all() else np.empty(h0.shape)
+        out[pos] = (f_all[off:off + m] - f_all[off + m:]) / (2 * d)
+        return (f_all[:h0.size].reshape(h0.shape) if need_force else None), out
+
+    def push_grid(self, top: float, kc: float):
+        """The tabulated push of :func:`_solve_push`: (h̃0 nodes, h̃0 + f̃/k̃c), cached per (top, k̃c)."""
+        key = (float(top), float(kc))
+        hit = self._push_grids.get(key)
+        if hit is None:
+            grid = np.concatenate([[0.0], np.geomspace(top * 1e-9, top, 400)])
+            hit = (grid, grid + self.force(grid) / kc)
+            if len(self._push_grids) < 8:
+                self._push_grids[key] = hit
+        return hit
 
 
 _CACHE: "OrderedDict[tuple, ScaledTheory]" = OrderedDict()
@@ -272,14 +306,12 @@ def _solve_push(t: "ScaledTheory", U, kc, top, n_newton: int = 4):
     pos = U > 0
     if not pos.any():
         return h0
-    grid = np.concatenate([[0.0], np.geomspace(top * 1e-9, top, 400)])
-    g = grid + t.force(grid) / kc
+    grid, g = t.push_grid(top, kc)
     u = U[pos]
     h = np.interp(u, g, grid)
     beyond = u > g[-1]
     for _ in range(n_newton):
-        f = t.force(h)
-        k = t.stiffness(h)
+        f, k = t.force_stiffness(h)
         h = np.clip(h - (h + f / kc - u) / (1.0 + k / kc), 0.0, top)
     h[beyond] = np.nan
     h0[pos] = h
