@@ -17,10 +17,13 @@ inputs:
     tip_radius_m: 20 nm
     calibration: {spring_constant_N_per_m: 0.02, sensitivity_m_per_V: 50 nm/V}
 fits:
-  - name: adhesive             # sigma and w per curve (kappa fixed), approach + retraction; weighted mean
+  - name: adhesive             # sigma and w shared by the 3 curves (kappa fixed), approach + retraction
     strategy: adhesive_tip
+    adhesive_fit: joint          # one fit of all curves, each with its own contact height and force offset
+                                 # (per_curve: one fit per curve, combined by a weighted mean)
+    adhesion: auto               # fit w only when the pull-off is significant (Z > 5); else the w = 0 theory
     bending_rigidity_J: 80 zJ
     start_tension_N_per_m: 0.3 mN/m    # rough start values (50 % and 30 % off the truth); remove both to let
-    start_adhesion_J_per_m2: 0.25 mJ/m^2   # the fit search a (sigma, w) grid first (slower, ~1 min per curve)
+    start_adhesion_J_per_m2: 0.25 mJ/m^2   # the fit search a (sigma, w) grid on one curve first (slower, ~1 min)
 output:
   folder: report

@@ -37,10 +37,17 @@ e.g. ``90e-9``, ``"90 nm"``, ``"1e-19 J"``, ``"1.1 mN/m"``)::
         groups: [pore90]          # default: all groups
         model: auto               # auto | linear | nonlinear
         nonlinear_method: fast    # fast | collocation (the exact theory used by "nonlinear"/"auto")
-        bending_rigidity_J: 1e-19 J   # fixed κ (required by "tension")
+        bending_rigidity_J: 1e-19 J   # fixed κ (required by "tension"; adhesive_tip: omit for κ free,
+                                      #   allowed with >= 2 different pore or tip radii in its groups)
         tension_N_per_m: null     # fixed σ (required by "kappa")
         start_tension_N_per_m: null    # adhesive_tip: start value of σ (null: coarse start search)
         start_adhesion_J_per_m2: null  # adhesive_tip: start value of w, e.g. '0.3 mJ/m^2' (null: search)
+        start_bending_rigidity_J: null # adhesive_tip with κ free: start value of κ (null: 20 k_BT)
+        adhesive_fit: joint       # adhesive_tip: joint (one fit of all curves sharing σ, w, κ; each curve its
+                                  #   own contact height and force offset) | per_curve (one fit per curve,
+                                  #   combined by an inverse-variance weighted mean)
+        adhesion: auto            # adhesive_tip: auto (w fitted only when the pooled pull-off statistic
+                                  #   exceeds 5; else the w = 0 theory) | fit | none (w = 0)
         fit_force_offset: false
         intervals: auto           # profile-likelihood intervals: auto | always | never
         systematic_draws: 0       # Monte-Carlo draws over the calibration uncertainties (0: off)
@@ -162,6 +169,9 @@ _FIT = {
     "tension_N_per_m": ("tension0?", None),
     "start_tension_N_per_m": ("tension0?", None),
     "start_adhesion_J_per_m2": ("tension0?", None),
+    "start_bending_rigidity_J": ("energy+?", None),
+    "adhesive_fit": (("choice", ("joint", "per_curve")), "joint"),
+    "adhesion": (("choice", ("auto", "fit", "none")), "auto"),
     "fit_force_offset": ("bool", False),
     "intervals": (("choice", ("auto", "always", "never")), "auto"),
     "systematic_draws": ("nonneg_int", 0),
@@ -424,7 +434,8 @@ def validate_config(raw: Any, base: Path, path: Path | None = None) -> ResolvedC
     res_fits, fit_names = [], set()
     for i, f in enumerate(fits):
         where = f"fits[{i}]"
-        rf = _section(where, _mapping(where, f), _FIT, base)
+        fraw = _mapping(where, f)
+        rf = _section(where, fraw, _FIT, base)
         rf["name"] = rf["name"] or rf["strategy"]
         if rf["name"] in fit_names:
             raise ConfigError(f"{where}.name: duplicate fit name {rf['name']!r}")
@@ -436,17 +447,32 @@ def validate_config(raw: Any, base: Path, path: Path | None = None) -> ResolvedC
         s = rf["strategy"]
         if s == "adhesive_tip":
             if rf["bending_rigidity_J"] is None:
-                raise ConfigError(f"{where}: strategy 'adhesive_tip' needs a fixed bending_rigidity_J "
-                                  f"(e.g. '82 zJ'); it fits σ and w")
+                gs = [g for g in res_groups if g["name"] in rf["groups"]]
+                n_pore = len({round(g["pore_radius_m"], 15) for g in gs})
+                n_tip = len({round(g["tip_radius_m"], 15) for g in gs})
+                if n_pore < 2 and n_tip < 2:
+                    raise ConfigError(f"{where}: strategy 'adhesive_tip' needs a fixed bending_rigidity_J (e.g. "
+                                      f"'82 zJ') unless its groups have at least two different pore_radius_m or "
+                                      f"tip_radius_m (κ free; got one pore and one tip radius)")
+                if rf["adhesive_fit"] != "joint":
+                    raise ConfigError(f"{where}.adhesive_fit: κ free (no bending_rigidity_J) needs the joint fit "
+                                      f"of all curves (adhesive_fit: joint); one curve does not separate σ, κ, w")
+            elif rf["start_bending_rigidity_J"] is not None:
+                raise ConfigError(f"{where}.start_bending_rigidity_J: κ is fixed by bending_rigidity_J (remove one "
+                                  f"of them)")
             if rf["tension_N_per_m"] is not None:
                 raise ConfigError(f"{where}.tension_N_per_m: strategy 'adhesive_tip' fits it (use "
                                   f"start_tension_N_per_m for a start value)")
             if rf["model"] == "linear":
                 raise ConfigError(f"{where}.model: strategy 'adhesive_tip' needs the nonlinear theory (the linear "
                                   f"theory has no adhesion peak on this branch); use auto or nonlinear")
-        elif rf["start_tension_N_per_m"] is not None or rf["start_adhesion_J_per_m2"] is not None:
-            raise ConfigError(f"{where}: start_tension_N_per_m/start_adhesion_J_per_m2 belong to strategy "
-                              f"'adhesive_tip' (got strategy {s!r})")
+        elif rf["start_tension_N_per_m"] is not None or rf["start_adhesion_J_per_m2"] is not None or \
+                rf["start_bending_rigidity_J"] is not None:
+            raise ConfigError(f"{where}: start_tension_N_per_m/start_adhesion_J_per_m2/start_bending_rigidity_J "
+                              f"belong to strategy 'adhesive_tip' (got strategy {s!r})")
+        elif "adhesive_fit" in fraw or "adhesion" in fraw:
+            key = "adhesive_fit" if "adhesive_fit" in fraw else "adhesion"
+            raise ConfigError(f"{where}.{key}: belongs to strategy 'adhesive_tip' (got strategy {s!r})")
         if s == "tension" and rf["bending_rigidity_J"] is None:
             raise ConfigError(f"{where}: strategy 'tension' needs a fixed bending_rigidity_J (e.g. '1e-19 J')")
         if s == "kappa" and rf["tension_N_per_m"] is None:

@@ -103,13 +103,24 @@ def headline(result) -> list[dict]:
     for f in result.fits:
         if f["kind"] == "global":
             r = f["record"]
-            for q in _STRAT_Q.get(f["strategy"], []):
+            qs = list(_STRAT_Q.get(f["strategy"], []))
+            how = "global fit of all used curves (σ, κ shared; one contact offset per curve)"
+            if f["strategy"] == "adhesive_tip":
+                if not r.get("bending_rigidity_J_fixed", True):
+                    qs.insert(1, "bending_rigidity_J")
+                shared = "σ, κ, w" if "bending_rigidity_J" in qs else "σ, w (κ fixed)"
+                how = (f"joint adhesive-tip fit of {r.get('n_curves')} curve(s) ({shared} shared; contact height "
+                       f"and force offset per curve)")
+                sel = r.get("model_selection") or {}
+                if sel.get("include") is False:
+                    how += "; w = 0 theory: " + str(sel.get("reason", ""))
+            for q in qs:
                 rows.append({"fit": f["fit"], "strategy": f["strategy"], "quantity": q, "value": r.get(q),
                              "stderr": r.get(q + "_stderr"), "sys_stderr": r.get(q + "_sys_stderr"),
                              "lower": r.get(q + "_lower"), "upper": r.get(q + "_upper"),
                              "interval_level": r.get("interval_level"), "n_curves": r.get("n_curves"),
                              "model": r.get("model"), "status": r.get("status"), "determined": r.get("determined"),
-                             "how": "global fit of all used curves (σ, κ shared; one contact offset per curve)"})
+                             "how": how})
         elif f["kind"] == "combined":
             per = [g for g in result.fits if g["fit"] == f["fit"] and g["kind"] == "curve"]
             models = sorted({g["record"].get("model") for g in per if g["record"].get("model")})
@@ -193,12 +204,13 @@ def _label(rec) -> str:
     return ", ".join(parts)
 
 
-def _fig_adhesive(f, k, folder, dpi, title):
-    """Adhesive tip: approach and retraction against the piezo height (relative to the fitted contact),
-    data and the fitted cantilever path on the origin branch, with normalised residuals."""
+def _fig_adhesive(f, k, folder, dpi, title, m, suffix=""):
+    """Adhesive tip, one curve ``m`` of the fit: approach and retraction against the piezo height (relative
+    to the fitted contact), data and the fitted cantilever path on the origin branch, with normalised
+    residuals."""
     plt = _plt()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.6), sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
-    for m in f["model"]:
+    for m in [m]:
         hc = m["contact_height_m"]
         for seg, col in (("approach", "C0"), ("retract", "C1")):
             z = (hc - m[f"height_{seg}_m"]) * 1e9
@@ -209,10 +221,11 @@ def _fig_adhesive(f, k, folder, dpi, title):
         a1.axhline(m["model_pull_off_force_N"] * 1e12, color="m", lw=0.6, ls=":", label="model pull-off")
     a1.axhline(0, color="k", lw=0.4)
     a1.legend(fontsize=7)
-    return _finish_fit_figure(fig, a1, a2, f, k, folder, dpi, title, "piezo push from the fitted contact height [nm]")
+    return _finish_fit_figure(fig, a1, a2, f, k, folder, dpi, title, "piezo push from the fitted contact height [nm]",
+                              suffix)
 
 
-def _finish_fit_figure(fig, a1, a2, f, k, folder, dpi, title, xlabel):
+def _finish_fit_figure(fig, a1, a2, f, k, folder, dpi, title, xlabel, suffix=""):
     """Axes labels, the record's title line and the file of a fit figure (force above, residual below)."""
     a2.axhline(0, color="k", lw=0.6)
     a1.set_ylabel("force [pN]")
@@ -222,12 +235,10 @@ def _finish_fit_figure(fig, a1, a2, f, k, folder, dpi, title, xlabel):
     a1.set_title(f"{title}\n{rec.get('model')}: {_label(rec)}; χ²_red={rec.get('redchi') or float('nan'):.3g}",
                  fontsize=8)
     fig.tight_layout()
-    return _save(fig, folder, f"fit_{_safe(f['fit'])}_{k:03d}.png", dpi)
+    return _save(fig, folder, f"fit_{_safe(f['fit'])}_{k:03d}{suffix}.png", dpi)
 
 
 def _fig_fit(f, k, folder, dpi, title):
-    if f["model"] and f["model"][0].get("kind") == "adhesive":
-        return _fig_adhesive(f, k, folder, dpi, title)
     plt = _plt()
     models = f["model"]
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.6), sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
@@ -332,9 +343,21 @@ def make_figures(result, cfg, folder: Path) -> list[dict]:
             title = f"fit {f['fit']}: {f['curve']}"
         else:
             title = f"fit {f['fit']}: global fit of {len(f['model'])} curves"
-        figs.append({"file": _fig_fit(f, k, folder, dpi, title), "section": "fits",
-                     "caption": f"{title} — data, model and normalised residuals "
-                                f"(status {f['record']['status']})"})
+        if f["model"][0].get("kind") == "adhesive":   # one figure per curve of the fit (joint or single)
+            for i, m in enumerate(f["model"]):
+                if f["kind"] != "curve" and i >= nmax:
+                    break
+                t = title if f["kind"] == "curve" else f"fit {f['fit']}: joint fit, curve {i + 1} of " \
+                                                       f"{len(f['model'])}: {m['curve_id']}"
+                figs.append({"file": _fig_adhesive(f, k, folder, dpi, t, m, "" if f["kind"] == "curve"
+                                                   else f"_{i:03d}"), "section": "fits",
+                             "caption": f"{t} — approach and retraction: data, model (shared parameters, this "
+                                        f"curve's contact height and force offset) and normalised residuals "
+                                        f"(status {f['record']['status']})"})
+        else:
+            figs.append({"file": _fig_fit(f, k, folder, dpi, title), "section": "fits",
+                         "caption": f"{title} — data, model and normalised residuals "
+                                    f"(status {f['record']['status']})"})
         r = f["record"]
         if not r.get("bending_rigidity_J_fixed", True) and not r.get("tension_N_per_m_fixed", True) \
                 and r.get("model") != "slope":
@@ -380,15 +403,15 @@ def _headline_table(rows):
 
 
 def _fits_table(result):
-    head = ["fit", "curve(s)", "model", "why this model", "status", "σ [mN/m]", "κ [zJ]", "K [mN/m]", "χ²_red",
-            "message"]
+    head = ["fit", "curve(s)", "model", "why this model", "status", "σ [mN/m]", "κ [zJ]", "w [mJ/m²]", "K [mN/m]",
+            "χ²_red", "message"]
     body = []
     for f in result.fits:
         if f["kind"] == "combined":
             continue
         r = f["record"]
         sk = []
-        for q in ("tension_N_per_m", "bending_rigidity_J", "apparent_spring_constant_N_per_m"):
+        for q in ("tension_N_per_m", "bending_rigidity_J", "adhesion_J_per_m2", "apparent_spring_constant_N_per_m"):
             v, e = r.get(q), r.get(q + "_stderr")
             fac = _QUANT[q][2]
             sk.append("—" if v is None else f"{v * fac:.4g}" + (" (fixed)" if r.get(q + "_fixed") else
@@ -447,11 +470,23 @@ def _settings_lines(cfg) -> list[str]:
                     else "") + (f"; fixed {fixed}" if fixed else "")
                  + f"; profile intervals {f['intervals']}; systematic Monte Carlo draws {f['systematic_draws']}.")
     if any(f["strategy"] == "adhesive_tip" for f in cfg.data["fits"]):
-        L.append("Adhesive-tip fits: σ and w (κ fixed) from approach and retraction against the piezo height — the "
-                 "tip driven through the cantilever along the nonlinear branch connected to the flat membrane, "
-                 "snap-on/off and the pull-off force included (nanodrum.origin); contact height and a force offset "
-                 "as nuisance parameters; a coarse (σ, w) start search unless start values are given. Other fits "
-                 "assume a non-adhesive tip (w = 0).")
+        for f in (f for f in cfg.data["fits"] if f["strategy"] == "adhesive_tip"):
+            kfree = f["bending_rigidity_J"] is None
+            L.append(f"Adhesive-tip fit '{f['name']}': "
+                     + ("one joint fit of all its curves" if f["adhesive_fit"] == "joint" else
+                        "one fit per curve, σ and w combined by an inverse-variance weighted mean")
+                     + (" sharing σ, κ and w (κ free: the groups have different pore or tip radii)" if kfree else
+                        " of σ and w (κ fixed)")
+                     + " from approach and retraction against the piezo height — the tip driven through the "
+                       "cantilever along the nonlinear branch connected to the flat membrane, snap-on/off and the "
+                       "pull-off force included (nanodrum.origin); each curve's contact height and force offset as "
+                       "nuisance parameters; a coarse (σ, w) start search on the curve with the largest force range "
+                       "unless start values are given. Adhesion: "
+                     + {"auto": "auto — w is fitted only when the pooled pull-off statistic Z = Σ(−F_pull-off/"
+                                "stderr)/√n exceeds 5, else the w = 0 theory is fitted (the fits table says which "
+                                "and why)",
+                        "fit": "always fitted", "none": "not fitted (w = 0 theory)"}[f["adhesion"]] + ".")
+        L.append("Other fits assume a non-adhesive tip (w = 0).")
     else:
         L.append("Adhesion w is not fitted: every fit assumes a non-adhesive tip (w = 0) (strategy adhesive_tip fits "
                  "it). Pull-off forces are listed per curve.")

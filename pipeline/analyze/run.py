@@ -6,7 +6,10 @@ the fit data), run the tasks on a process pool over the machine's cores
 (:class:`concurrent.futures.ProcessPoolExecutor`; results are placed by task
 index, so the order and the numbers do not depend on the number of workers),
 then one task per fit (per curve for the single-curve strategies, one global
-fit for ``multi_pore``).  A file, curve or fit that fails is recorded with its
+fit for ``multi_pore`` and for ``adhesive_tip`` with ``adhesive_fit: joint`` —
+the default, since all curves then enter one likelihood with σ, w (and κ)
+shared; ``per_curve`` fits each adhesive curve alone and combines σ, w by an
+inverse-variance weighted mean, to look at curve-to-curve scatter).  A file, curve or fit that fails is recorded with its
 reason (exception type and message) and the run goes on.  Input files are only
 read.
 
@@ -213,10 +216,17 @@ def _fit(spec, datas, unc):
 
     s = spec["strategy"]
     if s == "adhesive_tip":
-        from ..fitting.adhesive import fit_adhesive
-        rec = fit_adhesive(datas[0], bending_rigidity_J=spec["bending_rigidity_J"],
-                           tension_N_per_m=spec["start_tension_N_per_m"],
-                           adhesion_J_per_m2=spec["start_adhesion_J_per_m2"], strategy="single:adhesive_tip")
+        from ..fitting.adhesive import fit_adhesive_joint
+        kappa_free = spec["bending_rigidity_J"] is None
+        joint = spec["adhesive_fit"] == "joint"
+        # per_curve: the joint fit of one curve is the single-curve fit (tests/fitting/test_adhesive_multi.py)
+        rec = fit_adhesive_joint(datas, bending_rigidity_J=spec["bending_rigidity_J"] if not kappa_free
+                                 else (spec["start_bending_rigidity_J"] or 20 * 4.11e-21),
+                                 tension_N_per_m=spec["start_tension_N_per_m"],
+                                 adhesion_J_per_m2=spec["start_adhesion_J_per_m2"],
+                                 free=("tension", "kappa", "adhesion") if kappa_free else ("tension", "adhesion"),
+                                 strategy="adhesive_tip:joint" if joint else "single:adhesive_tip",
+                                 adhesion=spec["adhesion"])
         if spec["systematic_draws"] > 0:
             rec.message += "; systematic Monte Carlo not run for adhesive_tip (one fit takes tens of seconds)"
         return rec
@@ -250,7 +260,7 @@ def _model_arrays(rec, datas) -> list[dict] | None:
     if rec.status in ("failed", "no_contact"):
         return None
     if rec.model == "nonlinear-origin-branch":
-        return [_adhesive_model_arrays(rec, d) for d in datas]
+        return _adhesive_model_arrays(rec, datas)
     push = rec.settings.get("abscissa", "indentation") == "push"
     out = []
     for d in datas:
@@ -287,18 +297,23 @@ def _model_arrays(rec, datas) -> list[dict] | None:
     return out
 
 
-def _adhesive_model_arrays(rec, d) -> dict:
-    """Data and fitted path model against piezo height, approach and retraction (adhesive tip)."""
-    from ..fitting.adhesive import AdhesiveModel
-    nu = rec.nuisance.get(d.curve_id, {})
-    hc, f0 = nu["contact_height_m"], nu.get("force_offset_N") or 0.0
-    Fa, Fr, path = AdhesiveModel(d).forces(rec.tension_N_per_m, rec.bending_rigidity_J, rec.adhesion_J_per_m2, hc)
-    Fa, Fr = Fa + f0, Fr + f0
-    return {"kind": "adhesive", "curve_id": d.curve_id, "contact_height_m": hc,
-            "height_approach_m": d.height_approach_m, "force_approach_N": d.force_approach_N, "model_approach_N": Fa,
-            "height_retract_m": d.height_retract_m, "force_retract_N": d.force_retract_N, "model_retract_N": Fr,
-            "noise_N": d.noise_N, "pore_radius_m": d.pore_radius_m, "tip_radius_m": d.tip_radius_m,
-            "pull_off_force_N": _finite(d.pull_off_force_N), "model_pull_off_force_N": float(min(Fr.min(), 0.0))}
+def _adhesive_model_arrays(rec, datas) -> list[dict]:
+    """Data and fitted path model against piezo height, approach and retraction (adhesive tip), for every
+    curve of the fit (one branch per geometry at the result, as in the fit)."""
+    from ..fitting.adhesive import JointAdhesiveModel
+    hcs = [rec.nuisance[d.curve_id]["contact_height_m"] for d in datas]
+    outs = JointAdhesiveModel(datas).forces(rec.tension_N_per_m, rec.bending_rigidity_J, rec.adhesion_J_per_m2, hcs)
+    res = []
+    for d, hc, (Fa, Fr, _) in zip(datas, hcs, outs):
+        f0 = rec.nuisance[d.curve_id].get("force_offset_N") or 0.0
+        Fa, Fr = Fa + f0, Fr + f0
+        res.append({"kind": "adhesive", "curve_id": d.curve_id, "contact_height_m": hc,
+                    "height_approach_m": d.height_approach_m, "force_approach_N": d.force_approach_N,
+                    "model_approach_N": Fa, "height_retract_m": d.height_retract_m,
+                    "force_retract_N": d.force_retract_N, "model_retract_N": Fr, "noise_N": d.noise_N,
+                    "pore_radius_m": d.pore_radius_m, "tip_radius_m": d.tip_radius_m,
+                    "pull_off_force_N": _finite(d.pull_off_force_N), "model_pull_off_force_N": float(min(Fr.min(), 0.0))})
+    return res
 
 
 # --- orchestration -----------------------------------------------------------------------------------------
@@ -427,6 +442,13 @@ def run_analysis(cfg, workers=None, progress=None, log=None) -> AnalysisResult:
         unc = {"spring_constant_rel": max(g["calibration"]["spring_constant_rel_uncertainty"] for g in gs),
                "tip_radius_rel": max(g["tip_radius_rel_uncertainty"] for g in gs),
                "pore_radius_rel": max(g["pore_radius_rel_uncertainty"] for g in gs)}
+        if spec["strategy"] == "adhesive_tip" and spec["adhesive_fit"] == "joint":
+            ads = [c for c in curves if c["group"] in spec["groups"] and c.get("adhesive_data") is not None]
+            ftasks.append({"spec": spec, "datas": [c["adhesive_data"] for c in ads], "uncertainty": unc})
+            meta.append({"fit": spec["name"], "kind": "global", "strategy": spec["strategy"],
+                         "groups": list(spec["groups"]), "n_used": len(ads),
+                         "curves": [f"{c['file']}#{c['curve_index']}" for c in ads]})
+            continue
         if spec["strategy"] == "adhesive_tip":
             for c in curves:
                 if c["group"] in spec["groups"] and c.get("adhesive_data") is not None:
@@ -447,7 +469,7 @@ def run_analysis(cfg, workers=None, progress=None, log=None) -> AnalysisResult:
     empty = []
     for spec in cfg.data["fits"]:
         if not any(m["fit"] == spec["name"] for m in meta) or \
-                (spec["strategy"] == "multi_pore" and not any(t["datas"] for t in ftasks
+                (_is_global(spec) and not any(t["datas"] for t in ftasks
                                                               if t["spec"]["name"] == spec["name"])):
             empty.append(spec["name"])
     keep = [i for i, t in enumerate(ftasks) if t["datas"]]
@@ -480,6 +502,12 @@ def run_analysis(cfg, workers=None, progress=None, log=None) -> AnalysisResult:
     return AnalysisResult(curves, fits, {"processing_s": t_proc, "fitting_s": t_fit, "fits": fit_times}, max(nw, nwf))
 
 
+def _is_global(spec) -> bool:
+    """One fit of all the spec's curves (multi_pore; adhesive_tip with adhesive_fit: joint)."""
+    return spec["strategy"] == "multi_pore" or (spec["strategy"] == "adhesive_tip"
+                                                and spec.get("adhesive_fit", "joint") == "joint")
+
+
 _QUANTITY = {"tension": ["tension_N_per_m"], "kappa": ["bending_rigidity_J"],
              "both": ["tension_N_per_m", "bending_rigidity_J"], "slope": ["apparent_spring_constant_N_per_m"],
              "adhesive_tip": ["tension_N_per_m", "adhesion_J_per_m2"]}
@@ -494,7 +522,7 @@ def combine_single(cfg, fits) -> list[dict]:
     """
     out = []
     for spec in cfg.data["fits"]:
-        if spec["strategy"] == "multi_pore":
+        if _is_global(spec):
             continue
         per = [f for f in fits if f["fit"] == spec["name"] and f["kind"] == "curve"]
         comb = {"fit": spec["name"], "kind": "combined", "strategy": spec["strategy"], "groups": spec["groups"],

@@ -54,6 +54,13 @@ def _run_both(capsys, cfg):
      ["fits[1].tension_N_per_m", "start_tension_N_per_m"]),
     (GOOD.replace("strategy: tension", "strategy: tension\n    start_adhesion_J_per_m2: 0.3 mJ/m^2"),
      ["fits[0]", "belong to strategy 'adhesive_tip'"]),
+    (GOOD + "  - {strategy: adhesive_tip, adhesive_fit: per_curve}\n", ["fits[1]", "two different pore_radius_m"]),
+    (GOOD + "  - {strategy: adhesive_tip, bending_rigidity_J: 80 zJ, start_bending_rigidity_J: 80 zJ}\n",
+     ["fits[1].start_bending_rigidity_J", "fixed by bending_rigidity_J"]),
+    (GOOD + "  - {strategy: adhesive_tip, bending_rigidity_J: 80 zJ, adhesion: maybe}\n",
+     ["fits[1].adhesion", "auto, fit, none"]),
+    (GOOD.replace("strategy: tension", "strategy: tension\n    adhesion: fit"),
+     ["fits[0].adhesion", "belongs to strategy 'adhesive_tip'"]),
     ("inputs: [\n", ["not valid YAML"]),
 ])
 def test_config_error_one_line_exit_2(tmp_path, capsys, text, expect):
@@ -119,3 +126,28 @@ def test_folder_and_recursive_glob_inputs(tmp_path):
     c = load_config(_write(tmp_path, text))
     assert [e["paths"] for e in c.data["inputs"][0]["files"]] == [["d/e/x.csv", "d/e/y.csv"]] * 2
     assert c.input_files() == [sub.resolve() / "x.csv", sub.resolve() / "y.csv"]     # each file once
+
+
+TWO_PORES = GOOD.replace("fits:", """  - name: b
+    files: [a.csv]
+    pore_radius_m: 60 nm
+    tip_radius_m: 20e-9
+fits:""")
+
+
+def test_adhesive_tip_with_kappa_free_needs_two_radii_and_the_joint_fit(tmp_path, capsys):
+    """κ free for adhesive_tip: accepted with two pore radii (joint fit, the default), refused for one
+    geometry or per-curve fits, each with a one-line message."""
+    from pipeline.analyze.config import validate_config
+    import yaml
+    ok = yaml.safe_load(TWO_PORES + "  - {strategy: adhesive_tip, start_bending_rigidity_J: 90 zJ}\n")
+    _write(tmp_path, "")
+    f = validate_config(ok, tmp_path).data["fits"][1]
+    assert f["bending_rigidity_J"] is None and f["start_bending_rigidity_J"] == pytest.approx(9e-20)
+    assert f["adhesive_fit"] == "joint" and f["adhesion"] == "auto"
+    with pytest.raises(ConfigError, match="needs the joint fit"):
+        validate_config(yaml.safe_load(TWO_PORES + "  - {strategy: adhesive_tip, adhesive_fit: per_curve}\n"),
+                        tmp_path)
+    one = yaml.safe_load(TWO_PORES + "  - {strategy: adhesive_tip, groups: [a]}\n")
+    with pytest.raises(ConfigError, match="at least two different pore_radius_m or tip_radius_m"):
+        validate_config(one, tmp_path)

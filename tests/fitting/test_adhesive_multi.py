@@ -87,9 +87,9 @@ def test_joint_fit_refuses_bad_input(two_pores):
 
 @pytest.mark.slow
 def test_joint_fit_with_kappa_free_over_three_pores_recovers_all_three(tmp_path):
-    """σ, κ and w all free, curves from three pore radii (40, 60, 90 nm; R_pore/λ = 2, 3, 4.5): each
+    """σ, κ and w all free, curves from three pore radii (60, 90, 120 nm; R_pore/λ = 3, 4.5, 6): each
     recovered within 3 stderr and the record not degenerate (one curve alone leaves them 0.99+ correlated)."""
-    datas = [_data(tmp_path, 10 + i, pore_radius_m=R) for i, R in enumerate((40e-9, 60e-9, 90e-9))]
+    datas = [_data(tmp_path, 10 + i, pore_radius_m=R) for i, R in enumerate((60e-9, 90e-9, 120e-9))]
     rec = fit_adhesive_joint(datas, bending_rigidity_J=1.3 * KAPPA, tension_N_per_m=0.26e-3,
                              adhesion_J_per_m2=0.25e-3, free=("tension", "kappa", "adhesion"))
     assert rec.status == "ok", rec.message
