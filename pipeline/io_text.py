@@ -145,10 +145,21 @@ def _split_rows(text: str, cfg: TextFormat, path) -> tuple[list[str], list[list[
         delim = next((d for d in ("\t", ",", ";") if d in head), None)
     if delim is None:
         rows = [ln.split() for ln in lines]
-    else:
-        rows = list(csv.reader(io.StringIO("\n".join(lines)), delimiter=delim))
+        return [h.strip() for h in rows[0]], rows[1:]  # split() leaves no surrounding whitespace
+    body = "\n".join(lines)
+    if '"' in body or "\x00" in body:  # quoted fields (or a NUL, which csv rejects): the csv module
+        rows = list(csv.reader(io.StringIO(body), delimiter=delim))
+    else:  # no quote character: csv's split is the plain split at the delimiter
+        rows = [ln.split(delim) for ln in lines]
     header = [h.strip() for h in rows[0]]
+    spaces = _ASCII_SPACE.replace(delim, "")
+    if body.isascii() and not any(ch in body for ch in spaces):  # no cell has whitespace to strip
+        return header, rows[1:]
     return header, [[c.strip() for c in r] for r in rows[1:]]
+
+
+#: the ASCII characters str.strip() removes (line breaks never reach a row: the lines are split first)
+_ASCII_SPACE = " \t\x0b\x0c\r\x1c\x1d\x1e\x1f"
 
 
 def _col(header: list[str], key, what: str, path) -> int:
