@@ -307,7 +307,8 @@ class NonlinearProblem:
         cols = [cap.psi, cap.rho, cap.z, cap.p_psi, cap.p_rho, cap.s]
         ym = np.array([(1 - w) * v[i - 1] + w * v[i] for v in cols])
         ym[1] = rho_m
-        yy = np.hstack([ym[:, None], np.vstack(cols)[:, i:]])
+        j = i + int(np.searchsorted(cap.rho[i:], 1.02 * rho_m))  # no sliver cell next to rho_m
+        yy = np.hstack([ym[:, None], np.vstack(cols)[:, j:]])
         s = yy[5] - ym[5]
         dens = 0.25 * yy[3]**2 / yy[1]
         e_in = self.linear.inner_state(cap.log_c, cap.f, rho_m)[3]

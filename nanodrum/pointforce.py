@@ -186,9 +186,10 @@ def point_force_cap(h0: float, pore: float, n: int = 1500) -> PointForceCap:
     vt = (X1[0] * X2[0] + X1[1] * X2[1]) / v
     psi_s = -N / v**3
     psi_ss = (Nt / v**3 - 3.0 * N * vt / v**4) / v
-    # arclength (units of R): s = ∫ v |dt|, trapezoid on the fine t-grid plus a cubic correction
+    # arclength (units of R): s = ∫ v |dt|, Simpson's rule on each cell (speed at the cell midpoints)
     dt = -np.diff(t)
-    ds = 0.5 * (v[1:] + v[:-1]) * dt
+    Xm1 = _inverted_catenoid(0.5 * (t[1:] + t[:-1]), x)[1]
+    ds = dt / 6.0 * (v[1:] + 4.0 * np.hypot(Xm1[0], Xm1[1]) + v[:-1])
     s_hat = np.concatenate([[0.0], np.cumsum(ds)])
     # back to R_tip units
     rho = R * rh
