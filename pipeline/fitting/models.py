@@ -52,7 +52,7 @@ from collections import OrderedDict
 import math
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
+from scipy.interpolate import PPoly, PchipInterpolator
 
 from nanodrum.curve import force_indentation
 from nanodrum.errors import InputError
@@ -75,6 +75,47 @@ FIT_UNITS = {"tension": 1e-3,        # mN/m
              "offset": 1e-9,         # nm
              "tilt": 1e-3,           # baseline-tilt nuisance: pN/nm = mN/m
              "f0": 1e-12}            # pN
+
+
+def _pchip(x, y):
+    """``scipy.interpolate.PchipInterpolator(x, y, extrapolate=False)`` for 1-D finite ``x`` (strictly
+    increasing) and ``y``: the same derivatives (Fritsch–Butland harmonic mean, one-sided three-point
+    ends) and the same cubic coefficients, computed with the same operations, handed to
+    :meth:`PPoly.construct_fast` without the input checks and array-API dispatch of the constructors
+    (a fit builds one interpolant per tension it tries).  Any other input: scipy's constructor (with
+    its errors)."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if not (x.ndim == 1 and y.shape == x.shape and x.size >= 3 and np.all(np.isfinite(x))
+            and np.all(np.isfinite(y)) and np.all(np.diff(x) > 0)):
+        return PchipInterpolator(x, y, extrapolate=False)
+    hk = x[1:] - x[:-1]
+    mk = (y[1:] - y[:-1]) / hk
+    smk = np.sign(mk)
+    condition = (smk[1:] != smk[:-1]) | (mk[1:] == 0) | (mk[:-1] == 0)
+    w1 = 2 * hk[1:] + hk[:-1]
+    w2 = hk[1:] + 2 * hk[:-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        whmean = (w1 / mk[:-1] + w2 / mk[1:]) / (w1 + w2)
+    dk = np.zeros_like(y)
+    dk[1:-1][~condition] = 1.0 / whmean[~condition]
+    dk[0] = _pchip_edge(hk[0], hk[1], mk[0], mk[1])
+    dk[-1] = _pchip_edge(hk[-1], hk[-2], mk[-1], mk[-2])
+    dx = np.diff(x)
+    slope = np.diff(y, axis=0) / dx
+    t = (dk[:-1] + dk[1:] - 2 * slope) / dx
+    c = np.stack((t / dx, (slope - dk[:-1]) / dx - t, dk[:-1], y[:-1]))
+    return PPoly.construct_fast(c, x, extrapolate=False)
+
+
+def _pchip_edge(h0, h1, m0, m1) -> float:
+    """scipy's one-sided three-point end derivative of PCHIP (shape preserving)."""
+    d = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+    if np.sign(d) != np.sign(m0):
+        return 0.0
+    if (np.sign(m0) != np.sign(m1)) and (abs(d) > 3.0 * abs(m0)):
+        return 3.0 * m0
+    return d
 
 
 def max_indentation_m(tip_radius_m: float, pore_radius_m: float) -> float:
@@ -106,7 +147,7 @@ class ScaledTheory:
             h0, f = self._linear_nodes()
             self.h_lo, self.h_hi = float(h0[0]), float(h0[-1])
             self._g_lo = math.log(f[0] / h0[0])
-            self._interp = PchipInterpolator(np.log(h0), np.log(f / h0), extrapolate=False)
+            self._interp = _pchip(np.log(h0), np.log(f / h0))
         else:
             # nonlinear: interpolate r = f_nonlinear / f_linear (-> 1 as h0 -> 0) in log h0
             self.linear = theory_cache(self.sigma, self.pore, "linear")
@@ -133,7 +174,7 @@ class ScaledTheory:
                 r = np.concatenate([[1.0], res.f[ok] / self.linear.force(grid[ok])])
             self.h_lo, self.h_hi = float(h0[0]), float(h0[-1])
             self._g_lo = 0.0
-            self._interp = PchipInterpolator(np.log(h0), np.log(r), extrapolate=False)
+            self._interp = _pchip(np.log(h0), np.log(r))
 
     @property
     def K0(self) -> float:

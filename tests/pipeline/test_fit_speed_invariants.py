@@ -70,3 +70,29 @@ def test_force_at_push_solves_the_force_balance(kc):
     np.testing.assert_allclose(h0[contact] + (F[contact] - F0) / kc, U[contact], rtol=1e-9, atol=0)
     np.testing.assert_array_equal(F[~contact], np.full(np.count_nonzero(~contact), F0))
     assert np.all(np.diff(F[contact]) > 0)
+
+
+def test_pchip_is_scipys():
+    """The interpolant a theory is built with is scipy's PCHIP: the same coefficients and values, on the
+    theory's own nodes and on data with flat parts, sign changes and steep ends (the shape-preserving
+    branches of the derivative estimate)."""
+    from scipy.interpolate import PchipInterpolator
+
+    t = models.ScaledTheory(30.0, 4.5, "linear")
+    rng = np.random.default_rng(6)
+    cases = [(t._interp.x, t._interp(t._interp.x))]
+    for n in (3, 4, 10, 120):
+        x = np.cumsum(rng.uniform(0.01, 1.0, n))
+        cases += [(x, rng.normal(size=n)), (x, np.cumsum(rng.uniform(0, 1, n))),
+                  (x, np.where(rng.uniform(size=n) < 0.3, 0.0, rng.normal(size=n))), (x, x ** 3)]
+    x = np.array([0.0, 1.0, 1.1, 5.0])
+    cases += [(x, np.array([0.0, 1.0, 0.0, 5.0])), (x, np.array([0.0, 10.0, 10.5, 10.6]))]
+    for x, y in cases:
+        ref = PchipInterpolator(x, y, extrapolate=False)
+        fast = models._pchip(x, y)
+        np.testing.assert_array_equal(fast.c, ref.c)
+        np.testing.assert_array_equal(fast.x, ref.x)
+        xi = np.concatenate([np.linspace(x[0] - 0.1, x[-1] + 0.1, 97), x])
+        np.testing.assert_array_equal(fast(xi), ref(xi))
+    with pytest.raises(ValueError):
+        models._pchip(np.array([0.0, 1.0, 1.0]), np.array([0.0, 1.0, 2.0]))
