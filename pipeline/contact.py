@@ -36,6 +36,7 @@ silent fallback.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -176,23 +177,38 @@ def _lstsq_stack(A, f, rcond=None):
 def _design_factors(h, f, grid, L, out):
     """The triangular factors R (K, 5, 5) of the augmented design matrices [1, d, d^1.5, d^2 | f]
     (window points x 5) of the grid heights, d = max(hc - h, 0) / L, written to ``out``: one stacked
-    Householder QR per block of grid heights."""
+    Householder QR per block of grid heights.
+
+    Points at or beyond the block's highest contact height (h >= hc for every height of the block) have
+    d = 0: their rows [1, 0, 0, 0, f_i] are replaced by their own triangular factor, the two rows
+    [√s, 0, 0, 0, Σf/√s] and [0, 0, 0, 0, ‖f − mean‖] (s such points), which leaves every least-squares
+    problem of the block unchanged (an orthogonal transformation of those rows) and the QR shorter."""
     n = h.size
-    rows = max(n, 5)  # fewer points than columns: zero rows, which do not change a least-squares problem
-    chunk = max(1, min(grid.size, _STACK_ELEMENTS // (5 * rows)))
-    buf = np.zeros((chunk, 5, rows))  # (grid, column, point): each column contiguous, as LAPACK reads it
+    chunk = max(1, min(grid.size, _STACK_ELEMENTS // (5 * max(n, 5))))
     for a in range(0, grid.size, chunk):
         g = grid[a:a + chunk]
-        M = buf[:g.size]
-        d = M[:, 1, :n]
-        np.subtract(g[:, None], h[None, :], out=d)
+        far = h >= float(np.max(g))
+        s = int(np.count_nonzero(far))
+        hn, fn = (h[~far], f[~far]) if s else (h, f)
+        m = hn.size
+        head = 2 if s else 0
+        rows = max(head + m, 5)  # fewer rows than columns: zero rows, which change no least-squares problem
+        M = np.zeros((g.size, 5, rows))  # (grid, column, row): each column contiguous, as LAPACK reads it
+        if s:
+            ff = f[far]
+            mean = float(np.mean(ff))
+            M[:, 0, 0] = math.sqrt(s)
+            M[:, 4, 0] = mean * math.sqrt(s)
+            M[:, 4, 1] = float(np.sqrt(np.sum((ff - mean) ** 2)))
+        d = M[:, 1, head:head + m]
+        np.subtract(g[:, None], hn[None, :], out=d)
         np.maximum(d, 0.0, out=d)
         d /= L
-        np.sqrt(d, out=M[:, 2, :n])
-        M[:, 2, :n] *= d
-        np.multiply(d, d, out=M[:, 3, :n])
-        M[:, 0, :n] = 1.0
-        M[:, 4, :n] = f
+        np.sqrt(d, out=M[:, 2, head:head + m])
+        M[:, 2, head:head + m] *= d
+        np.multiply(d, d, out=M[:, 3, head:head + m])
+        M[:, 0, head:head + m] = 1.0
+        M[:, 4, head:head + m] = fn
         out[a:a + g.size] = np.linalg.qr(M.transpose(0, 2, 1), mode="r")
     return out
 

@@ -113,9 +113,10 @@ def test_profile_is_the_per_grid_point_profile(kw, monkeypatch):
     fast = contact._profile_sse(hw, fw, grid)
     np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=0)
     assert int(np.argmin(fast)) == int(np.argmin(ref))
-    # a small stack size: the grid in several blocks, the same numbers as one block
+    # a small stack size: the grid in several blocks (each with its own far points folded), the same
+    # profile to rounding
     monkeypatch.setattr(contact, "_STACK_ELEMENTS", 4 * hw.size * 7)
-    np.testing.assert_array_equal(contact._profile_sse(hw, fw, grid), fast)
+    np.testing.assert_allclose(contact._profile_sse(hw, fw, grid), ref, rtol=1e-12, atol=0)
 
 
 def test_profile_near_rank_deficient_heights_and_tiny_windows():
