@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-__all__ = ["BatchShot", "shoot_batch", "contact_curvature", "DEFAULT_DT"]
+__all__ = ["BatchShot", "shoot_batch", "contact_curvature", "DEFAULT_DT", "SegmentShot", "shoot_segments", "step_scale"]
 
 DEFAULT_DT = 0.05
 
@@ -55,6 +55,11 @@ class BatchShot:
     hamiltonian_residual: np.ndarray
     n_steps: int
     profiles: list = field(default=None, repr=False)  # per lane (rho, z, psi) arrays, z relative to the rim
+
+
+def step_scale(sigma):
+    """ℓ = ½ min(1, λ): ds/dt → ℓ away from the contact point (the arclength per unit t)."""
+    return 0.5 * min(1.0, 1.0 / math.sqrt(sigma)) if sigma > 0 else 0.5
 
 
 def _rhs(y, F, sigma, beta, ell):
@@ -100,7 +105,7 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
     u, k, f = np.broadcast_arrays(np.asarray(u, float), np.asarray(k, float), np.asarray(f, float))
     u, k, f = u.ravel().copy(), k.ravel().copy(), f.ravel().copy()
     L = u.size
-    ell = 0.5 * min(1.0, 1.0 / math.sqrt(sigma)) if sigma > 0 else 0.5
+    ell = step_scale(sigma)
     c = np.exp(u)
     # per-lane limit: the logarithmic part plus an arclength of s_max = 3 R_pore + 3
     t_lane = np.log(pore / np.minimum(c, pore)) / beta + (3.0 * pore + 3.0) / ell
@@ -182,3 +187,46 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
                 z_ = z_ - yr[2, i]
             prof.append((r_, z_, p_))
     return BatchShot(u, k, f, ok, psi_rim, np.where(ok, h0, np.nan), E, maxpsi, pen, H, step, prof)
+
+
+@dataclass
+class SegmentShot:
+    """End states of lanes integrated over a fixed number of steps (:func:`shoot_segments`)."""
+
+    y: np.ndarray  # (6, L) state after n_steps (z and the energy counted from the segment start)
+    max_abs_psi: np.ndarray
+    max_rho: np.ndarray  # largest ρ at the steps before the last one
+    min_rho: np.ndarray
+    tip_penetration: np.ndarray  # max over the steps of z − ½(ρ² − c²) with z from the segment start
+    finite: np.ndarray  # every step finite, |ψ| < 3π/2 and ρ > 0
+    n_steps: int
+
+
+def shoot_segments(y0, F, h, n_steps, sigma, c2=None, skip=None, beta=3.0):
+    """Integrate lanes from the states ``y0`` (6, L) with per-lane step length ``h`` (t units, the
+    variable of :func:`shoot_batch`) for ``n_steps`` classical RK4 steps, with no rim event: the pieces of
+    multiple shooting, every lane advanced together.  ``c2`` (per lane): the squared contact radius of
+    the tip surface z − ½(ρ² − c²) whose largest value is tracked (from the step after ``skip`` per lane,
+    default 0); lanes whose state leaves the physical range are flagged in ``finite`` and carry NaNs."""
+    y = np.array(y0, float, copy=True)
+    L = y.shape[1]
+    F = np.broadcast_to(np.asarray(F, float), (L,))
+    h = np.broadcast_to(np.asarray(h, float), (L,))
+    ell = step_scale(sigma)
+    c2 = np.zeros(L) if c2 is None else np.broadcast_to(np.asarray(c2, float), (L,))
+    skip = np.zeros(L, int) if skip is None else np.broadcast_to(np.asarray(skip, int), (L,))
+    maxpsi = np.abs(y[0])
+    maxrho = y[1].copy()
+    minrho = y[1].copy()
+    pen = np.full(L, -np.inf)
+    with np.errstate(all="ignore"):
+        for step in range(1, n_steps + 1):
+            if step > 1:
+                np.maximum(maxrho, y[1], out=maxrho)
+            y = _rk4(y, h, F, sigma, beta, ell)
+            np.maximum(maxpsi, np.abs(y[0]), out=maxpsi)
+            np.minimum(minrho, y[1], out=minrho)
+            pen = np.where(step > skip, np.maximum(pen, y[2] - 0.5 * (y[1] ** 2 - c2)), pen)
+    finite = np.isfinite(y).all(axis=0) & np.isfinite(maxpsi) & (maxpsi < 1.5 * math.pi) & (minrho > 0)
+    y[:, ~finite] = np.nan
+    return SegmentShot(y, maxpsi, maxrho, minrho, pen, finite, int(n_steps))

@@ -39,22 +39,26 @@ from types import SimpleNamespace
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from scipy.linalg import lu_factor, lu_solve
 
-from .batchshoot import shoot_batch, contact_curvature, DEFAULT_DT
+from .batchshoot import shoot_batch, shoot_segments, start_state, step_scale, contact_curvature, DEFAULT_DT
 from .errors import InputError, check_finite, check_positive, check_problem
 from .linear import LinearProblem
 
 __all__ = ["OriginBranch", "origin_branch", "InstrumentPath", "instrument_path", "MAX_PORE_OVER_LAMBDA",
-           "STATUS_MESSAGES"]
+           "SINGLE_SHOOTING_MAX_PORE_OVER_LAMBDA", "STATUS_MESSAGES"]
 
-MAX_PORE_OVER_LAMBDA = 25.0
+SINGLE_SHOOTING_MAX_PORE_OVER_LAMBDA = 8.0  # method "auto": single shooting up to here, multiple shooting above
+MAX_SINGLE_PORE_OVER_LAMBDA = 25.0  # method "single" refuses beyond (the rim condition has lost its digits)
+MAX_PORE_OVER_LAMBDA = 150.0  # multiple shooting refuses beyond (checked against collocation up to 100)
 STATUS_MESSAGES = {
     0: "converged",
     1: "some branch points did not converge to the tolerance",
     2: "the branch turns back in contact radius (strong adhesion beyond the branch splitting): not handled",
-    3: "R_pore/lambda too large for single shooting",
+    3: "R_pore/lambda too large for the shooting method",
     4: "the branch ends before reaching f_max",
 }
+METHODS = ("auto", "single", "multiple")
 
 
 @dataclass
@@ -80,6 +84,11 @@ class OriginBranch:
     h0_lin: np.ndarray = field(default_factory=lambda: np.empty(0))
     f_lin: np.ndarray = field(default_factory=lambda: np.empty(0))
     dt: float = DEFAULT_DT  # integration step of every solve of this branch (nanodrum.batchshoot)
+    method: str = "single shooting"  # or "multiple shooting"
+    n_segments: int = 1  # shooting segments per profile (multiple shooting)
+    n_steps_segment: int = 0  # fixed RK4 steps per segment (multiple shooting; 0: single shooting)
+    _aux: np.ndarray = field(default=None, repr=False)  # multiple shooting: per point [T, node states]
+    _jac: np.ndarray = field(default=None, repr=False)  # multiple shooting: per point Newton Jacobian
     _splines: tuple = field(default=None, repr=False)
     _lin_pred: tuple = field(default=None, repr=False)  # (u, linear-theory f̃ on u) for warm starts
 
@@ -119,7 +128,8 @@ class OriginBranch:
                 u_star = float(r)
                 if refine:
                     uu = u_star + np.linspace(-2e-3, 2e-3, 5)
-                    f, b, conv, n = _newton_f(self.sigma, self.w, self.pore, uu, sf(uu), 1e-11, dt=self.dt)
+                    aux = None if self._aux is None else CubicSpline(self.u, self._aux, axis=0)(uu)
+                    f, b, conv, n, _ = self.solver().newton(uu, sf(uu), aux, 1e-11)
                     self.nfev += n
                     if conv.all():
                         q = b.h0 if kind == "h0" else f
@@ -135,9 +145,16 @@ class OriginBranch:
                             "refined": False})
         return sorted(out, key=lambda d: d["u"])
 
+    def solver(self):
+        """The point solver that produced this branch (same method, step, segments)."""
+        if self.method == _Multi.method:
+            return _Multi(self.sigma, self.w, self.pore, None, self.dt, M=self.n_segments, N=self.n_steps_segment)
+        return _Single(self.sigma, self.w, self.pore, self.dt)
+
     def to_dict(self, points: bool = True) -> dict:
         d = {"sigma": self.sigma, "w": self.w, "pore": self.pore, "success": self.success, "status": self.status,
              "message": self.message, "nfev": self.nfev, "start": self.start, "time_s": self.time_s,
+             "method": self.method, "n_segments": self.n_segments, "dt": self.dt,
              "max_residual": self.max_residual, "overhang": self.overhang,
              "interpolation_error": self.interpolation_error, "joint_error": self.joint_error,
              "n_points": int(self.u.size)}
@@ -189,26 +206,70 @@ def _newton_f(sigma, w, pore, u, f, tol, maxit=12, dt=DEFAULT_DT):
     return f, _take(b0, n), np.abs(b0.psi_rim[:n]) < tol, nfev
 
 
-def _result(sigma, w, pore, u, f, b, status, start, t0, nfev, extra=""):
+def _result(sigma, w, pore, u, f, b, status, start, t0, nfev, extra="", solver=None):
     msg = STATUS_MESSAGES[status] + (f" ({extra})" if extra else "")
-    return OriginBranch(sigma, w, pore, u, f, b.h0 if b is not None else np.full(u.size, np.nan),
-                        b.psi_rim if b is not None else np.full(u.size, np.nan),
-                        b.max_abs_psi if b is not None else np.full(u.size, np.nan),
-                        status == 0, status, msg, nfev, start, time.perf_counter() - t0)
+    res = OriginBranch(sigma, w, pore, u, f, b.h0 if b is not None else np.full(u.size, np.nan),
+                       b.psi_rim if b is not None else np.full(u.size, np.nan),
+                       b.max_abs_psi if b is not None else np.full(u.size, np.nan),
+                       status == 0, status, msg, nfev, start, time.perf_counter() - t0)
+    if solver is not None:
+        res.method, res.n_segments, res.n_steps_segment = solver.method, solver.M, getattr(solver, "N", 0)
+        res.dt = solver.dt
+    if b is not None and getattr(b, "aux", None) is not None:
+        res._aux = b.aux
+        res._jac = getattr(b, "jac", None)
+    return res
 
 
-def _march_u(sigma, w, pore, u0, f0, f_stop, u_top, tol, dt, K=8):
-    """Natural continuation in u: K candidates ahead (quadratic extrapolation of f) corrected together
-    by Newton in f; the converged, smooth prefix is accepted; the step adapts.  Returns
-    (u, f, reason, lanes) with reason "f_max", "pore_edge" or "turns" (steps underflow)."""
-    us, fs = [u0], [f0]
+class _Single:
+    """Single shooting (:func:`_newton_f`) behind the interface of :class:`_Multi` (no auxiliary unknowns)."""
+
+    method = "single shooting"
+    M = 1
+
+    def __init__(self, sigma, w, pore, dt):
+        self.sigma, self.w, self.pore, self.dt = sigma, w, pore, dt
+
+    def seed_aux(self, u):
+        return None
+
+    def for_sigma(self, aux, sigma_from):
+        return None
+
+    def newton(self, u, f, aux, tol, maxit=12, jac=None):
+        f, b, conv, n = _newton_f(self.sigma, self.w, self.pore, u, f, tol, maxit=maxit, dt=self.dt)
+        return f, b, conv, n, None
+
+
+def _predict(us, vs, cand):
+    """Quadratic (two points: linear; one: constant) extrapolation of the rows ``vs`` (values at ``us``,
+    scalars or vectors) to ``cand``."""
+    n = len(us)
+    if n >= 3:
+        V = np.asarray(vs[-3:], float)
+        return np.polyval(np.polyfit(np.array(us[-3:]) - us[-1], V, 2), cand - us[-1]) if V.ndim == 1 else \
+            np.stack([np.polyval(c, cand - us[-1]) for c in np.polyfit(np.array(us[-3:]) - us[-1], V, 2).T], axis=1)
+    if n == 2:
+        v1, v0 = np.asarray(vs[-1], float), np.asarray(vs[-2], float)
+        d = (v1 - v0) / (us[-1] - us[-2])
+        return v1 + np.multiply.outer(cand - us[-1], d)
+    return np.repeat(np.asarray(vs[-1], float)[None, ...], cand.size, axis=0)
+
+
+def _march_u(solver, u0, f0, aux0, f_stop, u_top, tol, K=8):
+    """Natural continuation in u: K candidates ahead (quadratic extrapolation of f, and of the auxiliary
+    unknowns of multiple shooting) corrected together by Newton; the converged, smooth prefix is
+    accepted; the step adapts.  Returns (u, f, aux, reason, lanes) with reason "f_max", "pore_edge" or
+    "turns" (steps underflow)."""
+    us, fs, auxs = [u0], [f0], [aux0]
     du, du_min, du_max = 0.5, 1e-6, 1.0
     nfev = 0
+    out = lambda reason: (np.array(us), np.array(fs), None if aux0 is None else np.array(auxs), reason, nfev)
     while True:
         if fs[-1] >= f_stop:
-            return np.array(us), np.array(fs), "f_max", nfev
+            return out("f_max")
         if us[-1] >= u_top - 1e-9:
-            return np.array(us), np.array(fs), "pore_edge", nfev
+            return out("pore_edge")
         cand = np.minimum(us[-1] + du * np.arange(1, K + 1), u_top)
         cand = np.unique(cand)
         n = len(us)
@@ -218,7 +279,8 @@ def _march_u(sigma, w, pore, u0, f0, f_stop, u_top, tol, dt, K=8):
             pred = fs[-1] + (fs[-1] - fs[-2]) / (us[-1] - us[-2]) * (cand - us[-1])
         else:
             pred = np.full(cand.size, fs[-1])
-        fc, b, conv, n_ = _newton_f(sigma, w, pore, cand, pred, tol, maxit=8, dt=dt)
+        apred = None if aux0 is None else _predict(us, auxs, cand)
+        fc, b, conv, n_, ac = solver.newton(cand, pred, apred, tol, maxit=8)
         nfev += n_
         scale = 1.0 + np.abs(np.array(fs[-1]))
         good = conv & np.isfinite(fc) & (np.abs(fc - pred) < 0.05 * scale + 0.2 * np.abs(pred - fs[-1]))
@@ -226,43 +288,49 @@ def _march_u(sigma, w, pore, u0, f0, f_stop, u_top, tol, dt, K=8):
         if m == 0:
             du /= 4.0
             if du < du_min:
-                return np.array(us), np.array(fs), "turns", nfev
+                return out("turns")
             continue
         us.extend(cand[:m].tolist())
         fs.extend(fc[:m].tolist())
+        if aux0 is not None:
+            auxs.extend(list(ac[:m]))
         du = min(du * 1.5, du_max) if m == cand.size else max(du * 0.7, du_min)
 
 
-def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True):
+def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True, solver=None):
+    solver = _Single(sigma, w, pore, dt) if solver is None else solver
     u_top = math.log(pore) - 1e-4
     lin = LinearProblem(sigma, w, pore)
     _, f_lin = lin.h0_f_of_logc(np.array([u_min]))
-    f_seed, b, conv, nfev = _newton_f(sigma, w, pore, np.array([u_min]), np.asarray(f_lin, float), tol, dt=dt)
+    u0 = np.array([u_min])
+    f_seed, b, conv, nfev, a_seed = solver.newton(u0, np.asarray(f_lin, float), solver.seed_aux(u0), tol)
+    R = lambda *a, **k: _result(*a, solver=solver, **k)
     if not conv[0]:
         ratio = pore * math.sqrt(sigma)
-        if ratio > 8.0:
-            return _result(sigma, w, pore, np.array([u_min]), f_seed, b, 3, "cold", t0, nfev,
-                           f"R_pore/lambda = {ratio:.3g}: single shooting does not reach the rim from the seed")
-        return _result(sigma, w, pore, np.array([u_min]), f_seed, b, 1, "cold", t0, nfev,
-                       f"no solution at the seed u = {u_min}")
-    u, f, reason, n2 = _march_u(sigma, w, pore, u_min, float(f_seed[0]), 1.3 * float(f_max) + 1.0, u_top, tol, dt)
+        if ratio > 8.0 and solver.M == 1:
+            return R(sigma, w, pore, u0, f_seed, b, 3, "cold", t0, nfev,
+                     f"R_pore/lambda = {ratio:.3g}: single shooting does not reach the rim from the seed")
+        return R(sigma, w, pore, u0, f_seed, b, 1, "cold", t0, nfev, f"no solution at the seed u = {u_min}")
+    u, f, aux, reason, n2 = _march_u(solver, u_min, float(f_seed[0]), None if a_seed is None else a_seed[0],
+                                     1.3 * float(f_max) + 1.0, u_top, tol)
     nfev += n2
     if reason == "turns":
-        return _result(sigma, w, pore, u, f, None, 2, "cold", t0, nfev,
-                       f"no continuation in c beyond u = {u[-1]:.4f}, f = {f[-1]:.4f} (df/du diverges)")
+        return R(sigma, w, pore, u, f, None, 2, "cold", t0, nfev,
+                 f"no continuation in c beyond u = {u[-1]:.4f}, f = {f[-1]:.4f} (df/du diverges)")
     if not f[-1] >= f_max:
-        return _result(sigma, w, pore, u, f, None, 4, "cold", t0, nfev, f"continuation ended: {reason} at "
-                       f"u = {u[-1]:.4f}, f = {f[-1]:.4f}")
+        return R(sigma, w, pore, u, f, None, 4, "cold", t0, nfev, f"continuation ended: {reason} at "
+                 f"u = {u[-1]:.4f}, f = {f[-1]:.4f}")
     # a final solve of every point
-    f, b, conv, n2 = _newton_f(sigma, w, pore, u, f, tol, dt=dt)
+    f, b, conv, n2, aux = solver.newton(u, f, aux, tol)
     nfev += n2
     status = 0 if conv.all() else 1
-    res = _result(sigma, w, pore, u, f, b, status, "cold", t0, nfev)
+    res = R(sigma, w, pore, u, f, b, status, "cold", t0, nfev)
     # spline error at the mid-points, then the mid-points join the grid (error of the final spline
     # ~ 1/16 of the measured one: cubic splines, halved spacing)
     um = 0.5 * (u[1:] + u[:-1])
     sh, sf = res.splines()
-    fm, bm, cm, n3 = _newton_f(sigma, w, pore, um, sf(um), tol, dt=dt)
+    am = None if aux is None else CubicSpline(u, aux, axis=0)(um)
+    fm, bm, cm, n3, am = solver.newton(um, sf(um), am, tol)
     res.nfev += n3
     if not cm.all():
         res.interpolation_error = math.nan
@@ -277,15 +345,21 @@ def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True):
     cat = lambda a, b_: np.concatenate([a, b_])[order]
     res = OriginBranch(sigma, w, pore, cat(u, um), cat(f, fm), cat(b.h0, bm.h0), cat(b.psi_rim, bm.psi_rim),
                        cat(b.max_abs_psi, bm.max_abs_psi), res.success, res.status, res.message, res.nfev, "cold",
-                       time.perf_counter() - t0, interpolation_error=err / 16.0)
+                       time.perf_counter() - t0, interpolation_error=err / 16.0, dt=res.dt, method=res.method,
+                       n_segments=res.n_segments, n_steps_segment=res.n_steps_segment,
+                       _aux=None if aux is None else cat(aux, am))
     return res
 
 
 def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
     """Newton in f̃ at the guess's grid, by homotopy from the guess's (σ̃, w̃) in 1, 4 or 16 steps
-    (secant predictor between steps); None when it fails (the caller starts cold)."""
+    (secant predictor between steps; multiple shooting: the guess's segments and steps, its node states
+    moved by :meth:`_Multi.for_sigma`); None when it fails (the caller starts cold)."""
     u = guess.u
     nfev = 0
+    multi = guess.method == _Multi.method
+    make = (lambda s_, w_: _Multi(s_, w_, pore, None, dt, M=guess.n_segments, N=guess.n_steps_segment)) if multi \
+        else (lambda s_, w_: _Single(s_, w_, pore, dt))
 
     def lin_f(s_, w_):
         return np.asarray(LinearProblem(s_, w_, pore).h0_f_of_logc(u)[1], float)
@@ -294,6 +368,8 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
     fl_guess = cached[1] if cached is not None and np.array_equal(cached[0], u) else lin_f(guess.sigma, guess.w)
     for n_steps in (1, 4, 16):
         f_cur, ok = guess.f.copy(), True
+        a_cur, s_prev = (guess._aux.copy() if multi else None), guess.sigma
+        j_cur = guess._jac if multi else None
         fl_prev = fl_guess
         for j in range(1, n_steps + 1):
             t = j / n_steps
@@ -304,7 +380,8 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
             dlin = fl_j - fl_prev
             pred = f_cur + np.where(np.isfinite(dlin), dlin, 0.0)
             fl_prev = fl_j
-            f_new, b, conv, n = _newton_f(s_j, w_j, pore, u, pred, tol, dt=dt)
+            sol = make(s_j, w_j)
+            f_new, b, conv, n, a_new = sol.newton(u, pred, sol.for_sigma(a_cur, s_prev), tol, jac=j_cur)
             nfev += n
             above = np.flatnonzero(np.isfinite(f_new) & (f_new >= f_max))
             lim = int(above[0]) + 1 if above.size else u.size
@@ -313,6 +390,9 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
                 break
             # lanes beyond the needed range may fail: carry the last good values forward
             f_cur = np.where(conv, f_new, f_cur)
+            if multi:
+                a_cur = np.where(conv[:, None], a_new, sol.for_sigma(a_cur, s_prev))
+                s_prev, j_cur = s_j, b.jac
         if not ok:
             continue
         above = np.flatnonzero(np.isfinite(f_cur) & (f_cur >= f_max) & conv)
@@ -321,7 +401,7 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
         m = int(above[0]) + 1
         m = m + int(np.argmin(np.concatenate([conv[m:], [False]])))
         res = _result(sigma, w, pore, u[:m].copy(), f_cur[:m], _take(b, m), 0, "warm", t0, nfev,
-                      f"warm start, {n_steps} homotopy step(s)")
+                      f"warm start, {n_steps} homotopy step(s)", solver=sol)
         res.interpolation_error = guess.interpolation_error
         if m == u.size:  # the next warm start from this branch reuses its predictor values
             res._lin_pred = (u, fl_prev)
@@ -344,37 +424,307 @@ def _with_linear_piece(res: OriginBranch, n: int = 40) -> OriginBranch:
 
 
 def origin_branch(sigma: float, w: float, pore: float, f_max: float, u_min: float = -30.0, tol: float = 1e-10,
-                  guess: OriginBranch | None = None, dt: float = DEFAULT_DT, refine: bool = True) -> OriginBranch:
+                  guess: OriginBranch | None = None, dt: float = DEFAULT_DT, refine: bool = True,
+                  method: str = "auto") -> OriginBranch:
     """The branch connected to the origin from c = e^u_min up to f̃ = ``f_max`` (see module doc).
 
     ``refine``: on a cold start, add the mid-points (where the spline error was measured) to the grid —
-    four times the accuracy for twice the points (and twice the cost of later warm starts)."""
-    res = _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine)
+    four times the accuracy for twice the points (and twice the cost of later warm starts).
+    ``method``: "single" (single shooting, refused beyond R_pore/λ = 25), "multiple" (multiple
+    shooting, refused beyond :data:`MAX_PORE_OVER_LAMBDA`) or "auto": single shooting up to
+    R_pore/λ = :data:`SINGLE_SHOOTING_MAX_PORE_OVER_LAMBDA`, multiple shooting above — and, on a warm
+    start, multiple shooting whenever the guess used it (no switch back and forth inside a fit)."""
+    res = _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine, method)
     res.dt = float(dt)
     return _with_linear_piece(res)
 
 
-def _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine=True):
+def _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine=True, method="auto"):
     sigma, w, pore = check_problem(sigma, w, pore)
     f_max = check_positive("f_max", f_max)
     u_min = check_finite("u_min", u_min)
+    if method not in METHODS:
+        raise InputError(f"method: expected one of {METHODS}, got {method!r}")
     if not u_min < math.log(pore) - 1.0:
         raise InputError(f"u_min: expected u_min < ln(pore) - 1 = {math.log(pore) - 1:.4g}, got {u_min!r}")
     t0 = time.perf_counter()
     ratio = pore * math.sqrt(sigma)
-    if ratio > MAX_PORE_OVER_LAMBDA:
+    usable = (guess is not None and guess.success and guess.pore == pore and guess.u.size >= 4
+              and guess.u[0] == u_min)
+    if method == "auto":
+        multi = ratio > SINGLE_SHOOTING_MAX_PORE_OVER_LAMBDA or (usable and guess.method == _Multi.method)
+    else:
+        multi = method == "multiple"
+    limit = MAX_PORE_OVER_LAMBDA if multi else MAX_SINGLE_PORE_OVER_LAMBDA
+    if ratio > limit:
         return _result(sigma, w, pore, np.empty(0), np.empty(0), None, 3, "none", t0, 0,
-                       f"R_pore/lambda = {ratio:.3g} > {MAX_PORE_OVER_LAMBDA:g}")
-    if guess is not None and guess.success and guess.pore == pore and guess.u.size >= 4 and guess.u[0] == u_min:
+                       f"R_pore/lambda = {ratio:.3g} > {limit:g} ({'multiple' if multi else 'single'} shooting)")
+    solver = _Multi(sigma, w, pore, u_min, dt) if multi else _Single(sigma, w, pore, dt)
+    if usable and (guess.method == solver.method) and (not multi or _Multi.fits(guess, sigma, u_min, dt)):
         res = _warm(sigma, w, pore, f_max, tol, guess, dt, t0)
         if res is not None:
             return res
-    return _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine)
+    return _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine, solver)
 
 
 def _take(b, n):
     """The first n lanes of a shot (the fields _result reads)."""
-    return SimpleNamespace(h0=b.h0[:n], psi_rim=b.psi_rim[:n], max_abs_psi=b.max_abs_psi[:n])
+    aux, jac = getattr(b, "aux", None), getattr(b, "jac", None)
+    return SimpleNamespace(h0=b.h0[:n], psi_rim=b.psi_rim[:n], max_abs_psi=b.max_abs_psi[:n],
+                           aux=None if aux is None else aux[:n], jac=None if jac is None else jac[:n])
+
+
+# ----------------------------------------------------------------------------- multiple shooting
+SEGMENT_T = 8.0  # t-length of a shooting segment at the seed: arclength ≤ ℓ·8 ≤ 4λ, growth ≤ e⁴ per segment
+_CORE = (0, 1, 3, 4)  # (ψ, ρ, p_ψ, p_ρ): the state components that feed back; z and the energy are quadratures
+
+
+def _t_flat(rho, c, sigma, beta=3.0):
+    """t(ρ) of the flat membrane from the contact radius c: dt = dρ (1/(βρ) + 1/ℓ)."""
+    return np.log(rho / c) / beta + (rho - c) / step_scale(sigma)
+
+
+def _rho_flat(t, c, sigma, beta=3.0):
+    """Inverse of :func:`_t_flat` (bisection in ln ρ, vectorised)."""
+    lo, hi = np.log(c) + 0.0 * t, np.log(np.maximum(c, 1.0)) + np.maximum(t, 0.0) * beta + 1.0
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        below = _t_flat(np.exp(mid), c, sigma, beta) < t
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    return np.exp(0.5 * (lo + hi))
+
+
+def _lu_solve(A, b):
+    """Solution of A x = b by LU with partial pivoting (scipy; NaN when A is singular or not finite).
+    One small system at a time: numpy's batched solve runs multi-threaded BLAS that was 20x slower on
+    this loaded 2-core machine than scipy's LU on (106 x 106) systems."""
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
+        return np.full(b.shape, np.nan)
+    lu, piv = lu_factor(A, check_finite=False)
+    if not np.all(np.abs(np.diag(lu)) > 1e-300):
+        return np.full(b.shape, np.nan)
+    return lu_solve((lu, piv), b, check_finite=False)
+
+
+class _Multi:
+    """Multiple shooting in t (the variable of :mod:`nanodrum.batchshoot`) for points of the origin branch.
+
+    Per point (u = ln c, contact curvature k = cos³α − √w̃): unknowns f̃, the total length T in t and the
+    core states X_j = (ψ, ρ, p_ψ, p_ρ) at the interior nodes t_j = j T/M (j = 1 … M−1); conditions: the
+    state after segment j−1 equals X_j (4 each), and at t = T ρ = R̃_pore and ψ = 0 (the rim).  Every
+    segment starts with its own z = E = 0 (quadratures, summed afterwards).  Each segment spans at most
+    :data:`SEGMENT_T` in t (≤ 4λ of arclength: growth e⁴ instead of exp(R_pore/λ) over the whole
+    profile), with N fixed RK4 steps of length T/(M N) ≤ dt; all segments of all points, and their
+    finite-difference perturbations, are integrated as one batch.  Newton on the (4M−2)-square system
+    per point (row and column equilibrated dense LU, batched over points); the Jacobian is refreshed only
+    where the residual fell by less than a factor 4 (chord steps otherwise)."""
+
+    method = "multiple shooting"
+
+    def __init__(self, sigma, w, pore, u_min, dt, segment_t=SEGMENT_T, M=None, N=None):
+        self.sigma, self.w, self.pore, self.dt = sigma, w, pore, dt
+        if M is None:
+            T_max = float(_t_flat(pore, math.exp(u_min), sigma))
+            M = max(1, int(math.ceil(T_max / segment_t)))
+            N = max(2, int(math.ceil(T_max / M / dt)))
+        self.M, self.N = int(M), int(N)
+
+    @staticmethod
+    def fits(guess, sigma, u_min, dt):
+        """Can a warm start at σ̃ keep the guess's segments and steps?  Only when the new profile needs no
+        more segments and its steps stay within 1.25 dt (else a cold start sets them anew)."""
+        fresh = _Multi(sigma, guess.w, guess.pore, u_min, dt)
+        T_max = float(_t_flat(guess.pore, math.exp(u_min), sigma))
+        return (guess.dt == dt and guess._aux is not None and fresh.M <= guess.n_segments
+                and T_max / (guess.n_segments * guess.n_steps_segment) <= 1.25 * dt)
+
+    # aux per point: [T, X_1 (4), …, X_{M−1} (4)]
+    def seed_aux(self, u):
+        c = np.exp(u)
+        T = _t_flat(self.pore, c, self.sigma)
+        j = np.arange(1, self.M)
+        rho = _rho_flat(T[:, None] * j[None, :] / self.M, c[:, None], self.sigma)
+        X = np.stack([np.zeros_like(rho), rho, np.zeros_like(rho), 2.0 * self.sigma * rho], axis=-1)
+        return np.concatenate([T[:, None], X.reshape(u.size, -1)], axis=1)
+
+    def for_sigma(self, aux, sigma_from):
+        """Predictor of aux for this σ̃ from a solution at ``sigma_from`` (same w̃, pore, u): p_ρ of the
+        tension term moved by 2 Δσ ρ; T scaled with 1/ℓ (nodes at the same fractions of the profile)."""
+        aux = np.array(aux, float, copy=True)
+        X = aux[:, 1:].reshape(aux.shape[0], -1, 4)
+        X[..., 3] += 2.0 * (self.sigma - sigma_from) * X[..., 1]
+        aux[:, 1:] = X.reshape(aux.shape[0], -1)
+        aux[:, 0] *= step_scale(sigma_from) / step_scale(self.sigma)
+        return aux
+
+    def _shoot(self, u, f, T, X, pert):
+        """Integrate every segment of the points; pert (bool per point): also the 6 perturbed copies
+        (f̃, T, 4 core states).  Returns (end states (6, n, M), perturbed ends (6, n_p, M, 6), steps)."""
+        n, M, N = u.size, self.M, self.N
+        c = np.exp(u)
+        k = contact_curvature(u, self.w)
+        ip = np.flatnonzero(pert)
+        df = 1e-7 * (1.0 + np.abs(f[ip]))
+        dT = 1e-7 * T[ip]
+        dX = 1e-7 * (1.0 + np.abs(X[ip]))  # (n_p, M-1, 4)
+        # lane blocks: (n, M) base, then (n_p, M, 6) perturbed
+        fb = np.repeat(f[:, None], M, axis=1)
+        Tb = np.repeat(T[:, None], M, axis=1)
+        y = np.zeros((6, n, M))
+        y[:, :, 0] = start_state(u, k, f, self.sigma)
+        for a, comp in enumerate(_CORE):
+            y[comp, :, 1:] = X[:, :, a]
+        npn = ip.size
+        fp = np.repeat(fb[ip][:, :, None], 6, axis=2)
+        Tp = np.repeat(Tb[ip][:, :, None], 6, axis=2)
+        fp[:, :, 0] += df[:, None]
+        Tp[:, :, 1] += dT[:, None]
+        yp = np.repeat(y[:, ip][..., None], 6, axis=3)  # (6, n_p, M, 6)
+        yp[:, :, 0, 0] = start_state(u[ip], k[ip], f[ip] + df, self.sigma)
+        for a, comp in enumerate(_CORE):
+            yp[comp, :, 1:, 2 + a] += dX[:, :, a]
+        c2b = np.repeat((c * c)[:, None], M, axis=1)
+        c2p = np.repeat(c2b[ip][:, :, None], 6, axis=2)
+        skip_b = np.zeros((n, M), int)
+        skip_b[:, 0] = 2
+        skip_p = np.repeat(skip_b[ip][:, :, None], 6, axis=2)
+        Y = np.concatenate([y.reshape(6, -1), yp.reshape(6, -1)], axis=1)
+        F = np.concatenate([fb.ravel(), fp.ravel()])
+        h = np.concatenate([Tb.ravel(), Tp.ravel()]) / (M * N)
+        sh = shoot_segments(Y, F, h, N, self.sigma, c2=np.concatenate([c2b.ravel(), c2p.ravel()]),
+                            skip=np.concatenate([skip_b.ravel(), skip_p.ravel()]))
+        nb = n * M
+        base = SimpleNamespace(y=sh.y[:, :nb].reshape(6, n, M), maxpsi=sh.max_abs_psi[:nb].reshape(n, M),
+                               maxrho=sh.max_rho[:nb].reshape(n, M), pen=sh.tip_penetration[:nb].reshape(n, M),
+                               finite=sh.finite[:nb].reshape(n, M))
+        Yp = sh.y[:, nb:].reshape(6, npn, M, 6)
+        return base, Yp, (df, dT, dX), n * M + npn * M * 6
+
+    def _residual(self, base, X):
+        n, M = X.shape[0], self.M
+        E = base.y
+        r = np.empty((n, 4 * (M - 1) + 2))
+        for j in range(M - 1):
+            r[:, 4 * j:4 * j + 4] = np.stack([E[comp, :, j] for comp in _CORE], axis=1) - X[:, j, :]
+        r[:, -2] = E[1, :, M - 1] - self.pore
+        r[:, -1] = E[0, :, M - 1]
+        return r
+
+    def _scales(self, f, T, X):
+        n, M = X.shape[0], self.M
+        row = np.empty((n, 4 * (M - 1) + 2))
+        row[:, :-2] = (1.0 + np.abs(X)).reshape(n, -1)
+        row[:, -2] = max(1.0, self.pore)
+        row[:, -1] = 1.0
+        col = np.empty_like(row)
+        col[:, 0] = 1.0 + np.abs(f)
+        col[:, 1] = T
+        col[:, 2:] = (1.0 + np.abs(X)).reshape(n, -1)
+        return row, col
+
+    def _jacobian(self, base, Yp, deltas, ip):
+        M = self.M
+        df, dT, dX = deltas
+        E = base.y[:, ip]  # (6, n_p, M)
+        D = (Yp - E[..., None])  # (6, n_p, M, 6)
+        m = 4 * (M - 1) + 2
+        J = np.zeros((ip.size, m, m))
+        for j in range(M):
+            rows = [1, 0] if j == M - 1 else list(_CORE)
+            r0 = m - 2 if j == M - 1 else 4 * j
+            for a, comp in enumerate(rows):
+                J[:, r0 + a, 0] = D[comp, :, j, 0] / df
+                J[:, r0 + a, 1] = D[comp, :, j, 1] / dT
+                if j >= 1:
+                    for b in range(4):
+                        J[:, r0 + a, 2 + 4 * (j - 1) + b] = D[comp, :, j, 2 + b] / dX[:, j - 1, b]
+            if j >= 1:
+                for b in range(4):
+                    J[:, 4 * (j - 1) + b, 2 + 4 * (j - 1) + b] -= 1.0
+        return J
+
+    def newton(self, u, f, aux, tol, maxit=12, jac=None):
+        """Newton for every point at once; returns (f, shot, converged, lanes integrated, aux).
+
+        ``jac`` (optional, per point): Jacobians from a nearby solve (``shot.jac`` of an earlier call) to
+        start with chord steps; a chord step that does not lower the residual is taken back and the
+        point gets a fresh finite-difference Jacobian."""
+        n, M = u.size, self.M
+        m = 4 * (M - 1) + 2
+        f = np.asarray(f, float).copy()
+        aux = np.array(aux, float, copy=True)
+        T, X = aux[:, 0].copy(), aux[:, 1:].reshape(n, M - 1, 4).copy()
+        nfev = 0
+        Jac = np.full((n, m, m), np.nan) if jac is None else np.array(jac, float, copy=True)
+        need = ~np.isfinite(Jac).all(axis=(1, 2))
+        used_old = np.zeros(n, bool)  # the last step used a Jacobian from an earlier iterate
+        g_prev = np.full(n, np.inf)
+        fP, TP, XP = f.copy(), T.copy(), X.copy()
+        base, stale = None, True
+        ok = np.ones(n, bool)
+        for _ in range(maxit):
+            base, Yp, deltas, lanes = self._shoot(u, f, T, X, need)
+            nfev += lanes
+            stale = False
+            ip = np.flatnonzero(need)
+            if ip.size:
+                Jac[ip] = self._jacobian(base, Yp, deltas, ip)
+            r = self._residual(base, X)
+            row, col = self._scales(f, T, X)
+            g = np.max(np.abs(r / row), axis=1)
+            fin = np.isfinite(g) & base.finite.all(axis=1)
+            revert = ok & used_old & (~fin | ~(g < g_prev))  # a chord step that did not help: back, fresh J
+            ok &= fin | revert
+            go = ok & ~(g < tol) & ~revert  # points still to be corrected (failed points stay where they are)
+            if revert.any():
+                f[revert], T[revert], X[revert] = fP[revert], TP[revert], XP[revert]
+                stale = True
+            if not go.any():
+                if revert.any():
+                    need, used_old = revert, np.zeros(n, bool)
+                    continue
+                break
+            A = Jac / row[:, :, None] * col[:, None, :]
+            rhs_ = -(r / row)
+            step = np.zeros((n, m))
+            for i in np.flatnonzero(go):
+                step[i] = _lu_solve(A[i], rhs_[i]) * col[i]
+            bad = ~np.isfinite(step).all(axis=1)
+            ok &= ~bad
+            step[bad | ~go] = 0.0
+            go &= ~bad
+            lim = np.maximum(np.abs(step[:, 0]) / (0.5 * (1.0 + np.abs(f))), np.abs(step[:, 1]) / (0.5 * T))
+            step *= np.minimum(1.0, 1.0 / np.maximum(lim, 1e-300))[:, None]
+            fP[go], TP[go], XP[go] = f[go], T[go], X[go]
+            f = f + step[:, 0]
+            T = T + step[:, 1]
+            X = X + step[:, 2:].reshape(n, M - 1, 4)
+            stale = True
+            used_old = go & ~need
+            need = (go & ~(g <= 0.25 * g_prev)) | revert
+            g_prev = np.where(go, g, g_prev)
+        if stale:
+            base, _, _, lanes = self._shoot(u, f, T, X, np.zeros(n, bool))
+            nfev += lanes
+            r = self._residual(base, X)
+            row, _ = self._scales(f, T, X)
+            g = np.max(np.abs(r / row), axis=1)
+            ok &= np.isfinite(g) & base.finite.all(axis=1)
+        # the first crossing of the rim is the end: no earlier step at ρ ≥ R̃_pore
+        inside = np.all(base.maxrho < self.pore * (1.0 + 1e-12), axis=1) & np.all(
+            base.y[1, :, :-1] < self.pore, axis=1)
+        conv = ok & (g < tol) & inside
+        z = base.y[2]  # (n, M)
+        off = np.concatenate([np.zeros((n, 1)), np.cumsum(z, axis=1)[:, :-1]], axis=1)
+        c = np.exp(u)
+        shot = SimpleNamespace(h0=np.where(conv, 0.5 * c * c + z.sum(axis=1), np.nan),
+                               psi_rim=np.where(ok, base.y[0, :, -1], np.nan),
+                               max_abs_psi=np.max(base.maxpsi, axis=1),
+                               tip_penetration=np.max(off + base.pen, axis=1),
+                               energy_free=base.y[5].sum(axis=1), residual=g, aux=None, jac=Jac)
+        aux_out = np.concatenate([T[:, None], X.reshape(n, -1)], axis=1)
+        shot.aux = aux_out
+        return f, shot, conv, nfev, aux_out
 
 
 # ----------------------------------------------------------------------------- instrument

@@ -64,8 +64,10 @@ def test_warm_start_equals_cold_start(w10_branch):
 
 
 def test_refusals_have_status_and_message():
-    hi = origin_branch(20.0, 5.0, 4.5, 40.0)  # R_pore/λ = 20
+    hi = origin_branch(20.0, 5.0, 4.5, 40.0, method="single")  # R_pore/λ = 20: single shooting refuses
     assert not hi.success and hi.status == 3 and "R_pore/lambda" in hi.message
+    far = origin_branch(2000.0, 5.0, 4.5, 40.0)  # R_pore/λ = 201: beyond multiple shooting's range
+    assert not far.success and far.status == 3 and "R_pore/lambda" in far.message
     strong = origin_branch(1.0, 20.0, 3.0, 10.0)  # beyond the branch splitting (w̃ ≈ 15.3)
     assert not strong.success and strong.status == 2 and "turns back" in strong.message
     with pytest.raises(InputError, match="f_max"):
