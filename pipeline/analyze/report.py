@@ -210,15 +210,14 @@ def _fig_adhesive(f, k, folder, dpi, title, m, suffix=""):
     residuals."""
     plt = _plt()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.6), sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
-    for m in [m]:
-        hc = m["contact_height_m"]
-        for seg, col in (("approach", "C0"), ("retract", "C1")):
-            z = (hc - m[f"height_{seg}_m"]) * 1e9
-            o = np.argsort(z)
-            a1.plot(z, m[f"force_{seg}_N"] * 1e12, ".", ms=1.5, color=col, alpha=0.4)
-            a1.plot(z[o], m[f"model_{seg}_N"][o] * 1e12, "-", lw=1.0, color=col, label=f"{seg} (model)")
-            a2.plot(z, (m[f"force_{seg}_N"] - m[f"model_{seg}_N"]) / m["noise_N"], ".", ms=1.5, color=col, alpha=0.5)
-        a1.axhline(m["model_pull_off_force_N"] * 1e12, color="m", lw=0.6, ls=":", label="model pull-off")
+    hc = m["contact_height_m"]
+    for seg, col in (("approach", "C0"), ("retract", "C1")):
+        z = (hc - m[f"height_{seg}_m"]) * 1e9
+        o = np.argsort(z)
+        a1.plot(z, m[f"force_{seg}_N"] * 1e12, ".", ms=1.5, color=col, alpha=0.4)
+        a1.plot(z[o], m[f"model_{seg}_N"][o] * 1e12, "-", lw=1.0, color=col, label=f"{seg} (model)")
+        a2.plot(z, (m[f"force_{seg}_N"] - m[f"model_{seg}_N"]) / m["noise_N"], ".", ms=1.5, color=col, alpha=0.5)
+    a1.axhline(m["model_pull_off_force_N"] * 1e12, color="m", lw=0.6, ls=":", label="model pull-off")
     a1.axhline(0, color="k", lw=0.4)
     a1.legend(fontsize=7)
     return _finish_fit_figure(fig, a1, a2, f, k, folder, dpi, title, "piezo push from the fitted contact height [nm]",
@@ -348,7 +347,8 @@ def make_figures(result, cfg, folder: Path) -> list[dict]:
                 if f["kind"] != "curve" and i >= nmax:
                     break
                 t = title if f["kind"] == "curve" else f"fit {f['fit']}: joint fit, curve {i + 1} of " \
-                                                       f"{len(f['model'])}: {m['curve_id']}"
+                    f"{len(f['model'])}: {m['curve_id']} (R_pore {m['pore_radius_m'] * 1e9:.4g} nm, R_tip " \
+                    f"{m['tip_radius_m'] * 1e9:.4g} nm)"
                 figs.append({"file": _fig_adhesive(f, k, folder, dpi, t, m, "" if f["kind"] == "curve"
                                                    else f"_{i:03d}"), "section": "fits",
                              "caption": f"{t} — approach and retraction: data, model (shared parameters, this "
