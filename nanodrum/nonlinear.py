@@ -260,6 +260,30 @@ class NonlinearProblem:
         return (self.sigma == 0.0 and self.w == 0.0
                 and _pointforce.cap_log_contact_radius(h0, self.pore) < _pointforce.LOG_C_CROSSOVER)
 
+    def point_force_refusal(self, h0: float):
+        """Status-8 refusal from the point-force limit outside its solving range, or None.
+
+        For σ̃ = w̃ = 0 and LOG_C_CROSSOVER ≤ ln c < LOG_C_REFUSE the closed form is not used as
+        the solution (its error O(c²) may exceed the collocation tolerance), but it still
+        decides admissibility where the free membrane enters the tip far from it (ρ ≥ 1) and by
+        much more than that error (depth > 10³ R c² (1 + ln²c) and > the status-8 tolerance):
+        then no solution of the one-contact model exists on the branch, and collocation would
+        only reach the same verdict after a long continuation (R_pore = 12: u > 0.305)."""
+        if self.sigma != 0.0 or self.w != 0.0:
+            return None
+        logc = _pointforce.cap_log_contact_radius(h0, self.pore)
+        if not (logc < _pointforce.LOG_C_REFUSE):
+            return None
+        cap = _pointforce.point_force_cap(h0, self.pore)
+        bound = 1e3 * self.pore * math.exp(2.0 * logc) * (1.0 + logc * logc)
+        if cap.rho_min_gap >= 1.0 and cap.min_gap < -max(bound, TIP_GAP_TOL * max(1.0, h0)):
+            return _failure(self, f"point-force limit (sigma=0, ln c = {logc:.6g}; its error O(c^2) is "
+                                  f"<= {bound:.1e} here): the free membrane touches the tip away from the contact "
+                                  f"point (z_tip - z = {cap.min_gap:.3g} at rho = {cap.rho_min_gap:.4g}: it "
+                                  "penetrates the tip; a second contact region is not part of the model)",
+                            8, h0=h0, method="point_force")
+        return None
+
     def solve_point_force(self, h0: float) -> NonlinearSolution:
         """The σ̃ = w̃ = 0 point-force limit at h0 (:mod:`nanodrum.pointforce`), refused with
         status 8 if the closed-form membrane enters the tip and with status 9 where the limit
@@ -344,6 +368,10 @@ class NonlinearProblem:
             raise InputError(f"h0: expected 0 < h0 < R_pore^2/2 = {hmax!r}, got {h0!r}")
         if point_force or (point_force is None and self.point_force_applies(h0)):
             return self.solve_point_force(h0)
+        if point_force is None:
+            refused = self.point_force_refusal(h0)
+            if refused is not None:
+                return refused
         if guess is not None:
             return self._collocate("h0", guess, h0=h0, tol=tol, max_nodes=max_nodes)
         lins = self.linear.solutions_at_h0(h0)

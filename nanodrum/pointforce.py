@@ -47,15 +47,16 @@ Derivation
 
         ln c = ln(16/f̃) − 1 + (8/f̃)(z_c/R − ½).
 
-   Between c and the outer region the gap to the tip is
-   z_tip − h = (f̃/8)[c²/ρ … ] ≥ 0 (its derivative (f̃/8)(c²/ρ − ρ + 2ρ ln(ρ/c)) ≥ 0), so
-   the inner part is admissible; the closed form itself must not be read below ρ ≈ e·c
-   (there it lies inside the tip: gap = ρ²(f̃/8)(ln(ρ/c) − 1) + O(ρ⁴)).
+   Between c and the outer region the gap to the tip, z_tip − h, vanishes at c with
+   its derivative (f̃/8)(c²/ρ − ρ + 2ρ ln(ρ/c)), which is ≥ 0 for ρ ≥ c (zero at c,
+   increasing), so the inner part is admissible; the closed form itself must not be read
+   below ρ ≈ e·c (there it lies inside the tip: gap = ρ²(f̃/8)(ln(ρ/c) − 1) + O(ρ⁴)).
 5. *What is neglected.*  The finite-c solution differs from the closed form by the ln ρ
    mode h₂ = −f̃c²/8 and by the nonlinear corrections to the contact conditions, both
-   relative O(c²), times powers of ln c: measured against collocation (R̃ = 3, 12, 40)
-   the relative force difference is ≈ 1·c² (c = 1e-2: 1.3e-4; c = 0.12: 8.5e-3) and
-   below the collocation tolerance for c ≲ 1e-5.  The closed form is used below
+   relative O(c²), times powers of ln c: measured against collocation at R̃ = 3 the
+   relative force difference is ≈ c² (c = 1.0e-2: 1.3e-4; c = 0.12: 8.5e-3; c = 1e-7:
+   2.6e-12, the collocation tolerance), and at R̃ = 40 (ln c from −50 to −471) the
+   collocation equals the closed form to ≤ 7e-10 in f̃ and ≤ 3e-11 in Ẽ.  The closed form is used below
    ln c = :data:`LOG_C_CROSSOVER` = −50, where c² ln² c < 1e-39: the result is exact to
    double precision; its stated error (``tolerance``) is the round-off of the closed form.
 6. *Admissibility.*  The membrane must not enter the tip anywhere: the gap
@@ -72,11 +73,14 @@ import math
 
 import numpy as np
 
-__all__ = ["PointForceCap", "point_force_cap", "LOG_C_CROSSOVER", "PROFILE_START",
+__all__ = ["PointForceCap", "point_force_cap", "LOG_C_CROSSOVER", "LOG_C_REFUSE", "PROFILE_START",
            "cap_force", "cap_energy", "cap_log_contact_radius"]
 
 #: The closed form replaces collocation when its contact radius is below e^{LOG_C_CROSSOVER}.
 LOG_C_CROSSOVER = -50.0
+#: Between LOG_C_CROSSOVER and LOG_C_REFUSE the closed form only refuses (status 8) points whose
+#: membrane enters the tip far from it by much more than its O(c²) error (NonlinearProblem.point_force_refusal).
+LOG_C_REFUSE = -10.0
 #: Closed-form profiles start at this radius (units R_tip); below it the membrane is the
 #: linear contact solution of the docstring (item 4), admissible by construction.
 PROFILE_START = 1e-6

@@ -138,6 +138,10 @@ def test_tip_gap_against_collocation_profile():
     assert np.allclose(gap_co, gap_pf, atol=1e-5)
     touch = point_force_cap(0.31 * 72.0, pore)
     assert touch.min_gap < -0.1 and touch.rho_min_gap == pytest.approx(5.8, abs=0.05)
+    # ln c = -25 there: not solved by the limit, but refused by it (error ~ c^2 << the depth 0.44)
+    r = P.solve_h0(0.31 * 72.0)
+    assert not r.success and r.status == 8 and r.method == "point_force" and "touches the tip" in r.message
+    assert math.isnan(r.f)
 
 
 def test_refusal_beyond_second_contact_pore40():
