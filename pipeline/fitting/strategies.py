@@ -48,7 +48,7 @@ separately determined (the determined apparent spring constant is reported).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 import time
 import warnings
@@ -92,6 +92,11 @@ class FitContext:
     max_nfev: int | None = None
     stiffness: list | None = None   # per-curve local dF/dh0 used in the weights (fixed during a pass)
     abscissa: str = "push"          # "push" (piezo push u = x + F/k_c) or "indentation" (x, effective variance)
+    # the last theory force of each curve and the arguments it was computed for: a finite-difference
+    # step in a parameter the theory force does not depend on (the baseline nuisances) reuses it
+    _last_force: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    # per curve: the Cholesky factor of the baseline covariance (constant during a fit)
+    _prior_factor: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def push(self) -> bool:
@@ -110,12 +115,20 @@ class FitContext:
                 return force_slope_at_push_N(d.piezo_push_m, K, kc, off, f0) + self.tilt_force(i, v)
             return force_slope_N(d.indentation_m, K, off, f0) + self.tilt_force(i, v)
         s, k = v["tension"] * FIT_UNITS["tension"], v["kappa"] * FIT_UNITS["kappa"]
+        x = d.piezo_push_m if self.push else d.indentation_m
+        args = (s, k, d.tip_radius_m, d.pore_radius_m, kc, off, f0, theory, self.h_max_m[i], self.n_grid, self.push)
+        last = self._last_force.get(i)
+        if last is not None and last[0] is d and last[1] is x and last[2] == args:
+            return last[3] + self.tilt_force(i, v)
         if self.push:
-            return force_theory_at_push_N(d.piezo_push_m, s, k, d.tip_radius_m, d.pore_radius_m, kc, off, f0,
-                                          theory=theory, h_max_m=self.h_max_m[i], n_grid=self.n_grid) \
-                + self.tilt_force(i, v)
-        return force_theory_N(d.indentation_m, s, k, d.tip_radius_m, d.pore_radius_m, off, f0,
-                              theory=theory, h_max_m=self.h_max_m[i], n_grid=self.n_grid) + self.tilt_force(i, v)
+            F = force_theory_at_push_N(x, s, k, d.tip_radius_m, d.pore_radius_m, kc, off, f0,
+                                       theory=theory, h_max_m=self.h_max_m[i], n_grid=self.n_grid)
+        else:
+            F = force_theory_N(x, s, k, d.tip_radius_m, d.pore_radius_m, off, f0,
+                               theory=theory, h_max_m=self.h_max_m[i], n_grid=self.n_grid)
+        F.setflags(write=False)
+        self._last_force[i] = (d, x, args, F)
+        return F + self.tilt_force(i, v)
 
     def tilt_force(self, i: int, v: dict) -> np.ndarray | float:
         """The baseline-error nuisances' force on curve ``i``: b₀ − t·u [N] (u the push, or the indentation
@@ -139,8 +152,11 @@ class FitContext:
             if f"boff_{i}" not in v:
                 out.append(np.array([t / math.sqrt(vb)]))
                 continue
-            L = np.linalg.cholesky(np.array([[va, cab], [cab, vb]]))
-            out.append(np.linalg.solve(L, np.array([v[f"boff_{i}"] * FIT_UNITS["f0"], t])))
+            cached = self._prior_factor.get(i)
+            if cached is None or cached[0] != (va, cab, vb):
+                cached = ((va, cab, vb), np.linalg.cholesky(np.array([[va, cab], [cab, vb]])))
+                self._prior_factor[i] = cached
+            out.append(np.linalg.solve(cached[1], np.array([v[f"boff_{i}"] * FIT_UNITS["f0"], t])))
         return out
 
     def sigma(self, i: int, v: dict) -> np.ndarray:

@@ -96,3 +96,53 @@ def test_pchip_is_scipys():
         np.testing.assert_array_equal(fast(xi), ref(xi))
     with pytest.raises(ValueError):
         models._pchip(np.array([0.0, 1.0, 1.0]), np.array([0.0, 1.0, 2.0]))
+
+
+def _fit_data(seed=0, sigma=1.1e-3, kc=0.05):
+    from pipeline.fitting.data import FitData
+
+    rng = np.random.default_rng(seed)
+    u = np.linspace(-20e-9, 40e-9, 240)
+    F = models.force_theory_at_push_N(u, sigma, 1e-19, 20e-9, 90e-9, kc) + rng.normal(0.0, 5e-12, u.size)
+    return FitData(curve_id=f"sim{seed}", indentation_m=u - F / kc, force_N=F, noise_N=5e-12,
+                   spring_constant_N_per_m=kc, tip_radius_m=20e-9, pore_radius_m=90e-9,
+                   contact_uncertainty_m=1e-9, push_m=u, baseline_covariance=(1e-24, 1e-18, 1e-10))
+
+
+def test_model_is_additive_in_the_baseline_nuisances_and_follows_every_other_parameter():
+    """model(boff, tilt) = model(0, 0) + boff − tilt·u exactly as computed by tilt_force (the theory force
+    does not depend on them); a change of σ, of the contact offset or of the curve's data changes it,
+    as a fresh context computes it."""
+    from pipeline.fitting import strategies as S
+
+    d = _fit_data()
+    ctx = S._build([d], "linear", ("tension",), None, 1e-19, False, None, 12, None)
+    v0 = ctx.params.valuesdict()
+    base = ctx.model(0, v0)
+    v1 = dict(v0, tilt_0=0.3, boff_0=-2.0)
+    np.testing.assert_array_equal(ctx.model(0, v1), (base - ctx.tilt_force(0, v0)) + ctx.tilt_force(0, v1))
+    np.testing.assert_allclose(ctx.model(0, v1) - base, -2.0e-12 - 0.3e-3 * d.push_m, rtol=1e-9, atol=1e-20)
+    for change in ({"tension": v0["tension"] * 1.5}, {"offset_0": 0.8}):
+        v2 = dict(v1, **change)
+        fresh = S._build([d], "linear", ("tension",), None, 1e-19, False, None, 12, None)
+        np.testing.assert_array_equal(ctx.model(0, v2), fresh.model(0, v2))
+        assert not np.array_equal(ctx.model(0, v2), ctx.model(0, v1))
+    other = _fit_data(seed=1, sigma=3e-3)
+    ctx.datas[0] = other  # resampled data (as a Monte Carlo does)
+    fresh = S._build([other], "linear", ("tension",), None, 1e-19, False, None, 12, None)
+    np.testing.assert_array_equal(ctx.model(0, v1), fresh.model(0, v1))
+
+
+def test_single_curve_fit_recovers_the_simulated_tension():
+    """The σ fit (κ fixed) of a simulated curve lands within 3 standard errors of the truth and reports
+    its status; the same data fitted twice give the same record (nothing carried over between fits)."""
+    from pipeline.fitting.strategies import fit_tension
+
+    d = _fit_data(seed=3, sigma=2e-3)
+    r1 = fit_tension(d, 1e-19, "linear", profile="never")
+    r2 = fit_tension(d, 1e-19, "linear", profile="never")
+    assert r1.status == "ok", r1.message
+    assert abs(r1.tension_N_per_m - 2e-3) <= 3 * r1.tension_N_per_m_stderr
+    a, b = r1.to_dict(), r2.to_dict()
+    a.pop("elapsed_s"), b.pop("elapsed_s")
+    assert a == b
