@@ -213,21 +213,35 @@ def _design_factors(h, f, grid, L, out):
     return out
 
 
-def _subset_fit(R, cols, rcond):
+#: column orders of the design factor in which every subset of the onset terms is a leading block:
+#: (1), (1, 1.5), (1, 1.5, 2) | (1, 2) | (1.5), (1.5, 2) | (2)
+_ORDERS = ((0, 1, 2, 3), (0, 1, 3, 2), (0, 2, 3, 1), (0, 3, 1, 2))
+
+
+def _subset_fit(R, cols, rcond, factors=None):
     """Least squares of f on the columns ``cols`` of every grid height's design, from its factor R
     (K, 5, 5): ``||f - A_S c||² = ||r - R_S c||²`` (r the last column of R; the orthogonal factor
-    keeps norms).  Re-triangularised per subset (QR of the 5 x (k+1) block [R_S | r]): coefficients
-    by back substitution, the sum of squares is the last diagonal element squared.  Grid heights whose
-    factor is (nearly) rank deficient — a diagonal ratio below :data:`_TRIANGULAR_RATIO`, e.g. fewer
+    keeps norms).  R is re-triangularised with its columns in an order of :data:`_ORDERS` in which
+    ``cols`` come first (QR of the 5 x 5 block, shared by the subsets of one order through the dict
+    ``factors``; none for the natural order): the coefficients by back substitution on the leading
+    k x k block, the sum of squares is that of the f column below it.  Grid heights whose leading
+    block is (nearly) rank deficient — a diagonal ratio below :data:`_TRIANGULAR_RATIO`, e.g. fewer
     contact points than onset terms — are solved by gelsd with the rank cutoff ``rcond`` instead.
-    Returns (coefficients (K, k), sums of squares (K,))."""
+    Returns (coefficients (K, k) in the order of ``cols``, sums of squares (K,))."""
+    cols = tuple(cols)
     k = len(cols)
-    T = np.linalg.qr(R[:, :, list(cols) + [4]], mode="r")  # (K, k+1, k+1)
-    sse = T[:, k, k] * T[:, k, k]
+    order = next(o for o in _ORDERS if o[:k] == cols)
+    factors = {} if factors is None else factors
+    T = factors.get(order)
+    if T is None:
+        T = R if order == _ORDERS[0] else np.linalg.qr(R[:, :, list(order) + [4]], mode="r")
+        factors[order] = T
+    rhs = T[:, :, 4]
+    sse = np.einsum("ki,ki->k", rhs[:, k:], rhs[:, k:])
     coef = np.empty((R.shape[0], k))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for i in range(k - 1, -1, -1):
-            s = T[:, i, k] - np.einsum("kj,kj->k", T[:, i, i + 1:k], coef[:, i + 1:])
+            s = rhs[:, i] - np.einsum("kj,kj->k", T[:, i, i + 1:k], coef[:, i + 1:])
             coef[:, i] = s / T[:, i, i]
     dg = np.abs(np.diagonal(T[:, :k, :k], axis1=1, axis2=2))
     bad = ~(dg.min(axis=1) > _TRIANGULAR_RATIO * dg.max(axis=1))  # also nan
@@ -270,13 +284,14 @@ def _profile_sse(h, f, grid):
     best = np.full(grid.size, np.nan)
     have = np.zeros(grid.size, dtype=bool)
     R = _design_factors(h, f, grid, L, np.empty((grid.size, 5, 5)))
+    factors: dict = {}
     for sub in _SUBSETS:
         if not sub:
             sse = np.full(grid.size, sse_const)
             feasible = np.ones(grid.size, dtype=bool)
         else:
             cols = (0,) + tuple(_COLUMN[p] for p in sub)
-            coef, sse = _subset_fit(R, cols, np.finfo(float).eps * max(h.size, len(cols)))
+            coef, sse = _subset_fit(R, cols, np.finfo(float).eps * max(h.size, len(cols)), factors)
             feasible = ~np.any(coef[:, 1:] < 0, axis=1)
         upd = feasible & (~have | (sse < best))
         best[upd] = sse[upd]
