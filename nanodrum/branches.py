@@ -23,8 +23,13 @@ Algorithm
   the profile touches ρ = R̃_pore before its end ("rim_crossing_switch": the free membrane
   touches the pore wall below the rim; the rim equation continued beyond has solutions whose
   profiles pass through the wall, so the branch of the pore problem ends there — e.g.
-  σ̃ = 4, w̃ = 25, R̃_pore = 3 at u ≈ 0.854, f̃ ≈ −0.30, tests/adhesion/test_tracer_crossing.py), or else
-  ("step_underflow") — when the branch closes on itself, or at ``max_points``.
+  σ̃ = 4, w̃ = 25, R̃_pore = 3 at u ≈ 0.854, f̃ ≈ −0.30, tests/adhesion/test_tracer_crossing.py),
+  where the curve turns back within less than the smallest step ("hairpin": not an end of the
+  solution set — the branch continues on the returning arm; the BranchSet is then marked
+  ``complete = False``; a smaller ``h_min`` follows it, at a cost), or else ("step_underflow")
+  — when the branch closes on itself, or at ``max_points``.  The hairpin test looks for the
+  returning arm within 1e-2 of the curve; a turn it does not resolve keeps the label
+  "no_rim_solution" (at σ̃ = 1, w̃ = 10 and 20 one such end each still moves with h_min = 1e-7).
   Seeds lying on an already traced branch are skipped.
 * Folds: sign changes of df̃/ds and dh̃0/ds along the branch are refined to an
   extremum of f̃ (spinodal) or h̃0 by two rounds of parabolic fits through
@@ -185,11 +190,14 @@ class BranchSet:
     n_lanes: int
     seconds: float
     domain: dict
+    # False where some branch ends at a "hairpin" (the zero curve turns back within less than h_min):
+    # the set is then known to continue there (every returned point is still a solution)
+    complete: bool = True
 
     def to_dict(self, points=True):
         return {"sigma": self.sigma, "w": self.w, "pore": self.pore, "success": self.success,
                 "status": self.status, "message": self.message, "n_lanes_integrated": self.n_lanes,
-                "seconds": self.seconds, "domain": self.domain,
+                "seconds": self.seconds, "domain": self.domain, "complete": self.complete,
                 "branches": [b.to_dict(points) for b in self.branches]}
 
 
@@ -209,7 +217,7 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False):
     Gv = np.full(m, np.nan)
     gprev = np.full(m, np.inf)
     slope = np.full(m, np.nan)
-    for _ in range(maxit):
+    for it in range(maxit):
         act = np.flatnonzero(~conv & np.isfinite(lam))
         if act.size == 0:
             break
@@ -221,14 +229,18 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False):
         d = (g1 - g0) / _DELTA
         slope[act] = d
         ok = np.isfinite(g0) & np.isfinite(d) & (np.abs(d) > 0) & (np.abs(g0) < 0.9 * gprev[act])
+        # the last step contracted |G| quadratically (not on the first iterate, whose history is unknown)
+        quad = (np.abs(g0) < 0.01 * gprev[act]) if it > 0 else np.zeros(act.size, bool)
         gprev[act] = np.abs(g0)
         conv[act[ok & (np.abs(g0) < tol)]] = True
         step = np.where(ok, -g0 / np.where(ok, d, 1.0), np.nan)
         step = np.clip(step, -0.5, 0.5)
         upd = ok & ~(np.abs(g0) < tol)
         lam[act[upd]] += step[upd]
-        # quadratic convergence: a Newton step from |G| < sqrt(tol)/10 lands below tol
-        conv[act[upd & (np.abs(g0) < 0.1 * math.sqrt(tol))]] = True
+        # quadratic convergence: a Newton step from |G| < sqrt(tol)/10 lands below tol — where the
+        # previous step contracted quadratically; else (a first iterate already small, e.g. after a tiny
+        # continuation step, or a steep residual whose finite-difference slope is off) one more check
+        conv[act[upd & quad & (np.abs(g0) < 0.1 * math.sqrt(tol))]] = True
         lam[act[~ok]] = np.nan
     if return_slope:
         return lam, conv, slope
@@ -274,9 +286,46 @@ def _next_tangent(plane, pts):
     return chord / np.linalg.norm(chord), None
 
 
-def _underflow_reason(plane, x, t, h_min):
-    """Why the step underflowed at x (tangent t): G on a short normal segment a few steps ahead.
+def _hairpin(plane, x, t, h_min, n_side=150):
+    """True if the zero curve turns back just ahead of x: a second zero of G (where G is continuous)
+    beside the curve on the normal lines through x − s t (s = a = 4 h_min and b = 10 h_min behind x),
+    with separations d(s) that close like a parabola's arms, d² = c (s − s0), at an apex s0 at most
+    20 h_min ahead of x (a curve running alongside at a near-constant distance is not a hairpin).
 
+    Such hairpins occur where the reaching profiles form a narrow ribbon in the (u, f̃) plane (profiles
+    that pass close to the axis; σ̃ = 4, w̃ = 25 at u ≈ 0.4155, f̃ ≈ −4.00: arms 1e-4 apart 4e-4
+    behind the turn, an f-fold): the branch continues on the other arm (h̃0 keeps changing) but needs
+    steps ≲ 1e-6 to be followed (``h_min``).  The normal lines are sampled geometrically, from
+    1e-3 h_min to 100 h_min on each side (arms 1e-5 .. 1e-2 apart at h_min = 1e-4)."""
+    n = _perp(t)
+    r = np.geomspace(1e-3 * h_min, 100.0 * h_min, n_side)
+    lam = np.concatenate([-r[::-1], [0.0], r])
+    m = lam.size
+    sa, sb = 4.0 * h_min, 10.0 * h_min
+    P = np.concatenate([(x - s * t)[:, None] + lam[None, :] * n[:, None] for s in (sa, sb)], axis=1)
+    gg, _ = plane.G(P)
+    sep = []
+    for g in (gg[:m], gg[m:]):
+        a, b = g[:-1], g[1:]
+        z = np.flatnonzero(np.isfinite(a) & np.isfinite(b) & (a * b <= 0) & (np.abs(a - b) < 0.5))
+        if z.size < 2:
+            return False
+        lz = lam[z] - a[z] / (b[z] - a[z]) * (lam[z + 1] - lam[z])
+        own = int(np.argmin(np.abs(lz)))
+        sep.append(float(np.min(np.abs(np.delete(lz, own) - lz[own]))))
+    Sa, Sb = sep[0] ** 2, sep[1] ** 2
+    if not Sb > Sa:
+        return False
+    s0 = sa - Sa * (sb - sa) / (Sb - Sa)
+    return bool(s0 > -20.0 * h_min)
+
+
+def _underflow_reason(plane, x, t, h_min):
+    """Why the step underflowed at x (tangent t).
+
+    From G on a short normal segment a few steps ahead, and :func:`_hairpin`:
+    "hairpin": the curve turns back within less than h_min (not an end of the solution set: the
+    branch continues on the returning arm, traced with a smaller ``h_min``);
     "no_rim_solution": some of those profiles do not reach the rim (|ψ| ≥ 3π/2 or too long);
     "rim_crossing_switch": ψ_rim jumps along the segment (the profile touches ρ = R̃_pore before its
     end, the first crossing switches: the curve ends at a discontinuity of the shooting residual);
@@ -285,11 +334,12 @@ def _underflow_reason(plane, x, t, h_min):
     lam = np.linspace(-0.05, 0.05, 11)
     P = (x + 4 * h_min * t)[:, None] + lam[None, :] * n[:, None]
     g, _ = plane.G(P)
-    if not np.all(np.isfinite(g)):
-        return "no_rim_solution"
-    if np.max(np.abs(np.diff(g))) > 0.5:
+    finite = np.all(np.isfinite(g))
+    if finite and np.max(np.abs(np.diff(g))) > 0.5:
         return "rim_crossing_switch"
-    return "step_underflow"
+    if _hairpin(plane, x, t, h_min):
+        return "hairpin"
+    return "step_underflow" if finite else "no_rim_solution"
 
 
 def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_domain=_in_domain,
@@ -634,7 +684,10 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
     :func:`nanodrum.stability.classify`.  ``batch_folds``: the folds of all branches are refined in
     one call of :func:`refine_extrema` (its lanes are independent per fold, so the result is that of
     one call per branch, ``batch_folds=False``, up to rounding; fewer sequential integrations).
-    ``h_min``: smallest continuation step in the scaled plane before a branch is ended.
+    ``h_min``: smallest continuation step in the scaled plane before a branch is ended; where the
+    curve turns back within less than h_min (end reason "hairpin") the set is not complete
+    (``complete`` False, said in the message): h_min = 1e-7 follows those turns (σ̃ = 4, w̃ = 25:
+    ~5x slower, the turning branches run into max_points).
     """
     sigma, w, pore = check_problem(sigma, w, pore)
     for name, v in (("f_min", f_min), ("f_max", f_max), ("u_min", u_min)):
@@ -719,5 +772,9 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
         status, message = 1, "some branch points did not converge to the tolerance"
     message = message or (f"{len(branches)} branch(es) from {S.shape[1]} seed(s)"
                           + (f", {n_merged} overlapping trace(s) merged" if n_merged else ""))
+    n_hp = sum(e == "hairpin" for b in branches for e in b.ends)
+    if n_hp:
+        message += (f"; incomplete: {n_hp} branch end(s) at a hairpin (the curve turns back within less than "
+                    f"h_min={h_min:g} and continues; a smaller h_min follows it)")
     return BranchSet(sigma, w, pore, branches, status == 0, status, message, plane.nfev,
-                     time.perf_counter() - t0, dom)
+                     time.perf_counter() - t0, dom, n_hp == 0)

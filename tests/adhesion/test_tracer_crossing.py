@@ -16,6 +16,7 @@ from scipy import integrate, optimize
 from nanodrum.batchshoot import shoot_batch, contact_curvature
 from nanodrum.branches import trace_branches, probe, F_SCALE
 from nanodrum.shape import rhs, contact_state
+from nanodrum.shooting import shoot
 
 SIGMA, W, PORE = 4.0, 25.0, 3.0
 
@@ -128,3 +129,110 @@ def test_continuation_beyond_the_end_passes_through_the_pore_wall(window):
             assert k == 2
             assert all(ye[j][2] - z_rim < -0.5 for j in range(k))
             assert abs(first.psi_rim[0]) > 1.0
+
+
+# ----------------------------------------------------------------------------- hairpins
+# Branch 2 of the full set (ends f_max / ...) runs, at u ~ 0.42-0.5, through profiles that pass close to the axis
+# (min rho ~ 0.4): the profiles that reach the rim form a ribbon ~1e-3 wide in the scaled (u, f/F_SCALE) plane, and
+# the zero curve turns back inside it (an f-fold at f = -4.00444) within less than the smallest step 1e-4.  Before,
+# that end was labelled 'no_rim_solution' as if the solution set ended there.
+HAIRPIN_SEED = [[0.456253, -5.99387]]  # on that branch at f ~ -6
+
+
+def _zeros_on_normal(x, t, s, half=1e-3, n=801):
+    """Zeros (scaled-plane points) of psi_rim (first crossing, batch RK4) on the normal line through x - s t."""
+    nrm = np.array([-t[1], t[0]])
+    lam = np.linspace(-half, half, n)
+    P = (x - s * t)[:, None] + lam[None, :] * nrm[:, None]
+    g = shoot_batch(P[0], contact_curvature(P[0], W), P[1] * F_SCALE, SIGMA, PORE).psi_rim
+    a, b = g[:-1], g[1:]
+    z = np.flatnonzero(np.isfinite(a) & np.isfinite(b) & (a * b <= 0) & (np.abs(a - b) < 0.5))
+    out = []
+    for j in z:
+        def gl(l):
+            q = x - s * t + l * nrm
+            return shoot_batch([q[0]], contact_curvature(np.array([q[0]]), W), [q[1] * F_SCALE], SIGMA,
+                               PORE).psi_rim[0]
+        out.append(x - s * t + optimize.brentq(gl, lam[j], lam[j + 1], xtol=1e-15) * nrm)
+    return out
+
+
+def test_hairpin_end_is_stated_and_the_set_marked_incomplete():
+    bs = trace_branches(SIGMA, W, PORE, seeds=HAIRPIN_SEED, f_min=-7.0, f_max=-3.0, refine_folds=False)
+    assert len(bs.branches) == 1
+    b = bs.branches[0]
+    assert b.success and set(b.ends) == {"f_min", "hairpin"}
+    assert not bs.complete and "incomplete" in bs.message and bs.to_dict(points=False)["complete"] is False
+    i = 0 if b.ends[0] == "hairpin" else -1
+    assert abs(b.u[i] - 0.4155) < 2e-3 and abs(b.f[i] + 4.005) < 0.01
+    X = np.array([b.u, b.f / F_SCALE])
+    if i == 0:
+        X = X[:, ::-1]
+    x = X[:, -1]
+    t = (X[:, -1] - X[:, -2]) / np.linalg.norm(X[:, -1] - X[:, -2])
+    # behind the end, the normal line meets the zero set twice: the traced arm and the returning one, closer
+    # together nearer the end (they join there); both are solutions (DOP853 residual ~ the RK4 error here)
+    # with different indentations
+    sep = []
+    for s in (1e-3, 4e-4):
+        zs = _zeros_on_normal(x, t, s)
+        assert len(zs) == 2
+        sep.append(np.linalg.norm(zs[0] - zs[1]))
+        h0s = []
+        for z in zs:
+            r = shoot(math.atan(math.exp(z[0])), z[1] * F_SCALE, SIGMA, W, PORE)
+            assert r.reached_rim and abs(r.psi_rim) < 1e-4
+            h0s.append(0.5 * math.exp(2 * z[0]) - r.z_contact)
+        assert abs(h0s[0] - h0s[1]) > 1e-4
+    assert sep[1] < sep[0] < 1e-3
+
+
+@pytest.mark.slow
+def test_hairpin_is_followed_with_a_smaller_step():
+    """h_min = 1e-7: the branch continues through the hairpin: f rises to the fold f = -4.00444 and falls again,
+    h0 keeps changing continuously, every point satisfies the rim condition."""
+    bs = trace_branches(SIGMA, W, PORE, seeds=HAIRPIN_SEED, f_min=-7.0, f_max=-3.0, refine_folds=False,
+                        h_min=1e-7, max_points=260)
+    b = bs.branches[0]
+    assert b.success and "hairpin" not in b.ends
+    j = int(np.argmax(b.f))
+    assert b.f[j] == pytest.approx(-4.00444, abs=1e-4)
+    assert 5 < j < b.f.size - 5 and b.f[-1] < b.f[j] - 1e-3 and b.f[0] < b.f[j] - 1e-3
+    assert np.max(np.abs(b.psi_rim)) < 1e-7
+    near = slice(j - 5, j + 6)
+    assert np.max(np.abs(np.diff(b.h0[near]))) < 1e-3  # continuous in h0 through the turn
+    assert b.h0[-1] < b.h0[j] - 1e-3  # the returning arm: a different solution at the same force
+
+
+@pytest.mark.slow
+def test_every_end_of_the_full_set_is_stated():
+    """sigma = 4, w = 25, full domain: every branch end is a domain end, a touch of the pore wall, a hairpin (the set
+    then says it is incomplete), or 'no_rim_solution' where the branch is alone in its ribbon of reaching
+    profiles (one zero on the normal line behind the end) and the profiles just ahead do not reach the rim."""
+    bs = trace_branches(SIGMA, W, PORE, refine_folds=False)
+    seen = set()
+    for b in bs.branches:
+        X = np.array([b.u, b.f / F_SCALE])
+        for side in (0, 1):
+            e = b.ends[side]
+            seen.add(e)
+            Y = X[:, ::-1] if side == 0 else X
+            x = Y[:, -1]
+            t = (Y[:, -1] - Y[:, -2]) / np.linalg.norm(Y[:, -1] - Y[:, -2])
+            if e in ("origin", "pore_edge", "f_min", "f_max"):
+                continue
+            if e == "rim_crossing_switch":
+                i = 0 if side == 0 else -1
+                r, z, psi = shoot_batch(b.u[[i]], b.k[[i]], b.f[[i]], SIGMA, PORE, profiles=True).profiles[0]
+                assert abs(r[:-3].max() - PORE) < 2e-3
+            elif e == "hairpin":
+                assert not bs.complete
+                assert len(_zeros_on_normal(x, t, 4e-4)) == 2
+            else:
+                assert e == "no_rim_solution"
+                assert len(_zeros_on_normal(x, t, 4e-4)) == 1
+                nrm = np.array([-t[1], t[0]])
+                P = (x + 4e-4 * t)[:, None] + np.linspace(-0.05, 0.05, 11)[None, :] * nrm[:, None]
+                reached = shoot_batch(P[0], contact_curvature(P[0], W), P[1] * F_SCALE, SIGMA, PORE).reached
+                assert not reached.all()
+    assert {"hairpin", "rim_crossing_switch"} <= seen
