@@ -49,6 +49,7 @@ All SI <-> scaled conversion goes through :class:`nanodrum.scaling.Scales`.
 from __future__ import annotations
 
 from collections import OrderedDict
+import functools
 import math
 
 import numpy as np
@@ -75,6 +76,15 @@ FIT_UNITS = {"tension": 1e-3,        # mN/m
              "offset": 1e-9,         # nm
              "tilt": 1e-3,           # baseline-tilt nuisance: pN/nm = mN/m
              "f0": 1e-12}            # pN
+
+
+@functools.lru_cache(maxsize=4096)
+def _linear_spring_constant(sigma: float, pore: float) -> float:
+    """:func:`nanodrum.linear.linear_spring_constant` (K̃ at h̃0 -> 0), remembered: a pure function of its
+    arguments, asked for repeatedly with the same ones (a fit's start-value search evaluates its upper
+    bracket end three times and the σ̃ = 0 value for every curve of a pore; a fit record the result's K
+    twice)."""
+    return linear_spring_constant(sigma, pore)
 
 
 def _pchip(x, y):
@@ -181,15 +191,12 @@ class ScaledTheory:
         """K̃0 = df̃/dh̃0 at h̃0 -> 0 of the linear theory (solved when first needed: a fit against the
         push rarely evaluates the stiffness before contact)."""
         if self._K0 is None:
-            self._K0 = linear_spring_constant(self.sigma, self.pore)
+            self._K0 = _linear_spring_constant(self.sigma, self.pore)
         return self._K0
 
     def _linear_nodes(self):
         prob = LinearProblem(self.sigma, 0.0, self.pore)
-        top = prob.log_pore - 1e-6
-        far = -np.geomspace(max(12.0 - prob.log_pore, 1.0), 1e8, 30)[::-1]
-        near = np.linspace(top - 12.0, top, 90)
-        h0, f = prob.h0_f_of_logc(np.unique(np.concatenate([far, near])))
+        h0, f = prob.h0_f_of_logc(_logc_nodes(prob.log_pore))
         ok = np.isfinite(h0) & np.isfinite(f) & (h0 > 0) & (f > 0) & (h0 < self.hmax)
         h0, f = h0[ok], f[ok]
         keep = np.concatenate([[True], np.diff(h0) > 1e-12 * h0[1:]])  # strictly increasing
@@ -252,6 +259,24 @@ class ScaledTheory:
         return hit
 
 
+_LOGC_NODES: dict = {}
+
+
+def _logc_nodes(log_pore: float) -> np.ndarray:
+    """The ln c nodes of the linear theory's table for ln R̃_pore (read-only; the same for every σ̃ of a
+    pore, so kept per pore): 30 geometric far below the pore scale, 90 uniform over the last 12."""
+    nodes = _LOGC_NODES.get(log_pore)
+    if nodes is None:
+        top = log_pore - 1e-6
+        far = -np.geomspace(max(12.0 - log_pore, 1.0), 1e8, 30)[::-1]
+        near = np.linspace(top - 12.0, top, 90)
+        nodes = np.unique(np.concatenate([far, near]))
+        nodes.setflags(write=False)
+        if len(_LOGC_NODES) < 256:
+            _LOGC_NODES[log_pore] = nodes
+    return nodes
+
+
 _CACHE: "OrderedDict[tuple, ScaledTheory]" = OrderedDict()
 _CACHE_SIZE = 512
 
@@ -311,7 +336,7 @@ def stiffness_theory_N_per_m(indentation_m, tension_N_per_m, bending_rigidity_J,
 def apparent_spring_constant_N_per_m(tension_N_per_m, bending_rigidity_J, tip_radius_m, pore_radius_m) -> float:
     """K = dF/dh0 at h0 -> 0 of the linear theory [N/m] (the combination a near-linear curve determines)."""
     sc = Scales(tip_radius_m, bending_rigidity_J)
-    return sc.spring_constant_N_per_m(linear_spring_constant(sc.sigma(tension_N_per_m), sc.length(pore_radius_m)))
+    return sc.spring_constant_N_per_m(_linear_spring_constant(sc.sigma(tension_N_per_m), sc.length(pore_radius_m)))
 
 
 def make_lmfit_model(theory: str = "linear", tip_radius_m: float = 20e-9, pore_radius_m: float = 90e-9):

@@ -61,6 +61,7 @@ from nanodrum.linear import linear_spring_constant
 from nanodrum.scaling import Scales
 
 from .data import FitData
+from .models import _linear_spring_constant  # remembered: the start-value search repeats its bracket ends
 from .models import (FIT_UNITS, NONLINEAR_THEORIES, THEORIES, apparent_spring_constant_N_per_m,
                      force_slope_at_push_N, force_slope_N, force_theory_at_push_N, force_theory_N,
                      stiffness_theory_N_per_m)
@@ -212,10 +213,10 @@ def initial_tension(K_N_per_m: float, kappa_J: float, tip_radius_m: float, pore_
     sc = Scales(tip_radius_m, kappa_J)
     target = sc.spring_constant(K_N_per_m)
     pore = sc.length(pore_radius_m)
-    k_zero = linear_spring_constant(0.0, pore)
+    k_zero = _linear_spring_constant(0.0, pore)
     if not target > k_zero:
         return 0.0
-    fun = lambda ls: linear_spring_constant(math.exp(ls), pore) - target
+    fun = lambda ls: _linear_spring_constant(math.exp(ls), pore) - target
     lo, hi = -12.0, 2.0
     while fun(hi) < 0 and hi < 40:
         hi += 4.0
