@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import csv
 import io
+from operator import itemgetter
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
@@ -173,8 +174,8 @@ def _col(header: list[str], key, what: str, path) -> int:
 
 
 def _floats(rows, j, name, path) -> np.ndarray:
-    try:
-        return np.array([float(r[j]) for r in rows], dtype=float)
+    try:  # float() of cell j of every row (the same conversion, looped in C)
+        return np.fromiter(map(float, map(itemgetter(j), rows)), dtype=float, count=len(rows))
     except (ValueError, IndexError) as exc:
         raise ReadError(path, f"column {name!r}: {exc}") from None
 
@@ -197,11 +198,12 @@ def read_text(path, config: Mapping[str, Any] | str | TextFormat) -> Curve:
     if cfg.segment_column is not None:
         jg = _col(header, cfg.segment_column, "segment_column", path)
         try:
-            labels = [r[jg] for r in rows]
+            labels = list(map(itemgetter(jg), rows))
         except IndexError:
             raise ReadError(path, "a row is shorter than the header") from None
-        order: dict[str, int] = {}
-        raw["segment_file"] = np.array([order.setdefault(v, len(order)) for v in labels], dtype=np.int64)
+        # numbered in order of first appearance
+        number = {v: i for i, v in enumerate(dict.fromkeys(labels))}
+        raw["segment_file"] = np.fromiter(map(number.__getitem__, labels), dtype=np.int64, count=len(labels))
     if cfg.time_column is not None:
         jt = _col(header, cfg.time_column, "time_column", path)
         raw["time_s"] = TIME_UNITS[cfg.time_unit] * _floats(rows, jt, header[jt], path)

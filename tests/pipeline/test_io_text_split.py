@@ -51,3 +51,18 @@ def test_a_file_reads_the_same_numbers_as_float(tmp_path):
     lines = p.read_text().splitlines()[1:]
     np.testing.assert_array_equal(c.raw["height_m"], 1e-9 * np.array([float(x.split(",")[0]) for x in lines]))
     np.testing.assert_array_equal(c.raw["deflection_V"], np.array([float(x.split(",")[1]) for x in lines]))
+
+
+def test_segments_numbered_in_order_of_first_appearance_and_bad_cells_named(tmp_path):
+    from pipeline.errors import ReadError
+
+    cfg = {"height_column": "z", "signal_column": "d", "segment_column": "s", "signal_unit": "N"}
+    p = tmp_path / "s.csv"
+    p.write_text("z,d,s\n3,0,retract\n2,0,approach\n1,0,retract\n0,0,dwell\n", encoding="utf-8")
+    np.testing.assert_array_equal(read_text(p, cfg).raw["segment_file"], [0, 1, 0, 2])
+    p.write_text("z,d,s\n3,0,a\n2,x1,a\n", encoding="utf-8")
+    with pytest.raises(ReadError, match="column 'd': could not convert string to float: 'x1'"):
+        read_text(p, cfg)
+    p.write_text("z,d,s\n3,0,a\n2,0\n", encoding="utf-8")
+    with pytest.raises(ReadError, match="a row is shorter than the header"):
+        read_text(p, cfg)
