@@ -24,6 +24,6 @@ fits:
     adhesion: auto               # fit w only when the pull-off is significant (Z > 5); else the w = 0 theory
     bending_rigidity_J: 80 zJ
     start_tension_N_per_m: 0.3 mN/m    # rough start values (50 % and 30 % off the truth); remove both to let
-    start_adhesion_J_per_m2: 0.25 mJ/m^2   # the fit search a (sigma, w) grid on one curve first (slower, ~1 min)
+    start_adhesion_J_per_m2: 0.25 mJ/m^2   # the fit search a (sigma, w) grid on one curve first (~3x slower)
 output:
   folder: report

@@ -486,7 +486,8 @@ def _settings_lines(cfg) -> list[str]:
                                 "stderr)/√n exceeds 5, else the w = 0 theory is fitted (the fits table says which "
                                 "and why)",
                         "fit": "always fitted", "none": "not fitted (w = 0 theory)"}[f["adhesion"]] + ".")
-        L.append("Other fits assume a non-adhesive tip (w = 0).")
+        if any(f["strategy"] != "adhesive_tip" for f in cfg.data["fits"]):
+            L.append("Other fits assume a non-adhesive tip (w = 0).")
     else:
         L.append("Adhesion w is not fitted: every fit assumes a non-adhesive tip (w = 0) (strategy adhesive_tip fits "
                  "it). Pull-off forces are listed per curve.")
