@@ -46,8 +46,9 @@ e.g. ``90e-9``, ``"90 nm"``, ``"1e-19 J"``, ``"1.1 mN/m"``)::
         adhesive_fit: joint       # adhesive_tip: joint (one fit of all curves sharing σ, w, κ; each curve its
                                   #   own contact height and force offset) | per_curve (one fit per curve,
                                   #   combined by an inverse-variance weighted mean)
-        adhesion: auto            # adhesive_tip: auto (w fitted only when the pooled pull-off statistic
-                                  #   exceeds 5; else the w = 0 theory) | fit | none (w = 0)
+        adhesion: auto            # adhesive_tip: auto (w fitted when the pooled pull-off statistic exceeds 5;
+                                  #   else both theories fitted, w kept when chi2(w=0) - chi2(w free) > 9)
+                                  #   | fit | none (w = 0)
         fit_force_offset: false
         intervals: auto           # profile-likelihood intervals: auto | always | never
         systematic_draws: 0       # Monte-Carlo draws over the calibration uncertainties (0: off)

@@ -482,9 +482,9 @@ def _settings_lines(cfg) -> list[str]:
                        "pull-off force included (nanodrum.origin); each curve's contact height and force offset as "
                        "nuisance parameters; a coarse (σ, w) start search on the curve with the largest force range "
                        "unless start values are given. Adhesion: "
-                     + {"auto": "auto — w is fitted only when the pooled pull-off statistic Z = Σ(−F_pull-off/"
-                                "stderr)/√n exceeds 5, else the w = 0 theory is fitted (the fits table says which "
-                                "and why)",
+                     + {"auto": "auto — w is fitted when the pooled pull-off statistic Z = Σ(−F_pull-off/"
+                                "stderr)/√n exceeds 5; else the w = 0 and the adhesive theory are both fitted and "
+                                "w is kept when χ²(w = 0) − χ²(w free) > 9 (the fits table says which and why)",
                         "fit": "always fitted", "none": "not fitted (w = 0 theory)"}[f["adhesion"]] + ".")
         if any(f["strategy"] != "adhesive_tip" for f in cfg.data["fits"]):
             L.append("Other fits assume a non-adhesive tip (w = 0).")

@@ -64,7 +64,7 @@ from .strategies import DEGENERACY_CORRELATION, initial_tension
 
 __all__ = ["AdhesiveData", "adhesive_data_from_processed", "AdhesiveModel", "BranchRefused", "path_force_N",
            "soften_jumps",
-           "fit_adhesive", "fit_adhesive_joint", "JointAdhesiveModel", "adhesion_decision", "ADHESION_Z_MIN",
+           "fit_adhesive", "fit_adhesive_joint", "JointAdhesiveModel", "adhesion_decision", "ADHESION_Z_MIN", "ADHESION_LR_MIN",
            "ADHESION_MODES", "PullOffResult", "adhesion_from_pull_off", "UNITS"]
 
 MAX_FIT_PORE_OVER_LAMBDA = 8.0  # single shooting keeps its digits below this (nanodrum.origin)
@@ -644,6 +644,10 @@ def _fill_record(rec, res, data, failures, curves=None):
 #: the noise band), exceeds this threshold; else the w = 0 theory is fitted
 ADHESION_Z_MIN = 5.0
 ADHESION_MODES = ("auto", "fit", "none")
+#: without a significant pull-off, ``auto`` fits both theories and keeps w when χ²(w = 0) − χ²(w free) exceeds
+#: this (likelihood ratio, known noise; with w >= 0 on its bound the null distribution is ½χ²₀ + ½χ²₁, so 9
+#: includes a spurious w in 0.13 % of w = 0 data sets)
+ADHESION_LR_MIN = 9.0
 
 
 def adhesion_decision(datas, threshold: float = ADHESION_Z_MIN) -> dict:
@@ -667,7 +671,8 @@ def adhesion_decision(datas, threshold: float = ADHESION_Z_MIN) -> dict:
     reason = (f"pooled pull-off statistic Z = {Z:.3g} {'>' if include else '<='} {threshold:g} (Z = sum of "
               f"-F_pull-off/stderr over {len(per)} curve(s) / sqrt(n)): "
               + ("adhesion above the noise, w fitted" if include else
-                 "no adhesion above the noise, the w = 0 theory fitted (w fixed at 0)"))
+                 "no pull-off above the noise (fit_adhesive_joint then compares the w = 0 and the adhesive "
+                 "theory by their likelihood ratio)"))
     return {"statistic": "stouffer_pull_off_z", "Z": Z, "threshold": float(threshold), "include": bool(include),
             "per_curve": per, "reason": reason}
 
@@ -759,8 +764,10 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     Start values: σ, w as given; else :func:`start_search` (at the start κ) on the curve with the largest
     force range in noise units; then every curve's contact height profiled at the start values.
     ``adhesion``: ``fit`` (w free if in ``free``), ``none`` (w fixed at 0: the non-adhesive theory on the same
-    branch), ``auto`` (:func:`adhesion_decision` with ``adhesion_threshold``: w fitted only when the pooled
-    pull-off statistic exceeds it); the record's ``model_selection`` states the decision and the statistic.
+    branch), ``auto`` (:func:`adhesion_decision` with ``adhesion_threshold``: w fitted when the pooled
+    pull-off statistic exceeds it; else both theories are fitted and w kept when the likelihood ratio
+    exceeds ADHESION_LR_MIN — weak adhesion shapes a curve without any pull-off); the record's
+    ``model_selection`` states the decision, the statistics and the fits tried.
     The record: shared values with stderr, per-curve nuisances (contact height, force offset, pull-off) in
     ``nuisance``, settings["per_curve"] (points, χ², observed jumps and their model offsets),
     settings["solver"] (path error at the result against REFERENCE_DT, worst over the curves)."""
@@ -783,6 +790,11 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     if adhesion == "auto":
         decision.update(adhesion_decision(datas, adhesion_threshold))
         with_w = decision["include"]
+        if not with_w:  # no pull-off: adhesion may still shape the curves (w below the pull-off threshold)
+            return _auto_by_likelihood_ratio(
+                decision, datas, bending_rigidity_J=bending_rigidity_J, tension_N_per_m=tension_N_per_m,
+                adhesion_J_per_m2=adhesion_J_per_m2, free=free, max_nfev=max_nfev, strategy=strategy, search=search,
+                fit_force_offset=fit_force_offset, dt=dt, t0=t0)
     else:
         with_w = adhesion == "fit"
         decision["reason"] = ("adhesion fitted (set in the config)" if with_w else
@@ -903,6 +915,46 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
                     "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0, "adhesion_J_per_m2": w0,
                               "contact_height_m": contacts0, "search_curve": ids[i0] if search else None},
                     "start_search": table}
+    rec.elapsed_s = time.perf_counter() - t0
+    return rec
+
+
+def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_per_m, adhesion_J_per_m2, free,
+                              t0, **kw) -> FitRecord:
+    """``adhesion="auto"`` without a significant pull-off: fit the w = 0 theory and the adhesive one (w free,
+    started at the given w or at w̃ = 1, below where the branch first reaches negative force), keep w when
+    the likelihood ratio Δχ² = χ²(w = 0) − χ²(w free) exceeds ADHESION_LR_MIN.  Both fits' χ², AIC, BIC,
+    status and σ go into ``model_selection["tried"]``."""
+    kappa0 = bending_rigidity_J if bending_rigidity_J is not None else 20 * 4.11e-21
+    d0 = datas[_informative_index(datas)]
+    w_start = adhesion_J_per_m2 if adhesion_J_per_m2 else Scales(d0.tip_radius_m, kappa0).adhesion_J_per_m2(1.0)
+    common = dict(bending_rigidity_J=bending_rigidity_J, tension_N_per_m=tension_N_per_m, free=free, **kw)
+    flat = fit_adhesive_joint(datas, adhesion="none", **common)
+    sticky = fit_adhesive_joint(datas, adhesion="fit", adhesion_J_per_m2=w_start, **common) \
+        if "adhesion" in free else None
+    usable = lambda r: r is not None and r.chisqr is not None and r.status not in ("failed", "not_converged")
+    tried = [{"theory": name, "status": r.status, "chisqr": r.chisqr, "aic": r.aic, "bic": r.bic, "n_free": r.n_free,
+              "tension_N_per_m": r.tension_N_per_m, "adhesion_J_per_m2": r.adhesion_J_per_m2, "message": r.message}
+             for name, r in (("w = 0", flat), ("w free", sticky)) if r is not None]
+    head = (f"pooled pull-off statistic Z = {decision['Z']:.3g} <= {decision['threshold']:g}: no pull-off above the "
+            f"noise; ")
+    if sticky is None:
+        lr, include, why = None, False, "w is not free in this fit: the w = 0 theory fitted (w fixed at 0)"
+    elif not usable(sticky) or not usable(flat):
+        include = usable(sticky) and not usable(flat)
+        lr = None
+        why = (f"the {'w = 0' if include else 'adhesive'} fit is not usable "
+               f"({(flat if include else sticky).status}), so the other is kept: "
+               + ("adhesion fitted" if include else "the w = 0 theory fitted (w fixed at 0)"))
+    else:
+        lr = float(flat.chisqr - sticky.chisqr)
+        include = lr > ADHESION_LR_MIN
+        why = (f"both theories fitted, likelihood ratio chi2(w = 0) - chi2(w free) = {lr:.3g} "
+               f"{'>' if include else '<='} {ADHESION_LR_MIN:g} (w >= 0 on its bound: false inclusion 0.13 %): "
+               + ("adhesion fitted" if include else "the w = 0 theory fitted (w fixed at 0)"))
+    rec = sticky if include else flat
+    rec.model_selection = {**decision, "include": bool(include), "likelihood_ratio": lr,
+                           "likelihood_ratio_threshold": ADHESION_LR_MIN, "tried": tried, "reason": head + why}
     rec.elapsed_s = time.perf_counter() - t0
     return rec
 

@@ -93,7 +93,7 @@ def test_adhesion_auto_without_adhesion_fits_the_w0_theory_and_says_why(tmp_path
     head = {r["quantity"]: r for r in res["headline"]}
     assert "w = 0 theory" in head["tension_N_per_m"]["how"]
     html = unescape((rep / "report.html").read_text())
-    assert "no adhesion above the noise, the w = 0 theory fitted" in html
+    assert "no pull-off above the noise" in html and "likelihood ratio" in html and "the w = 0 theory fitted" in html
 
 
 @pytest.mark.slow

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from nanodrum.scaling import kappa_from_kT
-from pipeline.fitting.adhesive import (ADHESION_Z_MIN, adhesion_decision, adhesive_data_from_processed,
+from pipeline.fitting.adhesive import (ADHESION_LR_MIN, ADHESION_Z_MIN, adhesion_decision, adhesive_data_from_processed,
                                        fit_adhesive, fit_adhesive_joint)
 from pipeline.simulate import SimulationParameters, process_simulated, write_simulated
 
@@ -124,6 +124,26 @@ def test_adhesion_auto_fits_the_w0_theory_without_adhesion(tmp_path):
     rec = fit_adhesive_joint([d], bending_rigidity_J=KAPPA, tension_N_per_m=0.26e-3, adhesion="auto")
     assert rec.status == "ok", rec.message
     assert rec.adhesion_J_per_m2 == 0.0 and rec.adhesion_J_per_m2_fixed and rec.adhesion_J_per_m2_stderr is None
-    assert not rec.model_selection["include"] and "w = 0 theory" in rec.model_selection["reason"]
+    sel = rec.model_selection
+    assert not sel["include"] and "w = 0 theory" in sel["reason"]
+    # without a pull-off both theories were fitted; the adhesive one does not improve χ² by the threshold
+    assert [t["theory"] for t in sel["tried"]] == ["w = 0", "w free"]
+    assert sel["likelihood_ratio"] == pytest.approx(sel["tried"][0]["chisqr"] - sel["tried"][1]["chisqr"])
+    assert sel["likelihood_ratio"] <= ADHESION_LR_MIN
     _within(rec, {"tension_N_per_m": SIGMA})
     assert rec.settings["free"] == ["tension"]
+
+
+def test_adhesion_auto_keeps_weak_adhesion_without_pull_off(tmp_path):
+    """w = 0.1 mJ/m² (w̃ = 1): the branch never reaches negative force, so there is no pull-off (Z = 0), yet
+    the adhesion shapes the curve; 'auto' fits both theories and keeps w by the likelihood ratio, with σ and
+    w within 3 stderr (the w = 0 theory alone misses σ by tens of stderr on this curve)."""
+    d = _data(tmp_path, 1000, adhesion_J_per_m2=0.1e-3)
+    assert d.pull_off.status == "no_minimum"
+    rec = fit_adhesive_joint([d], bending_rigidity_J=KAPPA, tension_N_per_m=0.26e-3, adhesion="auto")
+    sel = rec.model_selection
+    assert sel["Z"] == 0.0 and sel["include"] and sel["likelihood_ratio"] > ADHESION_LR_MIN, sel["reason"]
+    assert not rec.adhesion_J_per_m2_fixed and rec.status == "ok", rec.message
+    _within(rec, {"tension_N_per_m": SIGMA, "adhesion_J_per_m2": 0.1e-3})
+    flat = sel["tried"][0]
+    assert flat["theory"] == "w = 0" and flat["chisqr"] > rec.chisqr + ADHESION_LR_MIN
