@@ -49,7 +49,7 @@ e.g. ``90e-9``, ``"90 nm"``, ``"1e-19 J"``, ``"1.1 mN/m"``)::
         adhesion: auto            # adhesive_tip: auto (w fitted when the pooled pull-off statistic exceeds 5;
                                   #   else both theories fitted, w kept when chi2(w=0) - chi2(w free) > 9)
                                   #   | fit | none (w = 0)
-        fit_force_offset: false
+        fit_force_offset: null    # a constant force offset per curve (null: true for adhesive_tip, else false)
         intervals: auto           # profile-likelihood intervals: auto | always | never
         systematic_draws: 0       # Monte-Carlo draws over the calibration uncertainties (0: off)
         seed: 0
@@ -173,7 +173,7 @@ _FIT = {
     "start_bending_rigidity_J": ("energy+?", None),
     "adhesive_fit": (("choice", ("joint", "per_curve")), "joint"),
     "adhesion": (("choice", ("auto", "fit", "none")), "auto"),
-    "fit_force_offset": ("bool", False),
+    "fit_force_offset": ("bool?", None),
     "intervals": (("choice", ("auto", "always", "never")), "auto"),
     "systematic_draws": ("nonneg_int", 0),
     "seed": ("nonneg_int", 0),
@@ -446,6 +446,8 @@ def validate_config(raw: Any, base: Path, path: Path | None = None) -> ResolvedC
             if gname not in names:
                 raise ConfigError(f"{where}.groups: no input group named {gname!r}{_suggest(gname, sorted(names))}")
         s = rf["strategy"]
+        if rf["fit_force_offset"] is None:  # the adhesive fit pins its offset on the free parts of both segments
+            rf["fit_force_offset"] = s == "adhesive_tip"
         if s == "adhesive_tip":
             if rf["bending_rigidity_J"] is None:
                 gs = [g for g in res_groups if g["name"] in rf["groups"]]

@@ -226,7 +226,7 @@ def _fit(spec, datas, unc):
                                  adhesion_J_per_m2=spec["start_adhesion_J_per_m2"],
                                  free=("tension", "kappa", "adhesion") if kappa_free else ("tension", "adhesion"),
                                  strategy="adhesive_tip:joint" if joint else "single:adhesive_tip",
-                                 adhesion=spec["adhesion"])
+                                 adhesion=spec["adhesion"], fit_force_offset=spec["fit_force_offset"])
         if spec["systematic_draws"] > 0:
             rec.message += "; systematic Monte Carlo not run for adhesive_tip (one fit takes tens of seconds)"
         return rec
