@@ -62,29 +62,104 @@ def step_scale(sigma):
     return 0.5 * min(1.0, 1.0 / math.sqrt(sigma)) if sigma > 0 else 0.5
 
 
+class _Kernel:
+    """Preallocated work arrays for the RK4 step of L lanes.  The arithmetic is that of the plain
+    expressions (same operations in the same order, written into buffers: results are bitwise equal);
+    what it saves is the allocation of ~40 temporaries and the stacking copy per right-hand side — the
+    per-step numpy overhead that dominates at the ~100 lanes of a branch solve."""
+
+    def __init__(self, L):
+        self.L = L
+        self.k = np.empty((4, 6, L))
+        self.yt = np.empty((6, L))
+        self.acc = np.empty((6, L))
+        self.t = np.empty((8, L))
+
+    def rhs(self, y, F, sigma, beta, ell, out):
+        psi, rho, pp, pr = y[0], y[1], y[3], y[4]
+        s_, c_, ir, a, J, sh, si, t2 = self.t
+        np.sin(psi, out=s_)
+        np.cos(psi, out=c_)
+        np.divide(1.0, rho, out=ir)
+        np.multiply(pp, ir, out=a)
+        np.divide(ir, beta, out=J)
+        J += 1.0 / ell
+        np.divide(1.0, J, out=J)
+        np.multiply(0.5, psi, out=sh)
+        np.sin(sh, out=sh)
+        np.multiply(s_, ir, out=si)
+        o = out[0]  # J (a/2 − sinψ/ρ)
+        np.multiply(0.5, a, out=o)
+        o -= si
+        o *= J
+        np.multiply(J, c_, out=out[1])
+        np.multiply(J, s_, out=out[2])
+        o = out[3]  # J ((a − F) cosψ + p_ρ sinψ)
+        np.subtract(a, F, out=o)
+        o *= c_
+        np.multiply(pr, s_, out=t2)
+        o += t2
+        o *= J
+        o = out[4]  # J (a (a/4 − sinψ/ρ) + 2σ)
+        np.multiply(0.25, a, out=o)
+        o -= si
+        o *= a
+        o += 2.0 * sigma
+        o *= J
+        o = out[5]  # J (p_ψ a/4 + 4σρ sin²(ψ/2))
+        np.multiply(0.25, pp, out=o)
+        o *= a
+        np.multiply(4.0 * sigma, rho, out=t2)
+        t2 *= sh
+        t2 *= sh
+        o += t2
+        o *= J
+        return out
+
+    def rk4(self, y, h, F, sigma, beta, ell):
+        k1, k2, k3, k4 = self.k
+        yt, acc = self.yt, self.acc
+        hh = 0.5 * h
+        self.rhs(y, F, sigma, beta, ell, k1)
+        np.multiply(hh, k1, out=yt)
+        yt += y
+        self.rhs(yt, F, sigma, beta, ell, k2)
+        np.multiply(hh, k2, out=yt)
+        yt += y
+        self.rhs(yt, F, sigma, beta, ell, k3)
+        np.multiply(h, k3, out=yt)
+        yt += y
+        self.rhs(yt, F, sigma, beta, ell, k4)
+        np.multiply(2.0, k2, out=acc)  # k1 + 2 k2 + 2 k3 + k4, summed left to right
+        acc += k1
+        np.multiply(2.0, k3, out=yt)
+        acc += yt
+        acc += k4
+        out = np.multiply(h / 6.0, acc)
+        out += y
+        return out
+
+
+_KERNELS: dict = {}
+
+
+def _kernel(L):
+    k = _KERNELS.get(L)
+    if k is None:
+        if len(_KERNELS) > 64:
+            _KERNELS.clear()
+        k = _KERNELS[L] = _Kernel(L)
+    return k
+
+
 def _rhs(y, F, sigma, beta, ell):
-    psi, rho, _z, pp, pr, _e = y
-    s, c = np.sin(psi), np.cos(psi)
-    ir = 1.0 / rho
-    a = pp * ir
-    J = 1.0 / (ir / beta + 1.0 / ell)
-    sh = np.sin(0.5 * psi)
-    return np.array([
-        J * (0.5 * a - s * ir),
-        J * c,
-        J * s,
-        J * ((a - F) * c + pr * s),
-        J * (a * (0.25 * a - s * ir) + 2.0 * sigma),
-        J * (0.25 * pp * a + 4.0 * sigma * rho * sh * sh),
-    ])
+    y = np.asarray(y, float)
+    return _kernel(y.shape[1]).rhs(y, F, sigma, beta, ell, np.empty_like(y))
 
 
 def _rk4(y, h, F, sigma, beta, ell):
-    k1 = _rhs(y, F, sigma, beta, ell)
-    k2 = _rhs(y + 0.5 * h * k1, F, sigma, beta, ell)
-    k3 = _rhs(y + 0.5 * h * k2, F, sigma, beta, ell)
-    k4 = _rhs(y + h * k3, F, sigma, beta, ell)
-    return y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    y = np.asarray(y, float)
+    return _kernel(y.shape[1]).rk4(y, h, F, sigma, beta, ell)
 
 
 def start_state(u, k, f, sigma):

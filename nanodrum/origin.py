@@ -16,8 +16,14 @@ Scope (scaled units of the paper; R_tip = 1, f̃ = F R_tip/(πκ)):
     does (checked: dU/ds > 0 at every traced point); beyond it (strong adhesion, e.g. w̃ ≳ 15 at
     σ̃ = 1, R̃_pore = 3) the branch turns back in c and the result is refused (status 2), as are
     branches that end before reaching ``f_max`` (status 4).
-  - Single shooting limits the tension: R̃_pore √σ̃ > :data:`MAX_PORE_OVER_LAMBDA` is refused
-    (status 3) — the rim condition has lost its digits there (growth exp(R_pore/λ)).
+  - Point solver (``method``): multiple shooting (:class:`_Multi`, the default) — the profile cut into
+    segments in t (≤ 4λ of arclength each, so the growth per segment is ≤ e⁴ instead of exp(R_pore/λ)
+    over the profile), every segment of every point integrated as one fixed-step RK4 batch, Newton on
+    the continuity and rim conditions; refused beyond R_pore/λ = :data:`MAX_PORE_OVER_LAMBDA` (status 3).
+    Single shooting (Newton in f̃ alone, :func:`_newton_f`) loses digits as exp(R_pore/λ): refused beyond
+    R_pore/λ = 25, usable up to ≈ :data:`SINGLE_SHOOTING_MAX_PORE_OVER_LAMBDA`.  Multiple shooting is
+    also the faster one at moderate tension (many short segments: few sequential RK4 steps, and the
+    numpy overhead per step, not the lane count, is what costs).
 * :func:`instrument_path` — where a tip driven through its cantilever base Z̃ = h̃0 + f̃/k̃_c sits on
   approach (Z̃ increasing) and on retraction (Z̃ decreasing), jumps included:
   - approach: out of contact for Z̃ < 0 (f̃ = 0); in contact, the first branch point (from the origin)
@@ -48,7 +54,7 @@ from .linear import LinearProblem
 __all__ = ["OriginBranch", "origin_branch", "InstrumentPath", "instrument_path", "MAX_PORE_OVER_LAMBDA",
            "SINGLE_SHOOTING_MAX_PORE_OVER_LAMBDA", "STATUS_MESSAGES"]
 
-SINGLE_SHOOTING_MAX_PORE_OVER_LAMBDA = 8.0  # method "auto": single shooting up to here, multiple shooting above
+SINGLE_SHOOTING_MAX_PORE_OVER_LAMBDA = 8.0  # single shooting keeps its digits up to here
 MAX_SINGLE_PORE_OVER_LAMBDA = 25.0  # method "single" refuses beyond (the rim condition has lost its digits)
 MAX_PORE_OVER_LAMBDA = 150.0  # multiple shooting refuses beyond (checked against collocation up to 100)
 STATUS_MESSAGES = {
@@ -78,7 +84,8 @@ class OriginBranch:
     start: str  # "cold" or "warm"
     time_s: float
     interpolation_error: float = math.nan  # spline error bound in f̃ (cold start: measured at mid-points
-    # of the traced grid before they were added, divided by 16 for the halved spacing)
+    # of the traced grid before they were added, divided by 4 for the halved spacing: the asymptotic 1/16
+    # of a cubic spline with a margin of 4 — measured true/estimate before division 1/9 at σ̃ 0.97, w̃ 3.89)
     joint_error: float = math.nan  # |f̃_linear − f̃| at u_min, where the linear-theory piece takes over
     u_lin: np.ndarray = field(default_factory=lambda: np.empty(0))  # linear theory below u_min (c → 0)
     h0_lin: np.ndarray = field(default_factory=lambda: np.empty(0))
@@ -128,8 +135,10 @@ class OriginBranch:
                 u_star = float(r)
                 if refine:
                     uu = u_star + np.linspace(-2e-3, 2e-3, 5)
-                    aux = None if self._aux is None else CubicSpline(self.u, self._aux, axis=0)(uu)
-                    f, b, conv, n, _ = self.solver().newton(uu, sf(uu), aux, 1e-11)
+                    sol = self.solver()
+                    aux = None if self._aux is None else sol.decode(
+                        uu, CubicSpline(self.u, sol.encode(self.u, self._aux), axis=0)(uu))
+                    f, b, conv, n, _ = sol.newton(uu, sf(uu), aux, 1e-11)
                     self.nfev += n
                     if conv.all():
                         q = b.h0 if kind == "h0" else f
@@ -226,6 +235,7 @@ class _Single:
 
     method = "single shooting"
     M = 1
+    pred_tol = None  # the march's spacing is set by where Newton in f̃ converges
 
     def __init__(self, sigma, w, pore, dt):
         self.sigma, self.w, self.pore, self.dt = sigma, w, pore, dt
@@ -235,6 +245,11 @@ class _Single:
 
     def for_sigma(self, aux, sigma_from):
         return None
+
+    def encode(self, u, aux):
+        return aux
+
+    decode = encode
 
     def newton(self, u, f, aux, tol, maxit=12, jac=None):
         f, b, conv, n = _newton_f(self.sigma, self.w, self.pore, u, f, tol, maxit=maxit, dt=self.dt)
@@ -279,11 +294,14 @@ def _march_u(solver, u0, f0, aux0, f_stop, u_top, tol, K=8):
             pred = fs[-1] + (fs[-1] - fs[-2]) / (us[-1] - us[-2]) * (cand - us[-1])
         else:
             pred = np.full(cand.size, fs[-1])
-        apred = None if aux0 is None else _predict(us, auxs, cand)
+        apred = None if aux0 is None else solver.decode(cand, _predict(us, solver.encode(np.array(us), np.array(auxs)),
+                                                                       cand))
         fc, b, conv, n_, ac = solver.newton(cand, pred, apred, tol, maxit=8)
         nfev += n_
         scale = 1.0 + np.abs(np.array(fs[-1]))
         good = conv & np.isfinite(fc) & (np.abs(fc - pred) < 0.05 * scale + 0.2 * np.abs(pred - fs[-1]))
+        if solver.pred_tol is not None:  # spacing by the predictor's error, not by Newton's reach
+            good &= np.abs(fc - pred) < solver.pred_tol * (1.0 + np.abs(fc))
         m = int(np.argmin(np.concatenate([good, [False]])))
         if m == 0:
             du /= 4.0
@@ -326,10 +344,10 @@ def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True, solver=None):
     status = 0 if conv.all() else 1
     res = R(sigma, w, pore, u, f, b, status, "cold", t0, nfev)
     # spline error at the mid-points, then the mid-points join the grid (error of the final spline
-    # ~ 1/16 of the measured one: cubic splines, halved spacing)
+    # ~ 1/16 of the measured one asymptotically for cubic splines at halved spacing; reported as 1/4)
     um = 0.5 * (u[1:] + u[:-1])
     sh, sf = res.splines()
-    am = None if aux is None else CubicSpline(u, aux, axis=0)(um)
+    am = None if aux is None else solver.decode(um, CubicSpline(u, solver.encode(u, aux), axis=0)(um))
     fm, bm, cm, n3, am = solver.newton(um, sf(um), am, tol)
     res.nfev += n3
     if not cm.all():
@@ -345,7 +363,7 @@ def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True, solver=None):
     cat = lambda a, b_: np.concatenate([a, b_])[order]
     res = OriginBranch(sigma, w, pore, cat(u, um), cat(f, fm), cat(b.h0, bm.h0), cat(b.psi_rim, bm.psi_rim),
                        cat(b.max_abs_psi, bm.max_abs_psi), res.success, res.status, res.message, res.nfev, "cold",
-                       time.perf_counter() - t0, interpolation_error=err / 16.0, dt=res.dt, method=res.method,
+                       time.perf_counter() - t0, interpolation_error=err / 4.0, dt=res.dt, method=res.method,
                        n_segments=res.n_segments, n_steps_segment=res.n_steps_segment,
                        _aux=None if aux is None else cat(aux, am))
     return res
@@ -358,7 +376,8 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
     u = guess.u
     nfev = 0
     multi = guess.method == _Multi.method
-    make = (lambda s_, w_: _Multi(s_, w_, pore, None, dt, M=guess.n_segments, N=guess.n_steps_segment)) if multi \
+    N = _Multi.steps_for(guess, sigma, guess.u[0], dt) if multi else 0
+    make = (lambda s_, w_: _Multi(s_, w_, pore, None, dt, M=guess.n_segments, N=N)) if multi \
         else (lambda s_, w_: _Single(s_, w_, pore, dt))
 
     def lin_f(s_, w_):
@@ -430,10 +449,11 @@ def origin_branch(sigma: float, w: float, pore: float, f_max: float, u_min: floa
 
     ``refine``: on a cold start, add the mid-points (where the spline error was measured) to the grid —
     four times the accuracy for twice the points (and twice the cost of later warm starts).
-    ``method``: "single" (single shooting, refused beyond R_pore/λ = 25), "multiple" (multiple
-    shooting, refused beyond :data:`MAX_PORE_OVER_LAMBDA`) or "auto": single shooting up to
-    R_pore/λ = :data:`SINGLE_SHOOTING_MAX_PORE_OVER_LAMBDA`, multiple shooting above — and, on a warm
-    start, multiple shooting whenever the guess used it (no switch back and forth inside a fit)."""
+    ``method``: "single" (single shooting, refused beyond R_pore/λ = 25; its digits are gone beyond
+    ≈ :data:`SINGLE_SHOOTING_MAX_PORE_OVER_LAMBDA`), "multiple" (multiple shooting, refused beyond
+    :data:`MAX_PORE_OVER_LAMBDA`) or "auto" = "multiple" (also 2–3x faster than single shooting at
+    moderate tension, where many short segments mean few sequential RK4 steps; single shooting is kept
+    for comparison and for the callers that pass it)."""
     res = _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine, method)
     res.dt = float(dt)
     return _with_linear_piece(res)
@@ -452,7 +472,7 @@ def _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine=True, me
     usable = (guess is not None and guess.success and guess.pore == pore and guess.u.size >= 4
               and guess.u[0] == u_min)
     if method == "auto":
-        multi = ratio > SINGLE_SHOOTING_MAX_PORE_OVER_LAMBDA or (usable and guess.method == _Multi.method)
+        multi = True
     else:
         multi = method == "multiple"
     limit = MAX_PORE_OVER_LAMBDA if multi else MAX_SINGLE_PORE_OVER_LAMBDA
@@ -475,7 +495,10 @@ def _take(b, n):
 
 
 # ----------------------------------------------------------------------------- multiple shooting
-SEGMENT_T = 8.0  # t-length of a shooting segment at the seed: arclength ≤ ℓ·8 ≤ 4λ, growth ≤ e⁴ per segment
+SEGMENT_T = 8.0  # longest segment in t at the seed: arclength ≤ ℓ·8 ≤ 4λ, growth ≤ e⁴ per segment
+SEGMENT_T_SHORT = 2.0  # segments this short while there are at most MAX_SHORT_SEGMENTS of them: fewer
+MAX_SHORT_SEGMENTS = 12  # sequential steps per Newton iteration (the numpy overhead per step dominates)
+CHORD_RATE = 0.1  # a point keeps its Jacobian while each chord step cuts its residual by this factor
 _CORE = (0, 1, 3, 4)  # (ψ, ρ, p_ψ, p_ρ): the state components that feed back; z and the energy are quadratures
 
 
@@ -506,6 +529,29 @@ def _lu_solve(A, b):
     return lu_solve((lu, piv), b, check_finite=False)
 
 
+def _node_scale(X):
+    """Scale of the node states (…, 4): (1 + |x|)·min(1, ρ).  Near a tiny contact radius every core
+    component is O(ρ) (ψ ≈ α + O(f̃ ρ ln ρ), p_ψ, p_ρ alike), so tolerances and finite-difference steps
+    there must be relative to ρ — with absolute ones, the solution at u = −30 passed for the one at
+    u = −29.5 (the residual differences are O(c))."""
+    rho = np.clip(np.abs(X[..., 1:2]), 1e-300, 1.0)
+    return (1.0 + np.abs(X)) * rho
+
+
+def _solve_many(A, b):
+    """x with A[i] x[i] = b[i] for a stack of systems (NaN rows where singular).  Small systems: numpy's
+    batched solve; large ones (m > 64) one scipy LU at a time (the batched solve runs multi-threaded BLAS
+    that was 20x slower on this loaded 2-core machine at m = 106)."""
+    if A.shape[0] == 0:
+        return np.zeros(b.shape)
+    if A.shape[1] <= 64 and np.all(np.isfinite(A)) and np.all(np.isfinite(b)):
+        try:
+            return np.linalg.solve(A, b[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            pass
+    return np.array([_lu_solve(a, v) for a, v in zip(A, b)])
+
+
 class _Multi:
     """Multiple shooting in t (the variable of :mod:`nanodrum.batchshoot`) for points of the origin branch.
 
@@ -517,26 +563,44 @@ class _Multi:
     profile), with N fixed RK4 steps of length T/(M N) ≤ dt; all segments of all points, and their
     finite-difference perturbations, are integrated as one batch.  Newton on the (4M−2)-square system
     per point (row and column equilibrated dense LU, batched over points); the Jacobian is refreshed only
-    where the residual fell by less than a factor 4 (chord steps otherwise)."""
+    where the residual fell by less than a factor 1/CHORD_RATE (chord steps otherwise)."""
 
     method = "multiple shooting"
+    # Newton converges from much farther here than in single shooting, and the march would space the
+    # points by that alone: a candidate is also accepted only where the quadratic predictor was within
+    # this relative error (the branch points are spline nodes: their spacing is the interpolation error)
+    pred_tol = 3e-2
 
-    def __init__(self, sigma, w, pore, u_min, dt, segment_t=SEGMENT_T, M=None, N=None):
+    def __init__(self, sigma, w, pore, u_min, dt, segment_t=None, M=None, N=None):
         self.sigma, self.w, self.pore, self.dt = sigma, w, pore, dt
         if M is None:
             T_max = float(_t_flat(pore, math.exp(u_min), sigma))
-            M = max(1, int(math.ceil(T_max / segment_t)))
+            if segment_t is None:
+                M = max(int(math.ceil(T_max / SEGMENT_T)), min(int(math.ceil(T_max / SEGMENT_T_SHORT)),
+                                                              MAX_SHORT_SEGMENTS), 1)
+            else:
+                M = max(1, int(math.ceil(T_max / segment_t)))
             N = max(2, int(math.ceil(T_max / M / dt)))
         self.M, self.N = int(M), int(N)
 
     @staticmethod
+    def steps_for(guess, sigma, u_min, dt):
+        """Steps per segment for a warm start at (σ̃, dt) from ``guess``: the guess's own at the same dt
+        (the discretisation stays put inside a fit), else as many as a cold start would take."""
+        if guess.dt == dt:
+            return guess.n_steps_segment
+        T_max = float(_t_flat(guess.pore, math.exp(u_min), sigma))
+        return max(2, int(math.ceil(T_max / guess.n_segments / dt)))
+
+    @staticmethod
     def fits(guess, sigma, u_min, dt):
-        """Can a warm start at σ̃ keep the guess's segments and steps?  Only when the new profile needs no
-        more segments and its steps stay within 1.25 dt (else a cold start sets them anew)."""
+        """Can a warm start at σ̃ keep the guess's segments?  Only when the new profile needs no more
+        segments and its steps stay within 1.25 dt (else a cold start sets them anew)."""
         fresh = _Multi(sigma, guess.w, guess.pore, u_min, dt)
         T_max = float(_t_flat(guess.pore, math.exp(u_min), sigma))
-        return (guess.dt == dt and guess._aux is not None and fresh.M <= guess.n_segments
-                and T_max / (guess.n_segments * guess.n_steps_segment) <= 1.25 * dt)
+        N = _Multi.steps_for(guess, sigma, u_min, dt)
+        return (guess._aux is not None and fresh.M <= guess.n_segments
+                and T_max / (guess.n_segments * N) <= 1.25 * dt)
 
     # aux per point: [T, X_1 (4), …, X_{M−1} (4)]
     def seed_aux(self, u):
@@ -546,6 +610,25 @@ class _Multi:
         rho = _rho_flat(T[:, None] * j[None, :] / self.M, c[:, None], self.sigma)
         X = np.stack([np.zeros_like(rho), rho, np.zeros_like(rho), 2.0 * self.sigma * rho], axis=-1)
         return np.concatenate([T[:, None], X.reshape(u.size, -1)], axis=1)
+
+    def _flat_scale(self, u):
+        """min(1, ρ) of the flat membrane at the nodes (n, M−1, 1) for contact radii e^u."""
+        rho = self.seed_aux(np.asarray(u, float))[:, 1:].reshape(-1, self.M - 1, 4)[..., 1:2]
+        return np.minimum(rho, 1.0)
+
+    def encode(self, u, aux):
+        """aux with the node states divided by min(1, ρ_flat) (smooth in u: near a tiny contact the
+        states scale with ρ ∝ c, exponentially in u) — the form the continuation extrapolates."""
+        aux = np.array(aux, float, copy=True)
+        n = aux.shape[0]
+        aux[:, 1:] = (aux[:, 1:].reshape(n, -1, 4) / self._flat_scale(u)).reshape(n, -1)
+        return aux
+
+    def decode(self, u, aux):
+        aux = np.array(aux, float, copy=True)
+        n = aux.shape[0]
+        aux[:, 1:] = (aux[:, 1:].reshape(n, -1, 4) * self._flat_scale(u)).reshape(n, -1)
+        return aux
 
     def for_sigma(self, aux, sigma_from):
         """Predictor of aux for this σ̃ from a solution at ``sigma_from`` (same w̃, pore, u): p_ρ of the
@@ -566,7 +649,7 @@ class _Multi:
         ip = np.flatnonzero(pert)
         df = 1e-7 * (1.0 + np.abs(f[ip]))
         dT = 1e-7 * T[ip]
-        dX = 1e-7 * (1.0 + np.abs(X[ip]))  # (n_p, M-1, 4)
+        dX = 1e-7 * _node_scale(X[ip])  # (n_p, M-1, 4)
         # lane blocks: (n, M) base, then (n_p, M, 6) perturbed
         fb = np.repeat(f[:, None], M, axis=1)
         Tb = np.repeat(T[:, None], M, axis=1)
@@ -613,13 +696,13 @@ class _Multi:
     def _scales(self, f, T, X):
         n, M = X.shape[0], self.M
         row = np.empty((n, 4 * (M - 1) + 2))
-        row[:, :-2] = (1.0 + np.abs(X)).reshape(n, -1)
+        row[:, :-2] = _node_scale(X).reshape(n, -1)
         row[:, -2] = max(1.0, self.pore)
         row[:, -1] = 1.0
         col = np.empty_like(row)
         col[:, 0] = 1.0 + np.abs(f)
         col[:, 1] = T
-        col[:, 2:] = (1.0 + np.abs(X)).reshape(n, -1)
+        col[:, 2:] = row[:, :-2]
         return row, col
 
     def _jacobian(self, base, Yp, deltas, ip):
@@ -687,8 +770,8 @@ class _Multi:
             A = Jac / row[:, :, None] * col[:, None, :]
             rhs_ = -(r / row)
             step = np.zeros((n, m))
-            for i in np.flatnonzero(go):
-                step[i] = _lu_solve(A[i], rhs_[i]) * col[i]
+            gi = np.flatnonzero(go)
+            step[gi] = _solve_many(A[gi], rhs_[gi]) * col[gi]
             bad = ~np.isfinite(step).all(axis=1)
             ok &= ~bad
             step[bad | ~go] = 0.0
@@ -701,7 +784,7 @@ class _Multi:
             X = X + step[:, 2:].reshape(n, M - 1, 4)
             stale = True
             used_old = go & ~need
-            need = (go & ~(g <= 0.25 * g_prev)) | revert
+            need = (go & ~(g <= CHORD_RATE * g_prev)) | revert
             g_prev = np.where(go, g, g_prev)
         if stale:
             base, _, _, lanes = self._shoot(u, f, T, X, np.zeros(n, bool))

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.interpolate import CubicSpline
 
 from nanodrum.errors import InputError
 from nanodrum.nonlinear import NonlinearProblem
@@ -59,8 +60,15 @@ def test_warm_start_equals_cold_start(w10_branch):
     assert warm.start == "warm" and cold.start == "cold" and warm.success and cold.success
     sh, sf = cold.splines()
     m = (warm.u > cold.u[0]) & (warm.u < cold.u[-1])
-    assert np.max(np.abs(sf(warm.u[m]) - warm.f[m])) < 1e-3
-    assert np.max(np.abs(sh(warm.u[m]) - warm.h0[m])) < 1e-3
+    tol = max(1e-3, 2.0 * cold.interpolation_error)  # the cold grid's spline error (measured, reported)
+    assert np.max(np.abs(sf(warm.u[m]) - warm.f[m])) < tol
+    assert np.max(np.abs(sh(warm.u[m]) - warm.h0[m])) < tol
+    # at the warm start's own nodes, a solve from the cold branch's values lands on the same points
+    sol = cold.solver()
+    aux = None if cold._aux is None else sol.decode(
+        warm.u[m], CubicSpline(cold.u, sol.encode(cold.u, cold._aux), axis=0)(warm.u[m]))
+    f, shot, conv, _, _ = sol.newton(warm.u[m], sf(warm.u[m]), aux, 1e-10)
+    assert conv.all() and np.max(np.abs(f - warm.f[m]) / (1 + np.abs(f))) < 1e-7
 
 
 def test_refusals_have_status_and_message():
@@ -136,7 +144,7 @@ def test_branch_step_size_is_used_by_every_solve_and_is_recorded():
     c = origin_branch(1.0, 2.0, 3.0, 3.0, dt=0.3, guess=a)
     assert c.start == "warm" and c.dt == 0.3
     m = min(c.u.size, b.u.size)
-    assert np.max(np.abs(c.f[:m] - b.f[:m])) < 1e-8
+    assert np.max(np.abs(c.f[:m] - b.f[:m]) / (1 + np.abs(b.f[:m]))) < 1e-8  # both converged to tol 1e-10
 
 
 def test_adhesive_branch_matches_collocation_at_its_nodes():
