@@ -385,7 +385,11 @@ def _chi2_profile_contact(model, br, kappa_J, n_grid=41):
         except BranchRefused:
             return math.inf
         return float(np.sum(residual(d, Fa, Fr, path, hc, kappa_J) ** 2))
-    grid = d.contact_height_m + np.linspace(-0.3, 0.3, n_grid) * depth
+    # from 0.3·depth below the contact start up to the top of the pre-contact window (a contact hidden in the
+    # noise — attraction and repulsion cancelling, w̃ ≈ 2 at σ̃ = 1 — lies far above the first deviation)
+    up = max(0.3 * depth, float(d.info.get("pre_contact_m") or 0.0))
+    n = int(min(4 * n_grid, max(n_grid, round(n_grid * (0.3 * depth + up) / (0.6 * depth)))))
+    grid = d.contact_height_m + np.linspace(-0.3 * depth, up, n)
     vals = np.array([chi2(h) for h in grid])
     i = int(np.argmin(vals))
     if not np.isfinite(vals[i]):

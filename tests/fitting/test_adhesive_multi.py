@@ -147,3 +147,19 @@ def test_adhesion_auto_keeps_weak_adhesion_without_pull_off(tmp_path):
     _within(rec, {"tension_N_per_m": SIGMA, "adhesion_J_per_m2": 0.1e-3})
     flat = sel["tried"][0]
     assert flat["theory"] == "w = 0" and flat["chisqr"] > rec.chisqr + ADHESION_LR_MIN
+
+
+def test_contact_hidden_in_the_noise_is_found_with_a_wider_pre_contact_window(tmp_path):
+    """w = 0.2 mJ/m² at σ̃ = 1 (w̃ = 2): attraction and repulsion nearly cancel, the force stays within the
+    noise for ~60 nm after contact, and the contact start (first deviation) lies ~63 nm below the true
+    contact.  With the default window (0.3 × the indentation above the start) the true contact is outside
+    the data; with pre_contact_m = 80 nm the profiled start reaches it and σ, w come back within 3 stderr."""
+    csv, _ = write_simulated(tmp_path / "hid.csv", SimulationParameters(seed=1000, **dict(BASE, adhesion_J_per_m2=0.2e-3)))
+    pc, _ = process_simulated(csv)
+    d = adhesive_data_from_processed(pc, pre_contact_m=80e-9)
+    assert 1e-6 - d.contact_height_m > 40e-9  # the start is far below the true contact (1 µm)
+    rec = fit_adhesive_joint([d], bending_rigidity_J=KAPPA, tension_N_per_m=0.26e-3, adhesion_J_per_m2=0.16e-3)
+    assert rec.status == "ok", rec.message
+    _within(rec, {"tension_N_per_m": SIGMA, "adhesion_J_per_m2": 0.2e-3})
+    nu = rec.nuisance[d.curve_id]
+    assert abs(nu["contact_height_m"] - 1e-6) < 3 * nu["contact_height_m_stderr"] + 1e-9
