@@ -66,17 +66,18 @@ def huber_line(x, y, c: float = 1.345, max_iter: int = 100, rtol: float = 1e-12)
     coef = np.linalg.lstsq(A, y, rcond=None)[0]
     converged = False
     it = 0
+    tiny = np.finfo(float).tiny
+    yscale = max(float(np.max(np.abs(y))), tiny)  # the convergence scales (constant over the iterations)
+    xscale = max(float(np.max(np.abs(x))), tiny)
     for it in range(1, max_iter + 1):
         r = y - A @ coef
         scale = robust_scale(r)
         if not scale > 0:
-            scale = float(np.std(r)) or np.finfo(float).tiny
+            scale = float(np.std(r)) or tiny
         ar = np.abs(r)
-        w = np.where(ar <= c * scale, 1.0, c * scale / np.maximum(ar, np.finfo(float).tiny))
+        w = np.where(ar <= c * scale, 1.0, c * scale / np.maximum(ar, tiny))
         sw = np.sqrt(w)
         new = np.linalg.lstsq(A * sw[:, None], y * sw, rcond=None)[0]
-        yscale = max(float(np.max(np.abs(y))), np.finfo(float).tiny)
-        xscale = max(float(np.max(np.abs(x))), np.finfo(float).tiny)
         done = abs(new[0] - coef[0]) <= rtol * yscale and abs(new[1] - coef[1]) * xscale <= rtol * yscale
         coef = new
         if done:
