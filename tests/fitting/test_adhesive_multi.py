@@ -3,7 +3,6 @@ the automatic adhesion choice, on curves simulated from the theory and processed
 
 import math
 
-import numpy as np
 import pytest
 
 from nanodrum.scaling import kappa_from_kT
