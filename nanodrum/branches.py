@@ -56,6 +56,7 @@ from .shape import bound_energy
 __all__ = ["BranchPoint", "Branch", "BranchSet", "Fold", "trace_branches", "Plane", "F_SCALE", "probe"]
 
 F_SCALE = 5.0
+_N_SPECULATIVE = 6  # later seeds traced speculatively with the next one (trace_branches, together=True)
 _DELTA = 1e-6  # finite-difference step in the scaled plane and in k
 
 
@@ -433,18 +434,144 @@ def _gradient_tangent(plane, x, with_gradient=False):
     return (t, g[0], grad) if with_gradient else (t, g[0])
 
 
+class _Cancelled(Exception):
+    """Raised in a cancelled lane of a :class:`_Batcher` (its result is not wanted)."""
+
+
+class _Batcher:
+    """Evaluates G for several tracers running in threads with one shooting call per round.
+
+    Each tracer calls ``G`` on its own :class:`_LanePlane`; a round is run when every tracer that is
+    still active has submitted its points: they are concatenated, integrated by one ``plane.G`` call
+    and handed back.  Lanes of shoot_batch are independent, so every tracer gets exactly the values a
+    call of its own would give — the traces are those of the sequential tracer — while the number
+    of (overhead-bound) shooting calls is that of the longest tracer, not the sum."""
+
+    def __init__(self, plane, n):
+        import threading
+        self.plane = plane
+        self.cv = threading.Condition()
+        self.active = n
+        self.req, self.res = {}, {}
+        self.cancelled = set()
+
+    def _run(self):  # with the lock held
+        ids = list(self.req)
+        Xs = [self.req.pop(i) for i in ids]
+        sizes = np.cumsum([X.shape[1] for X in Xs])[:-1]
+        try:
+            g, _ = self.plane.G(np.concatenate(Xs, axis=1))
+            for i, gi in zip(ids, np.split(g, sizes)):
+                self.res[i] = (gi, None)
+        except BaseException as exc:  # hand the error to every waiting tracer
+            for i in ids:
+                self.res[i] = exc
+        self.cv.notify_all()
+
+    def G(self, tid, X):
+        with self.cv:
+            if tid in self.cancelled:
+                raise _Cancelled()
+            self.req[tid] = X
+            if len(self.req) == self.active:
+                self._run()
+            while tid not in self.res:
+                self.cv.wait()
+            r = self.res.pop(tid)
+        if isinstance(r, BaseException):
+            raise r
+        return r
+
+    def done(self, tid):
+        with self.cv:
+            self.active -= 1
+            self.req.pop(tid, None)
+            if self.req and len(self.req) == self.active:
+                self._run()
+
+    def cancel(self, tid):
+        with self.cv:
+            self.cancelled.add(tid)
+
+
+class _LanePlane:
+    """The plane as seen by one tracer of a :class:`_Batcher` (G batched, everything else the plane's)."""
+
+    def __init__(self, batcher, tid):
+        self._batcher, self._tid = batcher, tid
+
+    def G(self, X):
+        return self._batcher.G(self._tid, X)
+
+    def __getattr__(self, name):
+        return getattr(self._batcher.plane, name)
+
+
+def _run_together(plane, jobs, on_done=None):
+    """Run jobs (functions of a plane) in threads with their G evaluations batched; their results in order.
+
+    ``on_done(i, result, cancel)`` is called when job i returns; ``cancel(j)`` stops job j (its result is
+    then None)."""
+    import threading
+    bat = _Batcher(plane, len(jobs))
+    out = [None] * len(jobs)
+    errors = []
+
+    def runner(i):
+        try:
+            out[i] = jobs[i](_LanePlane(bat, i))
+            if on_done is not None:
+                on_done(i, out[i], bat.cancel)
+        except _Cancelled as exc:
+            if i in bat.cancelled:
+                out[i] = None
+            else:  # cancelled from outside (an enclosing batch): pass it on
+                errors.append(exc)
+        except BaseException as exc:  # re-raised in the caller
+            errors.append(exc)
+        finally:
+            bat.done(i)
+
+    threads = [threading.Thread(target=runner, args=(i,), daemon=True) for i in range(len(jobs))]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    if errors:
+        raise errors[0]
+    return out
+
+
 def trace_curve(plane, seed, dom, tol=1e-10, K=12, h0=0.02, max_points=600, in_domain=_in_domain,
-                end_reason=_end_reason, h_min=1e-4):
-    """Trace the component of the zero set through ``seed`` (already on it) in both directions."""
+                end_reason=_end_reason, h_min=1e-4, together=True):
+    """Trace the component of the zero set through ``seed`` (already on it) in both directions.
+
+    ``together``: the two directions are traced at once with their shooting batched
+    (:func:`_run_together`; identical result, about half the shooting calls); else one after the other."""
     t, _ = _gradient_tangent(plane, seed)
     if t is None:
         return None, ("no_gradient", "no_gradient")
-    fw, r1 = _trace_dir(plane, seed, t, dom, h0, tol, K, max_points, stop_near=seed, in_domain=in_domain,
-                        end_reason=end_reason, h_min=h_min)
+
+    def fwd(pl):
+        return _trace_dir(pl, seed, t, dom, h0, tol, K, max_points, stop_near=seed, in_domain=in_domain,
+                          end_reason=end_reason, h_min=h_min)
+
+    def bwd(pl):
+        return _trace_dir(pl, seed, -t, dom, h0, tol, K, max_points, in_domain=in_domain, end_reason=end_reason,
+                          h_min=h_min)
+
+    if together:
+        def on_done(i, res, cancel):
+            if i == 0 and res[1] == "closed_loop":
+                cancel(1)  # the sequential tracer does not trace backwards after a closed loop
+
+        (fw, r1), bres = _run_together(plane, [fwd, bwd], on_done)
+    else:
+        fw, r1 = fwd(plane)
+        bres = None if r1 == "closed_loop" else bwd(plane)
     if r1 == "closed_loop":
         return fw, ("closed_loop", "closed_loop")
-    bw, r2 = _trace_dir(plane, seed, -t, dom, h0, tol, K, max_points, in_domain=in_domain, end_reason=end_reason,
-                        h_min=h_min)
+    bw, r2 = bres
     X = np.concatenate([bw[:, ::-1], fw[:, 1:]], axis=1)
     return X, (r2, r1)
 
@@ -676,7 +803,7 @@ def _make_branch(plane, X, ends, tol):
 
 
 def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-10, dt=DEFAULT_DT,
-                   max_points=600, refine_folds=True, seeds=None, batch_folds=True, h_min=1e-4):
+                   max_points=600, refine_folds=True, seeds=None, batch_folds=True, h_min=1e-4, together=True):
     """All branches of regular stationary solutions for (σ̃, w̃, R̃_pore) in the domain.
 
     Returns a :class:`BranchSet`; each branch has its f̃- and h̃0-folds refined
@@ -687,7 +814,13 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
     ``h_min``: smallest continuation step in the scaled plane before a branch is ended; where the
     curve turns back within less than h_min (end reason "hairpin") the set is not complete
     (``complete`` False, said in the message): h_min = 1e-7 follows those turns (σ̃ = 4, w̃ = 25:
-    ~5x slower, the turning branches run into max_points).
+    ~5x slower, the turning branches run into max_points).  ``together``: both directions from a seed
+    are traced at once, together with up to 6 later seeds far from it (speculatively: a trace is used
+    only where the sequential order reaches its seed), with one shooting call per round for all of
+    them: identical branches and folds, fewer shooting calls (σ̃ = 1, w̃ = 2/10/20: 198/613/863 →
+    92/277/291; CPU time 1.20/1.37/1.61x less in one run); the count of integrated lanes then includes
+    discarded speculative traces and varies by a few lanes with thread timing.  False: one seed and
+    one direction after the other.
     """
     sigma, w, pore = check_problem(sigma, w, pore)
     for name, v in (("f_min", f_min), ("f_max", f_max), ("u_min", u_min)):
@@ -714,15 +847,53 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
     remaining = S[:, (fS > dom["f_min"] + margin) & (fS < dom["f_max"] - margin)]
     raw = []  # traced curves (X, ends), merged where they overlap
     n_merged = 0
-    while remaining.shape[1]:
-        s = remaining[:, 0]
-        X, ends = trace_curve(plane, s, dom, tol=tol, max_points=max_points, h_min=h_min)
-        remaining = remaining[:, 1:]
+    # seeds are traced in order, each unless an earlier trace covers it.  With ``together``, the next
+    # seed is traced in one batched round with up to ``n_spec`` later seeds that are far from it and
+    # from each other (likely on other components); a speculative trace is used only when its seed
+    # comes up in that order, so the result is the sequential one (a trace depends only on its seed)
+    rem = np.arange(remaining.shape[1])
+    cache = {}
+    n_spec = _N_SPECULATIVE if together else 0
+
+    def job(sd):
+        return lambda pl: trace_curve(pl, sd, dom, tol=tol, max_points=max_points, h_min=h_min, together=together)
+
+    while rem.size:
+        i0 = int(rem[0])
+        if i0 not in cache:
+            cand = [i0]
+            for j in rem[1:]:
+                if len(cand) > n_spec:
+                    break
+                if int(j) not in cache and all(np.linalg.norm(remaining[:, j] - remaining[:, c]) > 0.5 for c in cand):
+                    cand.append(int(j))
+            if len(cand) == 1:
+                cache[i0] = job(remaining[:, i0])(plane)
+            else:
+                finished = set()
+
+                def on_done(k, res, cancel, cand=cand, finished=finished):
+                    # a later candidate covered by this trace is skipped if this trace is used: stop it
+                    # (if it comes up after all, it is traced again)
+                    finished.add(k)
+                    if res[0] is None:
+                        return
+                    dn = _densify(res[0])
+                    for k2 in range(k + 1, len(cand)):
+                        if k2 not in finished and _covered(remaining[:, [cand[k2]]], dn, 0.08)[0]:
+                            cancel(k2)
+
+                out = _run_together(plane, [job(remaining[:, c]) for c in cand], on_done)
+                for c, res in zip(cand, out):
+                    if res is not None:
+                        cache[c] = res
+        X, ends = cache.pop(i0)
+        rem = rem[1:]
         if X is None:
             continue
         dense = _densify(X)
         curves.append(dense)
-        remaining = remaining[:, ~_covered(remaining, dense, 0.08)]
+        rem = rem[~_covered(remaining[:, rem], dense, 0.08)]
         if X.shape[1] < 3:
             continue
         raw, merged = _merge_curve(raw, X, ends)

@@ -236,3 +236,46 @@ def test_every_end_of_the_full_set_is_stated():
                 reached = shoot_batch(P[0], contact_curvature(P[0], W), P[1] * F_SCALE, SIGMA, PORE).reached
                 assert not reached.all()
     assert {"hairpin", "rim_crossing_switch"} <= seen
+
+
+# ----------------------------------------------------------------------------- batched tracing
+def test_batched_rounds_give_each_job_its_own_values():
+    """_run_together: jobs that evaluate G a different number of times get exactly the values of their own calls
+    (lanes of the batch shooter are independent), in as many shooting calls as the longest job needs."""
+    from nanodrum.branches import Plane, _run_together
+    plane = Plane(1.0, 2.0, 3.0)
+    calls = []
+    real_G = plane.G
+
+    def counting_G(X):
+        calls.append(X.shape[1])
+        return real_G(X)
+
+    plane.G = counting_G
+    rng = np.random.default_rng(3)
+    pts = [[np.array([rng.uniform(-1.0, 1.0, m), rng.uniform(-0.5, 0.5, m)]) for m in ms]
+           for ms in ((3, 1, 4), (2,), (5, 2))]
+
+    def job(Xs):
+        return lambda pl: [pl.G(X)[0] for X in Xs]
+
+    got = _run_together(plane, [job(Xs) for Xs in pts])
+    assert len(calls) == 3 and sum(calls) == sum(X.shape[1] for Xs in pts for X in Xs)
+    for Xs, gs in zip(pts, got):
+        for X, g in zip(Xs, gs):
+            ref = shoot_batch(X[0], contact_curvature(X[0], 2.0), X[1] * F_SCALE, 1.0, 3.0).psi_rim
+            assert np.array_equal(g, ref, equal_nan=True)
+
+
+def test_batched_tracing_equals_sequential():
+    """sigma = 1, w = 2: both directions of every seed and speculative later seeds traced together give the same
+    branches, point for point, and the same folds as the sequential tracer."""
+    a = trace_branches(1.0, 2.0, 3.0, together=False)
+    b = trace_branches(1.0, 2.0, 3.0)
+    assert len(a.branches) == len(b.branches) == 2
+    for x, y in zip(a.branches, b.branches):
+        assert x.ends == y.ends
+        assert np.array_equal(x.u, y.u) and np.array_equal(x.f, y.f) and np.array_equal(x.h0, y.h0)
+        assert len(x.folds) == len(y.folds)
+        for p, q in zip(x.folds, y.folds):
+            assert p.kind == q.kind and abs(p.f - q.f) < 1e-12 and abs(p.h0 - q.h0) < 1e-12
