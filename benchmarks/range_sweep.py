@@ -1,10 +1,10 @@
 """Coarse sweep of the issue-2 range with the exact w = 0 nonlinear solver (nanodrum.nonlinear).
 
-    python benchmarks/range_sweep.py [--out reports/range_sweep.md] [--timeout 150]
+    python benchmarks/range_sweep.py [--out reports/range_sweep.md] [--timeout 300]
 
 R̃_pore ∈ {1.2, 3, 10, 20, 40} × σ̃ ∈ {0, 1e-3, 1, 100, 1000}; for each case the constant-
 indentation curve (NonlinearProblem.curve_h0, continuation included) at u = h0/h0max in
-U_GRID, and the two force ends f̃ = 1e-6 and 1e4 (NonlinearProblem.solve_force, collocation).
+U_GRID, and the two force ends f̃ = 1e-6 and 1e4 (NonlinearProblem.solve_force: collocation from the linear guess, then the root search in h0).
 Each case runs in its own process with a wall-clock limit, so a case that does not finish is
 reported as such (never silently dropped).  Every point is either solved (success, with its
 rim and Hamiltonian residuals) or listed with its status and message.  Cases run one after the
@@ -27,13 +27,15 @@ FORCES = (1e-6, 1e4)
 STATUS = {
     1: "solve_bvp: mesh-node limit",
     2: "solve_bvp: singular Jacobian",
-    3: "shooting refused",
+    3: "solve_bvp: boundary conditions not met",
     4: "collocation raised",
     5: "unphysical result (contact angle / rho <= 0 / non-finite)",
     6: "no linear solution to start from",
     7: "continuation stalled",
     8: "profile enters the tip (second contact, not in the model)",
     9: "point-force limit not valid",
+    10: "force not reached on the solved branch (solve_force fallback)",
+    -1: "exception raised (a bug: reported, not hidden)",
 }
 
 
@@ -56,8 +58,13 @@ def run_case(pore, sigma, queue):
     out[-1]["curve_time"] = dt
     for f in FORCES:
         t1 = time.perf_counter()
-        s = P.solve_force(f)
-        out.append(_point("f", f, s, time.perf_counter() - t1))
+        try:
+            s = P.solve_force(f)
+            out.append(_point("f", f, s, time.perf_counter() - t1))
+        except Exception as exc:  # recorded as a failure of the point, never dropped
+            out.append({"kind": "f", "target": f, "success": False, "status": -1, "method": "collocation",
+                        "h0": math.nan, "f": math.nan, "log_c": math.nan, "rim": math.inf, "H": math.inf,
+                        "message": f"{type(exc).__name__}: {exc}", "time": time.perf_counter() - t1})
     queue.put(out)
 
 
@@ -96,7 +103,8 @@ def report(rows, timeout):
          f"wall-clock limit {timeout:.0f} s per case).  Scaled units (R_tip = 1).  "
          f"Indentations u = h0/h0max ∈ {list(U_GRID)} via `NonlinearProblem.curve_h0` (continuation "
          "in h0, closed point-force limit at σ̃ = 0 where ln c < −50), forces f̃ ∈ {1e-6, 1e4} via "
-         "`NonlinearProblem.solve_force` (collocation from the linear guess).  Every point is solved or "
+         "`NonlinearProblem.solve_force` (collocation from the linear guess; where that fails, root search "
+         "of f(h0) on the branch from the origin, status 10 if the force is not on it).  Every point is solved or "
          "carries an explicit status; a case that does not finish in time is listed as such.", "",
          "Status codes: " + "; ".join(f"{k} = {v}" for k, v in STATUS.items()) + ".", "",
          "## Summary", "",
@@ -145,7 +153,7 @@ def report(rows, timeout):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "..", "reports", "range_sweep.md"))
-    ap.add_argument("--timeout", type=float, default=150.0)
+    ap.add_argument("--timeout", type=float, default=300.0)
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     rows = sweep(a.timeout)

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field, replace
 import math
 
 import numpy as np
+from scipy import optimize
 
 from .errors import InputError, check_finite, check_nonnegative, check_positive, check_problem
 from .linear import LinearProblem, LinearSolution
@@ -127,6 +128,14 @@ class NonlinearSolution:
             d["profile"] = {"s": self.s.tolist(), "psi": self.psi.tolist(), "rho": self.rho.tolist(),
                             "z": self.z.tolist()}
         return d
+
+
+#: Errors of building a collocation guess from a linear solution (reported as status 4, never raised).
+_GUESS_ERRORS = (np.linalg.LinAlgError, ValueError, FloatingPointError, OverflowError, ZeroDivisionError)
+
+
+class _BracketFailure(Exception):
+    """A solve inside the root search of :meth:`NonlinearProblem._force_by_h0` failed."""
 
 
 def _failure(problem, message, status, h0=math.nan, f=math.nan, method="collocation"):
@@ -416,7 +425,12 @@ class NonlinearProblem:
         (≤ 6000 nodes; robust when the nonlinear contact radius is far from the linear one),
         then — unless ``quick`` — the arclength form with up to 12000 nodes.  A profile that
         converges but penetrates the tip ends the ladder (the other forms find the same one)."""
-        g = self.guess_from_linear(lin)
+        try:
+            g = self.guess_from_linear(lin)
+        except _GUESS_ERRORS as exc:
+            return _failure(self, f"collocation guess from the linear solution (ln c = {lin.log_c:.6g}) failed: "
+                                  f"{type(exc).__name__}: {exc}", 4, h0=h0 if h0 is not None else math.nan,
+                            f=f if f is not None else math.nan)
         if g[3] is not None:
             return self._collocate(mode, g, h0=h0, f=f, tol=tol)
         ladder = [("arclength form, <= 3000 nodes", g, 3000, 0),
@@ -426,7 +440,11 @@ class NonlinearProblem:
         msgs = []
         for name, gg, mn, relax in ladder:
             if gg is None:
-                gg = self.guess_tau_from_linear(lin) + (None, "tau")
+                try:
+                    gg = self.guess_tau_from_linear(lin) + (None, "tau")
+                except _GUESS_ERRORS as exc:
+                    msgs.append(f"{name}: guess failed: {type(exc).__name__}: {exc}")
+                    continue
             sol = self._collocate(mode, gg, h0=h0, f=f, tol=tol, max_nodes=mn, relax=relax)
             if sol.success:
                 if msgs:
@@ -460,11 +478,14 @@ class NonlinearProblem:
                               inner=inner, rho_m=rho_m, max_nodes=max_nodes, relax=relax)
         return self._result(r, rho_m)
 
-    def solve_force(self, f: float, guess=None, tol: float = 1e-8, method: str = "collocation"):
+    def solve_force(self, f: float, guess=None, tol: float = 1e-8, method: str = "collocation",
+                    fallback: bool = True):
         """Stationary profile(s) at force f.
 
         ``collocation`` returns the solution connected to the guess (default: the
-        linear solution); ``shooting`` returns a list with every root it finds.
+        linear solution; if that fails and ``fallback``, for w̃ = 0 the root of f(h0) on the
+        branch from the origin, :meth:`_force_by_h0`); ``shooting`` returns a list with every
+        root it finds.
         """
         f = check_finite("f", f)
         if method == "shooting":
@@ -488,9 +509,74 @@ class NonlinearProblem:
         if guess is None:
             lins = self.linear.solutions_at_force(f)
             if not lins:
-                return _failure(self, f"no linear solution at f={f!r} to start from", 6, f=f)
-            return self._solve_from_linear("f", min(lins, key=lambda s: s.energy_force_ensemble), f=f, tol=tol)
+                first = _failure(self, f"no linear solution at f={f!r} to start from", 6, f=f)
+            else:
+                first = self._solve_from_linear("f", min(lins, key=lambda s: s.energy_force_ensemble), f=f, tol=tol)
+            if first.success or self.w != 0.0 or not fallback:
+                return first
+            return self._force_by_h0(f, tol, first)
         return self._collocate("f", guess, f=f, tol=tol)
+
+    #: indentation grid (fractions of h0max) of the fallback of :meth:`solve_force`
+    FORCE_FALLBACK_GRID = (1e-3, 1e-2, 0.05, 0.1, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 0.95, 0.99, 0.999)
+
+    def _force_by_h0(self, f, tol, first):
+        """Fallback of :meth:`solve_force` (w̃ = 0) when the linear guess fails: the curve f(h0)
+        on FORCE_FALLBACK_GRID by :meth:`curve_h0`, the first bracket of f among consecutive solved
+        grid points (the branch from the origin), and Brent's method in h0 on it (each evaluation a
+        collocation from the nearer solved neighbour).  No bracket: status 10 with the force
+        range that was solved (e.g. σ̃ = 0, large pores: the force has a maximum ≈ 3√3/R̃ and
+        the branch ends at a second contact)."""
+        hmax = 0.5 * self.pore**2
+        head = f"from the linear guess: {first.message}"
+        pairs = []
+        lins = self.linear.solutions_at_force(f)
+        if lins:  # first a bracket around the linear indentation (tiny forces: below the grid)
+            hl = min(lins, key=lambda s: s.energy_force_ensemble).h0
+            if 0.0 < 0.8 * hl and 1.25 * hl < hmax:
+                near = self.curve_h0([0.8 * hl, 1.25 * hl], tol=tol)
+                pairs.append((near[0], near[1]))
+        grid = [u * hmax for u in self.FORCE_FALLBACK_GRID]
+        sols = self.curve_h0(grid, tol=tol)
+        pairs += list(zip(sols[:-1], sols[1:]))
+        for a, b in pairs:
+            if not (a.success and b.success) or (a.f - f) * (b.f - f) > 0:
+                continue
+            near = [a, b]
+            n_eval = [0]
+
+            def g(h):
+                ref = min(near, key=lambda s: abs(s.h0 - h))
+                r = self.solve_h0(h, guess=ref._guess, tol=tol) if ref._guess is not None else self.solve_h0(h, tol=tol)
+                n_eval[0] += 1
+                if not r.success:
+                    raise _BracketFailure(r)
+                near.append(r)
+                return r.f - f
+            try:
+                h = optimize.brentq(g, a.h0, b.h0, xtol=1e-13 * hmax, rtol=1e-15, maxiter=60)
+            except _BracketFailure as exc:
+                r = exc.args[0]
+                return _failure(self, f"f={f!r} bracketed by h0 in [{a.h0:.6g}, {b.h0:.6g}] but a solve inside "
+                                      f"failed: {r.message}; {head}", r.status, f=f)
+            sol = min(near, key=lambda s: abs(s.h0 - h))
+            if abs(sol.h0 - h) > 1e-12 * hmax:
+                sol = self.solve_h0(h, guess=sol._guess, tol=tol)
+            if not sol.success:
+                return _failure(self, f"f={f!r}: final solve at h0={h!r} failed: {sol.message}; {head}", sol.status, f=f)
+            return replace(sol, message=f"{sol.message} (force by root search in h0 on [{a.h0:.6g}, {b.h0:.6g}], "
+                                        f"{n_eval[0]} solves, f - f_target = {sol.f - f:.2e}; {head})")
+        solved = [s for s in sols if s.success]
+        if not solved:
+            return _failure(self, f"f={f!r}: no point of the h0 grid solved either; {head}", first.status, f=f)
+        fs = [s.f for s in solved]
+        last = solved[-1]
+        beyond = next((s for s in sols if not s.success and s.h0 > last.h0), None)
+        tail = "" if beyond is None else (f"; the branch is not solved beyond h0={last.h0:.6g} "
+                                          f"(status {beyond.status}: {beyond.message[:300]})")
+        return _failure(self, f"f={f!r} is not reached on the solved branch from the origin: forces "
+                              f"{min(fs):.6g} … {max(fs):.6g} on h0 = {solved[0].h0:.6g} … {last.h0:.6g}{tail}; "
+                              f"{head}", 10, f=f)
 
     # ---------------------------------------------------------------- curves
     def curve_h0(self, h0_values, tol: float = 1e-8, max_step: float | None = None):
