@@ -26,8 +26,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from .models import FIT_UNITS, NONLINEAR_THEORIES
-from .strategies import _offset_bound_nm, fit_curves
+from .models import NONLINEAR_THEORIES
+from .strategies import fit_curves, grid_top_m
 
 __all__ = ["choose_model", "nonlinear_delta_chi2"]
 
@@ -37,13 +37,12 @@ def nonlinear_delta_chi2(ctx, res, nonlinear: str = "collocation") -> float:
 
     ``ctx``/``res``: the linear fit's :class:`~pipeline.fitting.strategies.FitContext` and lmfit result.
     The forces are ``ctx.model`` for both theories (the fit's abscissa and nuisances), weighted with the
-    fit's own per-point noise ``ctx.sigma``; the nonlinear grid reaches the same top as a nonlinear fit's
-    would (largest abscissa plus the contact-offset bound)."""
+    fit's own per-point noise ``ctx.sigma``; the nonlinear grid has the top a nonlinear fit's would have
+    (:func:`~pipeline.fitting.strategies.grid_top_m`)."""
     if nonlinear not in NONLINEAR_THEORIES:
         raise ValueError(f"nonlinear: expected one of {NONLINEAR_THEORIES}, got {nonlinear!r}")
     v = res.params.valuesdict()
-    h_max = [float(np.max(d.piezo_push_m if ctx.push else d.indentation_m)) + _offset_bound_nm(d) * FIT_UNITS["offset"]
-             for d in ctx.datas]
+    h_max = [grid_top_m(d, ctx.push) for d in ctx.datas]
     nl = replace(ctx, theory=nonlinear, h_max_m=h_max)
     total = 0.0
     for i in range(len(ctx.datas)):

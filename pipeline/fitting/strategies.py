@@ -68,7 +68,7 @@ from .models import (FIT_UNITS, NONLINEAR_THEORIES, THEORIES, apparent_spring_co
 from .records import FitRecord, correlation_matrix, correlations
 
 __all__ = ["fit_curves", "fit_processed", "fit_tension", "fit_kappa", "fit_both", "fit_slope", "fit_multi_pore",
-           "FitContext", "initial_tension", "DEFAULT_BOUNDS", "DEGENERACY_CORRELATION", "ABSCISSAE"]
+           "FitContext", "grid_top_m", "initial_tension", "DEFAULT_BOUNDS", "DEGENERACY_CORRELATION", "ABSCISSAE"]
 
 #: bounds in fit units (mN/m, zJ): σ in [0, 1000] mN/m, κ in [1, 1e5] zJ
 DEFAULT_BOUNDS = {"tension": (0.0, 1000.0), "kappa": (1.0, 1e5)}
@@ -253,8 +253,29 @@ def _offset_bound_nm(d: FitData) -> float:
     return max(5.0 * d.contact_uncertainty_m, 0.2 * max(x_top, 0.0), pre, 2e-9) / FIT_UNITS["offset"]
 
 
+def grid_top_m(d: FitData, push: bool, loose: bool = False) -> float:
+    """Top [m] of the nonlinear theory's h0 grid for curve ``d``.
+
+    Against the indentation: the largest indentation plus the contact-offset bound.  Against the push the
+    model's h0 at push u solves h0 = u + δ − F(h0)/k_c, so h0 ≤ u + δ: ``loose`` is that bound (largest push
+    plus the offset bound), which lets a trial model lose all of its force.  The default (tight) top lets
+    it lose half of the largest measured force: largest indentation + offset bound + (u_max − x_max)/2.  On
+    a deep curve with a soft cantilever the push exceeds the indentation by F/k_c, far beyond where the
+    solution lies, and the loose top puts grid nodes next to the maximal indentation (slow exact solves;
+    outside the master table).  A fit whose solution has points beyond the tight top is refitted with
+    the loose one (:func:`fit_curves`)."""
+    ob = _offset_bound_nm(d) * FIT_UNITS["offset"]
+    x_top = float(np.max(d.indentation_m))
+    if not push:
+        return x_top + ob
+    u_top = float(np.max(d.piezo_push_m))
+    if loose:
+        return u_top + ob
+    return min(u_top + ob, x_top + ob + 0.5 * max(u_top - x_top, 0.0))
+
+
 def _build(datas, theory, free, tension, kappa, fit_force_offset, bounds, n_grid, max_nfev, abscissa="push",
-           baseline_tilt=True):
+           baseline_tilt=True, loose_grid=False):
     if theory not in THEORIES:
         raise ValueError(f"theory: expected one of {THEORIES}, got {theory!r}")
     if abscissa not in ABSCISSAE:
@@ -276,9 +297,7 @@ def _build(datas, theory, free, tension, kappa, fit_force_offset, bounds, n_grid
             p.add(f"tilt_{i}", value=0.0)
             if not fit_force_offset:
                 p.add(f"boff_{i}", value=0.0)
-        # top of the nonlinear grid: above every h0 the fit can reach (h0 <= push + offset against the push)
-        x_top = float(np.max(d.piezo_push_m if abscissa == "push" else d.indentation_m))
-        h_max.append(x_top + ob * FIT_UNITS["offset"] if theory in NONLINEAR_THEORIES else None)
+        h_max.append(grid_top_m(d, abscissa == "push", loose_grid) if theory in NONLINEAR_THEORIES else None)
     if theory == "slope":
         if len(datas) != 1:
             raise ValueError("the slope model is for one curve")
@@ -491,7 +510,24 @@ def fit_curves(datas, theory: str = "linear", free=("tension",), tension_N_per_m
                         curve_ids=[d.curve_id for d in datas], message=f"fit raised {type(exc).__name__}: {exc}")
         return (rec, ctx, None) if return_context else rec
     ctx.residual(res.params)  # domain count at the solution
+    grid = "tight"
+    if ctx.n_outside and ctx.push and theory in NONLINEAR_THEORIES:
+        # points beyond the tight grid top at the solution: refit with the loose top (h0 <= push + offset)
+        try:
+            ctx2 = _build(datas, theory, free, tension_N_per_m, bending_rigidity_J, fit_force_offset, bounds,
+                          n_grid, max_nfev, abscissa, loose_grid=True)
+            res2 = ctx2.minimize(res.params)
+        except Exception as exc:
+            rec = FitRecord(strategy=strategy, model=theory, status="failed", n_curves=len(datas),
+                            curve_ids=[d.curve_id for d in datas],
+                            message=f"refit with the loose grid top raised {type(exc).__name__}: {exc}")
+            return (rec, ctx, None) if return_context else rec
+        res2.nfev += res.nfev
+        ctx, res, grid = ctx2, res2, "loose (refit: points beyond the tight top)"
+        ctx.residual(res.params)
     rec = _record_from_result(ctx, res, strategy, t0)
+    if ctx.push and theory in NONLINEAR_THEORIES:
+        rec.settings["grid_top"] = grid
     if theory != "slope" and profile != "never":
         from .uncertainty import profile_intervals
         need = []

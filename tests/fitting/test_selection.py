@@ -12,7 +12,7 @@ from scipy import optimize
 from pipeline.fitting.data import FitData
 from pipeline.fitting.models import force_theory_N
 from pipeline.fitting.selection import nonlinear_delta_chi2
-from pipeline.fitting.strategies import _offset_bound_nm, fit_curves
+from pipeline.fitting.strategies import fit_curves, grid_top_m
 
 SIGMA, KAPPA, TIP, PORE = 1.1e-3, 1e-19, 20e-9, 90e-9
 
@@ -34,7 +34,8 @@ def _delta_chi2_at_push_by_root_finding(d, v, h_max):
     for u in d.piezo_push_m:
         if u + off <= 0:
             continue   # not in contact: both theories give zero force
-        Fn = optimize.brentq(lambda F: F - fnl(u - F / kc), 0.0, kc * (u + off), xtol=1e-22, rtol=1e-13)
+        lo = max(0.0, kc * (u + off - h_max * (1 - 1e-9)))      # h0 = u + off - F/kc stays on the grid
+        Fn = optimize.brentq(lambda F: F - fnl(u - F / kc), lo, kc * (u + off), xtol=1e-22, rtol=1e-13)
         Fl = optimize.brentq(lambda F: F - fl(u - F / kc), 0.0, kc * (u + off), xtol=1e-22, rtol=1e-13)
         total += ((Fn - Fl) / d.noise_N) ** 2
     return total
@@ -49,7 +50,7 @@ def test_delta_chi2_is_evaluated_at_the_push_like_the_fit():
     v = res.params.valuesdict()
     assert abs(v["tension"] * 1e-3 / SIGMA - 1) < 1e-6          # noise-free: the truth
     got = nonlinear_delta_chi2(ctx, res, "collocation")
-    h_max = float(np.max(d.piezo_push_m)) + _offset_bound_nm(d) * 1e-9
+    h_max = grid_top_m(d, push=True)
     want = _delta_chi2_at_push_by_root_finding(d, v, h_max)
     assert want > 5.0                                              # the nonlinear corrections matter here
     assert abs(got - want) < 1e-6 * want, (got, want)
@@ -58,3 +59,33 @@ def test_delta_chi2_is_evaluated_at_the_push_like_the_fit():
     old = np.sum(((force_theory_N(x, SIGMA, KAPPA, TIP, PORE, theory="collocation", h_max_m=h_max, n_grid=12)
                    - force_theory_N(x, SIGMA, KAPPA, TIP, PORE, theory="linear")) / d.noise_N) ** 2)
     assert old > 1.5 * got, (old, got)
+
+
+def test_tight_grid_top_gives_the_loose_fit_and_refits_when_needed(monkeypatch):
+    """The nonlinear grid's top against the push (grid_top_m): the tight top gives the same fit as the loose
+    bound h0 <= push + offset; a solution with points beyond the tight top is refitted with the loose one."""
+    from pipeline.fitting.strategies import _build
+    kc = 0.01
+    x = np.linspace(-10e-9, 60e-9, 100)
+    F = force_theory_N(x, SIGMA, KAPPA, TIP, PORE, theory="collocation", h_max_m=70e-9, n_grid=16)
+    F = F + np.random.default_rng(5).normal(0.0, 4e-12, x.size)
+    d = FitData("nl", x, F, 4e-12, kc, TIP, PORE, info={"pre_contact_m": 10e-9}, push_m=x + F / kc)
+    assert grid_top_m(d, True) < grid_top_m(d, True, loose=True) - 10e-9
+    r, ctx, res = fit_curves([d], "table", ("tension",), bending_rigidity_J=KAPPA, return_context=True,
+                             profile="never")
+    assert r.success and r.settings["grid_top"] == "tight" and ctx.n_outside == 0
+    ctx_l = _build([d], "table", ("tension",), None, KAPPA, False, None, 12, None, loose_grid=True)
+    res_l = ctx_l.minimize()
+    sl = res_l.params["tension"].value * 1e-3
+    assert abs(r.tension_N_per_m - sl) < 0.05 * r.tension_N_per_m_stderr, (r.tension_N_per_m, sl)
+    assert abs(r.tension_N_per_m - SIGMA) < 3 * r.tension_N_per_m_stderr
+    # a top that cuts the solution (here: half the indentation range): the fit is redone with the loose top
+    # and gives the loose fit, not a fit with penalised points
+    import pipeline.fitting.strategies as st
+    real = st.grid_top_m
+    monkeypatch.setattr(st, "grid_top_m", lambda dd, push, loose=False: real(dd, push, loose) if loose
+                        else 0.5 * float(np.max(dd.indentation_m)))
+    r2 = fit_curves([d], "table", ("tension",), bending_rigidity_J=KAPPA, profile="never")
+    assert r2.settings["grid_top"].startswith("loose"), r2.settings
+    assert "outside the theory's domain" not in r2.message
+    assert abs(r2.tension_N_per_m - sl) < 0.05 * r.tension_N_per_m_stderr, (r2.tension_N_per_m, sl)
