@@ -55,7 +55,6 @@ def test_high_tension_branch_matches_collocation(sigma, w, pore, f_max, dt, rtol
     assert picked >= 3, picked
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("sigma, w, pore, f_max", [
     (1.0, 3.4, 30.0, 10.0),    # R_pore/λ = 30 by a large pore
     (6.25, 10.0, 40.0, 40.0),  # R_pore/λ = 100 by a large pore
