@@ -253,17 +253,26 @@ def _offset_bound_nm(d: FitData) -> float:
     return max(5.0 * d.contact_uncertainty_m, 0.2 * max(x_top, 0.0), pre, 2e-9) / FIT_UNITS["offset"]
 
 
+def _grid_margin_m(d: FitData) -> float:
+    """Room [m] above the largest indentation that the tight grid keeps for the contact offset (the offset
+    bound without the pre-contact window): 5 contact uncertainties, 20 % of the indentation, at least 2 nm."""
+    x_top = float(np.max(d.indentation_m)) if d.n_points else 0.0
+    return max(5.0 * d.contact_uncertainty_m, 0.2 * max(x_top, 0.0), 2e-9)
+
+
 def grid_top_m(d: FitData, push: bool, loose: bool = False) -> float:
     """Top [m] of the nonlinear theory's h0 grid for curve ``d``.
 
     Against the indentation: the largest indentation plus the contact-offset bound.  Against the push the
     model's h0 at push u solves h0 = u + δ − F(h0)/k_c, so h0 ≤ u + δ: ``loose`` is that bound (largest push
-    plus the offset bound), which lets a trial model lose all of its force.  The default (tight) top lets
-    it lose half of the largest measured force: largest indentation + offset bound + (u_max − x_max)/2.  On
-    a deep curve with a soft cantilever the push exceeds the indentation by F/k_c, far beyond where the
-    solution lies, and the loose top puts grid nodes next to the maximal indentation (slow exact solves;
-    outside the master table).  A fit whose solution has points beyond the tight top is refitted with
-    the loose one (:func:`fit_curves`)."""
+    plus the offset bound, which includes the pre-contact window), which lets a trial model lose all of its
+    force and the offset go anywhere it may.  The default (tight) top is the largest indentation plus twice
+    :func:`_grid_margin_m`.  On a deep curve with a soft cantilever the push exceeds the indentation by F/k_c
+    (up to ~0.6 of the maximal indentation on the multi-pore recovery curves), far beyond where the solution
+    lies, and the loose top puts grid nodes next to the maximal indentation (slow exact solves; outside the
+    master table).  Trial models beyond the top get the out-of-domain penalty, so a fit with the tight top is
+    accepted only when its solution stays well inside it (fitted offset below one margin, no point outside);
+    otherwise it is refitted with the loose top (:func:`fit_curves`)."""
     ob = _offset_bound_nm(d) * FIT_UNITS["offset"]
     x_top = float(np.max(d.indentation_m))
     if not push:
@@ -271,7 +280,15 @@ def grid_top_m(d: FitData, push: bool, loose: bool = False) -> float:
     u_top = float(np.max(d.piezo_push_m))
     if loose:
         return u_top + ob
-    return min(u_top + ob, x_top + ob + 0.5 * max(u_top - x_top, 0.0))
+    return min(u_top + ob, x_top + 2.0 * _grid_margin_m(d))
+
+
+def _inside_tight_grid(ctx, res) -> bool:
+    """The solution of a fit with the tight grid stays well inside it (see :func:`grid_top_m`)."""
+    if ctx.n_outside:
+        return False
+    v = res.params.valuesdict()
+    return all(v[f"offset_{i}"] * FIT_UNITS["offset"] < _grid_margin_m(d) for i, d in enumerate(ctx.datas))
 
 
 def _build(datas, theory, free, tension, kappa, fit_force_offset, bounds, n_grid, max_nfev, abscissa="push",
@@ -511,8 +528,8 @@ def fit_curves(datas, theory: str = "linear", free=("tension",), tension_N_per_m
         return (rec, ctx, None) if return_context else rec
     ctx.residual(res.params)  # domain count at the solution
     grid = "tight"
-    if ctx.n_outside and ctx.push and theory in NONLINEAR_THEORIES:
-        # points beyond the tight grid top at the solution: refit with the loose top (h0 <= push + offset)
+    if ctx.push and theory in NONLINEAR_THEORIES and not _inside_tight_grid(ctx, res):
+        # the solution is near or beyond the tight grid top: refit with the loose top (h0 <= push + offset)
         try:
             ctx2 = _build(datas, theory, free, tension_N_per_m, bending_rigidity_J, fit_force_offset, bounds,
                           n_grid, max_nfev, abscissa, loose_grid=True)
@@ -523,7 +540,7 @@ def fit_curves(datas, theory: str = "linear", free=("tension",), tension_N_per_m
                             message=f"refit with the loose grid top raised {type(exc).__name__}: {exc}")
             return (rec, ctx, None) if return_context else rec
         res2.nfev += res.nfev
-        ctx, res, grid = ctx2, res2, "loose (refit: points beyond the tight top)"
+        ctx, res, grid = ctx2, res2, "loose (refit: the solution reached the tight top)"
         ctx.residual(res.params)
     rec = _record_from_result(ctx, res, strategy, t0)
     if ctx.push and theory in NONLINEAR_THEORIES:

@@ -70,7 +70,7 @@ def test_tight_grid_top_gives_the_loose_fit_and_refits_when_needed(monkeypatch):
     F = force_theory_N(x, SIGMA, KAPPA, TIP, PORE, theory="collocation", h_max_m=70e-9, n_grid=16)
     F = F + np.random.default_rng(5).normal(0.0, 4e-12, x.size)
     d = FitData("nl", x, F, 4e-12, kc, TIP, PORE, info={"pre_contact_m": 10e-9}, push_m=x + F / kc)
-    assert grid_top_m(d, True) < grid_top_m(d, True, loose=True) - 10e-9
+    assert grid_top_m(d, True) < grid_top_m(d, True, loose=True) - 5e-9
     r, ctx, res = fit_curves([d], "table", ("tension",), bending_rigidity_J=KAPPA, return_context=True,
                              profile="never")
     assert r.success and r.settings["grid_top"] == "tight" and ctx.n_outside == 0
