@@ -54,8 +54,9 @@ def test_simulated_adhesive_curve_is_physical(adhesive_file):
 
 
 def test_adhesive_simulation_refusals():
+    # R_pore/λ ≈ 200: beyond the branch solver's range (nanodrum.origin.MAX_PORE_OVER_LAMBDA = 150)
     with pytest.raises(AdhesiveSimulationError, match="R_pore/lambda"):
-        simulate_curve(SimulationParameters(tension_N_per_m=5e-3, adhesion_J_per_m2=1e-4))  # R_pore/λ ≈ 20
+        simulate_curve(SimulationParameters(tension_N_per_m=0.5, adhesion_J_per_m2=1e-4))
     short = dict(ADHESIVE, adhesion_J_per_m2=1.0e-3, approach_distance_m=2e-9)  # snaps off ~7 nm above contact
     with pytest.raises(AdhesiveSimulationError, match="approach_distance_m"):
         simulate_curve(SimulationParameters(**short))

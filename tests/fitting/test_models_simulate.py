@@ -86,8 +86,9 @@ def test_simulate_main(tmp_path, capsys):
     assert json.loads((tmp_path / "c.json").read_text())["parameters"]["tension_N_per_m"] == 0.002
     assert simulate_main(["--out", str(tmp_path / "d"), "--n", "2"]) == 0
     assert len(list((tmp_path / "d").glob("*.csv"))) == 2
-    # an adhesive case the branch solver refuses (R_pore/λ ≈ 20): exit 1 with the reason
+    # an adhesive case the branch solver refuses (R_pore/λ ≈ 200 > nanodrum.origin.MAX_PORE_OVER_LAMBDA): exit 1
+    # with the reason
     assert simulate_main(["--out", str(tmp_path / "e.csv"), "--adhesion-J-per-m2", "1e-4",
-                          "--tension-N-per-m", "5e-3"]) == 1
+                          "--tension-N-per-m", "0.5"]) == 1
     assert "R_pore/lambda" in capsys.readouterr().out
     assert simulate_main(["--bogus"]) == 2
