@@ -7,10 +7,10 @@ checkout), one after the other, never in parallel.  Ratios, not absolute times, 
 machine can quote.  Accuracy: the difference of the fitted σ and w between the two sides in units of their
 stderr, and the path error each fit measured at its result against REFERENCE_DT (settings["solver"]).
 
-The high-tension case (R_pore/λ ≈ 30) runs with the fit's bound on σ raised from its module constant
-``pipeline.fitting.adhesive.MAX_FIT_PORE_OVER_LAMBDA`` to ``nanodrum.origin.MAX_PORE_OVER_LAMBDA`` (set at run
-time, in the worker; the repository's constant is not changed here) — the solver side of issue 5's
-"R_pore/λ > 30": a baseline whose engine refuses there shows its refusal.
+The high-tension case (R_pore/λ ≈ 30) runs with the fit's bound on σ at ``nanodrum.origin.MAX_PORE_OVER_LAMBDA``
+(the value of ``pipeline.fitting.adhesive.MAX_FIT_PORE_OVER_LAMBDA`` since the fit accepts the multiple-shooting
+range; a baseline checkout with the older bound 8 gets it raised at run time in its worker) — the solver side
+of issue 5's "R_pore/λ > 30": a baseline whose engine refuses there shows its refusal.
 
 A second table times the branch engine alone (``origin_branch`` cold, then 8 warm starts with σ̃, w̃ moved by
 1 %, as inside a fit) for single and multiple shooting, and its force error against multiple shooting at

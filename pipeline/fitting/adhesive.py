@@ -52,7 +52,7 @@ import numpy as np
 import lmfit
 from scipy import optimize
 
-from nanodrum.origin import origin_branch, instrument_path
+from nanodrum.origin import MAX_PORE_OVER_LAMBDA, origin_branch, instrument_path
 from nanodrum.scaling import Scales
 
 from ..errors import MissingMetadataError, PipelineError
@@ -67,7 +67,9 @@ __all__ = ["AdhesiveData", "adhesive_data_from_processed", "AdhesiveModel", "Bra
            "fit_adhesive", "fit_adhesive_joint", "JointAdhesiveModel", "adhesion_decision", "ADHESION_Z_MIN", "ADHESION_LR_MIN",
            "ADHESION_MODES", "PullOffResult", "adhesion_from_pull_off", "UNITS"]
 
-MAX_FIT_PORE_OVER_LAMBDA = 8.0  # single shooting keeps its digits below this (nanodrum.origin)
+# σ bound of the fit: the branch solver's range (multiple shooting, nanodrum.origin; checked against collocation
+# up to R_pore/λ = 100, refused beyond 150)
+MAX_FIT_PORE_OVER_LAMBDA = MAX_PORE_OVER_LAMBDA
 # RK4 step of the fit's branches (nanodrum.batchshoot; error ∝ dt⁴): 0.2 puts the path force within
 # 3e-5 noise (σ̃ 1, w̃ 3.4) to 7e-4 noise (σ̃ 0.24, w̃ 7.8) of dt = 0.05 at 2–3× less cost; every fit
 # measures its own error against REFERENCE_DT at the result (record settings "solver")

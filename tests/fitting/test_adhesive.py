@@ -197,3 +197,21 @@ def test_soft_cantilever_jumps_give_an_honest_record(tmp_path):
         assert e is not None and abs(v - truth) < 3 * e, (name, v, e, rec.status)
     assert len(rec.settings["observed_jumps"]) == 2
     assert all(abs(j["model_offset_over_stderr"]) < 3 for j in rec.settings["observed_jumps"])
+
+
+@pytest.mark.slow
+def test_fit_adhesive_at_high_tension(tmp_path):
+    """R_pore/λ ≈ 20 (beyond single shooting: the branch is solved by multiple shooting): from the start search
+    the fit returns σ and w within 3 stderr of the truth.  At this tension w must be of the order of σ to show:
+    with w = 0.35 mJ/m² (σ = 8.9 mN/m) the fit reports "degenerate" (w rel. stderr 3)."""
+    p = dict(ADHESIVE, tension_N_per_m=8.9e-3, adhesion_J_per_m2=3e-3, max_force_N=400e-12)
+    csv, js = write_simulated(tmp_path / "ht.csv", SimulationParameters(seed=5, **p))
+    assert 18 < json.loads(js.read_text())["derived"]["pore_over_lambda"] < 22
+    pc, _ = process_simulated(csv)
+    d = adhesive_data_from_processed(pc)
+    rec = fit_adhesive(d, bending_rigidity_J=KAPPA)
+    print(rec.status, rec.message, rec.tension_N_per_m, rec.tension_N_per_m_stderr, rec.adhesion_J_per_m2,
+          rec.adhesion_J_per_m2_stderr, rec.elapsed_s)
+    assert rec.status == "ok", rec.message
+    assert abs(rec.tension_N_per_m - p["tension_N_per_m"]) < 3 * rec.tension_N_per_m_stderr
+    assert abs(rec.adhesion_J_per_m2 - p["adhesion_J_per_m2"]) < 3 * rec.adhesion_J_per_m2_stderr
