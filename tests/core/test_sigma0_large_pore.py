@@ -186,3 +186,24 @@ def test_point_force_refuses_outside_its_domain():
     assert not s.success and s.status == 9 and math.isnan(s.f)
     s = NonlinearProblem(1.0, 0.0, 40.0).solve_h0(100.0, point_force=True)
     assert not s.success and s.status == 9
+
+
+@pytest.mark.slow
+def test_force_above_the_branch_maximum_is_refused():
+    """σ̃ = 0, R = 40: the force has its maximum ≈ 3√3/R = 0.13 on the branch from the origin, which
+    ends at the second contact (u = 0.173); f = 0.2 is explicitly not reached (status 10)."""
+    s = NonlinearProblem(0.0, 0.0, 40.0).solve_force(0.2)
+    assert not s.success and s.status == 10 and math.isnan(s.h0)
+    assert "not reached" in s.message and "touches the tip" in s.message
+
+
+@pytest.mark.slow
+def test_large_force_by_root_search_in_h0():
+    """σ̃ = 1000, R = 20, f = 1e4: the linear guess fails (mesh-node limit); the root search in h0
+    finds it, checked by an independent tighter solve at the h0 found."""
+    P = NonlinearProblem(1000.0, 0.0, 20.0)
+    s = P.solve_force(1e4)
+    assert s.success and "root search in h0" in s.message, s.message
+    assert s.f == pytest.approx(1e4, rel=1e-10)
+    c = P.solve_h0(s.h0, tol=1e-9)
+    assert c.success and c.f == pytest.approx(1e4, rel=1e-8)
