@@ -35,6 +35,9 @@ CASES = {
     "weak adhesion (below the hysteresis threshold)": dict(tension_N_per_m=0.2e-3, adhesion_J_per_m2=0.103e-3),
     # sigma~ = 4.9, R_pore/lambda = 6.6, w~ = 4.9
     "higher tension": dict(tension_N_per_m=1.0e-3, adhesion_J_per_m2=0.5e-3),
+    # sigma~ = 100, R_pore/lambda = 30 (multiple shooting), w~ = 60: at this tension w must be of the order of
+    # sigma to show in the curve
+    "high tension (R_pore/lambda 30)": dict(tension_N_per_m=20.6e-3, adhesion_J_per_m2=6.0e-3, max_force_N=400e-12),
 }
 
 
@@ -43,7 +46,7 @@ def one(args):
     from pipeline.simulate import SimulationParameters, process_simulated, write_simulated
     from pipeline.fitting.adhesive import adhesion_from_pull_off, adhesive_data_from_processed, fit_adhesive
     truth = CASES[case]
-    p = SimulationParameters(seed=seed, **BASE, **truth)
+    p = SimulationParameters(seed=seed, **{**BASE, **truth})
     out = {"case": case, "seed": seed}
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()

@@ -404,14 +404,29 @@ def _chi2_profile_contact(model, br, kappa_J, n_grid=41):
 def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=None, refine=False, dt=None):
     """Coarse search for start values: χ² (contact height profiled out) on a (σ̃, w̃) grid at fixed κ,
     visited in a snake so that every branch is a warm start from its neighbour.  Returns the table
-    (list of dicts) and the best entry."""
+    (list of dicts) and the best entry.
+
+    Default grids: σ̃ from 0.05 to 30 (5 points) and w̃ 0.5–6, each extended upwards when the curve's own
+    rough estimates lie beyond — σ̃ from the approach's stiffness (:func:`_initial_tension`, w = 0 linear
+    theory) and w̃ from the pull-off force with the large-w̃ law (:func:`_initial_adhesion`) — so that a
+    high-tension, strongly adhesive curve (σ̃ ~ 100, w̃ ~ 60 at R_pore/λ = 30) is searched where it is."""
     sc = Scales(data.tip_radius_m, kappa_J)
     pore = sc.length(data.pore_radius_m)
     if sigma_grid is None:
-        s_top = min(30.0, (0.95 * MAX_FIT_PORE_OVER_LAMBDA / pore) ** 2)
+        s_cap = (0.95 * MAX_FIT_PORE_OVER_LAMBDA / pore) ** 2
+        s_top = min(30.0, s_cap)
         sigma_grid = np.geomspace(min(0.05, s_top / 10), s_top, 5)
+        s_est = sc.sigma(_initial_tension(data, kappa_J))
+        if s_est > s_top:
+            hi = min(3.0 * s_est, s_cap)
+            sigma_grid = np.unique(np.concatenate([sigma_grid, np.geomspace(s_top, hi, max(2, int(np.ceil(
+                np.log(hi / s_top) / np.log(3.0))) + 1))]))
     if w_grid is None:
         w_grid = np.array([0.5, 1.0, 2.0, 3.0, 4.5, 6.0])
+        w_est = sc.w(_initial_adhesion(data, kappa_J))
+        if w_est > w_grid[-1]:
+            w_grid = np.unique(np.concatenate([w_grid, np.geomspace(w_grid[-1], 3.0 * w_est, max(2, int(np.ceil(
+                np.log(3.0 * w_est / w_grid[-1]) / np.log(2.0))) + 1))]))
     model = AdhesiveModel(data, dt=dt)
     table = []
     depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())

@@ -200,13 +200,23 @@ def test_soft_cantilever_jumps_give_an_honest_record(tmp_path):
 
 
 @pytest.mark.slow
-def test_fit_adhesive_at_high_tension(tmp_path):
-    """R_pore/λ ≈ 20 (beyond single shooting: the branch is solved by multiple shooting): from the start search
-    the fit returns σ and w within 3 stderr of the truth.  At this tension w must be of the order of σ to show:
-    with w = 0.35 mJ/m² (σ = 8.9 mN/m) the fit reports "degenerate" (w rel. stderr 3)."""
-    p = dict(ADHESIVE, tension_N_per_m=8.9e-3, adhesion_J_per_m2=3e-3, max_force_N=400e-12)
+@pytest.mark.parametrize("tension, adhesion, ratio", [
+    (8.9e-3, 3e-3, 20),
+    pytest.param(20.6e-3, 6e-3, 30, marks=pytest.mark.xfail(strict=True, reason=(
+        "issue 5: a local minimum. From the start search the fit ends at w = 6.281 +- 0.030 mJ/m2 (truth 6.0, "
+        "pull +9.4; sigma +0.2) with the snap-off position 3.8 stderr off; started at the truth it ends at "
+        "w = 6.020 +- 0.073 with chi2 12.5 lower (and contact 0.6 nm higher). Scanning the contact height alone at "
+        "the fitted sigma, w finds no lower chi2: the valley runs in (w, contact). Next: restart from the best "
+        "few start-search entries (or the pull-off inversion) and keep the lowest chi2"))),
+])
+def test_fit_adhesive_at_high_tension(tmp_path, tension, adhesion, ratio):
+    """R_pore/λ ≈ 20 and 30 (beyond single shooting: the branch is solved by multiple shooting; σ̃ = 45 and 103,
+    w̃ = 30 and 60, beyond the start search's base grid, which extends itself from the curve's own estimates):
+    from the start search the fit returns σ and w within 3 stderr of the truth.  At this tension w must be of
+    the order of σ to show: with w = 0.35 mJ/m² (σ = 8.9 mN/m) the fit reports "degenerate" (w rel. stderr 3)."""
+    p = dict(ADHESIVE, tension_N_per_m=tension, adhesion_J_per_m2=adhesion, max_force_N=400e-12)
     csv, js = write_simulated(tmp_path / "ht.csv", SimulationParameters(seed=5, **p))
-    assert 18 < json.loads(js.read_text())["derived"]["pore_over_lambda"] < 22
+    assert 0.9 * ratio < json.loads(js.read_text())["derived"]["pore_over_lambda"] < 1.1 * ratio
     pc, _ = process_simulated(csv)
     d = adhesive_data_from_processed(pc)
     rec = fit_adhesive(d, bending_rigidity_J=KAPPA)
