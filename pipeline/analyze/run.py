@@ -399,9 +399,22 @@ def _map(fn, tasks, n_workers, progress: Progress, weight=lambda r: 1):
                 results[i] = exc
             progress.update(weight(results[i]) if not isinstance(results[i], BaseException) else 1)
     except BaseException:
-        # Ctrl-C or another interruption: stop the workers we started, then re-raise
-        for p in list(getattr(ex, "_processes", {}).values()):
+        # Ctrl-C or another interruption: stop the workers we started, then re-raise.  A worker terminated while
+        # writing its result leaves a partial message in the result pipe, and the executor's manager thread then
+        # blocks in recv() for ever (the interpreter hangs at exit joining it).  Once the workers are gone, closing
+        # the parent's copy of the pipe's write end leaves no writer: recv() sees end-of-file, the manager thread
+        # takes the pool as broken and exits.
+        procs = list(getattr(ex, "_processes", {}).values())
+        for p in procs:
             p.terminate()
+        for p in procs:
+            p.join(timeout=5.0)
+        writer = getattr(getattr(ex, "_result_queue", None), "_writer", None)
+        if writer is not None and all(not p.is_alive() for p in procs):
+            try:
+                writer.close()
+            except OSError:
+                pass
         ex.shutdown(wait=False, cancel_futures=True)
         raise
     ex.shutdown(wait=True)
