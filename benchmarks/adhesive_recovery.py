@@ -70,6 +70,10 @@ def one(args):
                    redchi=rec.redchi, corr=rec.correlations.get("tension:adhesion"),
                    true_pull_off_N=side["derived"]["pull_off_force_N"], data_pull_off_N=data.pull_off_force_N)
         t2 = time.perf_counter()
+        if not math.isfinite(data.pull_off_force_N):   # no adhesion minimum in the retraction (weak adhesion)
+            out.update(pulloff_status="no pull-off", pulloff_w=None, pulloff_w_stderr=None,
+                       time_pulloff_s=0.0, time_total_s=time.perf_counter() - t0)
+            return out
         po = adhesion_from_pull_off(data.pull_off_force_N, truth["tension_N_per_m"], KT20, BASE["tip_radius_m"],
                                     BASE["pore_radius_m"], BASE["spring_constant_N_per_m"],
                                     side["derived"]["max_indentation_m"],
