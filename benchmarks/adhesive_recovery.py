@@ -138,8 +138,8 @@ def main(argv=None):
          "(fixed in the fit), k_c 0.02 N/m, thermal noise (~9 pN), trigger 150 pN, 1000 + 1000 points, baseline "
          "offset and tilt. Every seed end to end: raw file -> pipeline -> `fit_adhesive` with its start search "
          "(no truth passed). Bias = mean error / mean stderr; coverage = fraction of seeds whose |error| ≤ 2 stderr "
-         "(target 90–98 %). Pull-off inversion: w from the data's pull-off force (7-point moving minimum) with σ "
-         "known.", "",
+         "(target 90–98 %). Pull-off inversion: w from the data's pull-off force (local polynomial fit around "
+         "the adhesion minimum, pipeline/pulloff.py) with σ known.", "",
          "| case | quantity | truth | n ok / seeds | bias/stderr | scatter/stderr | coverage 2σ | median time |",
          "|---|---|---|---|---|---|---|---|"]
     for c, s in summary.items():
