@@ -149,8 +149,7 @@ def test_rerun_reproduces_numbers(tmp_path):
     assert not list(tmp_path.glob(".report.*"))
 
 
-@pytest.mark.slow
-def test_paper_example_recovers_truth(tmp_path):
+def test_paper_example_recovers_truth(tmp_path):   # ~3 s (master table)
     cfg = copy_session("paper", tmp_path)
     assert analyze_main([str(cfg)]) == 0
     truth = _truth(cfg.parent)
