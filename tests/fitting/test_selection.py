@@ -89,3 +89,28 @@ def test_tight_grid_top_gives_the_loose_fit_and_refits_when_needed(monkeypatch):
     assert r2.settings["grid_top"].startswith("loose"), r2.settings
     assert "outside the theory's domain" not in r2.message
     assert abs(r2.tension_N_per_m - sl) < 0.05 * r.tension_N_per_m_stderr, (r2.tension_N_per_m, sl)
+
+
+def test_points_beyond_the_nonlinear_grid_are_counted_and_block_the_shortcut(monkeypatch):
+    """Where the nonlinear theory has no force at the linear best fit (here: a grid top at half the
+    indentation range), Δχ² over the remaining points says nothing about the missing ones: they are
+    counted, and the 'below noise' shortcut is not taken on a partial sum."""
+    from pipeline.fitting import selection
+    from pipeline.fitting.selection import choose_model
+    d = _noise_free_linear_curve(kc=0.05, noise=200e-12)   # large noise: Δχ² below 1
+    _, ctx, res = fit_curves([d], "linear", ("tension",), bending_rigidity_J=KAPPA, return_context=True,
+                             profile="never")
+    full = nonlinear_delta_chi2(ctx, res, "table", detail=True)
+    assert full["n_missing"] == 0 and full["delta_chi2"] < 1.0      # shortcut territory with the full grid
+    half = 0.5 * float(np.max(d.indentation_m))
+    monkeypatch.setattr(selection, "grid_top_m", lambda dd, push, loose=False: half)
+    cut = nonlinear_delta_chi2(ctx, res, "table", detail=True)
+    n_beyond = int(np.count_nonzero(d.indentation_m > half + 1e-9))
+    assert cut["n_missing"] >= n_beyond > 10, (cut, n_beyond)
+    assert cut["n_points"] + cut["n_missing"] == d.n_points
+    assert cut["delta_chi2"] < full["delta_chi2"]
+    rec = choose_model([d], ("tension",), nonlinear="table", bending_rigidity_J=KAPPA, profile="never")
+    sel = rec.model_selection
+    assert sel["delta_chi2_points_missing"] == cut["n_missing"]
+    assert "table" in sel["tried"], sel            # the nonlinear theory was fitted, not skipped
+    assert "no force at the linear best fit" in sel["reason"], sel["reason"]
