@@ -488,6 +488,12 @@ def _apparent_K(ctx, res, rec, scale):
     rec.apparent_spring_constant_N_per_m_stderr = math.sqrt(max(var, 0.0)) * scale
 
 
+def _failed_record(strategy: str, theory: str, datas, what: str, exc: Exception) -> FitRecord:
+    """The record of a fit whose theory raised inside the minimiser (reported, not hidden)."""
+    return FitRecord(strategy=strategy, model=theory, status="failed", n_curves=len(datas),
+                     curve_ids=[d.curve_id for d in datas], message=f"{what} raised {type(exc).__name__}: {exc}")
+
+
 def fit_curves(datas, theory: str = "linear", free=("tension",), tension_N_per_m: float | None = None,
                bending_rigidity_J: float | None = None, fit_force_offset: bool = False, strategy: str | None = None,
                max_nfev: int | None = None, n_grid: int = 12, bounds: dict | None = None, profile: str = "auto",
@@ -523,8 +529,7 @@ def fit_curves(datas, theory: str = "linear", free=("tension",), tension_N_per_m
             res2.nfev += res.nfev
             res = res2
     except Exception as exc:  # the theory failed inside the fit: report, do not hide
-        rec = FitRecord(strategy=strategy, model=theory, status="failed", n_curves=len(datas),
-                        curve_ids=[d.curve_id for d in datas], message=f"fit raised {type(exc).__name__}: {exc}")
+        rec = _failed_record(strategy, theory, datas, "fit", exc)
         return (rec, ctx, None) if return_context else rec
     ctx.residual(res.params)  # domain count at the solution
     grid = "tight"
@@ -535,9 +540,7 @@ def fit_curves(datas, theory: str = "linear", free=("tension",), tension_N_per_m
                           n_grid, max_nfev, abscissa, loose_grid=True)
             res2 = ctx2.minimize(res.params)
         except Exception as exc:
-            rec = FitRecord(strategy=strategy, model=theory, status="failed", n_curves=len(datas),
-                            curve_ids=[d.curve_id for d in datas],
-                            message=f"refit with the loose grid top raised {type(exc).__name__}: {exc}")
+            rec = _failed_record(strategy, theory, datas, "refit with the loose grid top", exc)
             return (rec, ctx, None) if return_context else rec
         res2.nfev += res.nfev
         ctx, res, grid = ctx2, res2, "loose (refit: the solution reached the tight top)"

@@ -114,3 +114,33 @@ def test_points_beyond_the_nonlinear_grid_are_counted_and_block_the_shortcut(mon
     assert sel["delta_chi2_points_missing"] == cut["n_missing"]
     assert "table" in sel["tried"], sel            # the nonlinear theory was fitted, not skipped
     assert "no force at the linear best fit" in sel["reason"], sel["reason"]
+
+
+def test_a_theory_that_raises_inside_the_fit_gives_a_failed_record(monkeypatch):
+    """A theory failure inside the minimiser is reported (status "failed", the exception named), in the first
+    fit and in the refit with the loose grid top alike — never a record that looks like a fit."""
+    import pipeline.fitting.strategies as st
+    from pipeline.fitting import models
+    d = _noise_free_linear_curve(kc=0.01, noise=4e-12)
+
+    def boom(self, h0):
+        raise FloatingPointError("theory blew up")
+    with monkeypatch.context() as m:
+        m.setattr(models.ScaledTheory, "force_stiffness", lambda self, h0, need_force=True: boom(self, h0))
+        m.setattr(models.ScaledTheory, "force", boom)
+        r = fit_curves([d], "table", ("tension",), bending_rigidity_J=KAPPA, profile="never")
+    assert r.status == "failed" and not r.success
+    assert r.message.startswith("fit raised FloatingPointError: theory blew up"), r.message
+    assert r.curve_ids == ["lin"] and r.tension_N_per_m is None
+    # the refit path: the first fit's solution "reaches the tight top", and building the loose grid raises
+    real_build = st._build
+
+    def build(*a, loose_grid=False, **k):
+        if loose_grid:
+            raise MemoryError("no room for the loose grid")
+        return real_build(*a, **k)
+    monkeypatch.setattr(st, "_inside_tight_grid", lambda ctx, res: False)
+    monkeypatch.setattr(st, "_build", build)
+    r2 = fit_curves([d], "table", ("tension",), bending_rigidity_J=KAPPA, profile="never")
+    assert r2.status == "failed"
+    assert r2.message == "refit with the loose grid top raised MemoryError: no room for the loose grid"
