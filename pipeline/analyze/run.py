@@ -228,7 +228,8 @@ def _fit(spec, datas, unc):
                                  strategy="adhesive_tip:joint" if joint else "single:adhesive_tip",
                                  adhesion=spec["adhesion"], fit_force_offset=spec["fit_force_offset"])
         if spec["systematic_draws"] > 0:
-            rec.message += "; systematic Monte Carlo not run for adhesive_tip (one fit takes tens of seconds)"
+            _adhesive_systematic_mc(rec, spec, datas, unc, free=("tension", "kappa", "adhesion") if kappa_free
+                                    else ("tension", "adhesion"))
         return rec
     free = _FREE[s]
     label = "multi_pore" if s == "multi_pore" else f"single:{s}"
@@ -248,7 +249,42 @@ def _fit(spec, datas, unc):
                       datas, n_draws=spec["systematic_draws"], seed=spec["seed"],
                       spring_constant_rel=unc["spring_constant_rel"], tip_radius_rel=unc["tip_radius_rel"],
                       pore_radius_rel=unc["pore_radius_rel"], record=rec)
+    elif spec["systematic_draws"] > 0:
+        _note(rec, f"systematic Monte Carlo not run: the nominal fit's status is {rec.status}")
     return rec
+
+
+def _note(rec, text):
+    rec.message = (rec.message + "; " if rec.message and rec.message != "ok" else "") + text
+
+
+def _adhesive_systematic_mc(rec, spec, datas, unc, free):
+    """Systematic Monte Carlo of an adhesive-tip fit (:func:`pipeline.fitting.uncertainty.systematic_mc`):
+    every draw is refitted from the nominal fit's σ, κ, w (no start search; each curve's contact height
+    profiled at those values), with the same free parameters and the adhesion choice fixed to the nominal
+    fit's (``adhesion: auto`` is not decided again per draw: the spread is that of the chosen model)."""
+    from ..fitting.adhesive import fit_adhesive_joint
+    from ..fitting.uncertainty import systematic_mc
+    if rec.status not in FIT_OK_STATUSES:
+        _note(rec, f"systematic Monte Carlo not run: the nominal fit's status is {rec.status}")
+        return
+    include = bool(rec.model_selection.get("include", not rec.adhesion_J_per_m2_fixed))
+    start = dict(bending_rigidity_J=rec.bending_rigidity_J, tension_N_per_m=rec.tension_N_per_m,
+                 adhesion_J_per_m2=rec.adhesion_J_per_m2 if include else 0.0)
+
+    def refit(ds):
+        return fit_adhesive_joint(ds, **start, free=free, strategy=rec.strategy, search=False,
+                                  adhesion="fit" if include else "none", fit_force_offset=spec["fit_force_offset"])
+    systematic_mc(refit, datas, n_draws=spec["systematic_draws"], seed=spec["seed"],
+                  spring_constant_rel=unc["spring_constant_rel"], tip_radius_rel=unc["tip_radius_rel"],
+                  pore_radius_rel=unc["pore_radius_rel"], record=rec)
+    mc = rec.settings["systematic_mc"]
+    mc["refit"] = {"start": start, "free": list(free), "adhesion": "fit" if include else "none", "search": False}
+    w = mc.get("adhesion_J_per_m2")
+    if w is not None and not hasattr(rec, "adhesion_J_per_m2_sys_stderr"):
+        # the record has no field for it yet: the spread is in settings["systematic_mc"] and said here
+        _note(rec, f"systematic stderr of adhesion_J_per_m2: {w['std']:.3g} J/m^2 ({w['n']} draws; "
+                   "settings['systematic_mc'])")
 
 
 def _model_arrays(rec, datas) -> list[dict] | None:
