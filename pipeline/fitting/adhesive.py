@@ -31,14 +31,18 @@ Scope
   the last branch computed (Newton at fixed contact radii), so a Jacobian costs a few batched
   integrations.  A branch the solver refuses (status, message of nanodrum.origin) makes the residual
   fail and the record says so; it is never replaced by another model.
+  Restarts (:func:`_fit_with_restarts`): after a run, probes 3 stderr away along each free parameter and the
+  major axis of their covariance (contact profiled); a probe lower by more than PROBE_MIN_DROP starts a new
+  run, the lowest χ² is reported, every run and probe is in settings (a softened jump next to a noisy point
+  makes local minima one data point deep; measured at R_pore/λ = 30).
 * Pull-off inversion (:func:`adhesion_from_pull_off`): w from a measured pull-off force given σ, κ,
   the geometry, the cantilever and the deepest indentation reached (the lowest force on
   retraction can sit at the deepest point for strong adhesion), root of the model's pull-off force
   in w; statistical stderr from the force's stderr, and the contributions of σ and κ uncertainties
   (first-order propagation, finite differences in the model), reported separately.
-Limits (from nanodrum.origin): σ is bounded by R_pore/λ ≤ 8 (single shooting keeps its digits
-there; a fit that reaches the bound says so), adhesion below the branch splitting (the branch must
-grow monotonically in contact radius).
+Limits (from nanodrum.origin): σ is bounded by R_pore/λ ≤ MAX_FIT_PORE_OVER_LAMBDA (the branch solver's
+multiple-shooting range; a fit that reaches the bound says so), adhesion below the branch splitting (the
+branch must grow monotonically in contact radius).
 """
 
 from __future__ import annotations
@@ -375,8 +379,9 @@ def _initial_adhesion(d: AdhesiveData, kappa_J):
     return sc.adhesion_J_per_m2(w_t)
 
 
-def _chi2_profile_contact(model, br, kappa_J, n_grid=41):
-    """min over the contact height of χ² for a fixed branch (grid, then bounded Brent): (χ², h_c)."""
+def _chi2_profile_contact(model, br, kappa_J, n_grid=41, force_offset_N=0.0):
+    """min over the contact height of χ² for a fixed branch (grid, then bounded Brent): (χ², h_c);
+    ``force_offset_N`` is added to the model force (the fit's ``f0``)."""
     d = model.data
     depth = d.contact_height_m - min(d.height_approach_m.min(), d.height_retract_m.min())
 
@@ -386,7 +391,7 @@ def _chi2_profile_contact(model, br, kappa_J, n_grid=41):
                                         d.spring_constant_N_per_m)
         except BranchRefused:
             return math.inf
-        return float(np.sum(residual(d, Fa, Fr, path, hc, kappa_J) ** 2))
+        return float(np.sum(residual(d, Fa, Fr, path, hc, kappa_J, force_offset_N) ** 2))
     # from 0.3·depth below the contact start up to the top of the pre-contact window (a contact hidden in the
     # noise — attraction and repulsion cancelling, w̃ ≈ 2 at σ̃ = 1 — lies far above the first deviation)
     up = max(0.3 * depth, float(d.info.get("pre_contact_m") or 0.0))
@@ -444,10 +449,160 @@ def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=Non
     return table, best, model
 
 
+def _start_parameters(data: AdhesiveData, free, kappa0, sigma0, w0, hc0, fit_force_offset) -> lmfit.Parameters:
+    """The fit's parameters at a start (σ0, w0 in SI, contact height hc0 in m)."""
+    p = lmfit.Parameters()
+    # σ bounded by the branch solver's range R_pore/λ <= MAX_FIT_PORE_OVER_LAMBDA (a fit there says at_bound)
+    s_max = MAX_FIT_PORE_OVER_LAMBDA ** 2 * kappa0 / data.pore_radius_m ** 2
+    p.add("tension", min(sigma0, 0.9 * s_max) / UNITS["tension"], min=0.0, max=s_max / UNITS["tension"],
+          vary="tension" in free)
+    p.add("kappa", kappa0 / UNITS["kappa"], min=1.0, max=1e4, vary="kappa" in free)
+    p.add("adhesion", w0 / UNITS["adhesion"], min=0.0, max=1e3, vary="adhesion" in free)
+    off0 = (hc0 - data.contact_height_m) / 1e-9
+    p.add("contact", off0, min=off0 - 200.0, max=off0 + 200.0)  # nm relative to the data's contact start
+    p.add("f0", 0.0, vary=fit_force_offset)  # pN added to the model force
+    return p
+
+
+def _least_squares(data: AdhesiveData, model: AdhesiveModel, params: lmfit.Parameters, max_nfev: int,
+                   jac: str = "2-point"):
+    """One weighted least-squares run of the path model from ``params``: (lmfit result, refusal messages)."""
+    ma, mr = data.jump_masks()
+    n_res = int(ma.sum() + mr.sum()) + len(data.jumps)
+    failures = []
+
+    def resid(pp):
+        v = pp.valuesdict()
+        hc = data.contact_height_m + v["contact"] * 1e-9
+        try:
+            Fa, Fr, path = model.forces(v["tension"] * UNITS["tension"], v["kappa"] * UNITS["kappa"],
+                                        v["adhesion"] * UNITS["adhesion"], hc)
+        except BranchRefused as exc:
+            failures.append(str(exc))
+            return np.full(n_res, 1e3)
+        return residual(data, Fa, Fr, path, hc, v["kappa"] * UNITS["kappa"], v["f0"] * 1e-12)
+
+    mini = lmfit.Minimizer(resid, params)
+    res = mini.minimize(method="least_squares", max_nfev=max_nfev, diff_step=1e-5, x_scale="jac", jac=jac)
+    return res, failures
+
+
+#: restarts after a least-squares run (:func:`_probes`): from its result each free physical parameter is moved by
+#: ±PROBE_STEP_STDERR stderr (the contact height profiled at the moved values, the force offset kept); the lowest
+#: probe starts a new run when its χ² is below the run's by more than PROBE_MIN_DROP; at most MAX_RESTARTS
+#: rounds.  Why: a softened model jump (:func:`soften_jumps`) that passes a noisy data point just outside an
+#: observed jump's window makes a local minimum one point deep (χ² drop ≲ r² of that point); measured at
+#: R_pore/λ = 30 (issue 5, seed 5): the run stopped there 12.5 above the minimum the straight line to it
+#: descends to without a barrier
+PROBE_STEP_STDERR = 3.0
+PROBE_MIN_DROP = 0.5
+MAX_RESTARTS = 3
+
+
+def _probes(data: AdhesiveData, model: AdhesiveModel, res, free, kappa0: float) -> list:
+    """χ² around an lmfit result: for every free physical parameter and sign, the value moved by
+    PROBE_STEP_STDERR stderr (10 % of the value, or 0.1 of its scaled unit at 0, when there is no stderr), the
+    contact height profiled (:func:`_chi2_profile_contact`, the fitted force offset kept); with two or more
+    free, also ±PROBE_STEP_STDERR standard deviations along the major axis of their covariance.  Rows:
+    parameter (or "major axis"), sign, step and value ({parameter: in its fit unit}), chi2 (inf when the
+    branch was refused), contact_height_m."""
+    p = res.params
+    vals = {n: p[n].value for n in ("tension", "kappa", "adhesion")}
+    f0 = p["f0"].value * 1e-12
+    depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
+    sc = Scales(data.tip_radius_m, vals["kappa"] * UNITS["kappa"])
+    unit = {"tension": sc.tension_N_per_m(1.0) / UNITS["tension"], "kappa": 0.1 * kappa0 / UNITS["kappa"],
+            "adhesion": sc.adhesion_J_per_m2(1.0) / UNITS["adhesion"]}
+    names = [n for n in ("tension", "kappa", "adhesion") if n in free]
+    moves = []  # (label, {parameter: step})
+    for n in names:
+        e = p[n].stderr
+        step = PROBE_STEP_STDERR * float(e) if e is not None and np.isfinite(e) and e > 0 else \
+            max(0.1 * abs(vals[n]), 0.1 * unit[n])
+        moves.append((n, {n: step}))
+    # with two or more free: also along the major axis of their covariance (the valley of correlated parameters)
+    cov = getattr(res, "covar", None)
+    if len(names) >= 2 and cov is not None and all(n in res.var_names for n in names):
+        ix = [res.var_names.index(n) for n in names]
+        sub = np.asarray(cov, float)[np.ix_(ix, ix)]
+        if np.all(np.isfinite(sub)):
+            ev, vec = np.linalg.eigh(sub)
+            if ev[-1] > 0:
+                axis = vec[:, -1] * math.sqrt(ev[-1]) * PROBE_STEP_STDERR
+                moves.append(("major axis", {n: float(a) for n, a in zip(names, axis)}))
+    rows = []
+    for label, mv in moves:
+        for sign in (-1, 1):
+            v = dict(vals)
+            for n, step in mv.items():
+                v[n] = float(np.clip(vals[n] + sign * step, p[n].min, p[n].max))
+            if v == vals:
+                continue
+            row = {"parameter": label, "sign": sign, "step": mv, "value": {n: v[n] for n in mv}, "chi2": math.inf,
+                   "contact_height_m": None}
+            try:
+                br = model.branch(v["tension"] * UNITS["tension"], v["kappa"] * UNITS["kappa"],
+                                  v["adhesion"] * UNITS["adhesion"], 1.3 * depth)
+                row["chi2"], row["contact_height_m"] = _chi2_profile_contact(model, br, v["kappa"] * UNITS["kappa"],
+                                                                             force_offset_N=f0)
+            except BranchRefused as exc:
+                row["message"] = str(exc)
+            rows.append(row)
+    return rows
+
+
+def _run_row(origin, res, data: AdhesiveData) -> dict:
+    v = res.params
+    return {"from": origin, "tension_N_per_m": v["tension"].init_value * UNITS["tension"],
+            "adhesion_J_per_m2": v["adhesion"].init_value * UNITS["adhesion"],
+            "bending_rigidity_J": v["kappa"].init_value * UNITS["kappa"],
+            "contact_height_m": data.contact_height_m + v["contact"].init_value * 1e-9,
+            "chisqr": float(res.chisqr), "nfev": int(res.nfev), "success": bool(res.success),
+            "message": str(res.message),
+            "result": {"tension_N_per_m": v["tension"].value * UNITS["tension"],
+                       "adhesion_J_per_m2": v["adhesion"].value * UNITS["adhesion"],
+                       "bending_rigidity_J": v["kappa"].value * UNITS["kappa"],
+                       "contact_height_m": data.contact_height_m + v["contact"].value * 1e-9}}
+
+
+def _fit_with_restarts(data: AdhesiveData, model: AdhesiveModel, params, free, kappa0, max_nfev, origin,
+                       restarts=MAX_RESTARTS):
+    """A least-squares run from ``params``, then up to ``restarts`` rounds of :func:`_probes` and a new run
+    from the lowest probe when it is below the current χ² by more than PROBE_MIN_DROP; the lowest-χ² run
+    wins.  Returns (lmfit result, its refusals, runs (rows of :func:`_run_row`), probe rounds, index of the
+    chosen run, total least-squares evaluations, probe branches)."""
+    res, failures = _least_squares(data, model, params, max_nfev)
+    runs, rounds, chosen, nfev, n_probe = [_run_row(origin, res, data)], [], 0, int(res.nfev), 0
+    for _ in range(max(int(restarts), 0)):
+        pr = _probes(data, model, res, free, kappa0)
+        n_probe += len(pr)
+        best = min(pr, key=lambda r: r["chi2"], default=None)
+        drop = res.chisqr - best["chi2"] if best is not None else -math.inf
+        rounds.append({"from_run": chosen, "chisqr": float(res.chisqr), "probes": pr,
+                       "restart": bool(drop > PROBE_MIN_DROP)})
+        if not drop > PROBE_MIN_DROP:
+            break
+        p2 = res.params.copy()
+        for n, x in best["value"].items():
+            p2[n].set(value=x)
+        c = (best["contact_height_m"] - data.contact_height_m) / 1e-9
+        p2["contact"].set(value=float(np.clip(c, p2["contact"].min, p2["contact"].max)))
+        for n in ("tension", "kappa", "adhesion", "contact", "f0"):
+            p2[n].init_value = p2[n].value
+        res2, f2 = _least_squares(data, model, p2, max_nfev)
+        nfev += int(res2.nfev)
+        runs.append(_run_row(f"probe {best['parameter']} {'+' if best['sign'] > 0 else '-'}"
+                             f"{PROBE_STEP_STDERR:g} stderr from run {chosen}", res2, data))
+        if not res2.chisqr < res.chisqr:
+            break
+        res, failures, chosen = res2, f2, len(runs) - 1
+    return res, failures, runs, rounds, chosen, nfev, n_probe
+
+
 def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, tension_N_per_m: float | None = None,
                  adhesion_J_per_m2: float | None = None, free=("tension", "adhesion"), max_nfev: int = 200,
                  strategy: str = "adhesive", search: bool | None = None, fit_force_offset: bool = True,
-                 dt: float | None = None) -> FitRecord:
+                 dt: float | None = None, restarts: int = MAX_RESTARTS) -> FitRecord:
     """Fit the adhesive-tip path model; ``free`` ⊆ {tension, kappa, adhesion} (contact is always free).
 
     Start values: κ = ``bending_rigidity_J`` (required when κ is fixed; default 20 k_BT when free);
@@ -458,7 +613,11 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     √N times the lever arm) is otherwise fitted as membrane force; the free parts before contact and
     after snap-off pin the offset.
     ``dt``: the RK4 step of the branch solves (default FIT_DT); the record's settings["solver"] gives the
-    path error it caused at the result, measured against REFERENCE_DT."""
+    path error it caused at the result, measured against REFERENCE_DT.
+    ``restarts``: rounds of probes around the result and restarts from a lower probe (:func:`_fit_with_restarts`;
+    0: one least-squares run).  settings["runs"] lists every run (start, χ², evaluations, result),
+    settings["chosen_run"] the one reported (lowest χ²), settings["probe_rounds"] the probes' χ²; the record's
+    ``nfev`` counts the evaluations of all runs."""
     t0 = time.perf_counter()
     free = tuple(free)
     bad = set(free) - {"tension", "kappa", "adhesion"}
@@ -493,35 +652,12 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
             _, hc0 = _chi2_profile_contact(model, model.branch(sigma0, kappa0, w0, 1.3 * depth), kappa0)
         except BranchRefused as exc:  # said in the record's settings; the fit starts from the first deviation
             contact_start = f"first deviation of the approach (the start branch was refused: {exc})"
-    p = lmfit.Parameters()
-    # σ bounded by the branch solver's range R_pore/λ <= MAX_FIT_PORE_OVER_LAMBDA (a fit there says at_bound)
-    s_max = MAX_FIT_PORE_OVER_LAMBDA ** 2 * kappa0 / data.pore_radius_m ** 2
-    p.add("tension", min(sigma0, 0.9 * s_max) / UNITS["tension"], min=0.0, max=s_max / UNITS["tension"],
-          vary="tension" in free)
-    p.add("kappa", kappa0 / UNITS["kappa"], min=1.0, max=1e4, vary="kappa" in free)
-    p.add("adhesion", w0 / UNITS["adhesion"], min=0.0, max=1e3, vary="adhesion" in free)
-    off0 = (hc0 - data.contact_height_m) / 1e-9
-    p.add("contact", off0, min=off0 - 200.0, max=off0 + 200.0)  # nm relative to the data's contact start
-    p.add("f0", 0.0, vary=fit_force_offset)  # pN added to the model force
-    ma, mr = data.jump_masks()
-    n_res = int(ma.sum() + mr.sum()) + len(data.jumps)
-    failures = []
-
-    def resid(pp):
-        v = pp.valuesdict()
-        hc = data.contact_height_m + v["contact"] * 1e-9
-        try:
-            Fa, Fr, path = model.forces(v["tension"] * UNITS["tension"], v["kappa"] * UNITS["kappa"],
-                                        v["adhesion"] * UNITS["adhesion"], hc)
-        except BranchRefused as exc:
-            failures.append(str(exc))
-            return np.full(n_res, 1e3)
-        return residual(data, Fa, Fr, path, hc, v["kappa"] * UNITS["kappa"], v["f0"] * 1e-12)
-
+    p = _start_parameters(data, free, kappa0, sigma0, w0, hc0, fit_force_offset)
+    res, failures, runs, rounds, chosen, nfev, n_probe = _fit_with_restarts(
+        data, model, p, free, kappa0, max_nfev, "start search" if search else "given start values", restarts)
     rec = FitRecord(strategy=strategy, model="nonlinear-origin-branch", n_curves=1, curve_ids=[data.curve_id])
-    mini = lmfit.Minimizer(resid, p)
-    res = mini.minimize(method="least_squares", max_nfev=max_nfev, diff_step=1e-5, x_scale="jac")
     _fill_record(rec, res, data, failures)
+    rec.nfev = nfev
     at = _at_result(model, rec, data)
     solver = _solver_check(model, rec, data, at)
     jumps = [dict(j) for j in data.jumps]
@@ -537,7 +673,12 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
                     "n_cold_starts": model.n_cold, "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0,
                                                             "adhesion_J_per_m2": w0, "contact_height_m": hc0,
                                                             "contact_from": contact_start},
-                    "start_search": table}
+                    "start_search": table, "runs": runs, "chosen_run": chosen, "probe_rounds": rounds,
+                    "n_probe_branches": n_probe,
+                    "restarts": {"max_restarts": restarts, "probe_step_stderr": PROBE_STEP_STDERR,
+                                 "min_chi2_drop": PROBE_MIN_DROP,
+                                 "chisqr_of_runs": [r["chisqr"] for r in runs],
+                                 "nfev_of_the_chosen_run": int(res.nfev)}}
     rec.elapsed_s = time.perf_counter() - t0
     return rec
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from nanodrum.scaling import kappa_from_kT
-from pipeline.fitting.adhesive import (adhesion_from_pull_off, adhesive_data_from_processed, first_deviation_height,
-                                       fit_adhesive)
+from pipeline.fitting.adhesive import (PROBE_MIN_DROP, adhesion_from_pull_off, adhesive_data_from_processed,
+                                       first_deviation_height, fit_adhesive)
 from pipeline.simulate import AdhesiveSimulationError, SimulationParameters, process_simulated, simulate_curve, \
     write_simulated
 
@@ -202,18 +202,17 @@ def test_soft_cantilever_jumps_give_an_honest_record(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("tension, adhesion, ratio", [
     (8.9e-3, 3e-3, 20),
-    pytest.param(20.6e-3, 6e-3, 30, marks=pytest.mark.xfail(strict=True, reason=(
-        "issue 5: a local minimum. From the start search the fit ends at w = 6.281 +- 0.030 mJ/m2 (truth 6.0, "
-        "pull +9.4; sigma +0.2) with the snap-off position 3.8 stderr off; started at the truth it ends at "
-        "w = 6.020 +- 0.073 with chi2 12.5 lower (and contact 0.6 nm higher). Scanning the contact height alone at "
-        "the fitted sigma, w finds no lower chi2: the valley runs in (w, contact). Next: restart from the best "
-        "few start-search entries (or the pull-off inversion) and keep the lowest chi2"))),
+    (20.6e-3, 6e-3, 30),
 ])
 def test_fit_adhesive_at_high_tension(tmp_path, tension, adhesion, ratio):
     """R_pore/λ ≈ 20 and 30 (beyond single shooting: the branch is solved by multiple shooting; σ̃ = 45 and 103,
     w̃ = 30 and 60, beyond the start search's base grid, which extends itself from the curve's own estimates):
     from the start search the fit returns σ and w within 3 stderr of the truth.  At this tension w must be of
-    the order of σ to show: with w = 0.35 mJ/m² (σ = 8.9 mN/m) the fit reports "degenerate" (w rel. stderr 3)."""
+    the order of σ to show: with w = 0.35 mJ/m² (σ = 8.9 mN/m) the fit reports "degenerate" (w rel. stderr 3).
+    At R_pore/λ 30 (seed 5) the first least-squares run stops in a local minimum one data point deep (the softened
+    snap-off passing a noisy point next to the observed jump's window: w 9.4 stderr off, χ² 375.6); a probe
+    3 stderr away is lower and the restart from it reaches χ² 363.1 (issue 5).  Every run is in the record, and
+    the reported one has the lowest χ² of them."""
     p = dict(ADHESIVE, tension_N_per_m=tension, adhesion_J_per_m2=adhesion, max_force_N=400e-12)
     csv, js = write_simulated(tmp_path / "ht.csv", SimulationParameters(seed=5, **p))
     assert 0.9 * ratio < json.loads(js.read_text())["derived"]["pore_over_lambda"] < 1.1 * ratio
@@ -225,3 +224,11 @@ def test_fit_adhesive_at_high_tension(tmp_path, tension, adhesion, ratio):
     assert rec.status == "ok", rec.message
     assert abs(rec.tension_N_per_m - p["tension_N_per_m"]) < 3 * rec.tension_N_per_m_stderr
     assert abs(rec.adhesion_J_per_m2 - p["adhesion_J_per_m2"]) < 3 * rec.adhesion_J_per_m2_stderr
+    runs = rec.settings["runs"]
+    chosen = runs[rec.settings["chosen_run"]]
+    assert chosen["chisqr"] == pytest.approx(rec.chisqr, rel=1e-12)
+    assert all(rec.chisqr <= r["chisqr"] for r in runs)
+    assert rec.nfev == sum(r["nfev"] for r in runs)
+    # the last probe round found nothing lower than the reported minimum by more than the restart threshold
+    last = rec.settings["probe_rounds"][-1]
+    assert not last["restart"] and all(q["chi2"] > rec.chisqr - PROBE_MIN_DROP for q in last["probes"])
