@@ -8,6 +8,15 @@ corrects the baseline -> ``adhesive_data_from_processed`` -> ``fit_adhesive`` wi
 Writes reports/adhesive_recovery.json and .md: per case the bias (mean error / mean stderr), the
 coverage of the 2-stderr intervals, the median time and every seed's numbers.
 
+The acceptance of issue 5, asserted per case and quantity (the exit status is 1 when one fails):
+* bias: the mean error is consistent with |bias| <= BIAS_FRACTION mean stderr at 99 % confidence, i.e.
+  |mean error| <= BIAS_FRACTION * mean stderr + 2.576 * sd(error) / sqrt(n);
+* coverage: the number of seeds whose |error| <= 2 stderr lies in the range a binomial with a coverage
+  probability in 90-98 % gives at 99 % confidence: from the 0.5 % quantile at 90 % to the 99.5 % quantile at
+  98 % (20 seeds: 14-20).  Every seed counts: a fit without a usable result (status failed or not_converged,
+  or no stderr) counts as not covering.
+A quantity without any result (the pull-off inversion where the retraction has no adhesion minimum) is "n/a".
+
     python benchmarks/adhesive_recovery.py [--seeds 20] [--workers 2] [--out reports]
 """
 
@@ -67,7 +76,9 @@ def one(args):
         out.update(time_fit_s=time.perf_counter() - t1, status=rec.status, message=rec.message,
                    tension=rec.tension_N_per_m, tension_stderr=rec.tension_N_per_m_stderr,
                    adhesion=rec.adhesion_J_per_m2, adhesion_stderr=rec.adhesion_J_per_m2_stderr,
-                   redchi=rec.redchi, corr=rec.correlations.get("tension:adhesion"),
+                   redchi=rec.redchi, corr=rec.correlations.get("tension:adhesion"), chisqr=rec.chisqr,
+                   nfev=rec.nfev, runs_chisqr=[r["chisqr"] for r in rec.settings.get("runs", [])],
+                   chosen_run=rec.settings.get("chosen_run"),
                    true_pull_off_N=side["derived"]["pull_off_force_N"], data_pull_off_N=data.pull_off_force_N)
         t2 = time.perf_counter()
         if not math.isfinite(data.pull_off_force_N):   # no adhesion minimum in the retraction (weak adhesion)
@@ -83,17 +94,45 @@ def one(args):
     return out
 
 
-def summarise(rows, truth, key, ekey):
-    ok = [r for r in rows if r.get(key) is not None and r.get(ekey)]
+BIAS_FRACTION = 0.25  # |bias| <= this many mean stderr (the "fraction of the stderr" of issue 5)
+COVERAGE_RANGE = (0.90, 0.98)
+CONFIDENCE = 0.99
+UNUSABLE = ("failed", "not_converged")
+
+
+def coverage_count_range(n: int, lo: float = COVERAGE_RANGE[0], hi: float = COVERAGE_RANGE[1],
+                         confidence: float = CONFIDENCE):
+    """Counts of covering seeds out of n consistent with a coverage probability in [lo, hi]: from the
+    (1 - confidence)/2 quantile of Binomial(n, lo) to the (1 + confidence)/2 quantile of Binomial(n, hi)."""
+    from scipy.stats import binom
+    a = (1.0 - confidence) / 2.0
+    return int(binom.ppf(a, n, lo)), int(binom.isf(a, n, hi))
+
+
+def summarise(rows, truth, key, ekey, n_seeds=None):
+    """Bias and coverage over the seeds with a usable value and stderr; the coverage count is out of
+    ``n_seeds`` (every seed; default len(rows)): a seed without a usable result does not cover."""
+    n_seeds = len(rows) if n_seeds is None else n_seeds
+    ok = [r for r in rows if r.get(key) is not None and r.get(ekey) and r.get("status") not in UNUSABLE]
     if not ok:
-        return {"n": 0}
+        return {"n": 0, "n_seeds": n_seeds, "verdict": "n/a"}
     err = np.array([r[key] - truth for r in ok])
     se = np.array([r[ekey] for r in ok])
-    return {"n": len(ok), "mean_error": float(err.mean()), "mean_stderr": float(se.mean()),
+    n = len(ok)
+    sd = float(err.std(ddof=1)) if n > 1 else math.inf
+    z = 2.576  # two-sided 99 %
+    bias_limit = BIAS_FRACTION * float(se.mean()) + z * sd / math.sqrt(n)
+    covered = int(np.sum(np.abs(err) <= 2 * se))
+    c_lo, c_hi = coverage_count_range(n_seeds)
+    bias_ok = bool(abs(float(err.mean())) <= bias_limit)
+    cov_ok = bool(c_lo <= covered <= c_hi)
+    return {"n": n, "n_seeds": n_seeds, "mean_error": float(err.mean()), "mean_stderr": float(se.mean()),
             "bias_over_stderr": float(err.mean() / se.mean()),
-            "bias_over_sem": float(err.mean() / (err.std(ddof=1) / math.sqrt(len(ok)))) if len(ok) > 1 else None,
-            "scatter_over_stderr": float(err.std(ddof=1) / se.mean()) if len(ok) > 1 else None,
-            "coverage_2se": float(np.mean(np.abs(err) <= 2 * se))}
+            "bias_over_sem": float(err.mean() / (sd / math.sqrt(n))) if n > 1 else None,
+            "scatter_over_stderr": sd / float(se.mean()) if n > 1 else None,
+            "coverage_2se": covered / n_seeds, "covered": covered, "coverage_count_range": [c_lo, c_hi],
+            "bias_limit_over_stderr": bias_limit / float(se.mean()), "bias_ok": bias_ok, "coverage_ok": cov_ok,
+            "verdict": "pass" if bias_ok and cov_ok else "FAIL"}
 
 
 def main(argv=None):
@@ -112,15 +151,18 @@ def main(argv=None):
     summary = {}
     for c in a.cases:
         rr = [r for r in rows if r["case"] == c]
-        fitted = [r for r in rr if r.get("status") in ("ok",)]
+        fitted = rr
         tr = CASES[c]
-        summary[c] = {"truth": tr, "n_seeds": len(rr), "n_ok": len(fitted),
+        summary[c] = {"truth": tr, "n_seeds": len(rr), "n_ok": sum(1 for r in rr if r.get("status") == "ok"),
                       "statuses": {s: sum(1 for r in rr if r.get("status", "error") == s)
                                    for s in sorted({r.get("status", "error") for r in rr})},
                       "tension": summarise(fitted, tr["tension_N_per_m"], "tension", "tension_stderr"),
                       "adhesion": summarise(fitted, tr["adhesion_J_per_m2"], "adhesion", "adhesion_stderr"),
-                      "pull_off_inversion": summarise([r for r in rr if r.get("pulloff_status") == "ok"],
-                                                      tr["adhesion_J_per_m2"], "pulloff_w", "pulloff_w_stderr"),
+                      "pull_off_inversion": summarise([{**r, "status": "ok"} for r in rr
+                                                       if r.get("pulloff_status") == "ok"],
+                                                      tr["adhesion_J_per_m2"], "pulloff_w", "pulloff_w_stderr",
+                                                      n_seeds=sum(1 for r in rr if r.get("pulloff_status")
+                                                                  not in (None, "no pull-off"))),
                       "pull_off_statuses": {s: sum(1 for r in rr if r.get("pulloff_status") == s)
                                             for s in sorted({str(r.get("pulloff_status")) for r in rr})},
                       "median_fit_s": float(np.median([r["time_fit_s"] for r in rr if "time_fit_s" in r]))
@@ -140,26 +182,47 @@ def main(argv=None):
          "(no truth passed). Bias = mean error / mean stderr; coverage = fraction of seeds whose |error| ≤ 2 stderr "
          "(target 90–98 %). Pull-off inversion: w from the data's pull-off force (local polynomial fit around "
          "the adhesion minimum, pipeline/pulloff.py) with σ known.", "",
-         "| case | quantity | truth | n ok / seeds | bias/stderr | scatter/stderr | coverage 2σ | median time |",
-         "|---|---|---|---|---|---|---|---|"]
+         f"Asserted (exit status 1 when a row fails): bias — |mean error| ≤ {BIAS_FRACTION:g} mean stderr + "
+         "2.576 sd(error)/√n (consistent with |bias| ≤ "
+         f"{BIAS_FRACTION:g} stderr at 99 %; the limit column, in mean stderr); coverage — the count of covering seeds "
+         "within the range a binomial with coverage probability 90–98 % gives at 99 % (0.5 % quantile at 90 %, "
+         "99.5 % quantile at 98 %; computed with scipy.stats.binom for the number of seeds); a seed without a usable "
+         "fit (failed, not_converged, no stderr) counts as not covering. n = seeds with a usable fit.", "",
+         "| case | quantity | truth | n / seeds (ok) | bias/stderr | limit | scatter/stderr | covered (range) | "
+         "coverage 2σ | verdict | median time |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
     for c, s in summary.items():
         for q, tk, unit, fac in (("tension", "tension_N_per_m", "mN/m", 1e3), ("adhesion", "adhesion_J_per_m2", "mJ/m²", 1e3),
                                  ("pull_off_inversion", "adhesion_J_per_m2", "mJ/m²", 1e3)):
             m = s[q]
+            n_ok = s["n_ok"] if q != "pull_off_inversion" else m["n"]
             if not m.get("n"):
-                L.append(f"| {c} | {q} | {s['truth'][tk] * fac:.4g} {unit} | 0 / {s['n_seeds']} | – | – | – | – |")
+                L.append(f"| {c} | {q} | {s['truth'][tk] * fac:.4g} {unit} | 0 / {m['n_seeds']} | – | – | – | – | – | "
+                         f"n/a | – |")
                 continue
             t = s["median_pulloff_s"] if q == "pull_off_inversion" else s["median_fit_s"]
             fm = lambda v, f: "–" if v is None else format(v, f)
-            L.append(f"| {c} | {q} | {s['truth'][tk] * fac:.4g} {unit} | {m['n']} / {s['n_seeds']} | "
-                     f"{fm(m['bias_over_stderr'], '+.2f')} | {fm(m['scatter_over_stderr'], '.2f')} | "
-                     f"{100 * m['coverage_2se']:.0f} % | {fm(t, '.1f')} s |")
+            L.append(f"| {c} | {q} | {s['truth'][tk] * fac:.4g} {unit} | {m['n']} / {m['n_seeds']} ({n_ok}) | "
+                     f"{fm(m['bias_over_stderr'], '+.2f')} | {m['bias_limit_over_stderr']:.2f} | "
+                     f"{fm(m['scatter_over_stderr'], '.2f')} | {m['covered']} ({m['coverage_count_range'][0]}–"
+                     f"{m['coverage_count_range'][1]}) | {100 * m['coverage_2se']:.0f} % | "
+                     f"{m['verdict']}{'' if m['bias_ok'] else ' (bias)'}{'' if m['coverage_ok'] else ' (coverage)'} | "
+                     f"{fm(t, '.1f')} s |")
     L += ["", "Statuses of the fits per case: " + "; ".join(f"{c}: {s['statuses']}" for c, s in summary.items()),
           "", "Pull-off inversion statuses: " + "; ".join(f"{c}: {s['pull_off_statuses']}" for c, s in summary.items()),
           ""]
+    restarted = {c: sum(1 for r in rows if r["case"] == c and (r.get("chosen_run") or 0) > 0) for c in a.cases}
+    L += ["Seeds whose reported fit came from a restart (a probe lower than the first run's minimum, "
+          "pipeline.fitting.adhesive._fit_with_restarts): " + "; ".join(f"{c}: {n}" for c, n in restarted.items()), ""]
+    fails = [(c, q) for c, s in summary.items() for q in ("tension", "adhesion", "pull_off_inversion")
+             if s[q]["verdict"] == "FAIL"]
+    L += ["Verdict: " + ("every asserted row passes" if not fails else
+                         "FAIL: " + "; ".join(f"{c} / {q}" for c, q in fails)), ""]
+    doc["failures"] = fails
+    (out / "adhesive_recovery.json").write_text(json.dumps(doc, indent=1, default=str))
     (out / "adhesive_recovery.md").write_text("\n".join(L) + "\n")
     print("\n".join(L))
-    return 0
+    return 1 if fails else 0
 
 
 if __name__ == "__main__":
