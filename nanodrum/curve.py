@@ -14,6 +14,12 @@ Methods are chosen by exact name from :data:`METHODS`:
 ``"fast"``         exact nonlinear theory by vectorised Newton shooting over all
                    points at once (:mod:`nanodrum.fastshoot`), falling back to
                    collocation for every point it cannot certify.
+``"branch"``       exact nonlinear theory on the origin branch traced by contact
+                   radius (:mod:`nanodrum.origin`, batched multiple shooting), each
+                   point polished by a secant step in ln c with a per-point error
+                   estimate (:mod:`nanodrum.branchcurve`); collocation per point
+                   where the branch solver refuses (R_pore/λ > 150, …) or cannot
+                   certify a point.
 
 The default is ``"collocation"``: with the cached linear guess it is the fastest
 exact path measured (reports/speed_vs_error.md).
@@ -32,7 +38,7 @@ from .nonlinear import NonlinearProblem
 
 __all__ = ["CurveResult", "force_indentation", "METHODS"]
 
-METHODS = ("linear", "collocation", "fast")
+METHODS = ("linear", "collocation", "fast", "branch")
 
 
 @dataclass(frozen=True)
@@ -46,16 +52,33 @@ class CurveResult:
     success: np.ndarray
     messages: tuple = field(default=())
     methods_used: tuple = field(default=())
+    error_estimate: np.ndarray | None = None  # per point, estimated relative force error (None: not estimated)
+    evaluations: int | None = None  # solver work (method "branch": integrated shooting lanes + collocations)
+    info: dict | None = None  # method-specific diagnostics (method "branch": the trace, point counts, time)
 
     @property
     def all_success(self) -> bool:
         return bool(np.all(self.success))
 
+    @property
+    def status(self) -> np.ndarray:
+        """Per point: 0 solved, 1 not solved (its reason in ``messages``)."""
+        return np.where(np.asarray(self.success, bool), 0, 1)
+
+    @property
+    def message(self) -> str:
+        n = int(np.size(self.success))
+        bad = int(n - np.count_nonzero(self.success))
+        return "all points solved" if bad == 0 else f"{bad} of {n} points not solved"
+
     def to_dict(self) -> dict:
         return {"sigma": self.sigma, "w": self.w, "pore": self.pore, "method": self.method,
                 "h0": self.h0.tolist(), "f": [None if not np.isfinite(v) else float(v) for v in self.f],
                 "success": self.success.tolist(), "messages": list(self.messages),
-                "methods_used": list(self.methods_used)}
+                "methods_used": list(self.methods_used), "status": self.status.tolist(), "message": self.message,
+                "error_estimate": None if self.error_estimate is None else
+                [None if not np.isfinite(v) else float(v) for v in self.error_estimate],
+                "evaluations": self.evaluations}
 
 
 def force_indentation(sigma: float, w: float, pore: float, h0, method: str = "collocation", tol: float = 1e-8) -> CurveResult:
@@ -88,6 +111,9 @@ def force_indentation(sigma: float, w: float, pore: float, h0, method: str = "co
     if method == "fast":
         from .fastshoot import fast_curve
         return fast_curve(prob, h0, tol=tol)
+    if method == "branch":
+        from .branchcurve import branch_curve
+        return branch_curve(prob, h0, tol=tol)
     sols = prob.curve_h0(h0, tol=tol)
     f = np.array([s.f if s.success else math.nan for s in sols])
     ok = np.array([s.success for s in sols])
