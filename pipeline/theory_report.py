@@ -294,6 +294,17 @@ def _solver_rows(quick=False):
 
     record("fast path (vectorised Newton shooting, all points at once)", fast)
     rows[-1]["points_solved_by_fast_path"] = fast_used["n"]
+    branch_used = {}
+
+    def branch():
+        r = force_indentation(1.0, 0.0, 3.0, h, method="branch")
+        branch_used["n"] = r.methods_used.count("branch")
+        branch_used["est"] = float(np.nanmax(r.error_estimate))
+        return r.f
+
+    record("branch (origin branch traced by ln c, points polished)", branch)
+    rows[-1]["points_solved_by_fast_path"] = branch_used["n"]
+    rows[-1]["max_error_estimate"] = branch_used["est"]
     for tol in (1e-6, 1e-8):
         record(f"collocation tol={tol:g}, linear guess per point", lambda tol=tol: [s.f for s in P.curve_h0(h, tol=tol)])
     # single shooting at the reference forces (fixed-force method): error in h0 at the reference force,
@@ -323,6 +334,16 @@ def _solver_rows(quick=False):
     rows.append({"method": f"fast path, one {h100.size}-point curve", "points": int(h100.size),
                  "time_per_point_s": dt / h100.size, "max_rel_force_error": err100,
                  "curve_time_s": dt, "points_solved_by_fast_path": r100.methods_used.count("fast")})
+    # the same 100-point curve by the branch method, with its own timing breakdown
+    t = time.perf_counter()
+    rb = force_indentation(1.0, 0.0, 3.0, h100, method="branch")
+    dt = time.perf_counter() - t
+    errb = float(np.max(np.abs(rb.f[::10] / np.array([x.f for x in sub]) - 1)))
+    rows.append({"method": f"branch, one {h100.size}-point curve", "points": int(h100.size),
+                 "time_per_point_s": dt / h100.size, "max_rel_force_error": errb, "curve_time_s": dt,
+                 "points_solved_by_fast_path": rb.methods_used.count("branch"),
+                 "max_error_estimate": float(np.nanmax(rb.error_estimate)),
+                 "trace_time_s": rb.info["trace"]["time_s"], "trace_points": rb.info["trace"]["points"]})
     # the tabulated master curve (w = 0), if built: ratio x linear theory, no solve
     from pipeline.fitting.master_table import TABLE_PATH, MasterTable
     if TABLE_PATH.exists():
@@ -369,6 +390,13 @@ def _render_benchmark_md(d) -> str:
             L.append(f"| {r['method']} | {r['points']} | {r['time_per_point_s']:.4f} | "
                      f"{r['max_rel_force_error']:.2e} | {r['speed_vs_shooting']:.1f}× |")
         for r in d["solver"]:
+            if r.get("curve_time_s") is not None:
+                extra = (f"; the trace of the origin branch {r['trace_time_s']:.2f} s ({r['trace_points']} points)"
+                         if r.get("trace_time_s") is not None else "")
+                est = (f"; largest per-point error estimate {r['max_error_estimate']:.1e}"
+                       if r.get("max_error_estimate") is not None else "")
+                L.append(f"\n{r['method']}: {r['curve_time_s']:.2f} s for the curve{extra}{est}; points by that path: "
+                         f"{r.get('points_solved_by_fast_path')}/{r['points']} (error checked on every 10th point).")
             if r.get("points_outside_table"):
                 L.append(f"\n{r['method']}: {r['points_outside_table']} of {r['points']} points lie outside the "
                          "table (u = h0/h0,max > 0.7) and are excluded from its error.")
@@ -419,7 +447,7 @@ def _render_benchmark_md(d) -> str:
               f"[{c['u_range'][0]:g}, {c['u_range'][1]:g}]; solver tolerance {c['tol']:g}; accuracy: max. relative "
               f"force error against collocation at tol {c['ref_tol']:g} (same run, not timed).", "",
               "| R_pore/λ | σ̃ | method | time/curve [s] | cost vs R_pore/λ = 1 | max rel. force error | "
-              "points by fast path | reference: mean mesh nodes / Newton iterations | status |",
+              "points by fast / branch path | reference: mean mesh nodes / Newton iterations | status |",
               "|---|---|---|---|---|---|---|---|---|"]
         for r in c["rows"]:
             fp = "—" if r["points_by_fast_path"] is None else f"{r['points_by_fast_path']}/{r['points']}"
@@ -576,7 +604,7 @@ def write_benchmark(out="reports", quick=False, batch_n=None, memory_n=None, par
     if "cost" in parts:
         say("cost against R_pore/lambda")
         d["cost"] = bench.cost_vs_pore_over_lambda(**(
-            dict(ratios=(1, 1000), n_points=5) if quick else dict(ratios=(1, 10, 100, 1000), n_points=10)))
+            dict(ratios=(1, 1000), n_points=5) if quick else dict(ratios=(1, 10, 30, 100, 1000), n_points=10)))
         flush()
     if "batch" in parts:
         n = int(batch_n) if batch_n else (40 if quick else 1000)

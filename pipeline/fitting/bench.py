@@ -12,7 +12,7 @@ linear fit.
 exact nonlinear theory, and reports the fitted σ of each against the
 exact-solver (collocation) fit.  :func:`profile_fit` gives the cProfile top
 entries of one fit.  :func:`cost_vs_pore_over_lambda` times the exact solver
-paths on a curve for R_pore/λ = R̃_pore √σ̃ from 1 to 1000.
+paths (collocation, fast, branch) on a curve for R_pore/λ = R̃_pore √σ̃ from 1 to 1000.
 :func:`batch_throughput` runs a batch of simulated curve files (processing + a
 per-curve fit) through :func:`pipeline.batch.stream_batch` on 1 and 2 worker
 processes; :func:`memory_vs_n` measures the peak RSS of a streamed synthetic
@@ -214,7 +214,7 @@ def _solver_work(fn) -> dict:
 
 
 def cost_vs_pore_over_lambda(ratios=(1, 3, 10, 30, 100, 300, 1000), pore: float = 3.0, n_points: int = 10,
-                             u_range=(0.01, 0.5), methods=("collocation", "fast"), ref_tol: float = 1e-10,
+                             u_range=(0.01, 0.5), methods=("collocation", "fast", "branch"), ref_tol: float = 1e-10,
                              tol: float = 1e-8) -> dict:
     """Time per curve of each exact solver path for R_pore/λ = R̃_pore √σ̃ in ``ratios``.
 
@@ -247,7 +247,9 @@ def cost_vs_pore_over_lambda(ratios=(1, 3, 10, 30, 100, 300, 1000), pore: float 
                          "points": int(h.size), "time_per_curve_s": dt, "time_per_point_s": dt / h.size,
                          "max_rel_force_error": float(np.nanmax(err)) if np.isfinite(err).any() else None,
                          "all_success": bool(r.all_success), "n_failed": int(np.count_nonzero(~r.success)),
-                         "points_by_fast_path": r.methods_used.count("fast") if m == "fast" else None,
+                         "points_by_fast_path": r.methods_used.count(m) if m in ("fast", "branch") else None,
+                         "max_error_estimate": (float(np.nanmax(r.error_estimate)) if r.error_estimate is not None
+                                                and np.isfinite(r.error_estimate).any() else None),
                          "reference_time_s": t_ref, "reference_ok": bool(np.isfinite(fr).all()),
                          "reference_mean_nodes": nodes, "reference_mean_iterations": iters, "work": work})
     for m in methods:

@@ -60,6 +60,15 @@ def test_cost_rows_carry_the_accuracy_at_each_ratio():
     assert s["within_3x"] == (s["max_over_min_cost"] <= 3.0)
 
 
+def test_cost_rows_of_the_branch_method_carry_its_error_estimate():
+    c = bench.cost_vs_pore_over_lambda(ratios=(3,), n_points=2, u_range=(0.05, 0.5), methods=("branch",),
+                                       ref_tol=1e-9)
+    (r,) = c["rows"]
+    assert r["method"] == "branch" and r["all_success"] and r["reference_ok"]
+    assert r["points_by_fast_path"] == 2  # both points by the branch path, no fallback
+    assert r["max_rel_force_error"] < 1e-6 and r["max_error_estimate"] < 1e-6
+
+
 def test_batch_throughput_same_reports_on_one_and_two_workers():
     b = bench.batch_throughput(n=6, workers=(1, 2), profile_n=None)
     assert "profile" not in b
