@@ -24,13 +24,33 @@ Algorithm
   touches the pore wall below the rim; the rim equation continued beyond has solutions whose
   profiles pass through the wall, so the branch of the pore problem ends there — e.g.
   σ̃ = 4, w̃ = 25, R̃_pore = 3 at u ≈ 0.854, f̃ ≈ −0.30, tests/adhesion/test_tracer_crossing.py),
-  where the curve turns back within less than the smallest step ("hairpin": not an end of the
-  solution set — the branch continues on the returning arm; the BranchSet is then marked
-  ``complete = False``; a smaller ``h_min`` follows it, at a cost), or else ("step_underflow")
-  — when the branch closes on itself, or at ``max_points``.  The hairpin test looks for the
-  returning arm within 1e-2 of the curve; a turn it does not resolve keeps the label
-  "no_rim_solution" (at σ̃ = 1, w̃ = 10 and 20 one such end each still moves with h_min = 1e-7).
-  Seeds lying on an already traced branch are skipped.
+  where the profiles just ahead run into the symmetry axis ("axis": the end's own profile comes
+  within 3e-3 c of ρ = 0 with ψ ≈ π — the membrane touches itself on the axis; σ̃ = 1, w̃ = 10/15/20,
+  overhang branches near f̃ ≈ 0.1), where the profile reaches the shooting's length limit
+  3 R̃_pore + 3 ("max_arclength": σ̃ = 1, w̃ = 10/15/20 near f̃ ≈ −2.84 ≈ −2√(2σ̃), the pulled
+  membrane grows a tether of radius ≈ 1/√(2σ̃) whose length increases along the branch), where
+  the profiles nearby stop reaching the rim for another reason ("no_rim_solution"), or else
+  ("step_underflow") — when the branch closes on itself, or at ``max_points``.
+* Hairpins: the zero curve can turn back within less than the smallest step h_min = 1e-4, inside
+  a narrow ribbon of (u, f̃) where the shooting reaches the rim (profiles passing close to the
+  axis or curling near the rim; σ̃ = 4, w̃ = 25 at u ≈ 0.4155, f̃ ≈ −4.0044: arms 6e-5 apart 1.6e-4
+  behind the apex, apex radius ~3e-6).  The hairpin test (:func:`_hairpin`) finds the returning
+  arm on normal lines behind the end — along the tangent, and along the chords from ~10 and ~40
+  h_min back (where the step underflows inside the turn the tangent has already rotated: σ̃ = 1,
+  w̃ = 10 at u ≈ 0.296, f̃ ≈ 0.113, by 15°, and the returning arm was missed) — and measures the
+  parabola d² = c (s0 + s) of the arms' separation.  The turn is then followed in stretched local
+  coordinates (:func:`_follow_turn`): X = x + a ℓ_t t + b ℓ_n n with ℓ_t the distance to the apex
+  and ℓ_n the arms' separation there, in which the turn is an ordinary one (apex radius ~½, arms
+  ~1 apart) traced with the same corrector, until the trace leaves the box a ∈ [−4, a0 + 4],
+  |b| ≤ 8 on the returning arm, where the ordinary continuation resumes.  Chosen by experiment
+  over the alternatives: a global h_min = 1e-7 follows the same turn but takes 33 s for this one
+  branch (seeded, f̃ ∈ [−7, −3]) because every step after the turn has to regrow from 1e-7; the
+  stretched frame reuses the corrector unchanged and needs a few dozen points for the turn.
+  Other parametrisations (continuation in (u, k) or (h̃0, f̃), a residual defined outside the
+  ribbon) were not tried.  A turn that cannot be followed (the stretched trace does not leave its box)
+  keeps the label "hairpin" and the BranchSet is marked ``complete = False``
+  (``follow_turns=False`` restores the old behaviour: detect and stop).
+* Seeds lying on an already traced branch are skipped.
 * Folds: sign changes of df̃/ds and dh̃0/ds along the branch are refined to an
   extremum of f̃ (spinodal) or h̃0 by two rounds of parabolic fits through
   points corrected onto the branch (precision of the value ~ solver precision).
@@ -49,7 +69,7 @@ import time
 
 import numpy as np
 
-from .batchshoot import shoot_batch, contact_curvature, DEFAULT_DT
+from .batchshoot import shoot_batch, contact_curvature, step_scale, DEFAULT_DT
 from .errors import InputError, check_finite, check_nonnegative, check_positive, check_problem
 from .shape import bound_energy
 
@@ -288,7 +308,7 @@ def _next_tangent(plane, pts):
 
 
 def _hairpin(plane, x, t, h_min, n_side=150):
-    """True if the zero curve turns back just ahead of x: a second zero of G (where G is continuous)
+    """Geometry of the turn (dict, see the end) if the zero curve turns back just ahead of x: a second zero of G (where G is continuous)
     beside the curve on the normal lines through x − s t (s = a = 4 h_min and b = 10 h_min behind x),
     with separations d(s) that close like a parabola's arms, d² = c (s − s0), at an apex s0 at most
     20 h_min ahead of x (a curve running alongside at a near-constant distance is not a hairpin).
@@ -297,7 +317,8 @@ def _hairpin(plane, x, t, h_min, n_side=150):
     that pass close to the axis; σ̃ = 4, w̃ = 25 at u ≈ 0.4155, f̃ ≈ −4.00: arms 1e-4 apart 4e-4
     behind the turn, an f-fold): the branch continues on the other arm (h̃0 keeps changing) but needs
     steps ≲ 1e-6 to be followed (``h_min``).  The normal lines are sampled geometrically, from
-    1e-3 h_min to 100 h_min on each side (arms 1e-5 .. 1e-2 apart at h_min = 1e-4)."""
+    1e-3 h_min to 100 h_min on each side (arms 1e-5 .. 1e-2 apart at h_min = 1e-4).  None if no
+    hairpin is found."""
     n = _perp(t)
     r = np.geomspace(1e-3 * h_min, 100.0 * h_min, n_side)
     lam = np.concatenate([-r[::-1], [0.0], r])
@@ -305,24 +326,30 @@ def _hairpin(plane, x, t, h_min, n_side=150):
     sa, sb = 4.0 * h_min, 10.0 * h_min
     P = np.concatenate([(x - s * t)[:, None] + lam[None, :] * n[:, None] for s in (sa, sb)], axis=1)
     gg, _ = plane.G(P)
-    sep = []
+    sep, side = [], []
     for g in (gg[:m], gg[m:]):
         a, b = g[:-1], g[1:]
         z = np.flatnonzero(np.isfinite(a) & np.isfinite(b) & (a * b <= 0) & (np.abs(a - b) < 0.5))
         if z.size < 2:
-            return False
+            return None
         lz = lam[z] - a[z] / (b[z] - a[z]) * (lam[z + 1] - lam[z])
         own = int(np.argmin(np.abs(lz)))
-        sep.append(float(np.min(np.abs(np.delete(lz, own) - lz[own]))))
+        dl = np.delete(lz, own) - lz[own]
+        j = int(np.argmin(np.abs(dl)))
+        sep.append(float(abs(dl[j])))
+        side.append(1.0 if dl[j] > 0 else -1.0)
     Sa, Sb = sep[0] ** 2, sep[1] ** 2
     if not Sb > Sa:
-        return False
+        return None
     s0 = sa - Sa * (sb - sa) / (Sb - Sa)
-    return bool(s0 > -20.0 * h_min)
+    if not s0 > -20.0 * h_min:
+        return None
+    # the parabola d² = c (s0 + s) (s: distance behind x) and the side of the normal of the returning arm
+    return {"s0": float(s0), "c": float((Sb - Sa) / (sb - sa)), "sb": sb, "sep_b": sep[1], "side": side[1]}
 
 
-def _underflow_reason(plane, x, t, h_min):
-    """Why the step underflowed at x (tangent t).
+def _underflow_reason(plane, x, t, h_min, pts=None):
+    """Why the step underflowed at x (tangent t): (reason, hairpin geometry or None).
 
     From G on a short normal segment a few steps ahead, and :func:`_hairpin`:
     "hairpin": the curve turns back within less than h_min (not an end of the solution set: the
@@ -337,15 +364,197 @@ def _underflow_reason(plane, x, t, h_min):
     g, _ = plane.G(P)
     finite = np.all(np.isfinite(g))
     if finite and np.max(np.abs(np.diff(g))) > 0.5:
-        return "rim_crossing_switch"
-    if _hairpin(plane, x, t, h_min):
-        return "hairpin"
-    return "step_underflow" if finite else "no_rim_solution"
+        return "rim_crossing_switch", None
+    if not finite and _touches_wall(plane, x, t, h_min):
+        # the zero curve runs into the jump line of psi_rim while profiles farther out along the normal do
+        # not reach the rim (σ̃ = 1, w̃ = 5 at u ≈ 0.805, f̃ ≈ 1.78; w̃ = 10 at u ≈ 0.609, f̃ ≈ 2.51)
+        return "rim_crossing_switch", None
+    for d in _turn_axes(x, t, pts, h_min):
+        geo = _hairpin(plane, x, d, h_min)
+        if geo is not None:
+            geo["axis"] = d
+            return "hairpin", geo
+    if finite:
+        return "step_underflow", None
+    return _unreached_end(plane, x, t, h_min), None
+
+
+def unreached_modes(sigma, pore, u, k, f, dt=DEFAULT_DT):
+    """Why each lane (u, k, f̃) does or does not reach the rim in :func:`shoot_batch`: per lane one of
+    "reached", "axis" (ρ fell below 1e-3 c: the profile runs into the symmetry axis), "curl"
+    (|ψ| ≥ 3π/2), "arclength" (longer than the shooting's limit 3 R̃_pore + 3), "other" (runaway
+    p_ψ, non-finite state, or the rim crossing not refined); and the number of RK4 steps per lane."""
+    b = shoot_batch(u, k, f, sigma, pore, dt=dt, profiles=True)
+    c = np.exp(b.u)
+    t_lane = np.log(pore / np.minimum(c, pore)) / 3.0 + (3.0 * pore + 3.0) / step_scale(sigma)
+    n_lane = np.ceil(t_lane / dt).astype(int)
+    modes, steps = [], []
+    for i, (r, _z, p) in enumerate(b.profiles):
+        steps.append(r.size - 1)
+        if b.reached[i]:
+            modes.append("reached")
+        elif not (np.isfinite(r[-1]) and np.isfinite(p[-1])):
+            modes.append("other")
+        elif abs(p[-1]) > 1.5 * math.pi:
+            modes.append("curl")
+        elif r[-1] < 1e-3 * c[i]:
+            modes.append("axis")
+        elif r.size - 1 >= n_lane[i]:
+            modes.append("arclength")
+        else:
+            modes.append("other")
+    return modes, np.array(steps), n_lane, b
+
+
+def _unreached_end(plane, x, t, h_min):
+    """Label of an end where the profiles just ahead stop reaching the rim.
+
+    "axis": the end's own profile comes within 3e-3 c of the symmetry axis (ψ ≈ π there) and
+    profiles just ahead run into it — the free membrane touches itself on the axis; beyond, it
+    would pass through it (a physical end: σ̃ = 1, w̃ = 10/15/20, the overhang branches near
+    f̃ ≈ 0.1).  "max_arclength": the end's profile is longer than 85 % of the shooting's limit
+    3 R̃_pore + 3 and profiles just ahead exceed it (or the end's profile itself is within 3 % of the
+    limit, its neighbours failing earlier by curl or axis) — a domain end in the profile length (σ̃ = 1,
+    w̃ = 10/15/20 near f̃ ≈ −2.84 ≈ −2√(2σ̃): the pulled membrane grows a tether of radius
+    ≈ 1/√(2σ̃) whose length increases along the branch).  Else "no_rim_solution" (e.g. the profiles
+    beside the end curl beyond |ψ| = 3π/2 before the rim: not resolved)."""
+    n = _perp(t)
+    lam = np.linspace(-10.0, 10.0, 9) * h_min
+    P = np.concatenate([x[:, None]] + [(x + s * t)[:, None] + lam[None, :] * n[:, None] for s in (h_min, 4 * h_min)],
+                       axis=1)
+    try:
+        u, k, f = plane.lanes(P)
+    except AttributeError:
+        return "no_rim_solution"
+    modes, steps, n_lane, b = unreached_modes(plane.sigma, plane.pore, u, k, f, dt=plane.dt)
+    ahead = [m for m in modes[1:] if m != "reached"]
+    if not ahead:
+        return "no_rim_solution"
+    r0 = b.profiles[0][0]
+    c0 = math.exp(u[0])
+    if "axis" in ahead and b.reached[0] and np.min(r0[1:]) < 3e-3 * c0:
+        return "axis"
+    if b.reached[0] and (steps[0] > 0.97 * n_lane[0] or ("arclength" in ahead and steps[0] > 0.85 * n_lane[0])):
+        return "max_arclength"
+    return "no_rim_solution"
+
+
+def _touches_wall(plane, x, t, h_min):
+    """A jump of psi_rim (> 0.5 between finite neighbours) on a short normal segment just ahead of x, and
+    the profile at x touches ρ = R̃_pore before its end (largest ρ within 1e-2 of the pore radius)."""
+    n = _perp(t)
+    lam = np.linspace(-5e-3, 5e-3, 41)
+    P = (x + 4 * h_min * t)[:, None] + lam[None, :] * n[:, None]
+    g, _ = plane.G(P)
+    a, b = g[:-1], g[1:]
+    if not np.any(np.isfinite(a) & np.isfinite(b) & (np.abs(a - b) > 0.5)):
+        return False
+    try:
+        u, k, f = plane.lanes(x[:, None])
+    except AttributeError:
+        return False
+    r = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt, profiles=True).profiles[0][0]
+    return bool(r.size > 4 and np.max(r[:-3]) > plane.pore - 1e-2)
+
+
+def _turn_axes(x, t, pts, h_min):
+    """Directions for the hairpin test at x: the tangent t, then the chords from the traced points
+    ~10 and ~40 h_min behind x.  Where the step underflows already inside the turn, the tangent has
+    rotated away from the arms (σ̃ = 1, w̃ = 10 at u ≈ 0.296, f̃ ≈ 0.113: by 15°) and the normal lines
+    through it meet the returning arm no more; the chord from farther back still cuts both arms."""
+    out = [t]
+    if pts is None:
+        return out
+    for back in (10.0, 40.0):
+        for p in reversed(pts[:-1]):
+            d = x - p
+            L = float(np.linalg.norm(d))
+            if L >= back * h_min:
+                d = d / L
+                if all(abs(float(np.dot(d, e))) < math.cos(math.radians(2.0)) for e in out):
+                    out.append(d)
+                break
+    return out
+
+
+class _ZoomPlane:
+    """G in local coordinates Y of the scaled plane: X = x + A Y (A: 2×2, columns the scaled axes)."""
+
+    def __init__(self, plane, x, A):
+        self.plane, self.x, self.A = plane, np.asarray(x, float), np.asarray(A, float)
+
+    def to_plane(self, Y):
+        Y = np.asarray(Y, float)
+        return (self.x[:, None] + self.A @ Y.reshape(2, -1)).reshape(Y.shape)
+
+    def G(self, Y):
+        return self.plane.G(self.to_plane(Y))
+
+    def lanes(self, Y):
+        return self.plane.lanes(self.to_plane(Y))
+
+    def __getattr__(self, name):  # sigma, pore, dt, ... of the underlying plane
+        return getattr(self.plane, name)
+
+
+_TURN_BOX = (-4.0, 4.0, 8.0)  # zoomed turn: back limit, forward margin beyond the apex, half-width (units ℓ_t, ℓ_n)
+
+
+def _follow_turn(plane, x, t, geo, dom, tol, K, in_domain, end_reason, max_points, h_min=1e-4):
+    """Trace a hairpin found by :func:`_hairpin` at x (tangent t) in stretched local coordinates.
+
+    Frame: Y = (a, b) with X = x + a ℓ_t t + b ℓ_n n, n the normal towards the returning arm,
+    ℓ_t = s0 + s_b (distance from the farther detector line to the apex), ℓ_n = the arms' separation
+    there.  The arms d² = c (s0 + s) become b² ≈ a0 − a (apex radius ~½, arms ~1 apart at a = −1):
+    an ordinary turn for steps ~0.05, while in X the turn's radius is ~c/8 (3e-6 at σ̃ = 4, w̃ = 25).
+    The trace leaves the box a ∈ [−4, a0 + 4], |b| ≤ 8 (normally backwards along the returning arm,
+    where the arms are ≳ 2 ℓ_n apart and the ordinary tracer takes over).
+    Returns (points (2, m) in X from x, reason, exit tangent in X); reason "turn_exit" when the
+    box was left, else the end reason of the zoomed trace (or "hairpin" if it did not get out)."""
+    t_curve = t
+    t = geo.get("axis", t)
+    n = _perp(t) * geo["side"]
+    lt = max(geo["s0"] + geo["sb"], geo["sb"])
+    ln = geo["sep_b"]
+    A = np.column_stack([lt * t, ln * n])
+    zp = _ZoomPlane(plane, x, A)
+    back, fwd, half = _TURN_BOX
+    a_max = geo["s0"] / lt + fwd
+
+    def in_box(Y, dom_):
+        return bool(back <= Y[0] <= a_max and abs(Y[1]) <= half and in_domain(zp.to_plane(Y), dom_))
+
+    def box_reason(Y, dom_):
+        if back <= Y[0] <= a_max and abs(Y[1]) <= half:
+            return end_reason(zp.to_plane(Y), dom_)
+        return "turn_exit"
+
+    tY = np.linalg.solve(A, t_curve)
+    tY /= np.linalg.norm(tY)
+    tg, _ = _gradient_tangent(zp, np.zeros(2))
+    if tg is not None:
+        tY = tg if np.dot(tg, tY) >= 0 else -tg
+    Y, r = _trace_dir(zp, np.zeros(2), tY, dom, 0.05, tol, K, max_points, in_domain=in_box,
+                      end_reason=box_reason, h_min=1e-3, follow_turns=False)
+    Xs = zp.to_plane(Y)
+    if Y.shape[1] < 3:
+        return Xs, ("hairpin" if r == "turn_exit" else r), None
+    d = Xs[:, -1] - Xs[:, -2]
+    d /= np.linalg.norm(d)
+    if r in ("no_rim_solution", "step_underflow", "hairpin"):
+        # the zoomed trace underflowed inside its box: the reason is judged in the plane itself (the
+        # stretched frame's offsets are far below h_min there); a hairpin again stays "hairpin"
+        r = _underflow_reason(plane, Xs[:, -1], d, h_min, list(Xs.T))[0]
+    return Xs, r, d
 
 
 def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_domain=_in_domain,
-               end_reason=_end_reason, h_min=1e-4):
+               end_reason=_end_reason, h_min=1e-4, follow_turns=True, max_turns=8):
+    """Continuation in one direction from x0 (tangent t0).  ``follow_turns``: a step underflow at a
+    hairpin is followed through the turn in stretched coordinates (:func:`_follow_turn`, at most
+    ``max_turns`` times), then the ordinary continuation resumes on the returning arm."""
     pts = [x0]
+    n_turns = 0
     h = h0
     t = t0 / np.linalg.norm(t0)
     reason = "max_points"
@@ -398,7 +607,18 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
             use_quad = False  # retry with the tangent predictor, whose error is O(h²)
             h /= 4.0
             if h < h_min:
-                reason = _underflow_reason(plane, x, t, h_min)
+                reason, geo = _underflow_reason(plane, x, t, h_min, pts)
+                if reason == "hairpin" and follow_turns and n_turns < max_turns:
+                    n_turns += 1
+                    Xs, r, t_exit = _follow_turn(plane, x, t, geo, dom, tol, K, in_domain, end_reason,
+                                                 max(3, max_points - len(pts) + 1), h_min)
+                    pts.extend(list(Xs[:, 1:].T))
+                    if r == "turn_exit" and len(pts) < max_points:
+                        t = t_exit
+                        _, _, grad = _gradient_tangent(plane, pts[-1], with_gradient=True)
+                        h = max(min(0.02, 4.0 * geo["sep_b"]), h_min)
+                        continue
+                    reason = "max_points" if r == "turn_exit" else r
                 break
             continue
         use_quad = True
@@ -543,7 +763,7 @@ def _run_together(plane, jobs, on_done=None):
 
 
 def trace_curve(plane, seed, dom, tol=1e-10, K=12, h0=0.02, max_points=600, in_domain=_in_domain,
-                end_reason=_end_reason, h_min=1e-4, together=True):
+                end_reason=_end_reason, h_min=1e-4, together=True, follow_turns=True):
     """Trace the component of the zero set through ``seed`` (already on it) in both directions.
 
     ``together``: the two directions are traced at once with their shooting batched
@@ -554,11 +774,11 @@ def trace_curve(plane, seed, dom, tol=1e-10, K=12, h0=0.02, max_points=600, in_d
 
     def fwd(pl):
         return _trace_dir(pl, seed, t, dom, h0, tol, K, max_points, stop_near=seed, in_domain=in_domain,
-                          end_reason=end_reason, h_min=h_min)
+                          end_reason=end_reason, h_min=h_min, follow_turns=follow_turns)
 
     def bwd(pl):
         return _trace_dir(pl, seed, -t, dom, h0, tol, K, max_points, in_domain=in_domain, end_reason=end_reason,
-                          h_min=h_min)
+                          h_min=h_min, follow_turns=follow_turns)
 
     if together:
         def on_done(i, res, cancel):
@@ -803,7 +1023,8 @@ def _make_branch(plane, X, ends, tol):
 
 
 def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-10, dt=DEFAULT_DT,
-                   max_points=600, refine_folds=True, seeds=None, batch_folds=True, h_min=1e-4, together=True):
+                   max_points=600, refine_folds=True, seeds=None, batch_folds=True, h_min=1e-4, together=True,
+                   follow_turns=True):
     """All branches of regular stationary solutions for (σ̃, w̃, R̃_pore) in the domain.
 
     Returns a :class:`BranchSet`; each branch has its f̃- and h̃0-folds refined
@@ -856,7 +1077,8 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
     n_spec = _N_SPECULATIVE if together else 0
 
     def job(sd):
-        return lambda pl: trace_curve(pl, sd, dom, tol=tol, max_points=max_points, h_min=h_min, together=together)
+        return lambda pl: trace_curve(pl, sd, dom, tol=tol, max_points=max_points, h_min=h_min, together=together,
+                                      follow_turns=follow_turns)
 
     while rem.size:
         i0 = int(rem[0])

@@ -158,7 +158,10 @@ def _zeros_on_normal(x, t, s, half=1e-3, n=801):
 
 
 def test_hairpin_end_is_stated_and_the_set_marked_incomplete():
-    bs = trace_branches(SIGMA, W, PORE, seeds=HAIRPIN_SEED, f_min=-7.0, f_max=-3.0, refine_folds=False)
+    """With the turn-following switched off (follow_turns=False) the hairpin is detected and stated; by default it
+    is followed (tests/adhesion/test_hairpins.py)."""
+    bs = trace_branches(SIGMA, W, PORE, seeds=HAIRPIN_SEED, f_min=-7.0, f_max=-3.0, refine_folds=False,
+                        follow_turns=False)
     assert len(bs.branches) == 1
     b = bs.branches[0]
     assert b.success and set(b.ends) == {"f_min", "hairpin"}
@@ -192,7 +195,7 @@ def test_hairpin_is_followed_with_a_smaller_step():
     """h_min = 1e-7: the branch continues through the hairpin: f rises to the fold f = -4.00444 and falls again,
     h0 keeps changing continuously, every point satisfies the rim condition."""
     bs = trace_branches(SIGMA, W, PORE, seeds=HAIRPIN_SEED, f_min=-7.0, f_max=-3.0, refine_folds=False,
-                        h_min=1e-7, max_points=260)
+                        h_min=1e-7, max_points=260, follow_turns=False)
     b = bs.branches[0]
     assert b.success and "hairpin" not in b.ends
     j = int(np.argmax(b.f))
