@@ -19,7 +19,7 @@ Theories (``theory=``):
                    exact (h̃0, f̃) pairs of :meth:`nanodrum.linear.LinearProblem.h0_f_of_logc`
                    on a fixed grid of ln c (≈ 25 ms per σ̃), then monotone
                    cubic (PCHIP) interpolation of ln(f̃/h̃0) against ln h̃0.
-``"collocation"``, ``"fast"``  exact nonlinear theory through
+``"collocation"``, ``"fast"``, ``"branch"``  exact nonlinear theory through
                    :func:`nanodrum.curve.force_indentation` (``method=`` the same
                    name) on a geometric grid of ``n_grid`` (16) h̃0 values up to
                    ``h_max`` (the fit sets it from the data), with the h̃0 → 0
@@ -29,8 +29,14 @@ Theories (``theory=``):
                    ratio f̃_nonlinear/f̃_linear (:mod:`pipeline.fitting.master_table`,
                    computed with collocation; interpolation error measured and
                    bounded there) times the linear theory: no solve per fit step.
-                   Nodes outside the table are solved by collocation instead
-                   (reported in ``messages``).
+                   Nodes outside the table (u = h̃0/h̃0,max > 0.7, or beyond its
+                   σ̃ range) are solved by the ``"branch"`` method instead (the
+                   origin branch, ≤ 1e-6 relative force error per point with an
+                   estimate; collocation per point where it refuses), reported
+                   in ``messages``.  Measured in one run (R_pore/λ 9.4, nodes at
+                   0.72–0.95 h̃0,max, load 8 on 2 cores): collocation 4–5 s per
+                   node (its linear-guess start fails that deep), branch 1.1 s
+                   for 2 nodes and 1.4 s for 5; at R_pore/λ 1 both ~0.5–0.8 s.
 
 Every theory evaluation is cached by its exact arguments (σ̃, R̃_pore, theory,
 grid), so a fit that only moves δ or F0 never re-solves the theory.
@@ -65,8 +71,8 @@ __all__ = ["THEORIES", "NONLINEAR_THEORIES", "ScaledTheory", "theory_cache", "va
            "force_slope_at_push_N", "force_theory_at_push_N",
            "apparent_spring_constant_N_per_m", "make_lmfit_model", "FIT_UNITS"]
 
-THEORIES = ("slope", "linear", "collocation", "fast", "table")
-NONLINEAR_THEORIES = ("collocation", "fast", "table")
+THEORIES = ("slope", "linear", "collocation", "fast", "branch", "table")
+NONLINEAR_THEORIES = ("collocation", "fast", "branch", "table")
 
 #: units of the lmfit parameters (SI with a prefix, so that finite differences
 #: and starting values are of order one): value_SI = value_fit * unit
@@ -167,10 +173,11 @@ class ScaledTheory:
                 from .master_table import master_table
                 ratio = master_table().ratio(self.sigma, self.pore, grid / self.hmax)
                 outside = ~np.isfinite(ratio)
-                if outside.any():  # outside the table: the exact solver for those nodes
-                    res = force_indentation(self.sigma, 0.0, self.pore, grid[outside], method="collocation")
+                if outside.any():  # outside the table: the exact solver (origin branch) for those nodes
+                    res = force_indentation(self.sigma, 0.0, self.pore, grid[outside], method="branch")
                     ratio[outside] = np.where(res.success, res.f / self.linear.force(grid[outside]), np.nan)
-                    self.messages = tuple(f"outside the master table, collocation: {m}" for m in res.messages)
+                    self.messages = tuple(f"outside the master table, {u}: {m}"
+                                          for u, m in zip(res.methods_used, res.messages))
                 ok = np.isfinite(ratio) & (ratio > 0)
                 self.n_failed = int(np.count_nonzero(~ok))
                 h0 = np.concatenate([[top * 1e-4], grid[ok]])

@@ -146,3 +146,14 @@ def test_single_curve_fit_recovers_the_simulated_tension():
     a, b = r1.to_dict(), r2.to_dict()
     a.pop("elapsed_s"), b.pop("elapsed_s")
     assert a == b
+
+
+def test_branch_theory_is_the_collocation_theory():
+    """The fitter's "branch" theory (origin branch, polished nodes) interpolates the same exact nodes as
+    "collocation", to the branch method's stated bound (1e-6 relative per node), at R_pore/lambda ~ 9."""
+    sigma, pore = 4.4, 4.5  # the paper's experiment: sigma 1.1 mN/m, kappa 1e-19 J, R_tip 20 nm, R_pore 90 nm
+    h = np.geomspace(0.05, 0.5 * 0.5 * pore**2, 7)
+    b = models.ScaledTheory(sigma, pore, "branch", h_max=h[-1])
+    c = models.ScaledTheory(sigma, pore, "collocation", h_max=h[-1])
+    assert b.n_failed == c.n_failed == 0
+    np.testing.assert_allclose(b.force(h), c.force(h), rtol=1e-6)
