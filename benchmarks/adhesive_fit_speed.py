@@ -176,9 +176,12 @@ def main(argv=None):
          "curve per case (1000 + 1000 points, κ fixed), the same file for both sides; fit at the fit's RK4 step "
          "(FIT_DT); time = the best of the repeats from start values, one run with the start search; ratio = "
          "baseline time / new time, same run. Δ = |new − baseline| / stderr; path error = the fit's own measured "
-         "error at its result against REFERENCE_DT (noise units).", "",
-         "| case | start | baseline | new | ratio | status (baseline → new) | Δσ/stderr | Δw/stderr | path error (new) | branches (baseline → new) |",
-         "|---|---|---|---|---|---|---|---|---|---|"]
+         "error at its result against REFERENCE_DT (noise units). CPU = process time of the same fit (the machine "
+         "is shared: wall time carries the other processes' load, CPU time much less of it); evaluations = "
+         "least-squares evaluations of all runs (restarts included).", "",
+         "| case | start | baseline | new | ratio | CPU baseline → new | CPU ratio | status (baseline → new) | "
+         "Δσ/stderr | Δw/stderr | path error (new) | branches (baseline → new) | evaluations (baseline → new) |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in new:
         o = old.get((r["case"], r["start"]))
         pe = (r["solver"] or {}).get("max_path_error_over_noise")
@@ -187,11 +190,14 @@ def main(argv=None):
             ds = abs(r["tension"] - o["tension"]) / r["tension_stderr"] if ok and r["tension_stderr"] else float("nan")
             dw = abs(r["adhesion"] - o["adhesion"]) / r["adhesion_stderr"] if ok and r["adhesion_stderr"] else float("nan")
             L.append(f"| {r['case']} | {r['start']} | {o['time_s']:.1f} s | {r['time_s']:.1f} s | "
-                     f"{o['time_s'] / r['time_s']:.2f} | {o['status']} → {r['status']} | {ds:.1e} | {dw:.1e} | "
-                     f"{'–' if pe is None else format(pe, '.1e')} | {o['n_branches']} → {r['n_branches']} |")
+                     f"{o['time_s'] / r['time_s']:.2f} | {o['cpu_s']:.1f} → {r['cpu_s']:.1f} s | "
+                     f"{o['cpu_s'] / r['cpu_s']:.2f} | {o['status']} → {r['status']} | {ds:.1e} | {dw:.1e} | "
+                     f"{'–' if pe is None else format(pe, '.1e')} | {o['n_branches']} → {r['n_branches']} | "
+                     f"{o['nfev']} → {r['nfev']} |")
         else:
-            L.append(f"| {r['case']} | {r['start']} | – | {r['time_s']:.1f} s | – | {r['status']} | – | – | "
-                     f"{'–' if pe is None else format(pe, '.1e')} | {r['n_branches']} |")
+            L.append(f"| {r['case']} | {r['start']} | – | {r['time_s']:.1f} s | – | – → {r['cpu_s']:.1f} s | – | "
+                     f"{r['status']} | – | – | {'–' if pe is None else format(pe, '.1e')} | {r['n_branches']} | "
+                     f"{r['nfev']} |")
     failed = [(s, r) for s, v in results.items() for r in v["rows"] if r["status"] != "ok"]
     if failed:
         L += ["", "Fits not ok:", ""]

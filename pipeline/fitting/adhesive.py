@@ -282,6 +282,13 @@ def soften_jumps(Z, F, jumps, rising: bool):
     return out
 
 
+#: a branch is solved to this factor above the force it needs, so that the Jacobian's contact-height step (a
+#: slightly deeper path, same σ, w) reuses it
+BRANCH_HEADROOM = 1.1
+#: branches kept for reuse at the same (σ̃, w̃) (a Jacobian visits the centre again after each σ, w column)
+BRANCH_CACHE_SIZE = 4
+
+
 class AdhesiveModel:
     """Branch cache + evaluation of the path forces for one curve's geometry."""
 
@@ -291,9 +298,14 @@ class AdhesiveModel:
         self.guess = None
         self.n_branches = 0
         self.n_cold = 0
+        self.n_reused = 0
         self.last_message = ""
+        self._cache = {}  # (σ̃, w̃, R̃_pore) -> (f̃_max, branch): the last BRANCH_CACHE_SIZE solved
 
     def branch(self, tension_N_per_m, kappa_J, adhesion_J_per_m2, depth_m):
+        """The branch at (σ, κ, w) reaching the force the deepest base position ``depth_m`` below the contact can
+        need; the last branch is reused when (σ̃, w̃, R̃_pore) are the same and it reaches at least as far (a
+        Jacobian column of the contact height or the force offset changes only the path, not the branch)."""
         d = self.data
         sc = Scales(d.tip_radius_m, kappa_J)
         sigma, w, pore = sc.sigma(max(tension_N_per_m, 0.0)), sc.w(max(adhesion_J_per_m2, 0.0)), sc.length(d.pore_radius_m)
@@ -301,7 +313,13 @@ class AdhesiveModel:
         # the branch must reach the deepest base position: f at most k_c·Z there
         f_need = max(float(np.max(d.force_approach_N)) / sc.force_unit_N, 0.0)
         f_max = 1.3 * f_need + 0.1 * kc * depth_m / d.tip_radius_m + 2.0
+        hit = self._cache.get((sigma, w, pore))
+        if hit is not None and hit[0] >= f_max:
+            self.n_reused += 1
+            self.guess = hit[1]
+            return hit[1]
         g = self.guess if (self.guess is not None and self.guess.pore == pore) else None
+        f_max *= BRANCH_HEADROOM
         br = origin_branch(sigma, w, pore, f_max, guess=g, refine=False, dt=self.dt)
         self.n_branches += 1
         self.n_cold += br.start == "cold"
@@ -309,7 +327,13 @@ class AdhesiveModel:
         if not br.success:
             raise BranchRefused(f"branch solver (sigma~={sigma:.4g}, w~={w:.4g}, pore~={pore:.4g}): {br.message}")
         self.guess = br
+        self._remember(sigma, w, pore, f_max, br)
         return br
+
+    def _remember(self, sigma, w, pore, f_max, br):
+        self._cache[(sigma, w, pore)] = (f_max, br)
+        while len(self._cache) > BRANCH_CACHE_SIZE:
+            self._cache.pop(next(iter(self._cache)))
 
     def forces(self, tension_N_per_m, kappa_J, adhesion_J_per_m2, contact_height_m):
         d = self.data
@@ -321,10 +345,14 @@ class AdhesiveModel:
         except BranchRefused:
             # deeper than f_max: one retry with a branch to twice the force
             self.guess = None
-            br = origin_branch(br.sigma, br.w, br.pore, 2.0 * float(br.f[-1]) + 5.0, refine=False, dt=self.dt)
+            key, f_max = (br.sigma, br.w, br.pore), 2.0 * float(br.f[-1]) + 5.0
+            br = origin_branch(br.sigma, br.w, br.pore, f_max, refine=False, dt=self.dt)
+            self.n_branches += 1
+            self.n_cold += br.start == "cold"
             if not br.success:
                 raise BranchRefused(br.message)
             self.guess = br
+            self._remember(*key, f_max, br)
             return path_force_N(d.height_approach_m, d.height_retract_m, br, contact_height_m, d.tip_radius_m,
                                 kappa_J, d.spring_constant_N_per_m)
 
@@ -670,7 +698,7 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
             j["model_offset_over_stderr"] = t
     rec.settings = {"free": list(free), "max_nfev": max_nfev, "fit_force_offset": fit_force_offset,
                     "solver": solver, "observed_jumps": jumps, "n_branches": model.n_branches,
-                    "n_cold_starts": model.n_cold, "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0,
+                    "n_cold_starts": model.n_cold, "n_reused_branches": model.n_reused, "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0,
                                                             "adhesion_J_per_m2": w0, "contact_height_m": hc0,
                                                             "contact_from": contact_start},
                     "start_search": table, "runs": runs, "chosen_run": chosen, "probe_rounds": rounds,
@@ -857,6 +885,8 @@ class JointAdhesiveModel:
         self.guess: dict = {}
         self.n_branches = 0
         self.n_cold = 0
+        self.n_reused = 0
+        self._cache: dict = {}  # (geometry, σ̃, w̃) -> (f̃_max, branch), as AdhesiveModel's
 
     def _f_max(self, key, kappa_J, contacts):
         tip = key[0]
@@ -874,14 +904,23 @@ class JointAdhesiveModel:
         tip, pore_m = key
         sc = Scales(tip, kappa_J)
         sigma, w, pore = sc.sigma(max(tension_N_per_m, 0.0)), sc.w(max(adhesion_J_per_m2, 0.0)), sc.length(pore_m)
+        hit = self._cache.get((key, sigma, w)) if warm else None
+        if hit is not None and hit[0] >= f_max:  # same σ̃, w̃ (a contact-height or force-offset column): reused
+            self.n_reused += 1
+            self.guess[key] = hit[1]
+            return hit[1]
         g = self.guess.get(key) if warm else None
         g = g if (g is not None and g.pore == pore) else None
+        f_max = f_max * BRANCH_HEADROOM if warm else f_max
         br = origin_branch(sigma, w, pore, f_max, guess=g, refine=False, dt=self.dt)
         self.n_branches += 1
         self.n_cold += br.start == "cold"
         if not br.success:
             raise BranchRefused(f"branch solver (sigma~={sigma:.4g}, w~={w:.4g}, pore~={pore:.4g}): {br.message}")
         self.guess[key] = br
+        self._cache[(key, sigma, w)] = (f_max, br)
+        while len(self._cache) > BRANCH_CACHE_SIZE * len(self.groups):
+            self._cache.pop(next(iter(self._cache)))
         return br
 
     def forces(self, tension_N_per_m, kappa_J, adhesion_J_per_m2, contacts):
@@ -1071,7 +1110,7 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     rec.model_selection = decision
     rec.settings = {"free": list(free), "max_nfev": max_nfev, "fit_force_offset": fit_force_offset,
                     "solver": solver, "per_curve": per_curve, "n_branches": model.n_branches,
-                    "n_cold_starts": model.n_cold, "n_geometries": n_geom,
+                    "n_cold_starts": model.n_cold, "n_reused_branches": model.n_reused, "n_geometries": n_geom,
                     "geometries": [{"tip_radius_m": k[0], "pore_radius_m": k[1], "curves": [ids[i] for i in idx]}
                                    for k, idx in model.groups.items()],
                     "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0, "adhesion_J_per_m2": w0,
