@@ -38,7 +38,7 @@ Algorithm
   arm on normal lines behind the end — along the tangent, and along the chords from ~10 and ~40
   h_min back (where the step underflows inside the turn the tangent has already rotated: σ̃ = 1,
   w̃ = 10 at u ≈ 0.296, f̃ ≈ 0.113, by 15°, and the returning arm was missed) — and measures the
-  parabola d² = c (s0 + s) of the arms' separation.  The turn is then followed in stretched local
+  parabola d² = c (s − s0) of the arms' separation.  The turn is then followed in stretched local
   coordinates (:func:`_follow_turn`): X = x + a ℓ_t t + b ℓ_n n with ℓ_t the distance to the apex
   and ℓ_n the arms' separation there, in which the turn is an ordinary one (apex radius ~½, arms
   ~1 apart) traced with the same corrector, until the trace leaves the box a ∈ [−4, a0 + 4],
@@ -73,9 +73,12 @@ from .batchshoot import shoot_batch, contact_curvature, step_scale, DEFAULT_DT
 from .errors import InputError, check_finite, check_nonnegative, check_positive, check_problem
 from .shape import bound_energy
 
-__all__ = ["BranchPoint", "Branch", "BranchSet", "Fold", "trace_branches", "Plane", "F_SCALE", "probe"]
+__all__ = ["BranchPoint", "Branch", "BranchSet", "Fold", "trace_branches", "Plane", "F_SCALE", "probe",
+           "UNRESOLVED_ENDS", "unreached_modes"]
 
 F_SCALE = 5.0
+# branch ends that are not an end of the solution set of the pore problem for a stated reason
+UNRESOLVED_ENDS = ("hairpin", "no_rim_solution", "step_underflow", "max_points", "no_gradient")
 _N_SPECULATIVE = 6  # later seeds traced speculatively with the next one (trace_branches, together=True)
 _DELTA = 1e-6  # finite-difference step in the scaled plane and in k
 
@@ -211,8 +214,9 @@ class BranchSet:
     n_lanes: int
     seconds: float
     domain: dict
-    # False where some branch ends at a "hairpin" (the zero curve turns back within less than h_min):
-    # the set is then known to continue there (every returned point is still a solution)
+    # False where some branch end has no physical reason (UNRESOLVED_ENDS: a hairpin not followed — the set
+    # is then known to continue there —, "no_rim_solution", "step_underflow", "max_points"); every returned
+    # point is still a solution
     complete: bool = True
 
     def to_dict(self, points=True):
@@ -308,15 +312,16 @@ def _next_tangent(plane, pts):
 
 
 def _hairpin(plane, x, t, h_min, n_side=150):
-    """Geometry of the turn (dict, see the end) if the zero curve turns back just ahead of x: a second zero of G (where G is continuous)
+    """Geometry of the turn (dict, see the end) if the zero curve turns back just ahead of x: a second
+    zero of G (where G is continuous)
     beside the curve on the normal lines through x − s t (s = a = 4 h_min and b = 10 h_min behind x),
     with separations d(s) that close like a parabola's arms, d² = c (s − s0), at an apex s0 at most
     20 h_min ahead of x (a curve running alongside at a near-constant distance is not a hairpin).
 
     Such hairpins occur where the reaching profiles form a narrow ribbon in the (u, f̃) plane (profiles
     that pass close to the axis; σ̃ = 4, w̃ = 25 at u ≈ 0.4155, f̃ ≈ −4.00: arms 1e-4 apart 4e-4
-    behind the turn, an f-fold): the branch continues on the other arm (h̃0 keeps changing) but needs
-    steps ≲ 1e-6 to be followed (``h_min``).  The normal lines are sampled geometrically, from
+    behind the turn, an f-fold): the branch continues on the other arm (h̃0 keeps changing); the
+    ordinary step would have to go down to ≲ 1e-6 there, :func:`_follow_turn` follows it instead.  The normal lines are sampled geometrically, from
     1e-3 h_min to 100 h_min on each side (arms 1e-5 .. 1e-2 apart at h_min = 1e-4).  None if no
     hairpin is found."""
     n = _perp(t)
@@ -344,12 +349,14 @@ def _hairpin(plane, x, t, h_min, n_side=150):
     s0 = sa - Sa * (sb - sa) / (Sb - Sa)
     if not s0 > -20.0 * h_min:
         return None
-    # the parabola d² = c (s0 + s) (s: distance behind x) and the side of the normal of the returning arm
+    # the parabola d² = c (s − s0) (s: distance behind x, s0 < 0: apex ahead) and the side of the normal
+    # on which the returning arm lies
     return {"s0": float(s0), "c": float((Sb - Sa) / (sb - sa)), "sb": sb, "sep_b": sep[1], "side": side[1]}
 
 
 def _underflow_reason(plane, x, t, h_min, pts=None):
-    """Why the step underflowed at x (tangent t): (reason, hairpin geometry or None).
+    """Why the step underflowed at x (tangent t): (reason, list of hairpin geometries (one per axis of
+    :func:`_turn_axes` on which the test finds the turn) or None).
 
     From G on a short normal segment a few steps ahead, and :func:`_hairpin`:
     "hairpin": the curve turns back within less than h_min (not an end of the solution set: the
@@ -369,11 +376,14 @@ def _underflow_reason(plane, x, t, h_min, pts=None):
         # the zero curve runs into the jump line of psi_rim while profiles farther out along the normal do
         # not reach the rim (σ̃ = 1, w̃ = 5 at u ≈ 0.805, f̃ ≈ 1.78; w̃ = 10 at u ≈ 0.609, f̃ ≈ 2.51)
         return "rim_crossing_switch", None
+    geos = []
     for d in _turn_axes(x, t, pts, h_min):
         geo = _hairpin(plane, x, d, h_min)
         if geo is not None:
             geo["axis"] = d
-            return "hairpin", geo
+            geos.append(geo)
+    if geos:
+        return "hairpin", geos
     if finite:
         return "step_underflow", None
     return _unreached_end(plane, x, t, h_min), None
@@ -504,8 +514,8 @@ def _follow_turn(plane, x, t, geo, dom, tol, K, in_domain, end_reason, max_point
     """Trace a hairpin found by :func:`_hairpin` at x (tangent t) in stretched local coordinates.
 
     Frame: Y = (a, b) with X = x + a ℓ_t t + b ℓ_n n, n the normal towards the returning arm,
-    ℓ_t = s0 + s_b (distance from the farther detector line to the apex), ℓ_n = the arms' separation
-    there.  The arms d² = c (s0 + s) become b² ≈ a0 − a (apex radius ~½, arms ~1 apart at a = −1):
+    ℓ_t = s_b − s0 (distance from the farther detector line to the apex), ℓ_n = the arms' separation
+    there.  The arms d² = c (s − s0) become b² ≈ a0 − a (apex radius ~½, arms ~1 apart at a = −1):
     an ordinary turn for steps ~0.05, while in X the turn's radius is ~c/8 (3e-6 at σ̃ = 4, w̃ = 25).
     The trace leaves the box a ∈ [−4, a0 + 4], |b| ≤ 8 (normally backwards along the returning arm,
     where the arms are ≳ 2 ℓ_n apart and the ordinary tracer takes over).
@@ -514,12 +524,12 @@ def _follow_turn(plane, x, t, geo, dom, tol, K, in_domain, end_reason, max_point
     t_curve = t
     t = geo.get("axis", t)
     n = _perp(t) * geo["side"]
-    lt = max(geo["s0"] + geo["sb"], geo["sb"])
-    ln = geo["sep_b"]
+    lt = geo["sb"] - geo["s0"]  # s0 < s_a < s_b: the apex lies at a0 = −s0/ℓ_t, the s_b line at a = −s_b/ℓ_t
+    ln = geo["sep_b"]  # = √(c ℓ_t)
     A = np.column_stack([lt * t, ln * n])
     zp = _ZoomPlane(plane, x, A)
     back, fwd, half = _TURN_BOX
-    a_max = geo["s0"] / lt + fwd
+    a_max = -geo["s0"] / lt + fwd
 
     def in_box(Y, dom_):
         return bool(back <= Y[0] <= a_max and abs(Y[1]) <= half and in_domain(zp.to_plane(Y), dom_))
@@ -546,6 +556,33 @@ def _follow_turn(plane, x, t, geo, dom, tol, K, in_domain, end_reason, max_point
         # stretched frame's offsets are far below h_min there); a hairpin again stays "hairpin"
         r = _underflow_reason(plane, Xs[:, -1], d, h_min, list(Xs.T))[0]
     return Xs, r, d
+
+
+def _turn_from_behind(plane, pts, h_min, dom, tol, K, in_domain, end_reason, max_points, back=15.0):
+    """The hairpin followed from the last traced point at least ``back`` h_min behind pts[-1]:
+    (index of that point, geometry, result of :func:`_follow_turn`) if the hairpin test finds the
+    turn there and the stretched trace gets through it, else None."""
+    x = pts[-1]
+    for j in range(len(pts) - 2, 0, -1):
+        if np.linalg.norm(x - pts[j]) >= back * h_min:
+            break
+    else:
+        return None
+    xb = pts[j]
+    chord = pts[j] - pts[j - 1]
+    tb, _ = _gradient_tangent(plane, xb)
+    if tb is None:
+        return None
+    tb = tb if np.dot(tb, chord) >= 0 else -tb
+    for d in _turn_axes(xb, tb, pts[:j + 1], h_min):
+        geo = _hairpin(plane, xb, d, h_min)
+        if geo is None:
+            continue
+        geo["axis"] = d
+        res = _follow_turn(plane, xb, tb, geo, dom, tol, K, in_domain, end_reason, max(3, max_points - j), h_min)
+        if res[1] not in ("hairpin", "step_underflow", "no_rim_solution"):
+            return j, geo, res
+    return None
 
 
 def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_domain=_in_domain,
@@ -607,11 +644,22 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
             use_quad = False  # retry with the tangent predictor, whose error is O(h²)
             h /= 4.0
             if h < h_min:
-                reason, geo = _underflow_reason(plane, x, t, h_min, pts)
+                reason, geos = _underflow_reason(plane, x, t, h_min, pts)
                 if reason == "hairpin" and follow_turns and n_turns < max_turns:
                     n_turns += 1
-                    Xs, r, t_exit = _follow_turn(plane, x, t, geo, dom, tol, K, in_domain, end_reason,
-                                                 max(3, max_points - len(pts) + 1), h_min)
+                    for geo in geos:  # the frames from the axes in turn, until one gets through
+                        Xs, r, t_exit = _follow_turn(plane, x, t, geo, dom, tol, K, in_domain, end_reason,
+                                                     max(3, max_points - len(pts) + 1), h_min)
+                        if r not in ("hairpin", "step_underflow", "no_rim_solution"):
+                            break
+                    if r in ("hairpin", "step_underflow", "no_rim_solution"):
+                        # not through: once more from a traced point ≥ 15 h_min behind the end (an end that
+                        # the step reached at the very apex, e.g. σ̃ = 4, w̃ = 25 traced from f_max, gives a
+                        # degenerate frame there)
+                        back = _turn_from_behind(plane, pts, h_min, dom, tol, K, in_domain, end_reason, max_points)
+                        if back is not None:
+                            j, geo, (Xs, r, t_exit) = back
+                            del pts[j + 1:]
                     pts.extend(list(Xs[:, 1:].T))
                     if r == "turn_exit" and len(pts) < max_points:
                         t = t_exit
@@ -1165,9 +1213,12 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
         status, message = 1, "some branch points did not converge to the tolerance"
     message = message or (f"{len(branches)} branch(es) from {S.shape[1]} seed(s)"
                           + (f", {n_merged} overlapping trace(s) merged" if n_merged else ""))
-    n_hp = sum(e == "hairpin" for b in branches for e in b.ends)
-    if n_hp:
-        message += (f"; incomplete: {n_hp} branch end(s) at a hairpin (the curve turns back within less than "
-                    f"h_min={h_min:g} and continues; a smaller h_min follows it)")
+    open_ends = [e for b in branches for e in b.ends if e in UNRESOLVED_ENDS]
+    if open_ends:
+        counts = ", ".join(f"{e}: {open_ends.count(e)}" for e in sorted(set(open_ends)))
+        message += f"; incomplete: {len(open_ends)} branch end(s) without a physical reason ({counts})"
+        if "hairpin" in open_ends:
+            message += (f"; a hairpin turns back within less than h_min={h_min:g} and was not followed "
+                        f"(follow_turns={follow_turns}); a smaller h_min follows it")
     return BranchSet(sigma, w, pore, branches, status == 0, status, message, plane.nfev,
-                     time.perf_counter() - t0, dom, n_hp == 0)
+                     time.perf_counter() - t0, dom, not open_ends)

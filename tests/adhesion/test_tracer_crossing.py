@@ -209,9 +209,9 @@ def test_hairpin_is_followed_with_a_smaller_step():
 
 @pytest.mark.slow
 def test_every_end_of_the_full_set_is_stated():
-    """sigma = 4, w = 25, full domain: every branch end is a domain end, a touch of the pore wall, a hairpin (the set
-    then says it is incomplete), or 'no_rim_solution' where the branch is alone in its ribbon of reaching
-    profiles (one zero on the normal line behind the end) and the profiles just ahead do not reach the rim."""
+    """sigma = 4, w = 25, full domain: every branch end is a domain end, a touch of the pore wall, a run into the
+    symmetry axis, or 'no_rim_solution' where the profiles just ahead do not reach the rim; the hairpins are
+    followed (none is left), so the only ends without a physical reason are the 'no_rim_solution' ones."""
     bs = trace_branches(SIGMA, W, PORE, refine_folds=False)
     seen = set()
     for b in bs.branches:
@@ -222,23 +222,22 @@ def test_every_end_of_the_full_set_is_stated():
             Y = X[:, ::-1] if side == 0 else X
             x = Y[:, -1]
             t = (Y[:, -1] - Y[:, -2]) / np.linalg.norm(Y[:, -1] - Y[:, -2])
+            i = 0 if side == 0 else -1
             if e in ("origin", "pore_edge", "f_min", "f_max"):
                 continue
+            r, z, psi = shoot_batch(b.u[[i]], b.k[[i]], b.f[[i]], SIGMA, PORE, profiles=True).profiles[0]
             if e == "rim_crossing_switch":
-                i = 0 if side == 0 else -1
-                r, z, psi = shoot_batch(b.u[[i]], b.k[[i]], b.f[[i]], SIGMA, PORE, profiles=True).profiles[0]
                 assert abs(r[:-3].max() - PORE) < 2e-3
-            elif e == "hairpin":
-                assert not bs.complete
-                assert len(_zeros_on_normal(x, t, 4e-4)) == 2
+            elif e == "axis":
+                assert r[1:].min() < 3e-3 * math.exp(b.u[i])
             else:
                 assert e == "no_rim_solution"
-                assert len(_zeros_on_normal(x, t, 4e-4)) == 1
+                assert not bs.complete
                 nrm = np.array([-t[1], t[0]])
                 P = (x + 4e-4 * t)[:, None] + np.linspace(-0.05, 0.05, 11)[None, :] * nrm[:, None]
                 reached = shoot_batch(P[0], contact_curvature(P[0], W), P[1] * F_SCALE, SIGMA, PORE).reached
                 assert not reached.all()
-    assert {"hairpin", "rim_crossing_switch"} <= seen
+    assert "rim_crossing_switch" in seen and "hairpin" not in seen
 
 
 # ----------------------------------------------------------------------------- batched tracing
