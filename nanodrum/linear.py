@@ -250,18 +250,31 @@ class LinearProblem:
             return h0, f
         Rp = self.pore
         lrc = log_c - self.log_pore
-        ec = {k: np.zeros((N, 4)) for k in ("v", "d1", "d1r", "d2", "lap", "lap1")}
-        er = {k: np.zeros((N, 4)) for k in ec}
         if self.xp <= 2.0:
-            groups = [np.ones(N, bool)]
+            groups = [None]
         else:  # the K-basis changes at x_c = 2 (see nanodrum._bessel_basis)
             small = self.xp * np.exp(lrc) <= 2.0
-            groups = [small, ~small]
+            groups = [None] if small.all() or not small.any() else [small, ~small]
+        ec, er = None, None
         for g in groups:
-            if not g.any():
-                continue
-            b = self.basis(log_c[g])
-            e1, e2 = b.eval(lrc[g]), b.eval(np.zeros(int(g.sum())))
+            lg = lrc if g is None else lrc[g]
+            n = lg.size
+            b = self.basis(log_c if g is None else log_c[g])
+            if b.kind == "series" or b.k_kind == "log-regular":
+                # the rim values of these bases do not depend on the contact point: the rim (ln r = 0) is
+                # evaluated once, as one more point of the same call (elementwise operations on the same
+                # inputs: the same numbers as a separate evaluation per contact point), and broadcast
+                e = b.eval(np.concatenate([lg, [0.0]]))
+                e1 = {k: v[:n] for k, v in e.items()}
+                e2 = {k: np.broadcast_to(v[n], (n, 4)) for k, v in e.items()}
+            else:  # B4 = K0(x)/K0(x_c) is scaled per contact point
+                e1, e2 = b.eval(lg), b.eval(np.zeros(n))
+            if g is None:
+                ec, er = e1, e2
+                break
+            if ec is None:
+                ec = {k: np.zeros((N, 4)) for k in e1}
+                er = {k: np.zeros((N, 4)) for k in e1}
             for k in ec:
                 ec[k][g], er[k][g] = e1[k], e2[k]
         rc2 = np.exp(2.0 * lrc)
@@ -364,8 +377,11 @@ def linear_spring_constant(sigma: float, pore: float) -> float:
     corrections of order c²: the ratio is evaluated at ln c = −10⁴.
     """
     prob = LinearProblem(sigma, 0.0, pore)
-    h0, f = prob._solve_one(-1e4)[:2]
-    return f / h0
+    # the stacked solve of one contact radius: the same system, column equilibration and LAPACK solve as
+    # :meth:`LinearProblem._solve_one` (the same numbers, checked bitwise over σ̃ and R̃_pore), without
+    # the condition number (an SVD) that _solve_one also computes
+    h0, f = prob.h0_f_of_logc(np.array([-1e4]))
+    return float(f[0] / h0[0])
 
 
 def tension_only_indentation(f_over_sigma, pore: float):

@@ -157,3 +157,35 @@ def test_branch_theory_is_the_collocation_theory():
     c = models.ScaledTheory(sigma, pore, "collocation", h_max=h[-1])
     assert b.n_failed == c.n_failed == 0
     np.testing.assert_allclose(b.force(h), c.force(h), rtol=1e-6)
+
+
+@pytest.mark.parametrize("sigma,pore", [(0.0, 4.5), (0.05, 3.0), (4.4, 4.5), (100.0, 9.0), (1e5, 3.0)])
+def test_linear_nodes_are_pointwise_and_the_spring_constant_is_the_single_solve(sigma, pore):
+    """The stacked linear solve (rim values evaluated once where they do not depend on the contact point)
+    gives every ln c node the numbers of its own one-point solve, on both sides of x_c = 2; the small-force
+    spring constant is that of the one-contact solve of LinearProblem._solve_one, bitwise."""
+    from nanodrum.linear import LinearProblem
+
+    prob = LinearProblem(sigma, 0.0, pore)
+    nodes = models._logc_nodes(prob.log_pore)
+    h0, f = prob.h0_f_of_logc(nodes)
+    single = np.array([np.concatenate(prob.h0_f_of_logc(np.array([x]))) for x in nodes])
+    np.testing.assert_array_equal(h0, single[:, 0])
+    np.testing.assert_array_equal(f, single[:, 1])
+    h_ref, f_ref = prob._solve_one(-1e4)[:2]
+    assert linear_spring_constant(sigma, pore) == f_ref / h_ref
+
+
+@pytest.mark.parametrize("kc", [0.01, 1.0])
+def test_force_at_push_is_the_root_of_the_force_balance(kc):
+    """The push solve (four Newton steps on the interpolated theory from the tabulated start) agrees with an
+    independent bracketing root search of h0 + f(h0)/k_c = U on the same theory."""
+    from scipy.optimize import brentq
+
+    t = models.ScaledTheory(4.4, 4.5, "linear")
+    top = min(t.h_hi, 0.5 * 4.5**2) * (1.0 - 1e-12)
+    U = np.linspace(1e-3, 0.9 * (top + t.force(np.array([top]))[0] / kc), 40)
+    h = models._solve_push(t, U, kc, top)
+    ref = np.array([brentq(lambda x: x + t.force(np.array([x]))[0] / kc - Ui, 0.0, top, xtol=1e-15, rtol=1e-15)
+                    for Ui in U])
+    np.testing.assert_allclose(h, ref, rtol=1e-12, atol=0)
