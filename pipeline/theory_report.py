@@ -412,7 +412,7 @@ def _render_benchmark_md(d) -> str:
               "from an empty theory cache (its time includes every theory solve). Δσ: fitted σ relative to "
               "the fit with the exact solver (collocation) on the same data; Δσ/SE: that difference in units "
               "of the exact fit's standard error. \"table\" is the master-table path (no solve per fit "
-              "step), \"collocation\"/\"fast\" the exact solver paths, \"linear\" the linear theory "
+              "step), \"collocation\"/\"fast\"/\"branch\" the exact solver paths, \"linear\" the linear theory "
               "(a model error, not a solver error).", "",
               "| fit | theory | time [s] | target | σ [mN/m] | Δσ vs exact | Δσ/SE | κ [zJ] | nfev | status |",
               "|---|---|---|---|---|---|---|---|---|---|"]

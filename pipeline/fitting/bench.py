@@ -122,12 +122,12 @@ def fit_speed_error(quick: bool = False, seed: int = 0, single_theories=None, mu
     The curves are simulated with the exact nonlinear theory (collocation truth,
     σ = 1.1 mN/m, κ = 1e-19 J) and processed by the pipeline.  Every fit starts
     from an empty theory cache, so its time includes all theory solves.
-    Defaults: full — single: linear, table, collocation, fast; 3-pore: linear,
+    Defaults: full — single: linear, table, collocation, fast, branch; 3-pore: linear,
     table, collocation.  Quick — single: linear, table, collocation; 3-pore:
     linear, table.
     """
     single_theories = single_theories or (("linear", "table", "collocation") if quick else
-                                          ("linear", "table", "collocation", "fast"))
+                                          ("linear", "table", "collocation", "fast", "branch"))
     multi_theories = multi_theories or (("linear", "table") if quick else ("linear", "table", "collocation"))
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
