@@ -87,6 +87,13 @@ def test_fit_adhesive_recovers_sigma_and_w(adhesive_file):
     nu = rec.nuisance[d.curve_id]
     assert abs(nu["contact_height_m"] - 1e-6) < 3 * nu["contact_height_m_stderr"] + 1e-9
     assert rec.model == "nonlinear-origin-branch" and rec.strategy == "adhesive"
+    # at a minimum every probe 3 stderr away (contact profiled) lies higher: no restart, one run reported
+    rounds = rec.settings["probe_rounds"]
+    assert len(rounds) == 1 and not rounds[0]["restart"]
+    probes = rounds[0]["probes"]
+    assert {q["parameter"] for q in probes} == {"tension", "adhesion", "major axis"} and len(probes) == 6
+    assert all(q["chi2"] > rec.chisqr for q in probes)
+    assert len(rec.settings["runs"]) == 1 and rec.settings["chosen_run"] == 0
     # the same data twice: the same numbers
     rec2 = fit_adhesive(d, bending_rigidity_J=KAPPA, tension_N_per_m=0.26e-3, adhesion_J_per_m2=0.25e-3)
     assert rec2.tension_N_per_m == rec.tension_N_per_m and rec2.adhesion_J_per_m2 == rec.adhesion_J_per_m2
