@@ -4,7 +4,8 @@
 
 R̃_pore ∈ {1.2, 3, 10, 20, 40} × σ̃ ∈ {0, 1e-3, 1, 100, 1000}; for each case the constant-
 indentation curve (NonlinearProblem.curve_h0, continuation included) at u = h0/h0max in
-U_GRID, and the two force ends f̃ = 1e-6 and 1e4 (NonlinearProblem.solve_force: collocation from the linear guess, then the root search in h0).
+U_GRID, and the two force ends f̃ = 1e-6 and 1e4 (NonlinearProblem.solve_force: the linear limit where
+its bound holds, else collocation from the linear guess, then the root search in h0).
 Each case runs in its own process with a wall-clock limit, so a case that does not finish is
 reported as such (never silently dropped).  Every point is either solved (success, with its
 rim and Hamiltonian residuals) or listed with its status and message.  Cases run one after the
@@ -35,6 +36,7 @@ STATUS = {
     8: "profile enters the tip (second contact, not in the model)",
     9: "point-force limit not valid",
     10: "force not reached on the solved branch (solve_force fallback)",
+    11: "linear limit not valid (bound on the nonlinear correction above the tolerance; only when forced)",
     -1: "exception raised (a bug: reported, not hidden)",
 }
 
@@ -102,9 +104,11 @@ def report(rows, timeout):
          "Produced by `python benchmarks/range_sweep.py` (one process per case, run one after the other, "
          f"wall-clock limit {timeout:.0f} s per case).  Scaled units (R_tip = 1).  "
          f"Indentations u = h0/h0max ∈ {list(U_GRID)} via `NonlinearProblem.curve_h0` (continuation "
-         "in h0, closed point-force limit at σ̃ = 0 where ln c < −50), forces f̃ ∈ {1e-6, 1e4} via "
-         "`NonlinearProblem.solve_force` (collocation from the linear guess; where that fails, root search "
-         "of f(h0) on the branch from the origin, status 10 if the force is not on it).  Every point is solved or "
+         "in h0, closed point-force limit at σ̃ = 0 where ln c < −50, linear limit where its bound 3ψ_max² on "
+         "the nonlinear correction is ≤ 1e-2 tol), forces f̃ ∈ {1e-6, 1e4} via "
+         "`NonlinearProblem.solve_force` (linear limit where its bound holds, else collocation from the linear "
+         "guess; where that fails, root search of f(h0) on the branch from the origin, continued geometrically "
+         "in 1 − u beyond u = 0.999, status 10 if the force is not on it).  Every point is solved or "
          "carries an explicit status; a case that does not finish in time is listed as such.", "",
          "Status codes: " + "; ".join(f"{k} = {v}" for k, v in STATUS.items()) + ".", "",
          "## Summary", "",
@@ -131,9 +135,12 @@ def report(rows, timeout):
         res = [max(p["rim"], p["H"]) for p in ok] + [max(p["rim"], p["H"]) for p in fp.values() if p["success"]]
 
         def fcell(p):
+            t = p.get("time")
+            ts = "" if t is None else f", {t:.0f} s"
             if p["success"]:
-                return f"h0={p['h0']:.3g}"
-            return f"status {p['status']}"
+                m = "" if p["method"] == "collocation" else f"{p['method']}"
+                return f"h0={p['h0']:.3g} ({m}{', ' if m else ''}u={p['h0'] / (0.5 * pore**2):.4g}{ts})"
+            return f"status {p['status']}{ts}"
         L.append(f"| {pore:g} | {sigma:g} | {ratio:.3g} | {len(ok)}/{len(hp)} ({', '.join(methods)}) | "
                  f"{_fmt(min(fs) if fs else None, '.3g')} … {_fmt(max(fs) if fs else None, '.3g')} | "
                  f"{fcell(fp[1e-6])} | {fcell(fp[1e4])} | {', '.join(fails) or '—'} | "

@@ -33,6 +33,46 @@ with Ẽ = 8x²/(1+x²), f̃ = 16x/(R̃(1+x²)²), x = h̃0/R̃_pore
 returns it (``method="point_force"``) instead of collocating; its admissibility is
 checked on the whole profile (status 8 if it enters the tip: at R̃_pore = 40 from
 u = 0.17294 on, where it touches the tip at ρ ≈ 15.5).
+
+Linear limit (w̃ = 0, tiny slopes).  At f̃ = 10⁻⁶ and σ̃ = 1000 the contact radius is
+c = e^{−4·10⁶}: the matched start needs ln c as a Newton unknown whose Jacobian entries
+are O(c) = 0 in double precision, and the collocation matrix is singular (range sweep:
+status 10).  There the slopes are ~10⁻⁸ and the linear solution *is* the nonlinear one
+to far below double precision:
+
+1. *The contact conditions are the same.*  With ρ(0) = tan α, ψ(0) = α, ψ̇(0) = cos³α the
+   nonlinear contact point in Monge form is h'(c) = c, h''(c) = ψ̇/cos³ψ = 1,
+   h(c) = −h0 + c²/2 — exactly the linear conditions.  The bound cap energies differ by
+   O(c⁴).  So the two theories differ only by their energy densities on the free part.
+2. *The densities differ by relative O(ψ²).*  In Monge gauge (units πκ, t = h'²) the exact
+   density is [h''(1+t)^{−5/4} + (h'/ρ)(1+t)^{−1/4}]² ρ + 2σ̃(√(1+t) − 1)ρ against
+   (h'' + h'/ρ)²ρ + σ̃tρ: every factor is 1 − O(t), the largest coefficient 5/4 (bending,
+   doubled in the square: 5/2 t) and 1/4 (tension).  The minimal energies at fixed h0 then
+   agree to relative O(ψ_max²) (each minimiser is a trial function of the other functional),
+   and so do f̃ = dẼ/dh̃0 and h̃0(f̃), with ψ_max = max|h'| on c ≤ ρ ≤ R̃_pore.  Near the
+   contact the slope is h' ≈ ρ[1 − (f̃/4) ln(ρ/c)] ≤ ρ, so an exponentially small c costs
+   nothing (no ln c amplification: c enters f̃ and h̃0 only through O(c²)).
+3. *The constant, exactly at σ̃ = 0.*  The exact nonlinear point-force solution
+   (:mod:`nanodrum.pointforce`) has f̃ = 16x/(R(1+x²)²), the linear clamped plate f̃ = 16x/R,
+   x = h̃0/R̃: relative difference 2x² + O(x⁴); the plate's slope −(f̃/4)ρ ln(ρ/R) peaks at
+   ρ = R/e with ψ_max = 4x/e.  Hence |f̃_nl/f̃_lin − 1| = (e²/8) ψ_max² = 0.924 ψ_max².
+4. *Measured elsewhere* (collocation at tol 1e-10 against linear, u = h0/h0max = 3e-3 … 3e-2):
+   |Δf̃/f̃|/ψ_max² = 0.70 (σ̃ = 1, R̃ = 3), 0.21–0.23 (σ̃ = 1000, R̃ = 1.2), 0.12–0.15
+   (σ̃ = 100, R̃ = 10), 0.05–0.24 (R̃ = 40, σ̃ = 1 … 1000); the energy difference is about
+   half of it.  Bending-dominated membranes are the worst case, and σ̃ = 0 gives 0.924.  The
+   order in h0 is 2 where the contact radius is negligible (σ̃ = 0: exactly; σ̃ = 1, R̃ = 3:
+   measured 2.00, tests/core/test_nonlinear.py), 1.83 at σ̃ = 1000, R̃ = 1.2, u = 3e-3 → 1.2e-2
+   (c grows from e^{−6.6} to e^{−3.9} there).
+
+The bound used is B = LINEAR_BOUND_FACTOR·ψ_max² = 3ψ_max² (5/2 + 1/4 from point 2
+rounded up — a leading-order estimate, not a rigorous inequality: where h'' and h'/ρ nearly
+cancel the relative density change can be larger — and ≥ 3.2× every measured coefficient).  :meth:`NonlinearProblem.solve_h0` and
+:meth:`NonlinearProblem.solve_force` return the linear solution (``method="linear_limit"``,
+``tolerance`` = B) where B ≤ LINEAR_LIMIT_FACTOR·tol = 10⁻² tol (10⁻¹⁰ at the default tol,
+i.e. ψ_max ≲ 6·10⁻⁶: more accurate than the collocation itself); otherwise the point goes
+to collocation.  At f̃ = 10⁻⁶ the bound is 1.2e-16 for every σ̃ ≥ 1000 (ψ_max = 6.3e-9, set
+by the inner contact layer), and h̃0 equals the closed-form point-force plate
+(A + B ln ρ + C I0 + B K0) to 2e-16 (tests/core/test_range_gaps.py).
 """
 
 from __future__ import annotations
@@ -61,6 +101,15 @@ TIP_GAP_TOL = 1e-6
 MAX_GUESS_NODES = 2000
 #: Node limit of one continuation step (a step that needs more is halved instead).
 CONTINUATION_NODES = 5000
+#: A continuation that met a profile in the tip (status 8) at h0 = h_touch stops once the last solved
+#: h0 is within TOUCH_LOCATE_REL·max(1, h0) below it (before: until 6 steps in a row failed; at
+#: R̃_pore = 20, σ̃ = 1e-3 that inched towards the touching point with ever smaller successful steps).
+TOUCH_LOCATE_REL = 1e-3
+#: Linear limit: bound B = LINEAR_BOUND_FACTOR·ψ_max² on the relative nonlinear correction of f and Ẽ
+#: (module docstring, "Linear limit").
+LINEAR_BOUND_FACTOR = 3.0
+#: The linear limit replaces collocation where B ≤ LINEAR_LIMIT_FACTOR·tol.
+LINEAR_LIMIT_FACTOR = 1e-2
 
 
 @dataclass(frozen=True)
@@ -355,14 +404,91 @@ class NonlinearProblem:
             x, y = x[idx], y[:, idx]
         return x, y, np.array([cap.log_c, L, cap.f]), rho_m
 
+    # ------------------------------------------------------------ linear limit
+    def linear_limit_bound(self, lin: LinearSolution):
+        """(B, ψ_max, ρ, h, h', h'') of a linear solution: ψ_max = max |h'| on c ≤ ρ ≤ R_pore and
+        the bound B = LINEAR_BOUND_FACTOR·ψ_max² on the relative nonlinear correction (module
+        docstring, "Linear limit").  The profile is sampled on ρ ≥ max(c, R_pore e^{-40})
+        (below, |h'| ≤ ρ(1 + f̃/8) is negligible) geometrically, and densely near the rim."""
+        Rp = self.pore
+        lo = max(lin.log_c, math.log(Rp) - 40.0)
+        rho = np.unique(np.concatenate([np.exp(np.linspace(lo, math.log(Rp), 1500)),
+                                        Rp - np.geomspace(1e-6 * Rp, 0.5 * (Rp - math.exp(lo)), 300)]))
+        rho = rho[(rho >= math.exp(lo)) & (rho <= Rp)]
+        rho[-1] = Rp
+        _, h, dh, d2h = lin.profile(rho, derivatives=True)
+        psi_max = float(np.max(np.abs(dh))) if np.all(np.isfinite(dh)) else math.inf
+        return LINEAR_BOUND_FACTOR * psi_max * psi_max, psi_max, rho, h, dh, d2h
+
+    def solve_linear_limit(self, lin: LinearSolution, tol: float = 1e-8, h0=None, f=None) -> NonlinearSolution:
+        """The linear solution as the nonlinear one where its bound B (module docstring, "Linear
+        limit") is ≤ LINEAR_LIMIT_FACTOR·tol; status 11 otherwise (w̃ > 0, or slopes too large).
+
+        Reported: method ``"linear_limit"``, ``tolerance`` = B (relative error bound of f̃ and Ẽ),
+        the profile (s, ψ = arctan h', ρ, z = h), the rim residual of the linear profile, the
+        Hamiltonian of the exact shape equations evaluated on it (an a-posteriori check, O(ψ²)
+        times the size of its terms), collocation residual 0 (closed form)."""
+        h0v = math.nan if h0 is None else h0  # a refusal carries only the prescribed quantity
+        fv = math.nan if f is None else f
+        if self.w != 0.0:
+            return _failure(self, f"linear limit needs w = 0 (got w={self.w!r})", 11, h0=h0v, f=fv,
+                            method="linear_limit")
+        if not lin.success:
+            return _failure(self, f"linear limit: the linear solution failed: {lin.message}", 11, h0=h0v, f=fv,
+                            method="linear_limit")
+        B, psi_max, rho, h, dh, d2h = self.linear_limit_bound(lin)
+        limit = LINEAR_LIMIT_FACTOR * tol
+        if not B <= limit:
+            return _failure(self, f"linear limit not valid: its nonlinear correction bound {LINEAR_BOUND_FACTOR:g}"
+                                  f" psi_max^2 = {B:.2e} (psi_max = {psi_max:.3g}) is above {LINEAR_LIMIT_FACTOR:g}"
+                                  f" tol = {limit:.1e}", 11, h0=h0v, f=fv, method="linear_limit")
+        ds = np.sqrt(1.0 + dh * dh)
+        s = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(rho))])
+        psi = np.arctan(dh)
+        psidot = d2h / ds**3
+        ppsi = 2.0 * (rho * psidot + np.sin(psi))
+        F = lin.f
+        prho = -(0.25 * ppsi**2 / rho - ppsi * np.sin(psi) / rho - 2 * self.sigma * rho + F * np.sin(psi)) / np.cos(psi)
+        y = np.vstack([psi, rho, h, ppsi, prho])
+        H = hamiltonian(y, F, self.sigma)
+        rim = max(abs(float(psi[-1])), abs(float(h[-1])))
+        c = lin.contact_radius
+        try:
+            guess = self.guess_from_linear(lin)
+        except _GUESS_ERRORS:
+            guess = None
+        msg = (f"linear limit (slopes <= {psi_max:.2e}: the nonlinear corrections to f and E are relative "
+               f"<= {LINEAR_BOUND_FACTOR:g} psi_max^2 = {B:.1e} <= {LINEAR_LIMIT_FACTOR:g} tol; ln c = "
+               f"{lin.log_c:.6g})")
+        return NonlinearSolution(
+            self.sigma, self.w, self.pore, float(F), float(lin.h0), math.atan(c), float(lin.energy), True, 0, msg,
+            "linear_limit", rim, float(np.max(np.abs(H))), 0.0, int(rho.size), 0, max(B, 1e-16), float(lin.log_c),
+            s, psi, rho.copy(), h.copy(), guess)
+
+    def _linear_limit_or_none(self, lin, tol, linear_limit):
+        """The linear-limit solution where ``linear_limit`` allows it and the bound holds, else None.
+        (Cheap pre-check: by the mean-value theorem ψ_max ≥ (h0 − c²/2)/(R_pore − c), so the bound
+        cannot hold where LINEAR_BOUND_FACTOR (h0/R_pore)² is above the limit.)"""
+        if linear_limit is False or lin is None or self.w != 0.0 or not lin.success:
+            return None
+        c = lin.contact_radius
+        if LINEAR_BOUND_FACTOR * ((lin.h0 - 0.5 * c * c) / self.pore) ** 2 > LINEAR_LIMIT_FACTOR * tol:
+            return None
+        sol = self.solve_linear_limit(lin, tol)
+        return sol if sol.success else None
+
     # ----------------------------------------------------------------- solves
     def solve_h0(self, h0: float, guess=None, tol: float = 1e-8, continuation: bool = True,
-                 max_nodes: int = 12000, point_force: bool | None = None) -> NonlinearSolution:
+                 max_nodes: int = 12000, point_force: bool | None = None,
+                 linear_limit: bool | None = None) -> NonlinearSolution:
         """Stationary profile at indentation h0.
 
         ``point_force``: None (default) uses the closed point-force limit where it applies
         (:meth:`point_force_applies`: σ̃ = w̃ = 0, ln c < LOG_C_CROSSOVER), True uses it
         (refusing with status 9 where it is not valid), False never (collocation only).
+        ``linear_limit`` likewise for the linear limit (:meth:`solve_linear_limit`: used where
+        its bound on the nonlinear correction is ≤ LINEAR_LIMIT_FACTOR·tol; True refuses with
+        status 11 where it is not, False never); not used with an explicit ``guess``.
 
         With ``guess`` (a solution's ``_guess``): one collocation from it.  Without: from
         the linear solution (:meth:`_solve_from_linear`); if that fails — or converges to a
@@ -386,8 +512,13 @@ class NonlinearProblem:
         lins = self.linear.solutions_at_h0(h0)
         if not lins:
             return _failure(self, f"no linear solution at h0={h0!r} to start from", 6, h0=h0)
-        sol = self._solve_from_linear("h0", min(lins, key=lambda s: s.energy), h0=h0, tol=tol,
-                                      quick=continuation)
+        lin = min(lins, key=lambda s: s.energy)
+        if linear_limit:
+            return self.solve_linear_limit(lin, tol, h0=h0)
+        ll = self._linear_limit_or_none(lin, tol, linear_limit)
+        if ll is not None:
+            return ll
+        sol = self._solve_from_linear("h0", lin, h0=h0, tol=tol, quick=continuation)
         if sol.success or not continuation:
             return sol
         start = self._continuation_start(h0, tol)
@@ -479,8 +610,10 @@ class NonlinearProblem:
         return self._result(r, rho_m)
 
     def solve_force(self, f: float, guess=None, tol: float = 1e-8, method: str = "collocation",
-                    fallback: bool = True):
+                    fallback: bool = True, linear_limit: bool | None = None):
         """Stationary profile(s) at force f.
+
+        ``linear_limit`` as in :meth:`solve_h0` (collocation method, no ``guess``).
 
         ``collocation`` returns the solution connected to the guess (default: the
         linear solution; if that fails and ``fallback``, for w̃ = 0 the root of f(h0) on the
@@ -509,16 +642,72 @@ class NonlinearProblem:
         if guess is None:
             lins = self.linear.solutions_at_force(f)
             if not lins:
+                if linear_limit:
+                    return _failure(self, f"linear limit: no linear solution at f={f!r}", 11, f=f,
+                                    method="linear_limit")
                 first = _failure(self, f"no linear solution at f={f!r} to start from", 6, f=f)
             else:
-                first = self._solve_from_linear("f", min(lins, key=lambda s: s.energy_force_ensemble), f=f, tol=tol)
+                lin = min(lins, key=lambda s: s.energy_force_ensemble)
+                if linear_limit:
+                    return self.solve_linear_limit(lin, tol, f=f)
+                ll = self._linear_limit_or_none(lin, tol, linear_limit)
+                if ll is not None:
+                    return ll
+                # with the fallback to come, the costly last rung (12000 nodes) is skipped
+                first = self._solve_from_linear("f", lin, f=f, tol=tol, quick=fallback and self.w == 0.0)
             if first.success or self.w != 0.0 or not fallback:
                 return first
             return self._force_by_h0(f, tol, first)
         return self._collocate("f", guess, f=f, tol=tol)
 
-    #: indentation grid (fractions of h0max) of the fallback of :meth:`solve_force`
+    #: indentation grid (fractions of h0max) of the fallback of :meth:`solve_force`; above its
+    #: top the fallback continues with 1 − u halved per step down to FORCE_FALLBACK_MIN_GAP
     FORCE_FALLBACK_GRID = (1e-3, 1e-2, 0.05, 0.1, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 0.95, 0.99, 0.999)
+    FORCE_FALLBACK_MIN_GAP = 1e-6
+
+    def _branch_grid(self, grid, tol):
+        """The branch from the origin on the increasing h0 values ``grid``: the first point by
+        :meth:`solve_h0`, each further one from its solved predecessor (:meth:`_solve_near`: one
+        collocation from its guess, else a continuation), then from the linear guess; points
+        beyond a failure that both miss inherit it (like :meth:`curve_h0`, which tries the linear
+        guess first: at large indentations that costs failing ladders of up to 6000 nodes)."""
+        sols, prev, blocked = [], None, None
+        for h in grid:
+            if blocked is not None:
+                r = self.solve_h0(h, tol=tol, continuation=False)
+                if not r.success:
+                    r = replace(blocked, h0=h, message=f"h0={h!r} beyond the failed {blocked.message}; from the "
+                                                       f"linear guess: {r.message}")
+            elif prev is None:
+                r = self.solve_h0(h, tol=tol)
+            else:
+                r = self._solve_near([prev], h, tol)
+                if not r.success and r.status != 8:
+                    lin_try = self.solve_h0(h, tol=tol, continuation=False)
+                    r = lin_try if lin_try.success else replace(r, message=f"{r.message}; from the linear guess: "
+                                                                           f"{lin_try.message}")
+                if not r.success:
+                    blocked = r
+            sols.append(r)
+            if r.success:
+                prev, blocked = r, None
+        return sols
+
+    def _solve_near(self, near, h, tol):
+        """Solve at h0 = h from the solved points ``near``: one collocation from the nearest one's
+        continuation guess (at ``tol``, relaxed only on a round-off plateau at this point), else a
+        continuation from the nearest one below h."""
+        ref = min(near, key=lambda s: abs(s.h0 - h))
+        g = self._continuation_guess(ref)
+        r = (self.solve_h0(h, guess=g, tol=tol, max_nodes=CONTINUATION_NODES) if g is not None
+             else self.solve_h0(h, tol=tol, continuation=False))
+        if r.success:
+            return r
+        below = [s for s in near if s.h0 < h]
+        if not below:
+            return r
+        lo = max(below, key=lambda s: s.h0)
+        return self._continue(lo, h, tol, max(h - lo.h0, 1e-300))
 
     def _force_by_h0(self, f, tol, first):
         """Fallback of :meth:`solve_force` (w̃ = 0) when the linear guess fails: the curve f(h0)
@@ -537,7 +726,14 @@ class NonlinearProblem:
                 near = self.curve_h0([0.8 * hl, 1.25 * hl], tol=tol)
                 pairs.append((near[0], near[1]))
         grid = [u * hmax for u in self.FORCE_FALLBACK_GRID]
-        sols = self.curve_h0(grid, tol=tol)
+        sols = self._branch_grid(grid, tol)
+        # above the grid's top force: continue geometrically in 1 − u towards the maximal indentation
+        gap = 1.0 - self.FORCE_FALLBACK_GRID[-1]
+        while (sols[-1].success and sols[-1].f < f and gap > 2.0 * self.FORCE_FALLBACK_MIN_GAP
+               and len(sols) < len(grid) + 12):
+            gap *= 0.5
+            nxt = self._continue(sols[-1], (1.0 - gap) * hmax, tol, 0.5 * gap * hmax)
+            sols.append(nxt)
         pairs += list(zip(sols[:-1], sols[1:]))
         for a, b in pairs:
             if not (a.success and b.success) or (a.f - f) * (b.f - f) > 0:
@@ -546,8 +742,7 @@ class NonlinearProblem:
             n_eval = [0]
 
             def g(h):
-                ref = min(near, key=lambda s: abs(s.h0 - h))
-                r = self.solve_h0(h, guess=ref._guess, tol=tol) if ref._guess is not None else self.solve_h0(h, tol=tol)
+                r = self._solve_near(near, h, tol)
                 n_eval[0] += 1
                 if not r.success:
                     raise _BracketFailure(r)
@@ -561,7 +756,7 @@ class NonlinearProblem:
                                       f"failed: {r.message}; {head}", r.status, f=f)
             sol = min(near, key=lambda s: abs(s.h0 - h))
             if abs(sol.h0 - h) > 1e-12 * hmax:
-                sol = self.solve_h0(h, guess=sol._guess, tol=tol)
+                sol = self._solve_near(near, h, tol)
             if not sol.success:
                 return _failure(self, f"f={f!r}: final solve at h0={h!r} failed: {sol.message}; {head}", sol.status, f=f)
             return replace(sol, message=f"{sol.message} (force by root search in h0 on [{a.h0:.6g}, {b.h0:.6g}], "
@@ -681,7 +876,7 @@ class NonlinearProblem:
 
         The guess is carried by :meth:`_continuation_guess`; a step that fails from a
         matched-start guess is retried from the linear guess at the new h0 (the contact radius
-        may have outgrown the matched start).  Steps are limited to CONTINUATION_NODES nodes
+        may have outgrown the matched start), except where it converged into the tip (status 8).  Steps are limited to CONTINUATION_NODES nodes
         and halved on failure; a step that converges to a profile inside the tip ends the
         continuation with status 8, other stalls with status 7."""
         h = h_start = cur.h0
@@ -689,6 +884,8 @@ class NonlinearProblem:
         fails = 0
         touch = None  # smallest h0 at which a step gave a profile penetrating the tip
         while target - h > 1e-14 * max(1.0, target) and fails < max_fail:
+            if touch is not None and touch - h < TOUCH_LOCATE_REL * max(1.0, h):
+                break  # the second contact is located on the branch to TOUCH_LOCATE_REL: the target is beyond it
             nxt = min(h + step, target)
             g = self._continuation_guess(cur)
             # a round-off plateau persists along a branch: start at the tolerance reached before
@@ -700,7 +897,8 @@ class NonlinearProblem:
             if trial.success and t_step > tol:
                 trial = replace(trial, message=f"{trial.message} (tolerance {t_step:g} carried along the continuation: "
                                                f"{tol:g} hit the round-off plateau of the collocation residual before)")
-            if not trial.success and g is not None and len(g) == 4 and g[3] is not None:
+            if not trial.success and trial.status != 8 and g is not None and len(g) == 4 and g[3] is not None:
+                # (not after status 8: from the linear guess the ladder reaches the same profile in the tip)
                 trial = self.solve_h0(nxt, tol=tol, continuation=False)
             if trial.success:
                 cur, h = trial, nxt
