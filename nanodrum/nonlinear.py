@@ -73,6 +73,31 @@ i.e. ψ_max ≲ 6·10⁻⁶: more accurate than the collocation itself); otherwi
 to collocation.  At f̃ = 10⁻⁶ the bound is 1.2e-16 for every σ̃ ≥ 1000 (ψ_max = 6.3e-9, set
 by the inner contact layer), and h̃0 equals the closed-form point-force plate
 (A + B ln ρ + C I0 + B K0) to 2e-16 (tests/core/test_range_gaps.py).
+
+Near the maximal indentation (f̃ = 10⁴ at R̃_pore = 20, 40).  The membrane is bound to the tip up
+to c ≈ R̃_pore − δ; the free part is an annulus of width δ ≈ (h̃0max − h̃0)/R̃_pore (σ̃ = 100,
+R̃ = 20: δ = 0.11, 0.055, 0.022, 0.011, 0.0054 at u = 0.99, 0.995, 0.998, 0.999, 0.9995) that turns
+from the tip's slope ψ = arctan c ≈ 87° to ψ = 0 at the rim, a bending layer of curvature ~1/δ;
+the force grows ever faster (4.0e3, 4.4e3, 7.2e3, 1.7e4, 5.7e4 there: local exponent
+d ln f̃/d ln δ from −0.1 to −1.7).  Collocation itself
+resolves it with 1600–4900 nodes; its residual reaches a round-off plateau at 1e-7 … 1e-6 (the
+states p_ψ, p_ρ are O(1/δ) and O(f̃)), which the tolerance relaxation reports.  What failed
+before was the solver around it: the force lay above the fallback grid's top u = 0.999 (R̃ = 40,
+σ̃ = 1: f̃(0.999) = 3.5e3; the grid now continues in 1 − u halved per step), and the root search
+solved each trial h0 from the neighbour's raw profile at the full node limit (12000, status 1);
+it now uses the continuation guess (≤ 2000 nodes, ≤ CONTINUATION_NODES), the neighbour's
+tolerance, a step-halving continuation if that fails, and Brent's method on ln f̃ against
+ln(h̃0max − h̃0), nearly linear there (R̃ = 20, σ̃ = 1: 10 → 6 solves, 98 s → 57 s on the loaded
+test machine).
+
+Second contact at small tension (R̃_pore = 20, σ̃ = 1e-3: > 300 s before).  The branch touches the
+tip a second time at h̃0 ≈ 47.7 (u ≈ 0.239), a refusal (status 8).  The time went into (a) a
+continuation that, after the first profile in the tip, kept inching towards the touching point
+with ever smaller successful steps until six steps in a row failed, and (b) after every failed
+step from a matched-start guess, the full linear-guess ladder up to 12000 nodes (≈ 10 s each),
+although a profile in the tip is the same from any guess.  Now the continuation stops once the
+touching point is located to TOUCH_LOCATE_REL = 1e-3, and status 8 is not retried: 77 s for the
+sweep's 8-point curve (loaded machine).
 """
 
 from __future__ import annotations
@@ -185,6 +210,15 @@ _GUESS_ERRORS = (np.linalg.LinAlgError, ValueError, FloatingPointError, Overflow
 
 class _BracketFailure(Exception):
     """A solve inside the root search of :meth:`NonlinearProblem._force_by_h0` failed."""
+
+
+class _RootFound(Exception):
+    """A solve inside the root search hit the force to FORCE_ROOT_RTOL (no further Brent steps)."""
+
+
+#: The root search of f(h0) = f stops at a solve with |f(h0) − f| ≤ FORCE_ROOT_RTOL·|f| (far below the
+#: collocation's own accuracy; each solve near the maximal indentation costs seconds).
+FORCE_ROOT_RTOL = 1e-10
 
 
 def _failure(problem, message, status, h0=math.nan, f=math.nan, method="collocation"):
@@ -693,13 +727,15 @@ class NonlinearProblem:
                 prev, blocked = r, None
         return sols
 
-    def _solve_near(self, near, h, tol):
+    def _solve_near(self, near, h, tol, carry=False):
         """Solve at h0 = h from the solved points ``near``: one collocation from the nearest one's
-        continuation guess (at ``tol``, relaxed only on a round-off plateau at this point), else a
-        continuation from the nearest one below h."""
+        continuation guess (at ``tol``, relaxed only on a round-off plateau at this point; with
+        ``carry`` — inside the root search, where the neighbours are close — at the tolerance the
+        nearest one reached), else a continuation from the nearest one below h."""
         ref = min(near, key=lambda s: abs(s.h0 - h))
         g = self._continuation_guess(ref)
-        r = (self.solve_h0(h, guess=g, tol=tol, max_nodes=CONTINUATION_NODES) if g is not None
+        t = ref.tolerance if (carry and math.isfinite(ref.tolerance) and ref.tolerance > tol) else tol
+        r = (self.solve_h0(h, guess=g, tol=t, max_nodes=CONTINUATION_NODES) if g is not None
              else self.solve_h0(h, tol=tol, continuation=False))
         if r.success:
             return r
@@ -742,21 +778,42 @@ class NonlinearProblem:
             n_eval = [0]
 
             def g(h):
-                r = self._solve_near(near, h, tol)
+                r = self._solve_near(near, h, tol, carry=True)
                 n_eval[0] += 1
                 if not r.success:
                     raise _BracketFailure(r)
                 near.append(r)
+                if abs(r.f - f) <= FORCE_ROOT_RTOL * abs(f):
+                    raise _RootFound(r)
                 return r.f - f
+            found = None
+            # near h0max, f ~ (h0max − h0)^(−p): Brent on ln f against ln(h0max − h0) (nearly linear there)
+            use_log = f > 0 and a.f > 0 and b.f > 0 and a.h0 > 0.5 * hmax
             try:
-                h = optimize.brentq(g, a.h0, b.h0, xtol=1e-13 * hmax, rtol=1e-15, maxiter=60)
+                if use_log:
+                    def g_log(v):
+                        d = g(hmax - math.exp(v))
+                        return math.log1p(d / f)
+                    v = optimize.brentq(g_log, math.log(hmax - b.h0), math.log(hmax - a.h0), xtol=1e-13,
+                                        rtol=1e-15, maxiter=60)
+                    h = hmax - math.exp(v)
+                else:
+                    h = optimize.brentq(g, a.h0, b.h0, xtol=1e-13 * hmax, rtol=1e-15, maxiter=60)
             except _BracketFailure as exc:
                 r = exc.args[0]
                 return _failure(self, f"f={f!r} bracketed by h0 in [{a.h0:.6g}, {b.h0:.6g}] but a solve inside "
                                       f"failed: {r.message}; {head}", r.status, f=f)
-            sol = min(near, key=lambda s: abs(s.h0 - h))
+            except _RootFound as exc:
+                found = exc.args[0]
+                h = found.h0
+            sol = found or min(near, key=lambda s: abs(s.h0 - h))
             if abs(sol.h0 - h) > 1e-12 * hmax:
                 sol = self._solve_near(near, h, tol)
+            if sol.success and sol.tolerance > tol and sol._guess is not None:
+                # the search carried a relaxed tolerance: one polishing solve at tol (relaxed only as needed)
+                pol = self.solve_h0(h, guess=self._continuation_guess(sol), tol=tol, max_nodes=CONTINUATION_NODES)
+                if pol.success and pol.tolerance < sol.tolerance:
+                    sol = pol
             if not sol.success:
                 return _failure(self, f"f={f!r}: final solve at h0={h!r} failed: {sol.message}; {head}", sol.status, f=f)
             return replace(sol, message=f"{sol.message} (force by root search in h0 on [{a.h0:.6g}, {b.h0:.6g}], "
