@@ -660,6 +660,12 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
                         if back is not None:
                             j, geo, (Xs, r, t_exit) = back
                             del pts[j + 1:]
+                    if r in ("hairpin", "step_underflow", "no_rim_solution"):
+                        # the turn was not followed: the end is x; a physical end there (profile at the
+                        # axis or at the length limit) is stated, else the unfollowed "hairpin"
+                        phys = _unreached_end(plane, x, t, h_min)
+                        reason = phys if phys in ("axis", "max_arclength") else "hairpin"
+                        break
                     pts.extend(list(Xs[:, 1:].T))
                     if r == "turn_exit" and len(pts) < max_points:
                         t = t_exit

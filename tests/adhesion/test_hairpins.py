@@ -163,9 +163,9 @@ def test_complete_small_w(w):
 @pytest.mark.slow
 @pytest.mark.parametrize("case", [(1.0, 10.0, 3.0), (1.0, 15.0, 3.0), (1.0, 20.0, 3.0), pytest.param(
     (4.0, 25.0, 3.0), marks=pytest.mark.xfail(strict=True, reason=(
-        "two ends 'no_rim_solution' remain: after the followed hairpin at f = -4.0044 the returning arm runs in a "
-        "ribbon of reaching profiles ~1e-5 wide (profiles beside it curl beyond |psi| = 3 pi/2 near the rim) that "
-        "narrows until the step underflows near f = -5.14; the same at f = 4.69 on the branch that ends at the "
-        "axis; the slow h_min = 1e-7 trace also stops there (f = -5.20)")))])
+        "two ends 'no_rim_solution' remain: the returning arm of the followed hairpin at f = -4.0044 ends at "
+        "f = -5.144 and the branch that ends at the axis on its other side ends at f = 4.686, both inside a ribbon "
+        "of reaching profiles ~1e-5 wide (normal to the curve) whose profiles on both sides curl beyond "
+        "|psi| = 3 pi/2 before the rim; the slow h_min = 1e-7 trace of the first also stops (f = -5.20)")))])
 def test_complete_large_w(case):
     _assert_complete(trace_branches(*case))
