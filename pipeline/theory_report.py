@@ -344,6 +344,14 @@ def _solver_rows(quick=False):
                  "points_solved_by_fast_path": rb.methods_used.count("branch"),
                  "max_error_estimate": float(np.nanmax(rb.error_estimate)),
                  "trace_time_s": rb.info["trace"]["time_s"], "trace_points": rb.info["trace"]["points"]})
+    # where its time goes: cProfile of one more (untimed) run
+    import cProfile
+    from pipeline.fitting.bench import _profile_tops
+    pr = cProfile.Profile()
+    pr.enable()
+    force_indentation(1.0, 0.0, 3.0, h100, method="branch")
+    pr.disable()
+    rows[-1]["profile"] = _profile_tops(pr, 14)
     # the tabulated master curve (w = 0), if built: ratio x linear theory, no solve
     from pipeline.fitting.master_table import TABLE_PATH, MasterTable
     if TABLE_PATH.exists():
@@ -397,6 +405,15 @@ def _render_benchmark_md(d) -> str:
                        if r.get("max_error_estimate") is not None else "")
                 L.append(f"\n{r['method']}: {r['curve_time_s']:.2f} s for the curve{extra}{est}; points by that path: "
                          f"{r.get('points_solved_by_fast_path')}/{r['points']} (error checked on every 10th point).")
+            if r.get("profile"):
+                L += ["", f"Where the time of the {r['method']} goes (cProfile of an untimed repeat; cumulative):", "",
+                      "| function | calls | cumulative [s] | fraction | own [s] |", "|---|---|---|---|---|"]
+                for e in r["profile"]["by_cumulative"]:
+                    L.append(f"| `{e['function']}` | {e['calls']} | {e['cumulative_s']:.3f} | "
+                             f"{100 * e['cumulative_fraction']:.0f} % | {e['own_s']:.3f} |")
+                L += ["", "Top by own time:", "", "| function | calls | own [s] |", "|---|---|---|"]
+                for e in r["profile"]["by_own_time"][:8]:
+                    L.append(f"| `{e['function']}` | {e['calls']} | {e['own_s']:.3f} |")
             if r.get("points_outside_table"):
                 L.append(f"\n{r['method']}: {r['points_outside_table']} of {r['points']} points lie outside the "
                          "table (u = h0/h0,max > 0.7) and are excluded from its error.")
