@@ -391,6 +391,8 @@ def _render_benchmark_md(d) -> str:
         L += [f"**Timings were taken under load**: the machine is shared; 1-minute load average "
               f"{la0[0]:.2f} at the start and {la1[0]:.2f} at the end of the run (on {d['load_start']['cpus']} "
               "CPUs), so absolute times are inflated and noisy; ratios from the same run are more reliable.", ""]
+    if d.get("plot"):
+        L += [f"![time against force error per solver path, and cost against R_pore/λ]({d['plot']})", ""]
     if "solver" in d:
         L += ["## Solver paths (one curve)", "", f"{d['solver_case']}; reference: {d['solver_reference']}.", "",
               "| method | points | time/point [s] | max rel. force error | speed vs shooting |", "|---|---|---|---|---|"]
@@ -553,6 +555,65 @@ def _render_benchmark_md(d) -> str:
 
 
 BENCH_PARTS = ("solver", "fits", "cost", "batch", "memory")
+BENCH_PLOT = "speed_vs_error.png"
+
+
+def _bench_plot(out: Path, d) -> bool:
+    """``speed_vs_error.png`` from the benchmark record: (left) time per point against the max. relative
+    force error of each solver path, (right) time per curve against R_pore/λ per exact method.  False
+    (no file) when neither part is in the record."""
+    if "solver" not in d and "cost" not in d:
+        return False
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    ax = axes[0]
+    for i, r in enumerate(d.get("solver", [])):
+        e = max(float(r["max_rel_force_error"]), 1e-16)
+        ax.loglog(r["time_per_point_s"], e, "o", color=f"C{i % 10}", label=r["method"][:48])
+    ax.set_xlabel("time per point [s]")
+    ax.set_ylabel("max. relative force error")
+    ax.set_title(d.get("solver_case", "solver paths"), fontsize=9)
+    ax.legend(fontsize=6, loc="best")
+    ax.grid(True, which="both", lw=0.3)
+    ax = axes[1]
+    if "cost" in d:
+        rows = d["cost"]["rows"]
+        for m in dict.fromkeys(r["method"] for r in rows):
+            mine = [r for r in rows if r["method"] == m]
+            line, = ax.loglog([r["pore_over_lambda"] for r in mine], [r["time_per_curve_s"] for r in mine], "o-",
+                              label=m)
+            fb = [r for r in mine if r.get("points_by_fast_path") == 0]  # every point by its collocation fallback
+            if fb:
+                ax.loglog([r["pore_over_lambda"] for r in fb], [r["time_per_curve_s"] for r in fb], "o", ms=11,
+                          mfc="none", color=line.get_color())
+        ax.set_xlabel("R_pore / λ")
+        ax.set_ylabel(f"time per curve of {d['cost']['points']} points [s]")
+        ax.set_title("cost against R_pore/λ (w = 0, R̃_pore = 3; ringed: all points by the collocation "
+                     "fallback)", fontsize=8)
+        ax.legend(fontsize=8)
+        ax.grid(True, which="both", lw=0.3)
+    la = d.get("load_start", {}).get("loadavg_1_5_15", [math.nan])[0]
+    fig.suptitle(f"nanodrum bench ({d.get('generated')}; 1-min load at the start {la:.2f} on "
+                 f"{d.get('load_start', {}).get('cpus')} CPUs: absolute times inflated, ratios within a run)",
+                 fontsize=8)
+    fig.tight_layout()
+    tmp = out / (BENCH_PLOT + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, out / BENCH_PLOT)
+    return True
+
+
+def render_benchmark(out="reports") -> Path:
+    """Re-render ``speed_vs_error.md`` and its plot from ``bench_results.json`` (no measurement)."""
+    out = Path(out)
+    d = json.loads((out / "bench_results.json").read_text())
+    d["plot"] = BENCH_PLOT if _bench_plot(out, d) else None
+    _atomic_write(out / "speed_vs_error.md", _render_benchmark_md(d))
+    return out / "speed_vs_error.md"
 
 
 def write_benchmark(out="reports", quick=False, batch_n=None, memory_n=None, parts=BENCH_PARTS):
@@ -604,6 +665,8 @@ def write_benchmark(out="reports", quick=False, batch_n=None, memory_n=None, par
         d["under_load"] = bool(max(d["load_start"]["loadavg_1_5_15"][0], d["load_end"]["loadavg_1_5_15"][0])
                                > 0.5 * cpus)
         _atomic_write(out / "bench_results.json", json.dumps(d, indent=1, default=str))
+        if final:
+            d["plot"] = BENCH_PLOT if _bench_plot(out, d) else None
         _atomic_write(out / "speed_vs_error.md", _render_benchmark_md(d))
 
     if "solver" in parts:

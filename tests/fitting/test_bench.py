@@ -106,6 +106,26 @@ def test_bench_cli_writes_the_report(tmp_path):
     assert main(["bench", "--batch-n", "0", "--out", str(tmp_path)]) == 2
 
 
+def test_benchmark_plot_and_report_are_rendered_from_the_record(tmp_path):
+    from pipeline.theory_report import BENCH_PLOT, render_benchmark
+    load = {"loadavg_1_5_15": [0.1, 0.1, 0.1], "cpus": 2}
+    d = {"generated": "now", "quick": True, "parts": ["solver", "cost"], "load_start": load, "load_end": load,
+         "elapsed_s": 1.0, "under_load": False, "complete": True, "solver_case": "case", "solver_reference": "ref",
+         "solver": [{"method": "a", "points": 2, "time_per_point_s": 0.1, "max_rel_force_error": 1e-9,
+                     "speed_vs_shooting": 1.0}],
+         "cost": {"pore_scaled": 3.0, "points": 2, "u_range": [0.1, 0.5], "tol": 1e-8, "ref_tol": 1e-10,
+                  "rows": [{"pore_over_lambda": x, "sigma_scaled": 1.0, "method": "branch", "points": 2,
+                            "time_per_curve_s": t, "cost_vs_ratio_1": 1.0, "max_rel_force_error": 1e-9,
+                            "points_by_fast_path": n, "all_success": True, "n_failed": 0}
+                           for x, t, n in ((1.0, 1.0, 2), (1000.0, 5.0, 0))],
+                  "summary": {"branch": {"max_over_min_cost": 5.0, "within_3x": False,
+                                         "worst_rel_force_error": 1e-9}}}}
+    (tmp_path / "bench_results.json").write_text(json.dumps(d))
+    md = render_benchmark(tmp_path).read_text()
+    assert (tmp_path / BENCH_PLOT).stat().st_size > 1000 and f"]({BENCH_PLOT})" in md
+    assert "| 1000 | 1 | branch |" in md
+
+
 def test_batch_profile_names_the_stages_of_a_curve():
     pr = bench.profile_batch(n=3)
     assert pr["n"] == 3 and pr["by_status"] == {"ok": 3}
