@@ -195,9 +195,12 @@ def branch_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, dt: float = DE
             # every point lies well below the trace's start: all are direct points, no trace needed
             f_max = math.nan
         for attempt in range(4 if np.isfinite(f_max) else 0):
-            br = origin_branch(sigma, w, pore, f_max=f_max, u_min=u_start, tol=TRACE_TOL, dt=TRACE_DT_FACTOR * dt,
+            b_ = origin_branch(sigma, w, pore, f_max=f_max, u_min=u_start, tol=TRACE_TOL, dt=TRACE_DT_FACTOR * dt,
                                refine=False)
-            nfev += br.nfev
+            nfev += b_.nfev
+            if not b_.success and br is not None:
+                break  # a retry with a larger force limit failed: keep the shorter branch that was traced
+            br = b_
             if not br.success or np.max(br.h0) >= hi:
                 break
             f_max *= 4.0
@@ -229,7 +232,7 @@ def branch_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, dt: float = DE
                 sh, sf = CubicSpline(uu, hh), CubicSpline(uu, ff)
                 dsh, dsf = sh.derivative(), sf.derivative()
                 tracer = br.solver()
-                # the error check at exactly twice the polish step (RK4: difference / 15)
+                # the error check at exactly twice the polish step (same segments, half the steps)
                 coarse = _Multi(sigma, w, pore, None, 2.0 * dt, M=br.n_segments, N=2 * br.n_steps_segment)
                 ua = np.interp(h0[ib], hh, uu)
                 for _ in range(6):  # invert the h0 spline (Newton, bracketed by the nodes)

@@ -53,7 +53,7 @@ class CurveResult:
     messages: tuple = field(default=())
     methods_used: tuple = field(default=())
     error_estimate: np.ndarray | None = None  # per point, estimated relative force error (None: not estimated)
-    evaluations: int | None = None  # solver work (method "branch": integrated shooting lanes + collocations)
+    evaluations: int | None = None  # solver work ("branch": shooting lanes + collocation Newton iterations)
     info: dict | None = None  # method-specific diagnostics (method "branch": the trace, point counts, time)
 
     @property

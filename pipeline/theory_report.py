@@ -513,6 +513,14 @@ def _render_benchmark_md(d) -> str:
             L.append(f"| {r['workers']} | {r['curves']} | {r['seconds']:.1f} | {r['curves_per_s']:.2f} | "
                      f"{r['speedup_vs_1']:.2f}× | {scaled:.0f} | {tgt} | "
                      f"{r['load_before']['loadavg_1_5_15'][0]:.2f} → {r['load_after']['loadavg_1_5_15'][0]:.2f} |")
+        cpu = [r for r in b["runs"] if r.get("cpu_seconds") is not None]
+        if cpu:
+            L += ["", "CPU time (this process and the pool's worker processes; independent of other load): "
+                  + "; ".join(f"{r['workers']} worker(s) {r['cpu_seconds']:.1f} s = {r['cpu_ms_per_curve']:.1f} ms "
+                              "per curve" for r in cpu)
+                  + f". On {b['runs'][-1]['workers']} otherwise idle cores the {b['n']} curves would take about "
+                    f"{cpu[-1]['cpu_seconds'] / max(b['runs'][-1]['workers'], 1):.0f} s (CPU time / cores; "
+                    "the target is < 60 s for 1000)."]
         e = b["sigma_rel_error_vs_truth"]
         L += ["", f"Reports identical for 1 and 2 workers (timings removed): "
               f"{'yes' if b['reports_identical_across_workers'] else 'NO'}. Fit status: "

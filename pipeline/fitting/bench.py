@@ -360,7 +360,7 @@ BATCH_STAGES = (
     ("  adhesion events", "pipeline/events.py", "find_events"),
     ("fit σ", "pipeline/fitting/strategies.py", "fit_processed"),
     ("  theory built for a new σ (ScaledTheory)", "pipeline/fitting/models.py", "__init__"),
-    ("    linear theory nodes (h0, f of ln c)", "nanodrum/linear.py", "h0_f_of_logc"),
+    ("    linear theory h0_f_of_logc (nodes; also K̃0 since 8021cda)", "nanodrum/linear.py", "h0_f_of_logc"),
     ("write the report line", "pipeline/batch.py", "__call__"),
 )
 
@@ -404,7 +404,8 @@ def batch_throughput(n: int = 1000, workers=(1, 2), tensions=(0.5e-3, 1.1e-3, 2e
     read + process + a linear-theory σ fit (κ = 1e-19 J fixed) per curve, streamed to a JSON Lines file.
 
     ``workers``: 1 runs in this process; k > 1 uses a ``ProcessPoolExecutor(k)``
-    (pool start-up included in the time).  The theory cache is cleared before
+    (pool start-up included in the time); the CPU time of each run (this process and the pool's worker
+    processes) is recorded beside the wall time, since the machine is shared.  The theory cache is cleared before
     each run.  Checks: the reports of all runs are identical (timings removed),
     and the fitted σ against the truth.  ``profile_n``: after the timed runs, an
     untimed :func:`profile_batch` of that many curves (at most ``n``; None: none)
@@ -423,10 +424,17 @@ def batch_throughput(n: int = 1000, workers=(1, 2), tensions=(0.5e-3, 1.1e-3, 2e
         t_write = time.perf_counter() - t
         fit = FitSpec("tension", "linear", KAPPA)
         runs, reports = [], {}
+        import resource
+
+        def cpu_now():
+            ch = resource.getrusage(resource.RUSAGE_CHILDREN)
+            return time.process_time() + ch.ru_utime + ch.ru_stime
+
         for w in workers:
             models._CACHE.clear()
             sink = root / f"reports_{w}.jsonl"
             load_before = load_info()
+            cpu0 = cpu_now()
             if w == 1:
                 s = stream_batch(files, sink, text_config=cfg, fit=fit)
             else:
@@ -434,8 +442,10 @@ def batch_throughput(n: int = 1000, workers=(1, 2), tensions=(0.5e-3, 1.1e-3, 2e
                 with cf.ProcessPoolExecutor(max_workers=w) as ex:
                     s = stream_batch(files, sink, text_config=cfg, fit=fit, executor=ex)
                 s.elapsed_s = time.perf_counter() - t
+            cpu = cpu_now() - cpu0  # this process + its reaped children (the pool's workers)
             reports[w] = _strip_times(sink)
-            runs.append({"workers": w, "curves": s.n_reports, "seconds": s.elapsed_s,
+            runs.append({"workers": w, "curves": s.n_reports, "seconds": s.elapsed_s, "cpu_seconds": cpu,
+                         "cpu_ms_per_curve": 1e3 * cpu / max(s.n_reports, 1),
                          "curves_per_s": s.n_reports / s.elapsed_s, "by_status": s.by_status,
                          "fit_by_status": s.fit_by_status, "meets_60s_target_scaled_to_1000": bool(
                              s.elapsed_s * 1000.0 / max(n, 1) < 60.0), "load_before": load_before,

@@ -77,6 +77,7 @@ def test_batch_throughput_same_reports_on_one_and_two_workers():
         assert r["curves"] == 6 and r["by_status"] == {"ok": 6}
         assert r["fit_by_status"] == {"ok": 6}
         assert r["curves_per_s"] > 0
+        assert r["cpu_seconds"] > 0 and r["cpu_ms_per_curve"] == pytest.approx(1e3 * r["cpu_seconds"] / 6)
     e = b["sigma_rel_error_vs_truth"]
     assert e["n"] == 6 and abs(e["median"]) < 0.2  # linear fit of linear-theory curves: near the truth
 
