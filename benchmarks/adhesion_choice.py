@@ -58,6 +58,7 @@ W_NULL = 1e-9
 START_TENSION = 0.26e-3   # 30 % above the truth, as the example configs' rough start values
 POWER_W = {"w~ 1.0": 0.103e-3, "w~ 0.5": 0.0515e-3}
 BIAS_VARIANTS = ("pipeline", "true baseline", "true baseline + true contact", "margin 0.15", "margin 0.30")
+LR_VARIANTS = ("pipeline", "true baseline")   # also fitted with w free: the likelihood ratio of the choice
 CLAIM = 0.5 * float(stats.chi2.sf(9.0, 1))   # 0.00135
 
 
@@ -132,6 +133,7 @@ def _process(curve, margin_fraction=0.05):
 
 def bias_one(seed):
     """One seed of part 3: the w = 0 theory fitted to the variants of the same simulated curve."""
+    from nanodrum.scaling import Scales
     from pipeline.fitting.adhesive import adhesive_data_from_processed, fit_adhesive_joint
     from pipeline.simulate import SimulationParameters, read_simulated, write_simulated
     out = {"seed": seed, "variants": {}}
@@ -184,7 +186,17 @@ def bias_one(seed):
             "tension_stderr": rec.tension_N_per_m_stderr, "contact_height_m": nu["contact_height_m"],
             "contact_height_m_stderr": nu["contact_height_m_stderr"], "force_offset_N": nu.get("force_offset_N"),
             "contact_start_minus_true_m": dd.contact_height_m - hc_true, "pre_contact_m": dd.info.get("pre_contact_m"),
-            "n_points": dd.n_points, "chisqr": rec.chisqr, "redchi": rec.redchi, "time_fit_s": time.perf_counter() - t1}
+            "n_points": dd.n_points, "chisqr": rec.chisqr, "redchi": rec.redchi, "noise_over_true": dd.noise_N / noise_true,
+            "time_fit_s": time.perf_counter() - t1}
+        if name in LR_VARIANTS:   # the likelihood ratio of the auto choice on this variant (same fits as 'auto')
+            sc = Scales(dd.tip_radius_m, KT20)
+            try:
+                st = fit_adhesive_joint([dd], bending_rigidity_J=KT20, tension_N_per_m=START_TENSION,
+                                        adhesion_J_per_m2=sc.adhesion_J_per_m2(1.0), adhesion="fit")
+                out["variants"][name].update(w_free_status=st.status, w_free_chisqr=st.chisqr,
+                                             likelihood_ratio=rec.chisqr - st.chisqr, w_free_adhesion=st.adhesion_J_per_m2)
+            except Exception as exc:
+                out["variants"][name]["w_free_error"] = f"{type(exc).__name__}: {exc}"
     return out
 
 
@@ -290,6 +302,30 @@ def main(argv=None):
                    "contact": _pulls(vr, "contact_height_m", "contact_height_m_stderr", 1e-6),
                    "statuses": {s: sum(1 for r in vr if r.get("status", "error") == s)
                                 for s in sorted({r.get("status", "error") for r in vr})}}
+    for v in BIAS_VARIANTS:
+        vr = [b["variants"].get(v, {}) for b in bias]
+        rc = [r["redchi"] for r in vr if r.get("redchi") is not None]
+        bsum[v]["median_redchi"] = float(np.median(rc)) if rc else None
+        bsum[v]["mean_noise_over_true"] = float(np.mean([r["noise_over_true"] for r in vr if "noise_over_true" in r])) \
+            if any("noise_over_true" in r for r in vr) else None
+        lr = [r["likelihood_ratio"] for r in vr if r.get("likelihood_ratio") is not None]
+        if lr:
+            bsum[v]["likelihood_ratio"] = {"n": len(lr), "values": lr, "n_above_2.71": int(np.sum(np.array(lr) > 2.71)),
+                                           "n_above_1": int(np.sum(np.array(lr) > 1.0)),
+                                           "n_negative": int(np.sum(np.array(lr) < 0))}
+    # paired: the same seed's variant minus its pipeline fit, in units of the pipeline fit's stderr
+    for v in BIAS_VARIANTS[1:]:
+        for q, key, ekey in (("tension", "tension", "tension_stderr"),
+                             ("contact", "contact_height_m", "contact_height_m_stderr")):
+            dz = []
+            for b in bias:
+                a0, a1 = b["variants"].get("pipeline", {}), b["variants"].get(v, {})
+                if all(r.get("status") in ("ok", "degenerate") and r.get(key) is not None for r in (a0, a1)) \
+                        and a0.get(ekey):
+                    dz.append((a1[key] - a0[key]) / a0[ekey])
+            bsum[v][q + "_paired_shift_vs_pipeline"] = {
+                "n": len(dz), "mean": float(np.mean(dz)) if dz else None,
+                "sem": float(np.std(dz, ddof=1) / math.sqrt(len(dz))) if len(dz) > 1 else None}
     bl = {}
     for name in ("pipeline", "margin 0.15", "margin 0.30"):
         xs = [b["baseline"][name] for b in bias]
@@ -374,16 +410,29 @@ def render(doc) -> str:
         "## 3. σ bias of the w = 0 theory fitted by the adhesive path model", "",
         "The same w = 0 curves (seeds 0…), `adhesion: none`, in controlled variants of the data (module doc). "
         "Pull = (value − truth)/stderr; ± is the standard error of the mean pull.", "",
-        "| variant | n | σ mean pull | σ sd | σ coverage 2se | contact mean pull | contact sd | statuses |",
-        "|---|---|---|---|---|---|---|---|"]
+        "| variant | n | σ mean pull | σ sd | σ coverage 2se | σ shift vs pipeline (paired) | contact mean pull | "
+        "contact sd | contact shift vs pipeline (paired) | statuses |",
+        "|---|---|---|---|---|---|---|---|---|---|"]
     for v, s in doc["bias"].items():
         t, c = s["tension"], s["contact"]
         if not t.get("n"):
             L.append(f"| {v} | 0 | – | – | – | – | – | {s['statuses']} |")
             continue
+        ps, pc_ = s.get("tension_paired_shift_vs_pipeline", {}), s.get("contact_paired_shift_vs_pipeline", {})
         L.append(f"| {v} | {t['n']} | {_f(t['mean_pull'], '+.2f')} ± {_f(t['mean_pull_sem'], '.2f')} | "
-                 f"{_f(t['sd_pull'], '.2f')} | {_pct(t['coverage_2se'], 0)} | {_f(c.get('mean_pull'), '+.2f')} ± "
-                 f"{_f(c.get('mean_pull_sem'), '.2f')} | {_f(c.get('sd_pull'), '.2f')} | {s['statuses']} |")
+                 f"{_f(t['sd_pull'], '.2f')} | {_pct(t['coverage_2se'], 0)} | "
+                 f"{_f(ps.get('mean'), '+.2f')} ± {_f(ps.get('sem'), '.2f')} | {_f(c.get('mean_pull'), '+.2f')} ± "
+                 f"{_f(c.get('mean_pull_sem'), '.2f')} | {_f(c.get('sd_pull'), '.2f')} | "
+                 f"{_f(pc_.get('mean'), '+.2f')} ± {_f(pc_.get('sem'), '.2f')} | {s['statuses']} |")
+    L += ["", "Median redchi of the w = 0 fit and mean noise estimate / true noise per variant: " + "; ".join(
+        f"{v}: {_f(s.get('median_redchi'), '.3f')}, {_f(s.get('mean_noise_over_true'), '.3f')}"
+        for v, s in doc["bias"].items())]
+    for v, s in doc["bias"].items():
+        if s.get("likelihood_ratio"):
+            lr = s["likelihood_ratio"]
+            L.append(f"- Δχ²(w = 0 − w free) on the {v} variant: {lr['n_above_1']} / {lr['n']} above 1 (null law "
+                     f"15.9 %), {lr['n_above_2.71']} / {lr['n']} above 2.71 (null 5 %), {lr['n_negative']} negative; "
+                     "values " + ", ".join(f"{x:.2f}" for x in lr["values"]))
     L += ["", "Where the baseline fit ends (its lowest height minus the true contact height; < 0: the fitted region "
           "reaches into the contact) and the line's error at the true contact (fitted − true, in noise units):", "",
           "| baseline | seeds with region into contact | median region end − contact | mean line error at contact "
