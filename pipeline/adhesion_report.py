@@ -49,6 +49,13 @@ def write_adhesion_report(out_dir, quick=False) -> bool:
         sets[w] = classify(bs)
         res["timing_s"][f"trace sigma=1 w={w:g} ({len(bs.branches)} branches)"] = t1 - t
         res["timing_s"][f"classify sigma=1 w={w:g}"] = time.perf_counter() - t1
+    ends_sets = [(1.0, w, sets[w]) for w in sets]
+    if not quick:  # the sigma = 4 hairpin case (R_pore = 3): ends and timing
+        t = time.perf_counter()
+        bs4 = trace_branches(4.0, 25.0, 3.0)
+        res["timing_s"][f"trace sigma=4 w=25 ({len(bs4.branches)} branches)"] = time.perf_counter() - t
+        ends_sets.append((4.0, 25.0, bs4))
+    res["branch_ends"] = _branch_ends(ends_sets)
     res["timing_compare"] = [] if quick else _compare_fold_batching(trace_branches, sets, res["timing_s"])
     h = A.hysteresis(1.0, 2.0, 3.0, sets[2.0])
     res["hysteresis_w2"] = h.to_dict()
@@ -104,11 +111,50 @@ def write_adhesion_report(out_dir, quick=False) -> bool:
                   f" geometry only | {dc['large_w_ratio']:.4f} |")
     if "sigma4" in res:
         md += _sigma4_markdown(res["sigma4"], res["detachment_curves"]["4"])
+    md += _branch_ends_markdown(res["branch_ends"])
     md += ["", "Timing (s): " + ", ".join(f"{k}: {v:.1f}" for k, v in res["timing_s"].items()),
            f"", f"total {time.perf_counter() - t0:.0f} s"]
     with open(os.path.join(out_dir, "adhesion_report.md"), "w") as fh:
         fh.write("\n".join(md) + "\n")
     return ok
+
+
+_END_MEANING = {
+    "origin": "c -> 0 (the branch from the flat membrane)",
+    "pore_edge": "contact radius at the pore edge",
+    "f_min": "force window (default domain)", "f_max": "force window (default domain)", "domain": "domain",
+    "rim_crossing_switch": "the free membrane touches the pore wall below the rim",
+    "closed_loop": "the branch closes on itself",
+    "axis": "the profile runs into the symmetry axis (self-contact)",
+    "max_arclength": "profile length at the shooting's limit 3 R_pore + 3 (growing tether)",
+    "hairpin": "turn not followed (set incomplete)",
+    "no_rim_solution": "profiles nearby stop reaching the rim (unresolved)",
+    "step_underflow": "step underflow (unresolved)", "max_points": "point limit (unresolved)",
+}
+
+
+def _branch_ends(ends_sets):
+    out = []
+    for sig, w, bs in ends_sets:
+        out.append({"sigma": sig, "w": w, "complete": bool(bs.complete), "message": bs.message,
+                    "branches": [{"ends": list(b.ends), "n_points": int(b.u.size),
+                                  "f_range": [float(b.f.min()), float(b.f.max())]} for b in bs.branches]})
+    return out
+
+
+def _branch_ends_markdown(rows):
+    md = ["", "## Branch ends (R_pore = 3, default domain)", "",
+          "Every branch of `trace_branches` with the reason its tracing stopped at either end; hairpins",
+          "(turns tighter than the smallest step) are followed in stretched local coordinates.", "",
+          "| sigma | w | complete | branch ends (f range) |", "|---|---|---|---|"]
+    seen = set()
+    for r in rows:
+        ends = "; ".join(f"{b['ends'][0]} / {b['ends'][1]} ({b['f_range'][0]:.2f}..{b['f_range'][1]:.2f})"
+                         for b in r["branches"])
+        seen.update(e for b in r["branches"] for e in b["ends"])
+        md.append(f"| {r['sigma']:g} | {r['w']:g} | {'yes' if r['complete'] else 'NO'} | {ends} |")
+    md += ["", "End labels: " + "; ".join(f"`{e}`: {_END_MEANING.get(e, e)}" for e in sorted(seen)) + "."]
+    return md
 
 
 def _sigma4_detachment(A, dc, timing):
