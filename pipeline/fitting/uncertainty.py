@@ -131,9 +131,12 @@ def systematic_mc(fit_function, datas, n_draws: int = 50, seed: int = 0, spring_
     ``fit_function(datas, **fit_kw) -> FitRecord`` (e.g. ``lambda ds, **kw:
     fit_tension(ds[0], 1e-19, **kw)``); ``datas``: FitData or AdhesiveData.  Each
     draw scales the forces by one spring-constant factor for all curves
-    (:func:`scaled_spring_constant`) and replaces tip/pore radii (per curve) by
-    draws from Gaussians with the given relative standard deviations (factors
-    truncated at 0.05; the pore at least 1.01 tip radii).  A draw whose fit raises
+    (:func:`scaled_spring_constant`) and multiplies the tip and pore radii by
+    factors drawn from Gaussians with the given relative standard deviations —
+    one factor per distinct nominal tip radius and one per distinct nominal pore
+    radius, shared by the curves stated with that radius (one tip, one pore: its
+    calibration error is common to all its curves, it does not average out in a
+    joint fit) — truncated at 0.05, the pore at least 1.01 tip radii.  A draw whose fit raises
     or ends with a status outside MC_OK_STATUSES is a failed draw: counted
     (``n_failed``, statuses in ``failed_statuses``), its message kept in
     ``draws``, its numbers left out.  Returns a dict with the draws' mean, std,
@@ -147,12 +150,17 @@ def systematic_mc(fit_function, datas, n_draws: int = 50, seed: int = 0, spring_
     datas = list(datas)
     vals = {k: [] for k in MC_QUANTITIES}
     n_fail, failed_statuses, draws = 0, {}, []
+    # one draw per distinct nominal tip radius and per distinct nominal pore radius: curves stated with the same
+    # radius share its calibration error (one tip, one pore or one batch of pores measured once)
+    tips = list(dict.fromkeys(float(d.tip_radius_m) for d in datas))
+    pores = list(dict.fromkeys(float(d.pore_radius_m) for d in datas))
     for i in range(int(n_draws)):
         kf = max(1.0 + spring_constant_rel * rng.standard_normal(), 0.05)
+        tfs = {t: max(1.0 + tip_radius_rel * rng.standard_normal(), 0.05) for t in tips}
+        pfs = {q: max(1.0 + pore_radius_rel * rng.standard_normal(), 0.05) for q in pores}
         drawn, factors = [], []
         for d in datas:
-            tf = max(1.0 + tip_radius_rel * rng.standard_normal(), 0.05)
-            pf = max(1.0 + pore_radius_rel * rng.standard_normal(), 0.05)
+            tf, pf = tfs[float(d.tip_radius_m)], pfs[float(d.pore_radius_m)]
             pore = max(d.pore_radius_m * pf, 1.01 * d.tip_radius_m * tf)
             drawn.append(with_geometry(scaled_spring_constant(d, kf), d.tip_radius_m * tf, pore))
             factors.append({"tip_radius": tf, "pore_radius": pore / d.pore_radius_m})

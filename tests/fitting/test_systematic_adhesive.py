@@ -136,3 +136,24 @@ def test_analyze_fit_runs_the_systematic_mc_for_adhesive_tip(curve):
     assert rec.tension_N_per_m_sys_stderr == pytest.approx(np.std([r["tension_N_per_m"] for r in good], ddof=1))
     assert mc["adhesion_J_per_m2"]["std"] == pytest.approx(np.std([r["adhesion_J_per_m2"] for r in good], ddof=1))
     assert rec.tension_N_per_m_sys_stderr > 0
+
+
+def test_curves_with_the_same_radii_share_the_geometry_draw(curve):
+    """Three curves stated with one tip and one pore radius (the adhesive example: one tip, one pore) get the same
+    tip and pore factor in every draw; a curve with another pore radius gets its own pore factor, the same tip
+    factor.  (The fit function only records the drawn data: this checks the draws, not a fit.)"""
+    import dataclasses
+    other = dataclasses.replace(curve, curve_id="other pore", pore_radius_m=90e-9)
+    same = [dataclasses.replace(curve, curve_id=f"c{i}") for i in range(2)]
+    seen = []
+
+    def record(ds):
+        seen.append([(d.tip_radius_m, d.pore_radius_m, d.spring_constant_N_per_m) for d in ds])
+        raise RuntimeError("not fitted")
+    mc = systematic_mc(record, [curve, *same, other], n_draws=4, seed=3)
+    assert mc["n_failed"] == 4
+    for ds in seen:
+        (t0, p0, k0), (t1, p1, k1), (t2, p2, k2), (t3, p3, k3) = ds
+        assert t0 == t1 == t2 == t3 and p0 == p1 == p2 and k0 == k1 == k2 == k3
+        assert p3 / 90e-9 != p0 / 60e-9
+    assert len({ds[0][0] for ds in seen}) == 4   # a new tip factor in every draw
