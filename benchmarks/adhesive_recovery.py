@@ -142,7 +142,7 @@ def main(argv=None):
     ap.add_argument("--out", default="reports")
     ap.add_argument("--cases", nargs="*", default=list(CASES))
     ap.add_argument("--from-rows", default=None, help="summarise the rows of an earlier (possibly interrupted) run's "
-                    "adhesive_recovery_rows.jsonl instead of fitting")
+                    "adhesive_recovery.rows.jsonl instead of fitting")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -156,7 +156,7 @@ def main(argv=None):
     else:
         # seed-major order, every row appended as it finishes: an interrupted run still covers every case
         jobs = [(c, s) for s in range(a.seeds) for c in a.cases]
-        rows_path = out / "adhesive_recovery_rows.jsonl"
+        rows_path = out / "adhesive_recovery.rows.jsonl"
         rows_path.write_text("")
         rows = []
         with ProcessPoolExecutor(a.workers) as ex:
