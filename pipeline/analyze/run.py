@@ -280,19 +280,14 @@ def _adhesive_systematic_mc(rec, spec, datas, unc, free):
                   pore_radius_rel=unc["pore_radius_rel"], record=rec)
     mc = rec.settings["systematic_mc"]
     mc["refit"] = {"start": start, "free": list(free), "adhesion": "fit" if include else "none", "search": False}
-    w = mc.get("adhesion_J_per_m2")
-    if w is not None and not hasattr(rec, "adhesion_J_per_m2_sys_stderr"):
-        # the record has no field for it yet: the spread is in settings["systematic_mc"] and said here
-        _note(rec, f"systematic stderr of adhesion_J_per_m2: {w['std']:.3g} J/m^2 ({w['n']} draws; "
-                   "settings['systematic_mc'])")
 
 
 def _model_arrays(rec, datas) -> list[dict] | None:
     """The fitted model on each curve's points (same theory, grid and abscissa as the fit), for the
     figures; residuals in units of the noise the fit weighted with."""
-    from ..fitting.models import (FIT_UNITS, NONLINEAR_THEORIES, force_slope_at_push_N, force_slope_N,
+    from ..fitting.models import (NONLINEAR_THEORIES, force_slope_at_push_N, force_slope_N,
                                   force_theory_at_push_N, force_theory_N)
-    from ..fitting.strategies import _offset_bound_nm
+    from ..fitting.strategies import grid_top_m
     if rec.status in ("failed", "no_contact"):
         return None
     if rec.model == "nonlinear-origin-branch":
@@ -306,8 +301,9 @@ def _model_arrays(rec, datas) -> list[dict] | None:
         x = d.indentation_m
         kc = d.spring_constant_N_per_m or 0.0
         u = d.piezo_push_m if push else x
-        hm = (float(np.max(u)) + _offset_bound_nm(d) * FIT_UNITS["offset"]) if rec.model in NONLINEAR_THEORIES \
-            else None
+        # the fit's own grid top (tight, or loose after a refit: settings["grid_top"])
+        hm = grid_top_m(d, push, loose=str(rec.settings.get("grid_top", "")).startswith("loose")) \
+            if rec.model in NONLINEAR_THEORIES else None
         if rec.model == "slope":
             m = (force_slope_at_push_N(u, rec.apparent_spring_constant_N_per_m, kc, off, f0) if push
                  else force_slope_N(x, rec.apparent_spring_constant_N_per_m, off, f0))

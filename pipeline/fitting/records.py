@@ -66,6 +66,7 @@ class FitRecord:
     adhesion_J_per_m2: float | None = 0.0
     adhesion_J_per_m2_stderr: float | None = None
     adhesion_J_per_m2_fixed: bool = True
+    adhesion_J_per_m2_sys_stderr: float | None = None
     apparent_spring_constant_N_per_m: float | None = None
     apparent_spring_constant_N_per_m_stderr: float | None = None
     apparent_spring_constant_N_per_m_sys_stderr: float | None = None

@@ -135,6 +135,8 @@ def test_analyze_fit_runs_the_systematic_mc_for_adhesive_tip(curve):
     assert len(good) == 2, mc["draws"]
     assert rec.tension_N_per_m_sys_stderr == pytest.approx(np.std([r["tension_N_per_m"] for r in good], ddof=1))
     assert mc["adhesion_J_per_m2"]["std"] == pytest.approx(np.std([r["adhesion_J_per_m2"] for r in good], ddof=1))
+    assert rec.adhesion_J_per_m2_sys_stderr == pytest.approx(mc["adhesion_J_per_m2"]["std"])  # a record field
+    assert rec.to_dict()["adhesion_J_per_m2_sys_stderr"] == rec.adhesion_J_per_m2_sys_stderr
     assert rec.tension_N_per_m_sys_stderr > 0
 
 
