@@ -429,9 +429,9 @@ def _unreached_end(plane, x, t, h_min):
     ≈ 1/√(2σ̃) whose length increases along the branch).  Else "no_rim_solution" (e.g. the profiles
     beside the end curl beyond |ψ| = 3π/2 before the rim: not resolved)."""
     n = _perp(t)
-    lam = np.linspace(-10.0, 10.0, 9) * h_min
-    P = np.concatenate([x[:, None]] + [(x + s * t)[:, None] + lam[None, :] * n[:, None] for s in (h_min, 4 * h_min)],
-                       axis=1)
+    lam = np.linspace(-20.0, 20.0, 17) * h_min
+    P = np.concatenate([x[:, None]] + [(x + s * t)[:, None] + lam[None, :] * n[:, None]
+                                       for s in (h_min, 4 * h_min, 16 * h_min)], axis=1)
     try:
         u, k, f = plane.lanes(P)
     except AttributeError:
