@@ -126,6 +126,10 @@ TIP_GAP_TOL = 1e-6
 MAX_GUESS_NODES = 2000
 #: Node limit of one continuation step (a step that needs more is halved instead).
 CONTINUATION_NODES = 5000
+#: From this R_pore/λ on, the contact-start ladder of :meth:`NonlinearProblem._solve_from_linear` tries the
+#: log-radius form first (pipeline.fitting.bench.cost_vs_pore_over_lambda, R̃ = 3: at R_pore/λ = 300 and
+#: 1000 the arclength form at <= 3000 nodes failed on every point of the curve, the log-radius form solved each).
+TAU_FIRST_PORE_OVER_LAMBDA = 300.0
 #: A continuation that met a profile in the tip (status 8) at h0 = h_touch stops once the last solved
 #: h0 is within TOUCH_LOCATE_REL·max(1, h0) below it (before: until 6 steps in a row failed; at
 #: R̃_pore = 20, σ̃ = 1e-3 that inched towards the touching point with ever smaller successful steps).
@@ -588,7 +592,9 @@ class NonlinearProblem:
         """Collocation from a linear solution.  Matched start (tiny c): one attempt.  Contact
         start: a cheap arclength-form attempt (≤ 3000 nodes), then the log-radius form
         (≤ 6000 nodes; robust when the nonlinear contact radius is far from the linear one),
-        then — unless ``quick`` — the arclength form with up to 12000 nodes.  A profile that
+        then — unless ``quick`` — the arclength form with up to 12000 nodes; from R_pore/λ =
+        TAU_FIRST_PORE_OVER_LAMBDA on, the log-radius form comes first (cost per 10-point curve at
+        R_pore/λ = 1000: 20 → 10 solve_bvp calls, 121 → 77 Newton solves, the same forces bitwise).  A profile that
         converges but penetrates the tip ends the ladder (the other forms find the same one)."""
         try:
             g = self.guess_from_linear(lin)
@@ -600,6 +606,8 @@ class NonlinearProblem:
             return self._collocate(mode, g, h0=h0, f=f, tol=tol)
         ladder = [("arclength form, <= 3000 nodes", g, 3000, 0),
                   ("log-radius form, <= 6000 nodes", None, 6000, 2)]
+        if self.pore / self.lam >= TAU_FIRST_PORE_OVER_LAMBDA:
+            ladder.reverse()
         if not quick:
             ladder.append(("arclength form, <= 12000 nodes", g, 12000, 2))
         msgs = []
