@@ -65,6 +65,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
+import threading
 import time
 
 import numpy as np
@@ -77,6 +78,11 @@ __all__ = ["BranchPoint", "Branch", "BranchSet", "Fold", "trace_branches", "Plan
            "UNRESOLVED_ENDS", "unreached_modes"]
 
 F_SCALE = 5.0
+# shoot_batch reuses per-lane-count work arrays (batchshoot._kernel), so two threads must not integrate at
+# once: the batched tracer threads (_Batcher) integrate only through the outermost plane.G, and the direct
+# calls of the end diagnostics (unreached_modes, _touches_wall), made from tracer threads, take this lock too
+# (without it the label of an end came out differently between runs at the same point)
+_SHOOT_LOCK = threading.Lock()
 # branch ends that are not an end of the solution set of the pore problem for a stated reason
 UNRESOLVED_ENDS = ("hairpin", "no_rim_solution", "step_underflow", "max_points", "no_gradient")
 _N_SPECULATIVE = 6  # later seeds traced speculatively with the next one (trace_branches, together=True)
@@ -102,7 +108,8 @@ class Plane:
     def G(self, X):
         u, k, f = self.lanes(X)
         self.nfev += u.size
-        b = shoot_batch(u, k, f, self.sigma, self.pore, dt=self.dt)
+        with _SHOOT_LOCK:
+            b = shoot_batch(u, k, f, self.sigma, self.pore, dt=self.dt)
         return b.psi_rim, b
 
 
@@ -394,7 +401,8 @@ def unreached_modes(sigma, pore, u, k, f, dt=DEFAULT_DT):
     "reached", "axis" (ρ fell below 1e-3 c: the profile runs into the symmetry axis), "curl"
     (|ψ| ≥ 3π/2), "arclength" (longer than the shooting's limit 3 R̃_pore + 3), "other" (runaway
     p_ψ, non-finite state, or the rim crossing not refined); and the number of RK4 steps per lane."""
-    b = shoot_batch(u, k, f, sigma, pore, dt=dt, profiles=True)
+    with _SHOOT_LOCK:
+        b = shoot_batch(u, k, f, sigma, pore, dt=dt, profiles=True)
     c = np.exp(b.u)
     t_lane = np.log(pore / np.minimum(c, pore)) / 3.0 + (3.0 * pore + 3.0) / step_scale(sigma)
     n_lane = np.ceil(t_lane / dt).astype(int)
@@ -463,7 +471,8 @@ def _touches_wall(plane, x, t, h_min):
         u, k, f = plane.lanes(x[:, None])
     except AttributeError:
         return False
-    r = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt, profiles=True).profiles[0][0]
+    with _SHOOT_LOCK:
+        r = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt, profiles=True).profiles[0][0]
     return bool(r.size > 4 and np.max(r[:-3]) > plane.pore - 1e-2)
 
 
