@@ -184,11 +184,15 @@ class ScaledTheory:
                 r = np.concatenate([[1.0], ratio[ok]])
             else:
                 res = force_indentation(self.sigma, 0.0, self.pore, grid, method=theory)
+                f_lin = self.linear.force(grid)
                 ok = np.asarray(res.success) & np.isfinite(res.f) & (res.f > 0)
+                beyond = ok & ~(np.isfinite(f_lin) & (f_lin > 0))   # above the linear table's top
+                ok &= ~beyond
                 self.n_failed = int(np.count_nonzero(~ok))
-                self.messages = tuple(m for m, o in zip(res.messages, ok) if not o)
+                self.messages = tuple(m if not b else f"h0={g:.6g} above the linear table's top {self.linear.h_hi:.6g}"
+                                      for m, o, b, g in zip(res.messages, ok, beyond, grid) if not o)
                 h0 = np.concatenate([[top * 1e-4], grid[ok]])
-                r = np.concatenate([[1.0], res.f[ok] / self.linear.force(grid[ok])])
+                r = np.concatenate([[1.0], res.f[ok] / f_lin[ok]])
             self.h_lo, self.h_hi = float(h0[0]), float(h0[-1])
             self._g_lo = 0.0
             self._interp = _pchip(np.log(h0), np.log(r))
@@ -204,7 +208,8 @@ class ScaledTheory:
     def _linear_nodes(self):
         prob = LinearProblem(self.sigma, 0.0, self.pore)
         h0, f = prob.h0_f_of_logc(_logc_nodes(prob.log_pore))
-        ok = np.isfinite(h0) & np.isfinite(f) & (h0 > 0) & (f > 0) & (h0 < self.hmax)
+        # up to just above the nonlinear grids' cap 0.98 h0max (beyond, f̃ diverges: nan, outside the domain)
+        ok = np.isfinite(h0) & np.isfinite(f) & (h0 > 0) & (f > 0) & (h0 < LINEAR_TABLE_TOP * self.hmax)
         h0, f = h0[ok], f[ok]
         keep = np.concatenate([[True], np.diff(h0) > 1e-12 * h0[1:]])  # strictly increasing
         return h0[keep], f[keep]
@@ -267,17 +272,27 @@ class ScaledTheory:
 
 
 _LOGC_NODES: dict = {}
+#: the linear table ends at the last node below this fraction of h0max (the nonlinear grids stop at 0.98)
+LINEAR_TABLE_TOP = 0.99
 
 
 def _logc_nodes(log_pore: float) -> np.ndarray:
     """The ln c nodes of the linear theory's table for ln R̃_pore (read-only; the same for every σ̃ of a
-    pore, so kept per pore): 30 geometric far below the pore scale, 90 uniform over the last 12."""
+    pore, so kept per pore): 30 geometric far below the pore scale, 90 uniform over the last 12, and 12
+    with 1 − c/R̃_pore geometric from 0.1 to 1e-3 (used up to LINEAR_TABLE_TOP h0max) (the uniform ones end at c/R̃_pore = 0.87, about
+    0.91 of the maximal indentation; without these the table, and every nonlinear grid node above it,
+    stopped there, and at σ̃ = 100 its last interval gave forces off by up to 1.8e4×).  Measured error of
+    the interpolated linear force against the closed form (σ̃ 0.01–1000, R̃_pore 1.5–4.5): ≤ 1.1e-4 up to
+    0.7 h0max, ≤ 5e-3 at 0.8–0.85, up to 2.3e-2 at 0.9 and ≤ 3e-3 at 0.95–0.98 (pchip on ln c nodes
+    too coarse where f̃ diverges; nonlinear theories are exact at their own grid nodes, whose ratio
+    to this interpolant is what they interpolate)."""
     nodes = _LOGC_NODES.get(log_pore)
     if nodes is None:
         top = log_pore - 1e-6
         far = -np.geomspace(max(12.0 - log_pore, 1.0), 1e8, 30)[::-1]
         near = np.linspace(top - 12.0, top, 90)
-        nodes = np.unique(np.concatenate([far, near]))
+        edge = log_pore + np.log1p(-np.geomspace(0.1, 1e-3, 12))
+        nodes = np.unique(np.concatenate([far, near, edge]))
         nodes.setflags(write=False)
         if len(_LOGC_NODES) < 256:
             _LOGC_NODES[log_pore] = nodes
@@ -374,7 +389,12 @@ def force_slope_at_push_N(push_m, spring_constant_N_per_m, cantilever_N_per_m, c
 
 
 def _solve_push(t: "ScaledTheory", U, kc, top, n_newton: int = 4):
-    """Scaled h0 >= 0 with h0 + f(h0)/kc = U (scaled); nan where U lies beyond the theory's grid top ``top``."""
+    """Scaled h0 >= 0 with h0 + f(h0)/kc = U (scaled); nan where U lies beyond the theory's grid top ``top``.
+
+    ``n_newton`` Newton steps from the tabulated start; points whose last step still moved h0 by more than
+    PUSH_STEP_TOL·max(h0, 1e-12) (near the maximal indentation, where f̃ rises steeply and the table's
+    start is poor) get up to PUSH_EXTRA_STEPS more, and those that still move are nan (not a silently
+    unconverged number)."""
     h0 = np.zeros_like(U)
     pos = U > 0
     if not pos.any():
@@ -385,10 +405,29 @@ def _solve_push(t: "ScaledTheory", U, kc, top, n_newton: int = 4):
     beyond = u > g[-1]
     for _ in range(n_newton):
         f, k = t.force_stiffness(h)
-        h = np.clip(h - (h + f / kc - u) / (1.0 + k / kc), 0.0, top)
+        h_new = np.clip(h - (h + f / kc - u) / (1.0 + k / kc), 0.0, top)
+        step, h = np.abs(h_new - h), h_new
+    moving = np.flatnonzero(step > PUSH_STEP_TOL * np.maximum(h, 1e-12))
+    for _ in range(PUSH_EXTRA_STEPS if moving.size else 0):
+        hm, um = h[moving], u[moving]
+        f, k = t.force_stiffness(hm)
+        h_new = np.clip(hm - (hm + f / kc - um) / (1.0 + k / kc), 0.0, top)
+        h[moving] = h_new
+        moving = moving[np.abs(h_new - hm) > PUSH_STEP_TOL * np.maximum(h_new, 1e-12)]
+        if not moving.size:
+            break
+    h[moving] = np.nan
     h[beyond] = np.nan
     h0[pos] = h
     return h0
+
+
+#: Newton step below which the push solve counts as converged (relative to h0; the stiffness is a central
+#: difference, clipped below the table top, so near the top convergence is only linear and the error is of
+#: the order of the last step)
+PUSH_STEP_TOL = 1e-12
+#: extra Newton steps for the points not converged after the first ``n_newton``
+PUSH_EXTRA_STEPS = 30
 
 
 def force_theory_at_push_N(push_m, tension_N_per_m, bending_rigidity_J, tip_radius_m, pore_radius_m,
