@@ -1120,6 +1120,15 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     return rec
 
 
+#: χ² slack of the nested comparison: a w-free fit ending above χ²(w = 0) − this is restarted from the w = 0 fit
+NESTED_CHI2_SLACK = 0.01
+#: χ² differences below this are the least-squares runs' tolerance (measured: a restarted w-free fit ends up to
+#: 0.035 above the w = 0 minimum); larger negative likelihood ratios are said in the reason
+NESTED_CHI2_TOL = 0.1
+#: w̃ of that restart (small: the w = 0 fit's neighbourhood on the adhesive branch)
+NESTED_RESTART_W = 0.05
+
+
 def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_per_m, adhesion_J_per_m2, free,
                               t0, **kw) -> FitRecord:
     """``adhesion="auto"`` without a significant pull-off: fit the w = 0 theory and the adhesive one (w free,
@@ -1134,9 +1143,21 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
     sticky = fit_adhesive_joint(datas, adhesion="fit", adhesion_J_per_m2=w_start, **common) \
         if "adhesion" in free else None
     usable = lambda r: r is not None and r.chisqr is not None and r.status not in ("failed", "not_converged")
+    fits = [("w = 0", flat), ("w free", sticky)]
+    if usable(flat) and usable(sticky) and sticky.chisqr > flat.chisqr - NESTED_CHI2_SLACK:
+        # the w-free model contains the w = 0 one, so its minimum cannot lie above it: the fit from w_start
+        # ended in another valley (sigma and w trade off along the branch); restart it from the w = 0 fit
+        restart = dict(common, tension_N_per_m=flat.tension_N_per_m, search=False,
+                       bending_rigidity_J=flat.bending_rigidity_J if "kappa" in free else bending_rigidity_J)
+        w_small = Scales(d0.tip_radius_m, flat.bending_rigidity_J or kappa0).adhesion_J_per_m2(NESTED_RESTART_W)
+        again = fit_adhesive_joint(datas, adhesion="fit", adhesion_J_per_m2=w_small, **restart)
+        fits.append(("w free, restarted from the w = 0 fit", again))
+        if usable(again) and again.chisqr < sticky.chisqr:
+            sticky = again
     tried = [{"theory": name, "status": r.status, "chisqr": r.chisqr, "aic": r.aic, "bic": r.bic, "n_free": r.n_free,
-              "tension_N_per_m": r.tension_N_per_m, "adhesion_J_per_m2": r.adhesion_J_per_m2, "message": r.message}
-             for name, r in (("w = 0", flat), ("w free", sticky)) if r is not None]
+              "tension_N_per_m": r.tension_N_per_m, "adhesion_J_per_m2": r.adhesion_J_per_m2, "message": r.message,
+              "kept": r is (sticky if name.startswith("w free") else flat)}
+             for name, r in fits if r is not None]
     head = (f"pooled pull-off statistic Z = {decision['Z']:.3g} <= {decision['threshold']:g}: no pull-off above the "
             f"noise; ")
     if sticky is None:
@@ -1153,6 +1174,15 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
         why = (f"both theories fitted, likelihood ratio chi2(w = 0) - chi2(w free) = {lr:.3g} "
                f"{'>' if include else '<='} {ADHESION_LR_MIN:g} (w >= 0 on its bound: false inclusion 0.13 %): "
                + ("adhesion fitted" if include else "the w = 0 theory fitted (w fixed at 0)"))
+        if lr < -NESTED_CHI2_TOL:
+            why += (f"; the w-free fit stayed {-lr:.3g} above the w = 0 minimum it contains even after a restart "
+                    f"from it (a local minimum of the w-free fit)")
+        se = flat.tension_N_per_m_stderr
+        if not include and se and sticky.tension_N_per_m is not None and flat.tension_N_per_m is not None:
+            shift = (sticky.tension_N_per_m - flat.tension_N_per_m) / se
+            if abs(shift) > 3.0:
+                why += (f"; caution: the w-free fit's sigma differs from this one by {shift:+.1f} stderr (weak "
+                        f"adhesion below the likelihood-ratio threshold can bias sigma of the w = 0 theory)")
     rec = sticky if include else flat
     rec.model_selection = {**decision, "include": bool(include), "likelihood_ratio": lr,
                            "likelihood_ratio_threshold": ADHESION_LR_MIN, "tried": tried, "reason": head + why}

@@ -6,7 +6,7 @@ import math
 import pytest
 
 from nanodrum.scaling import kappa_from_kT
-from pipeline.fitting.adhesive import (ADHESION_LR_MIN, ADHESION_Z_MIN, adhesion_decision, adhesive_data_from_processed,
+from pipeline.fitting.adhesive import (ADHESION_LR_MIN, ADHESION_Z_MIN, NESTED_CHI2_TOL, adhesion_decision, adhesive_data_from_processed,
                                        fit_adhesive, fit_adhesive_joint)
 from pipeline.simulate import SimulationParameters, process_simulated, write_simulated
 
@@ -126,9 +126,13 @@ def test_adhesion_auto_fits_the_w0_theory_without_adhesion(tmp_path):
     sel = rec.model_selection
     assert not sel["include"] and "w = 0 theory" in sel["reason"]
     # without a pull-off both theories were fitted; the adhesive one does not improve χ² by the threshold
-    assert [t["theory"] for t in sel["tried"]] == ["w = 0", "w free"]
-    assert sel["likelihood_ratio"] == pytest.approx(sel["tried"][0]["chisqr"] - sel["tried"][1]["chisqr"])
-    assert sel["likelihood_ratio"] <= ADHESION_LR_MIN
+    # (a w-free fit that ended above the w = 0 minimum is restarted from it: tests/fitting/test_adhesion_nested.py)
+    names = [t["theory"] for t in sel["tried"]]
+    assert names[:2] == ["w = 0", "w free"] and names[2:] in ([], ["w free, restarted from the w = 0 fit"])
+    kept = [t for t in sel["tried"][1:] if t["kept"]]
+    assert len(kept) == 1
+    assert sel["likelihood_ratio"] == pytest.approx(sel["tried"][0]["chisqr"] - kept[0]["chisqr"])
+    assert -NESTED_CHI2_TOL < sel["likelihood_ratio"] <= ADHESION_LR_MIN     # nested: not below 0 beyond tolerance
     _within(rec, {"tension_N_per_m": SIGMA})
     assert rec.settings["free"] == ["tension"]
 
