@@ -111,24 +111,9 @@ def choice_one(args):
 
 
 def _process(curve, margin_fraction=0.05):
-    """pipeline.process.process_curve with the baseline's margin as an argument (same stages, same order)."""
-    from pipeline.baseline import correct_baseline
-    from pipeline.calibration import calibrate
-    from pipeline.contact import find_contact
-    from pipeline.events import find_events
-    from pipeline.process import ProcessOptions, ProcessedCurve
-    from pipeline.segments import segment
-    from pipeline.separation import add_separation
-    opt = ProcessOptions()
-    c, cal = calibrate(curve, opt.overrides)
-    c, seg = segment(c, min_points=opt.min_points, dwell_tolerance_m=opt.dwell_tolerance_m)
-    c, base = correct_baseline(c, margin_fraction=margin_fraction, k_sigma=opt.k_sigma, correct_drag=opt.correct_drag)
-    c, con = find_contact(c, base.noise_N, method=opt.contact_method, k_sigma=opt.k_sigma)
-    if "deflection_corrected_m" in c.derived:
-        c, _ = add_separation(c, con.height_m if con.ok else None)
-    c, ev = find_events(c, base.noise_N, k_sigma=opt.k_sigma, window_points=opt.event_window_points,
-                        baseline_region_m=base.region_m)
-    return ProcessedCurve(c, cal, seg, base, con, ev)
+    """pipeline.process.process_curve with the baseline's margin as the option to vary."""
+    from pipeline.process import ProcessOptions, process_curve
+    return process_curve(curve, ProcessOptions(baseline_margin_fraction=margin_fraction))
 
 
 def bias_one(seed):

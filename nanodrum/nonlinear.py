@@ -258,21 +258,15 @@ class NonlinearProblem:
         fine = np.unique(np.concatenate([t, np.linspace(0, 1, 2001)]))
         rho = start + L * fine
         rho[-1] = Rp
-        _, h, dh, d2h = lin.profile(rho, derivatives=True)
-        ds = np.sqrt(1.0 + dh * dh)
+        y5, ds, integrand = self._linear_state(lin, rho)
         s = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(rho))])
-        psi = np.arctan(dh)
-        psidot = d2h / ds**3
-        ppsi = 2.0 * (rho * psidot + np.sin(psi))
         F = lin.f
-        prho = -(0.25 * ppsi**2 / rho - ppsi * np.sin(psi) / rho - 2 * self.sigma * rho + F * np.sin(psi)) / np.cos(psi)
-        integrand = 0.25 * ppsi**2 / rho + 4 * self.sigma * rho * np.sin(0.5 * psi) ** 2
         E0 = 0.0
         if rho_m is not None:
             E0 = self.linear.inner_state(lin.log_c, F, rho_m)[3]
         E = E0 + np.concatenate([[0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(s))])
         S = s[-1]
-        y = np.vstack([psi, rho, h, ppsi, prho, E])
+        y = np.vstack([y5, E])
         # keep the graded mesh nodes only
         idx = np.searchsorted(fine, t)
         x = s[idx] / S
@@ -480,14 +474,10 @@ class NonlinearProblem:
             return _failure(self, f"linear limit not valid: its nonlinear correction bound {LINEAR_BOUND_FACTOR:g}"
                                   f" psi_max^2 = {B:.2e} (psi_max = {psi_max:.3g}) is above {LINEAR_LIMIT_FACTOR:g}"
                                   f" tol = {limit:.1e}", 11, h0=h0v, f=fv, method="linear_limit")
-        ds = np.sqrt(1.0 + dh * dh)
+        y, ds, _ = self._linear_state(lin, rho)
         s = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(rho))])
-        psi = np.arctan(dh)
-        psidot = d2h / ds**3
-        ppsi = 2.0 * (rho * psidot + np.sin(psi))
+        psi = y[0]
         F = lin.f
-        prho = -(0.25 * ppsi**2 / rho - ppsi * np.sin(psi) / rho - 2 * self.sigma * rho + F * np.sin(psi)) / np.cos(psi)
-        y = np.vstack([psi, rho, h, ppsi, prho])
         H = hamiltonian(y, F, self.sigma)
         rim = max(abs(float(psi[-1])), abs(float(h[-1])))
         c = lin.contact_radius

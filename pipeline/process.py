@@ -32,6 +32,9 @@ class ProcessOptions:
     correct_drag: bool = False
     event_window_points: int = 5
     dwell_tolerance_m: float = 0.0
+    #: fraction of the approach's height range left out between the baseline fit and the contact start
+    #: (:func:`pipeline.baseline.correct_baseline`)
+    baseline_margin_fraction: float = 0.05
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,7 +65,8 @@ def process_curve(curve: Curve, options: ProcessOptions | None = None) -> Proces
     opt = options or ProcessOptions()
     c, cal = calibrate(curve, opt.overrides)
     c, seg = segment(c, min_points=opt.min_points, dwell_tolerance_m=opt.dwell_tolerance_m)
-    c, base = correct_baseline(c, k_sigma=opt.k_sigma, correct_drag=opt.correct_drag)
+    c, base = correct_baseline(c, margin_fraction=opt.baseline_margin_fraction, k_sigma=opt.k_sigma,
+                               correct_drag=opt.correct_drag)
     c, con = find_contact(c, base.noise_N, method=opt.contact_method, k_sigma=opt.k_sigma)
     if "deflection_corrected_m" in c.derived:
         c, _ = add_separation(c, con.height_m if con.ok else None)
