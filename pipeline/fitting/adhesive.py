@@ -836,7 +836,8 @@ ADHESION_Z_MIN = 5.0
 ADHESION_MODES = ("auto", "fit", "none")
 #: without a significant pull-off, ``auto`` fits both theories and keeps w when χ²(w = 0) − χ²(w free) exceeds
 #: this (likelihood ratio, known noise; with w >= 0 on its bound the null distribution is ½χ²₀ + ½χ²₁, so 9
-#: includes a spurious w in 0.13 % of w = 0 data sets)
+#: would include a spurious w in 0.13 % of w = 0 data sets; measured: 0 of 120, but Δχ² exceeds 1 and 2.71 about
+#: twice as often as that law says, so the rate at 9 is not established — reports/adhesion_choice.md)
 ADHESION_LR_MIN = 9.0
 
 
@@ -1172,7 +1173,8 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
         lr = float(flat.chisqr - sticky.chisqr)
         include = lr > ADHESION_LR_MIN
         why = (f"both theories fitted, likelihood ratio chi2(w = 0) - chi2(w free) = {lr:.3g} "
-               f"{'>' if include else '<='} {ADHESION_LR_MIN:g} (w >= 0 on its bound: false inclusion 0.13 %): "
+               f"{'>' if include else '<='} {ADHESION_LR_MIN:g} (w >= 0 on its bound: false inclusion 0.13 % under "
+               f"the asymptotic null law; measured 0 of 120, reports/adhesion_choice.md): "
                + ("adhesion fitted" if include else "the w = 0 theory fitted (w fixed at 0)"))
         if lr < -NESTED_CHI2_TOL:
             why += (f"; the w-free fit stayed {-lr:.3g} above the w = 0 minimum it contains even after a restart "
