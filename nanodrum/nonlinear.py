@@ -493,10 +493,13 @@ class NonlinearProblem:
             "linear_limit", rim, float(np.max(np.abs(H))), 0.0, int(rho.size), 0, max(B, 1e-16), float(lin.log_c),
             s, psi, rho.copy(), h.copy(), guess)
 
-    def _linear_limit_or_none(self, lin, tol, linear_limit):
-        """The linear-limit solution where ``linear_limit`` allows it and the bound holds, else None.
+    def _linear_limit_or_none(self, lin, tol, linear_limit, h0=None, f=None):
+        """``linear_limit`` True: the linear-limit solution (or its refusal, status 11) at the prescribed
+        ``h0``/``f``; None (auto): that solution where the bound holds, else None; False: None.
         (Cheap pre-check: by the mean-value theorem ψ_max ≥ (h0 − c²/2)/(R_pore − c), so the bound
         cannot hold where LINEAR_BOUND_FACTOR (h0/R_pore)² is above the limit.)"""
+        if linear_limit:
+            return self.solve_linear_limit(lin, tol, h0=h0, f=f)
         if linear_limit is False or lin is None or self.w != 0.0 or not lin.success:
             return None
         c = lin.contact_radius
@@ -541,9 +544,7 @@ class NonlinearProblem:
         if not lins:
             return _failure(self, f"no linear solution at h0={h0!r} to start from", 6, h0=h0)
         lin = min(lins, key=lambda s: s.energy)
-        if linear_limit:
-            return self.solve_linear_limit(lin, tol, h0=h0)
-        ll = self._linear_limit_or_none(lin, tol, linear_limit)
+        ll = self._linear_limit_or_none(lin, tol, linear_limit, h0=h0)
         if ll is not None:
             return ll
         sol = self._solve_from_linear("h0", lin, h0=h0, tol=tol, quick=continuation)
@@ -680,9 +681,7 @@ class NonlinearProblem:
                 first = _failure(self, f"no linear solution at f={f!r} to start from", 6, f=f)
             else:
                 lin = min(lins, key=lambda s: s.energy_force_ensemble)
-                if linear_limit:
-                    return self.solve_linear_limit(lin, tol, f=f)
-                ll = self._linear_limit_or_none(lin, tol, linear_limit)
+                ll = self._linear_limit_or_none(lin, tol, linear_limit, f=f)
                 if ll is not None:
                     return ll
                 # with the fallback to come, the costly last rung (12000 nodes) is skipped
