@@ -16,8 +16,12 @@ Scenes (``SCENES``): the paper's geometry at a deep indentation (nonlinear corre
 and a high-tension scene (R_pore/λ up to ~45, where single shooting would fail).
 
 Per scene and theory: mean pull (fit − truth)/stderr with its standard error, mean error over mean stderr,
-pull spread, 2-stderr coverage (with the 99 % binomial range for the nominal 95.4 %), fit status counts and
-time per fit.
+pull spread, 2-stderr coverage, fit status counts and time per fit.
+
+Asserted for the nonlinear theories (the exit status is 1 when a row fails; the linear rows show a model error
+and are not asserted): the recovery rule of issue 5 in ``benchmarks/recovery_verdict.py`` — the mean error is
+consistent with |bias| <= 0.25 mean stderr at 99 %, and the number of covering seeds (|error| <= 2 stderr; a
+seed without a stderr does not cover) lies in the 99 % binomial range for a coverage of 90-98 %.
 """
 
 from __future__ import annotations
@@ -31,13 +35,15 @@ import tempfile
 import time
 
 import numpy as np
-from scipy.stats import binom
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from pipeline.fitting.data import fit_data_from_processed  # noqa: E402
 from pipeline.fitting.strategies import fit_multi_pore  # noqa: E402
 from pipeline.simulate import SimulationParameters, process_simulated, write_simulated  # noqa: E402
+from pipeline.fitting.models import NONLINEAR_THEORIES  # noqa: E402
+from recovery_verdict import verdict  # noqa: E402
 
 KAPPA, TIP, KC = 1e-19, 20e-9, 0.01
 
@@ -66,28 +72,31 @@ def simulate_seed(folder: Path, scene: str, seed: int):
     return out, ratio
 
 
-def summarise(err, se, status):
+def summarise(err, se, status, asserted: bool):
+    """Pull statistics of the usable seeds and the recovery verdict over all seeds (``len(status)``)."""
     e, s = np.asarray(err, float), np.asarray(se, float)
     n = e.size
     pull = e / s
-    cover = int(np.count_nonzero(np.abs(pull) <= 2))
-    return {"n": n, "mean_pull": float(pull.mean()), "mean_pull_se": float(pull.std(ddof=1) / math.sqrt(n)),
+    v = verdict(e, s, n_seeds=len(status))
+    return {"n": n, "n_seeds": len(status), "mean_pull": float(pull.mean()),
+            "mean_pull_se": float(pull.std(ddof=1) / math.sqrt(n)),
             "mean_err_over_mean_stderr": float(e.mean() / s.mean()), "pull_sd": float(pull.std(ddof=1)),
-            "coverage_2se": cover / n, "coverage_99pct_range": [float(binom.ppf(0.005, n, 0.954) / n),
-                                                                 float(binom.ppf(0.995, n, 0.954) / n)],
+            "coverage_2se": v["coverage_2se"], "covered": v["covered"],
+            "coverage_count_range": v["coverage_count_range"], "bias_limit_over_stderr": v["bias_limit_over_stderr"],
+            "verdict": v["verdict"] if asserted else "not asserted",
             "status": {k: status.count(k) for k in sorted(set(status))}}
 
 
-def run(seeds: int, first: int, scenes=tuple(SCENES)) -> dict:
-    res = {"seeds": seeds, "first_seed": first, "scenes": {}}
+def run(seeds: int, first: int, scenes=tuple(SCENES), theories=THEORIES) -> dict:
+    res = {"seeds": seeds, "first_seed": first, "theories": list(theories), "scenes": {}}
     with tempfile.TemporaryDirectory() as tmp:
         for scene in scenes:
-            rows = {t: {"sigma": ([], []), "kappa": ([], []), "status": [], "time": []} for t in THEORIES}
+            rows = {t: {"sigma": ([], []), "kappa": ([], []), "status": [], "time": []} for t in theories}
             ratios = None
             sigma = SCENES[scene][0]
             for k in range(seeds):
                 datas, ratios = simulate_seed(Path(tmp), scene, first + k)
-                for t in THEORIES:
+                for t in theories:
                     t0 = time.perf_counter()
                     r = fit_multi_pore(datas, t, profile="never")
                     rows[t]["time"].append(time.perf_counter() - t0)
@@ -100,11 +109,11 @@ def run(seeds: int, first: int, scenes=tuple(SCENES)) -> dict:
                 print(f"{scene} seed {first + k}: " + ", ".join(
                     f"{t} pulls σ {rows[t]['sigma'][0][-1] / rows[t]['sigma'][1][-1]:+.2f} "
                     f"κ {rows[t]['kappa'][0][-1] / rows[t]['kappa'][1][-1]:+.2f}" if rows[t]["sigma"][0] else t
-                    for t in THEORIES), flush=True)
+                    for t in theories), flush=True)
             res["scenes"][scene] = {"description": SCENES[scene][3], "pore_over_lambda": ratios, "theories": {
-                t: {"sigma": summarise(*rows[t]["sigma"], rows[t]["status"]),
-                    "kappa": summarise(*rows[t]["kappa"], rows[t]["status"]),
-                    "time_per_fit_s": float(np.mean(rows[t]["time"]))} for t in THEORIES}}
+                t: {"sigma": summarise(*rows[t]["sigma"], rows[t]["status"], t in NONLINEAR_THEORIES),
+                    "kappa": summarise(*rows[t]["kappa"], rows[t]["status"], t in NONLINEAR_THEORIES),
+                    "time_per_fit_s": float(np.mean(rows[t]["time"]))} for t in theories}}
     return res
 
 
@@ -114,18 +123,24 @@ def markdown(res: dict, elapsed: float, cmd: str) -> str:
          "Each seed: three curves (one per pore radius, R_tip = 20 nm, κ = 1e-19 J, k_c = 0.01 N/m, thermal "
          "noise), simulated from the exact nonlinear theory, written as raw files and processed by the pipeline; "
          "one global fit per theory (abscissa = piezo push, baseline nuisances). Pull = (fit − truth)/stderr: an "
-         "honest, unbiased fit has mean pull ≈ 0, pull sd ≈ 1, 2-stderr coverage ≈ 95 % (the 99 % binomial "
-         "range for the seed count is given).", "",
-         "| scene | theory | quantity | seeds | mean pull ± se | mean err / mean stderr | pull sd | 2-se coverage "
-         "(99 % range) | status | s / fit |", "|---|---|---|---|---|---|---|---|---|---|"]
+         "honest, unbiased fit has mean pull ≈ 0, pull sd ≈ 1, 2-stderr coverage ≈ 95 %.", "",
+         "Asserted for the nonlinear theory (exit status 1 when a row fails; `benchmarks/recovery_verdict.py`): "
+         "bias — |mean error| ≤ 0.25 mean stderr + 2.576 sd(error)/√n (the limit column, in mean stderr); "
+         "coverage — the number of seeds with |error| ≤ 2 stderr within the 99 % binomial range for a coverage "
+         "of 90–98 % (a seed without a stderr does not cover). The linear rows show the linear theory's model "
+         "error and are not asserted.", "",
+         "| scene | theory | quantity | seeds (usable) | mean pull ± se | mean err / mean stderr | limit | pull sd | "
+         "covered (range) | coverage 2se | verdict | status | s / fit |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for scene, sc in res["scenes"].items():
         for t, tr in sc["theories"].items():
             for q in ("sigma", "kappa"):
                 s = tr[q]
-                lo, hi = s["coverage_99pct_range"]
-                L.append(f"| {scene} | {t} | {'σ' if q == 'sigma' else 'κ'} | {s['n']} | {s['mean_pull']:+.2f} ± "
-                         f"{s['mean_pull_se']:.2f} | {s['mean_err_over_mean_stderr']:+.2f} | {s['pull_sd']:.2f} | "
-                         f"{s['coverage_2se']:.2f} ({lo:.2f}-{hi:.2f}) | {s['status']} | {tr['time_per_fit_s']:.2f} |")
+                lo, hi = s["coverage_count_range"]
+                L.append(f"| {scene} | {t} | {'σ' if q == 'sigma' else 'κ'} | {s['n_seeds']} ({s['n']}) | "
+                         f"{s['mean_pull']:+.2f} ± {s['mean_pull_se']:.2f} | {s['mean_err_over_mean_stderr']:+.2f} | "
+                         f"{s['bias_limit_over_stderr']:.2f} | {s['pull_sd']:.2f} | {s['covered']} ({lo}–{hi}) | "
+                         f"{s['coverage_2se']:.2f} | {s['verdict']} | {s['status']} | {tr['time_per_fit_s']:.2f} |")
     L += [""] + [f"- **{k}**: {v['description']}; R_pore/λ per pore {', '.join(f'{r:.1f}' for r in v['pore_over_lambda'])}."
                  for k, v in res["scenes"].items()]
     L += ["", "`table` is the nonlinear theory (master table; its interpolation error against the exact solver is in "
@@ -139,11 +154,13 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=30)
     ap.add_argument("--first", type=int, default=9000)
     ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES))
+    ap.add_argument("--theories", nargs="+", default=list(THEORIES), choices=["linear", *NONLINEAR_THEORIES],
+                    help="fit theories (the nonlinear ones are asserted)")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "reports" /
                     "multi_pore_recovery.md")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
-    res = run(a.seeds, a.first, tuple(a.scenes))
+    res = run(a.seeds, a.first, tuple(a.scenes), tuple(a.theories))
     el = time.perf_counter() - t0
     cmd = "python benchmarks/multi_pore_recovery.py" + ("" if argv is None and len(sys.argv) == 1 else
                                                          " " + " ".join(argv if argv is not None else sys.argv[1:]))
@@ -154,6 +171,11 @@ def main(argv=None) -> int:
     tmp.replace(a.out)
     a.out.with_suffix(".json").write_text(json.dumps(res, indent=1))
     print(text)
+    failed = [f"{sc} {t} {q}" for sc, v in res["scenes"].items() for t, tr in v["theories"].items()
+              for q in ("sigma", "kappa") if tr[q]["verdict"] == "FAIL"]
+    if failed:
+        print("recovery FAILED for: " + "; ".join(failed), file=sys.stderr)
+        return 1
     return 0
 
 

@@ -22,6 +22,12 @@ effective-variance weights (``abscissa="indentation"``, the former default):
 Per row: the mean pull (σ_fit - σ_true)/stderr with its standard error, the mean
 error over the mean stderr (the bias criterion of issue 5), the pull spread (≈ 1 when the stderr is honest), the 2-stderr coverage, the mean reduced
 chi-square and the mean ratio of the noise the fit used to the true one.
+
+Asserted for the rows against the push (the default abscissa; the exit status is 1 when one fails): the recovery
+rule of issue 5 in ``benchmarks/recovery_verdict.py`` — the mean error is consistent with |bias| <= 0.25 mean
+stderr at 99 %, and the number of covering seeds (|error| <= 2 stderr; a seed without a fit or a stderr does
+not cover) lies in the 99 % binomial range for a coverage of 90-98 %.  The indentation rows document the bias
+that the push abscissa removes and are not asserted.
 """
 
 from __future__ import annotations
@@ -36,14 +42,17 @@ import time
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from pipeline.fitting.data import FitData, NoContactError, fit_data_from_processed  # noqa: E402
 from pipeline.fitting.strategies import fit_tension  # noqa: E402
 from pipeline.simulate import SimulationParameters, process_simulated, simulate_curve, write_simulated  # noqa: E402
 from nanodrum.scaling import BOLTZMANN_J_PER_K  # noqa: E402
+from recovery_verdict import verdict  # noqa: E402
 
 SIGMA, KAPPA, TIP, KC = 1.1e-3, 1e-19, 20e-9, 0.01
 ABSCISSAE = ("push", "indentation")
+ASSERTED_ABSCISSA = "push"  # the default; the indentation rows show the bias it removes
 
 
 def params(pore_m: float, seed: int, noise_factor: float) -> SimulationParameters:
@@ -108,8 +117,13 @@ def run(pores, seeds: int, first: int, noise_factors, sources=("pipeline", "orac
                 for (s, a), v in acc.items():
                     pl = np.asarray(v["pull"])
                     n = pl.size
+                    vd = verdict(v["err"], v["se"], n_seeds=seeds)
                     rows.append({"pore_nm": round(pore * 1e9), "noise_factor": nf, "source": s, "abscissa": a,
-                                 "seeds": f"{s0}..{s0 + seeds - 1}", "n": n, "mean_pull": float(pl.mean()),
+                                 "seeds": f"{s0}..{s0 + seeds - 1}", "n": n, "n_seeds": seeds,
+                                 "covered": vd["covered"], "coverage_count_range": vd["coverage_count_range"],
+                                 "bias_limit_over_stderr": vd["bias_limit_over_stderr"],
+                                 "verdict": vd["verdict"] if a == ASSERTED_ABSCISSA else "not asserted",
+                                 "mean_pull": float(pl.mean()),
                                  "err_over_se": float(np.mean(v["err"]) / np.mean(v["se"])),
                                  "mean_pull_se": float(pl.std(ddof=1) / math.sqrt(n)),
                                  "pull_sd": float(pl.std(ddof=1)),
@@ -152,14 +166,17 @@ def example_seeds(pore_m: float, seeds) -> list[str]:
     return out
 
 
-_HEAD = ("| pore | noise × thermal | data | abscissa | seeds | mean pull ± se | mean err / mean stderr | pull sd | "
-         "2-se coverage | mean redchi | noise used / true | s / fit |\n|---|---|---|---|---|---|---|---|---|---|---|---|")
+_HEAD = ("| pore | noise × thermal | data | abscissa | seeds (usable) | mean pull ± se | mean err / mean stderr | "
+         "limit | pull sd | covered (range) | 2-se coverage | verdict | mean redchi | noise used / true | s / fit |\n"
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 
 
 def _line(r) -> str:
+    lo, hi = r["coverage_count_range"]
     return (f"| {r['pore_nm']} nm | {r['noise_factor']:g} | {r['source']} | {r['abscissa']} | {r['seeds']} "
             f"({r['n']}) | {r['mean_pull']:+.2f} ± {r['mean_pull_se']:.2f} | {r['err_over_se']:+.2f} | "
-            f"{r['pull_sd']:.2f} | {r['coverage_2se']:.2f} | "
+            f"{r['bias_limit_over_stderr']:.2f} | {r['pull_sd']:.2f} | {r['covered']} ({lo}–{hi}) | "
+            f"{r['covered'] / r['n_seeds']:.2f} | {r['verdict']} | "
             f"{r['redchi']:.3f} | {r['noise_ratio']:.3f} | {r['time_per_fit_s']:.2f} |")
 
 
@@ -193,6 +210,12 @@ def main(argv=None) -> int:
         "baseline, contact, separation → default fit window; `oracle`: same noisy deflection with the true "
         "contact, baseline and noise.  Pull = (σ_fit − σ_true)/stderr; an honest, unbiased fit has mean "
         "pull ≈ 0 and pull sd ≈ 1.",
+        "",
+        "Asserted for the push rows (exit status 1 when one fails; `benchmarks/recovery_verdict.py`): bias — "
+        "|mean error| ≤ 0.25 mean stderr + 2.576 sd(error)/√n (the limit column, in mean stderr); coverage — "
+        "the number of seeds with |error| ≤ 2 stderr within the 99 % binomial range for a coverage of 90–98 % "
+        "(a seed without a fit or a stderr does not cover). The indentation rows show the bias that the push "
+        "abscissa removes and are not asserted.",
         "", _HEAD] + [_line(r) for r in rows]
         + (["", "## The example session's 150 nm pores (seeds 300..303 are its four curves)", "",
             "Pulls per seed; the baseline error is the pipeline's corrected force minus the true-baseline one on "
@@ -201,6 +224,10 @@ def main(argv=None) -> int:
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text(text, encoding="utf-8")
     print(a.out)
+    failed = [f"{r['pore_nm']} nm ×{r['noise_factor']:g} {r['source']}" for r in rows if r["verdict"] == "FAIL"]
+    if failed:
+        print("recovery FAILED for: " + "; ".join(failed), file=sys.stderr)
+        return 1
     return 0
 
 
