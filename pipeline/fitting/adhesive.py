@@ -357,14 +357,23 @@ class AdhesiveModel:
                                 kappa_J, d.spring_constant_N_per_m)
 
 
-def residual(data: AdhesiveData, Fa, Fr, path, contact_height_m, kappa_J, force_offset_N=0.0):
+def residual(data: AdhesiveData, Fa, Fr, path, contact_height_m, kappa_J, force_offset_N=0.0, tilt_N_per_m=None):
     """The fit's residual (noise units): the forces at the points outside the observed-jump windows,
+    then (with ``tilt_N_per_m``, the baseline-tilt nuisance) its prior term tilt / baseline slope stderr,
     then one term per observed jump, (model jump height − observed) / position_stderr_m.  The model jump
     matched to an observed one is the nearest of the path's jumps on that segment whose size is at least
-    a quarter of the observed step; with none, the term is JUMP_MISSING (a model without that jump)."""
+    a quarter of the observed step; with none, the term is JUMP_MISSING (a model without that jump).
+    The model force is the path force + ``force_offset_N`` (+ ``tilt_N_per_m`` · (height − the data's contact
+    start height): the error of the subtracted baseline's slope, :func:`baseline_tilt_prior_N_per_m`)."""
     ma, mr = data.jump_masks()
-    r = [(Fa[ma] + force_offset_N - data.force_approach_N[ma]) / data.noise_N,
-         (Fr[mr] + force_offset_N - data.force_retract_N[mr]) / data.noise_N]
+    oa, orr = force_offset_N, force_offset_N
+    if tilt_N_per_m is not None:
+        oa = force_offset_N + tilt_N_per_m * (data.height_approach_m[ma] - data.contact_height_m)
+        orr = force_offset_N + tilt_N_per_m * (data.height_retract_m[mr] - data.contact_height_m)
+    r = [(Fa[ma] + oa - data.force_approach_N[ma]) / data.noise_N,
+         (Fr[mr] + orr - data.force_retract_N[mr]) / data.noise_N]
+    if tilt_N_per_m is not None:
+        r.append(np.array([tilt_N_per_m / baseline_tilt_prior_N_per_m(data)]))
     if data.jumps:
         fu = Scales(data.tip_radius_m, kappa_J).force_unit_N
         jr = []
@@ -382,6 +391,16 @@ def residual(data: AdhesiveData, Fa, Fr, path, contact_height_m, kappa_J, force_
 
 
 JUMP_MISSING = 30.0  # residual (noise units) of an observed jump the model does not make
+
+
+def baseline_tilt_prior_N_per_m(data: AdhesiveData):
+    """Prior stderr of the baseline-tilt nuisance: the baseline fit's slope stderr (its marginal: the offset part
+    of the line's error is the free force offset ``f0``); None when the baseline covariance is unknown or
+    zero (no tilt nuisance then)."""
+    cov = data.baseline_covariance
+    if cov is None or not (math.isfinite(cov[3]) and cov[3] > 0):
+        return None
+    return math.sqrt(cov[3])
 
 
 def _initial_tension(d: AdhesiveData, kappa_J):
@@ -407,9 +426,9 @@ def _initial_adhesion(d: AdhesiveData, kappa_J):
     return sc.adhesion_J_per_m2(w_t)
 
 
-def _chi2_profile_contact(model, br, kappa_J, n_grid=41, force_offset_N=0.0):
+def _chi2_profile_contact(model, br, kappa_J, n_grid=41, force_offset_N=0.0, tilt_N_per_m=None):
     """min over the contact height of χ² for a fixed branch (grid, then bounded Brent): (χ², h_c);
-    ``force_offset_N`` is added to the model force (the fit's ``f0``)."""
+    ``force_offset_N`` is added to the model force (the fit's ``f0``), ``tilt_N_per_m`` as in :func:`residual`."""
     d = model.data
     depth = d.contact_height_m - min(d.height_approach_m.min(), d.height_retract_m.min())
 
@@ -419,7 +438,7 @@ def _chi2_profile_contact(model, br, kappa_J, n_grid=41, force_offset_N=0.0):
                                         d.spring_constant_N_per_m)
         except BranchRefused:
             return math.inf
-        return float(np.sum(residual(d, Fa, Fr, path, hc, kappa_J, force_offset_N) ** 2))
+        return float(np.sum(residual(d, Fa, Fr, path, hc, kappa_J, force_offset_N, tilt_N_per_m) ** 2))
     # from 0.3·depth below the contact start up to the top of the pre-contact window (a contact hidden in the
     # noise — attraction and repulsion cancelling, w̃ ≈ 2 at σ̃ = 1 — lies far above the first deviation)
     up = max(0.3 * depth, float(d.info.get("pre_contact_m") or 0.0))
@@ -477,7 +496,30 @@ def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=Non
     return table, best, model
 
 
-def _start_parameters(data: AdhesiveData, free, kappa0, sigma0, w0, hc0, fit_force_offset) -> lmfit.Parameters:
+#: unit of the baseline-tilt nuisance parameters (pN/nm)
+TILT_UNIT = 1e-3
+
+
+def _uses_tilt(data: AdhesiveData, fit_force_offset: bool, fit_baseline_tilt: bool) -> bool:
+    """The baseline-tilt nuisance is fitted when asked for, with the force offset free and a known slope stderr."""
+    return bool(fit_baseline_tilt and fit_force_offset and baseline_tilt_prior_N_per_m(data) is not None)
+
+
+def _tilt_settings(datas, fit_force_offset, fit_baseline_tilt) -> dict:
+    used = [_uses_tilt(d, fit_force_offset, fit_baseline_tilt) for d in datas]
+    why = ("fitted: per curve a tilt t (pN/nm) of the model force about the contact start height, with the "
+           "Gaussian prior residual t / (the baseline fit's slope stderr); the offset part of the baseline's "
+           "error is the free force offset f0" if all(used) else
+           "not fitted: " + ("fit_baseline_tilt=False" if not fit_baseline_tilt else
+                             "the force offset is not fitted" if not fit_force_offset else
+                             "no baseline covariance for " + ", ".join(d.curve_id for d, u in zip(datas, used) if not u)
+                             + " (the baseline line's slope error is not propagated there)"))
+    return {"fit_baseline_tilt": bool(fit_baseline_tilt), "fitted_for": [d.curve_id for d, u in zip(datas, used) if u],
+            "prior_stderr_N_per_m": [baseline_tilt_prior_N_per_m(d) for d in datas], "message": why}
+
+
+def _start_parameters(data: AdhesiveData, free, kappa0, sigma0, w0, hc0, fit_force_offset,
+                      fit_baseline_tilt=True) -> lmfit.Parameters:
     """The fit's parameters at a start (σ0, w0 in SI, contact height hc0 in m)."""
     p = lmfit.Parameters()
     # σ bounded by the branch solver's range R_pore/λ <= MAX_FIT_PORE_OVER_LAMBDA (a fit there says at_bound)
@@ -489,6 +531,8 @@ def _start_parameters(data: AdhesiveData, free, kappa0, sigma0, w0, hc0, fit_for
     off0 = (hc0 - data.contact_height_m) / 1e-9
     p.add("contact", off0, min=off0 - 200.0, max=off0 + 200.0)  # nm relative to the data's contact start
     p.add("f0", 0.0, vary=fit_force_offset)  # pN added to the model force
+    # pN/nm: the baseline slope's error (prior residual in :func:`residual`); fixed at 0 when not used
+    p.add("tilt", 0.0, vary=_uses_tilt(data, fit_force_offset, fit_baseline_tilt))
     return p
 
 
@@ -496,7 +540,8 @@ def _least_squares(data: AdhesiveData, model: AdhesiveModel, params: lmfit.Param
                    jac: str = "2-point"):
     """One weighted least-squares run of the path model from ``params``: (lmfit result, refusal messages)."""
     ma, mr = data.jump_masks()
-    n_res = int(ma.sum() + mr.sum()) + len(data.jumps)
+    tilt = params["tilt"].vary
+    n_res = int(ma.sum() + mr.sum()) + len(data.jumps) + int(tilt)
     failures = []
 
     def resid(pp):
@@ -508,7 +553,8 @@ def _least_squares(data: AdhesiveData, model: AdhesiveModel, params: lmfit.Param
         except BranchRefused as exc:
             failures.append(str(exc))
             return np.full(n_res, 1e3)
-        return residual(data, Fa, Fr, path, hc, v["kappa"] * UNITS["kappa"], v["f0"] * 1e-12)
+        return residual(data, Fa, Fr, path, hc, v["kappa"] * UNITS["kappa"], v["f0"] * 1e-12,
+                        v["tilt"] * TILT_UNIT if tilt else None)
 
     mini = lmfit.Minimizer(resid, params)
     res = mini.minimize(method="least_squares", max_nfev=max_nfev, diff_step=1e-5, x_scale="jac", jac=jac)
@@ -530,13 +576,14 @@ MAX_RESTARTS = 3
 def _probes(data: AdhesiveData, model: AdhesiveModel, res, free, kappa0: float) -> list:
     """χ² around an lmfit result: for every free physical parameter and sign, the value moved by
     PROBE_STEP_STDERR stderr (10 % of the value, or 0.1 of its scaled unit at 0, when there is no stderr), the
-    contact height profiled (:func:`_chi2_profile_contact`, the fitted force offset kept); with two or more
+    contact height profiled (:func:`_chi2_profile_contact`, the fitted force offset and baseline tilt kept); with two or more
     free, also ±PROBE_STEP_STDERR standard deviations along the major axis of their covariance.  Rows:
     parameter (or "major axis"), sign, step and value ({parameter: in its fit unit}), chi2 (inf when the
     branch was refused), contact_height_m."""
     p = res.params
     vals = {n: p[n].value for n in ("tension", "kappa", "adhesion")}
     f0 = p["f0"].value * 1e-12
+    tilt = p["tilt"].value * TILT_UNIT if p["tilt"].vary else None
     depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
     sc = Scales(data.tip_radius_m, vals["kappa"] * UNITS["kappa"])
     unit = {"tension": sc.tension_N_per_m(1.0) / UNITS["tension"], "kappa": 0.1 * kappa0 / UNITS["kappa"],
@@ -572,7 +619,7 @@ def _probes(data: AdhesiveData, model: AdhesiveModel, res, free, kappa0: float) 
                 br = model.branch(v["tension"] * UNITS["tension"], v["kappa"] * UNITS["kappa"],
                                   v["adhesion"] * UNITS["adhesion"], 1.3 * depth)
                 row["chi2"], row["contact_height_m"] = _chi2_profile_contact(model, br, v["kappa"] * UNITS["kappa"],
-                                                                             force_offset_N=f0)
+                                                                             force_offset_N=f0, tilt_N_per_m=tilt)
             except BranchRefused as exc:
                 row["message"] = str(exc)
             rows.append(row)
@@ -615,7 +662,7 @@ def _fit_with_restarts(data: AdhesiveData, model: AdhesiveModel, params, free, k
             p2[n].set(value=x)
         c = (best["contact_height_m"] - data.contact_height_m) / 1e-9
         p2["contact"].set(value=float(np.clip(c, p2["contact"].min, p2["contact"].max)))
-        for n in ("tension", "kappa", "adhesion", "contact", "f0"):
+        for n in ("tension", "kappa", "adhesion", "contact", "f0", "tilt"):
             p2[n].init_value = p2[n].value
         res2, f2 = _least_squares(data, model, p2, max_nfev)
         nfev += int(res2.nfev)
@@ -630,7 +677,7 @@ def _fit_with_restarts(data: AdhesiveData, model: AdhesiveModel, params, free, k
 def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, tension_N_per_m: float | None = None,
                  adhesion_J_per_m2: float | None = None, free=("tension", "adhesion"), max_nfev: int = 200,
                  strategy: str = "adhesive", search: bool | None = None, fit_force_offset: bool = True,
-                 dt: float | None = None, restarts: int = MAX_RESTARTS) -> FitRecord:
+                 dt: float | None = None, restarts: int = MAX_RESTARTS, fit_baseline_tilt: bool = True) -> FitRecord:
     """Fit the adhesive-tip path model; ``free`` ⊆ {tension, kappa, adhesion} (contact is always free).
 
     Start values: κ = ``bending_rigidity_J`` (required when κ is fixed; default 20 k_BT when free);
@@ -640,6 +687,11 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     extrapolated from the far approach into the contact region, and its error (≈ the noise over
     √N times the lever arm) is otherwise fitted as membrane force; the free parts before contact and
     after snap-off pin the offset.
+    ``fit_baseline_tilt`` (with ``fit_force_offset`` and a known baseline covariance): the error of the baseline
+    line's slope as a nuisance too — a tilt t of the model force about the contact start height with the Gaussian
+    prior residual t / stderr(slope) of the baseline fit (its offset error is in f0), so that the stderrs of σ, κ,
+    w include the baseline's uncertainty (measured without it: σ coverage 75 % with the fitted baseline vs 100 %
+    with the true one, reports/adhesion_choice.md); settings["baseline_tilt"] says whether and why.
     ``dt``: the RK4 step of the branch solves (default FIT_DT); the record's settings["solver"] gives the
     path error it caused at the result, measured against REFERENCE_DT.
     ``restarts``: rounds of probes around the result and restarts from a lower probe (:func:`_fit_with_restarts`;
@@ -680,11 +732,11 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
             _, hc0 = _chi2_profile_contact(model, model.branch(sigma0, kappa0, w0, 1.3 * depth), kappa0)
         except BranchRefused as exc:  # said in the record's settings; the fit starts from the first deviation
             contact_start = f"first deviation of the approach (the start branch was refused: {exc})"
-    p = _start_parameters(data, free, kappa0, sigma0, w0, hc0, fit_force_offset)
+    p = _start_parameters(data, free, kappa0, sigma0, w0, hc0, fit_force_offset, fit_baseline_tilt)
     res, failures, runs, rounds, chosen, nfev, n_probe = _fit_with_restarts(
         data, model, p, free, kappa0, max_nfev, "start search" if search else "given start values", restarts)
     rec = FitRecord(strategy=strategy, model="nonlinear-origin-branch", n_curves=1, curve_ids=[data.curve_id])
-    _fill_record(rec, res, data, failures)
+    _fill_record(rec, res, data, failures, [(data, "contact", "f0", "tilt")])
     rec.nfev = nfev
     at = _at_result(model, rec, data)
     solver = _solver_check(model, rec, data, at)
@@ -697,6 +749,7 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
         for j, t in zip(jumps, terms):
             j["model_offset_over_stderr"] = t
     rec.settings = {"free": list(free), "max_nfev": max_nfev, "fit_force_offset": fit_force_offset,
+                    "baseline_tilt": _tilt_settings([data], fit_force_offset, fit_baseline_tilt),
                     "solver": solver, "observed_jumps": jumps, "n_branches": model.n_branches,
                     "n_cold_starts": model.n_cold, "n_reused_branches": model.n_reused, "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0,
                                                             "adhesion_J_per_m2": w0, "contact_height_m": hc0,
@@ -763,9 +816,10 @@ def _pull_off_fields(data: AdhesiveData) -> dict:
 
 
 def _fill_record(rec, res, data, failures, curves=None):
-    """Fill ``rec`` from an lmfit result.  ``curves``: [(data, contact parameter, force-offset parameter)]
-    of the fit's curves (default: the one curve ``data`` with parameters ``contact`` and ``f0``)."""
-    curves = curves or [(data, "contact", "f0")]
+    """Fill ``rec`` from an lmfit result.  ``curves``: [(data, contact parameter, force-offset parameter,
+    baseline-tilt parameter)] of the fit's curves (default: the one curve ``data`` with parameters ``contact``,
+    ``f0`` and ``tilt``)."""
+    curves = curves or [(data, "contact", "f0", "tilt")]
     p = res.params
     rec.n_points, rec.n_free, rec.nfev = int(res.ndata), int(res.nvarys), int(res.nfev)
     rec.chisqr, rec.redchi, rec.aic, rec.bic = float(res.chisqr), float(res.redchi), float(res.aic), float(res.bic)
@@ -781,7 +835,7 @@ def _fill_record(rec, res, data, failures, curves=None):
         e = p[short].stderr
         ok = p[short].vary and e is not None and np.isfinite(e)
         setattr(rec, name + "_stderr", float(e) * scale * UNITS[short] if ok else None)
-    for d, cn, fn in curves:
+    for d, cn, fn, tn in curves:
         e = p[cn].stderr
         rec.nuisance[d.curve_id] = {"contact_height_m": d.contact_height_m + p[cn].value * 1e-9,
                                     "contact_height_m_stderr": None if e is None else float(e) * scale * 1e-9,
@@ -790,6 +844,12 @@ def _fill_record(rec, res, data, failures, curves=None):
             e0 = p[fn].stderr
             rec.nuisance[d.curve_id].update(force_offset_N=p[fn].value * 1e-12,
                                             force_offset_N_stderr=None if e0 is None else float(e0) * scale * 1e-12)
+        if tn in p and p[tn].vary:
+            e1 = p[tn].stderr
+            rec.nuisance[d.curve_id].update(
+                baseline_tilt_N_per_m=p[tn].value * TILT_UNIT,
+                baseline_tilt_N_per_m_stderr=None if e1 is None else float(e1) * scale * TILT_UNIT,
+                baseline_tilt_prior_stderr_N_per_m=baseline_tilt_prior_N_per_m(d))
     rec.correlations = correlations(res)
     if failures:
         problems.append(f"{len(failures)} model evaluation(s) refused by the branch solver, e.g.: {failures[-1]}")
@@ -809,7 +869,7 @@ def _fill_record(rec, res, data, failures, curves=None):
             else "singular covariance") + ")")
     elif failures and res.chisqr >= 1e5 * max(res.ndata, 1):
         status = "failed"
-    nuis = {n for _, cn, fn in curves for n in (cn, fn)}
+    nuis = {n for _, cn, fn, tn in curves for n in (cn, fn, tn)}
     big = {k: v for k, v in rec.correlations.items() if abs(v) > DEGENERACY_CORRELATION
            and not any(n in nuis for n in k.split(":"))}
     rel = {n: getattr(rec, _SI[n] + "_stderr") / abs(getattr(rec, _SI[n]))
@@ -957,10 +1017,11 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
                        adhesion_J_per_m2: float | None = None, free=("tension", "adhesion"), max_nfev: int = 300,
                        strategy: str = "adhesive_joint", search: bool | None = None, fit_force_offset: bool = True,
                        dt: float | None = None, adhesion: str = "fit",
-                       adhesion_threshold: float = ADHESION_Z_MIN) -> FitRecord:
+                       adhesion_threshold: float = ADHESION_Z_MIN, fit_baseline_tilt: bool = True) -> FitRecord:
     """One least-squares fit of several adhesive curves (possibly of different pore and tip radii) sharing
     σ, w and κ (each shared parameter free when in ``free``), each curve with its own contact height
-    ``contact_i`` (nm) and force offset ``f0_i`` (pN, with ``fit_force_offset``): the residuals of
+    ``contact_i`` (nm), force offset ``f0_i`` (pN, with ``fit_force_offset``) and baseline tilt ``tilt_i`` (pN/nm, with
+    ``fit_baseline_tilt``, as in :func:`fit_adhesive`: the baseline slope's error, Gaussian prior): the residuals of
     :func:`residual` (forces outside the observed-jump windows, one term per observed jump) stacked.
 
     Start values: σ, w as given; else :func:`start_search` (at the start κ) on the curve with the largest
@@ -996,7 +1057,7 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
             return _auto_by_likelihood_ratio(
                 decision, datas, bending_rigidity_J=bending_rigidity_J, tension_N_per_m=tension_N_per_m,
                 adhesion_J_per_m2=adhesion_J_per_m2, free=free, max_nfev=max_nfev, strategy=strategy, search=search,
-                fit_force_offset=fit_force_offset, dt=dt, t0=t0)
+                fit_force_offset=fit_force_offset, dt=dt, t0=t0, fit_baseline_tilt=fit_baseline_tilt)
     else:
         with_w = adhesion == "fit"
         decision["reason"] = ("adhesion fitted (set in the config)" if with_w else
@@ -1057,9 +1118,14 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
         off0 = (contacts0[i] - d.contact_height_m) / 1e-9
         p.add(f"contact_{i}", off0, min=off0 - 200.0, max=off0 + 200.0)
         p.add(f"f0_{i}", 0.0, vary=fit_force_offset)
-        curves.append((d, f"contact_{i}", f"f0_{i}"))
+        p.add(f"tilt_{i}", 0.0, vary=_uses_tilt(d, fit_force_offset, fit_baseline_tilt))
+        curves.append((d, f"contact_{i}", f"f0_{i}", f"tilt_{i}"))
     masks = [d.jump_masks() for d in datas]
-    sizes = [int(ma.sum() + mr.sum()) + len(d.jumps) for d, (ma, mr) in zip(datas, masks)]
+    tilts = [p[f"tilt_{i}"].vary for i in range(len(datas))]
+    sizes = [int(ma.sum() + mr.sum()) + len(d.jumps) + int(t) for d, (ma, mr), t in zip(datas, masks, tilts)]
+
+    def tilt_of(v, i):
+        return v[f"tilt_{i}"] * TILT_UNIT if tilts[i] else None
     n_res = sum(sizes)
     failures = []
 
@@ -1075,7 +1141,7 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
         except BranchRefused as exc:
             failures.append(str(exc))
             return np.full(n_res, 1e3)
-        return np.concatenate([residual(d, Fa, Fr, path, hc[i], kappa, v[f"f0_{i}"] * 1e-12)
+        return np.concatenate([residual(d, Fa, Fr, path, hc[i], kappa, v[f"f0_{i}"] * 1e-12, tilt_of(v, i))
                                for i, (d, (Fa, Fr, path)) in enumerate(zip(datas, outs))])
 
     rec = FitRecord(**rec0)
@@ -1101,7 +1167,7 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
                "contact_from": contact_from[i], "chisqr": None, "observed_jumps": [dict(j) for j in d.jumps]}
         if isinstance(at, list):
             Fa, Fr, path = at[i]
-            r = residual(d, Fa, Fr, path, hc[i], rec.bending_rigidity_J, v[f"f0_{i}"] * 1e-12)
+            r = residual(d, Fa, Fr, path, hc[i], rec.bending_rigidity_J, v[f"f0_{i}"] * 1e-12, tilt_of(v, i))
             row["chisqr"] = float(np.sum(r ** 2))
             if d.jumps:
                 for j, t in zip(row["observed_jumps"], r[-len(d.jumps):]):
@@ -1110,6 +1176,7 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     solver = _joint_solver_check(model, rec, datas, hc, at)
     rec.model_selection = decision
     rec.settings = {"free": list(free), "max_nfev": max_nfev, "fit_force_offset": fit_force_offset,
+                    "baseline_tilt": _tilt_settings(datas, fit_force_offset, fit_baseline_tilt),
                     "solver": solver, "per_curve": per_curve, "n_branches": model.n_branches,
                     "n_cold_starts": model.n_cold, "n_reused_branches": model.n_reused, "n_geometries": n_geom,
                     "geometries": [{"tip_radius_m": k[0], "pore_radius_m": k[1], "curves": [ids[i] for i in idx]}

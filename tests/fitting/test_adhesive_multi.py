@@ -45,7 +45,9 @@ def test_joint_fit_of_two_pores_recovers_sigma_and_w(two_pores):
     assert rec.n_curves == 2 and rec.curve_ids == [d.curve_id for d in two_pores]
     assert rec.bending_rigidity_J_fixed and rec.bending_rigidity_J_stderr is None
     _within(rec, {"tension_N_per_m": SIGMA, "adhesion_J_per_m2": W})
-    assert rec.n_points == sum(int(d.jump_masks()[0].sum() + d.jump_masks()[1].sum()) + len(d.jumps)
+    # residuals: the force points outside the jump windows, one per observed jump, one prior term per fitted tilt
+    assert rec.settings["baseline_tilt"]["fitted_for"] == [d.curve_id for d in two_pores]
+    assert rec.n_points == sum(int(d.jump_masks()[0].sum() + d.jump_masks()[1].sum()) + len(d.jumps) + 1
                                for d in two_pores)
     per = rec.settings["per_curve"]
     assert sum(p["chisqr"] for p in per) == pytest.approx(rec.chisqr, rel=1e-6)
