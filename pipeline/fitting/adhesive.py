@@ -895,9 +895,10 @@ def _fill_record(rec, res, data, failures, curves=None):
 ADHESION_Z_MIN = 5.0
 ADHESION_MODES = ("auto", "fit", "none")
 #: without a significant pull-off, ``auto`` fits both theories and keeps w when χ²(w = 0) − χ²(w free) exceeds
-#: this (likelihood ratio, known noise; with w >= 0 on its bound the null distribution is ½χ²₀ + ½χ²₁, so 9
-#: would include a spurious w in 0.13 % of w = 0 data sets; measured: 0 of 120, but Δχ² exceeds 1 and 2.71 about
-#: twice as often as that law says, so the rate at 9 is not established — reports/adhesion_choice.md)
+#: a threshold: this one if w acted as one regular parameter on its bound (null law ½χ²₀ + ½χ²₁: a spurious w in
+#: 0.135 % of w = 0 data sets, ADHESION_ALPHA); it does not — the direction of its effect on the data turns as w
+#: grows, Δχ² exceeded that law about twice — so the threshold used is likelihood_ratio_threshold(rotation) ≥ this
+#: at the same level (_auto_by_likelihood_ratio; measured rates: reports/adhesion_choice.md)
 ADHESION_LR_MIN = 9.0
 
 
@@ -1196,13 +1197,164 @@ NESTED_CHI2_TOL = 0.1
 #: w̃ of that restart (small: the w = 0 fit's neighbourhood on the adhesive branch)
 NESTED_RESTART_W = 0.05
 
+#: level of the likelihood-ratio test of ``auto``: ½·P(χ²₁ > ADHESION_LR_MIN) = 0.135 %, the false-inclusion rate
+#: the threshold 9 would have if w acted as one regular parameter on its bound (½χ²₀ + ½χ²₁)
+ADHESION_ALPHA = 0.5 * math.erfc(math.sqrt(ADHESION_LR_MIN / 2.0))
+#: w̃ grid of the rotation measurement (:func:`w_direction_rotation`), up to where the w effect (orthogonal to the
+#: other parameters) exceeds ROTATION_Q_MAX noise: a larger effect cannot lower χ² under w = 0 data (the drop at
+#: fixed w is at most 2·|q|·z − |q|², negative for |q| > 2z, and z ≲ 4)
+ROTATION_W_GRID = tuple(float(x) for x in np.geomspace(0.02, 20.0, 25))
+ROTATION_Q_MAX = 8.0
+#: rotation assumed when it cannot be measured (a branch refused at the w = 0 fit): the Davies bound
+#: (:func:`likelihood_ratio_p_value`) with a whole half turn more than the measured ~3 rad
+ROTATION_FALLBACK_RAD = 2.0 * math.pi
+#: draws of the linearised null law (:func:`linearised_null_law`; seeded: the same data give the same threshold)
+NULL_LAW_DRAWS = 200_000
+NULL_LAW_SEED = 0
+
+
+def likelihood_ratio_p_value(lr: float, rotation_rad: float) -> float:
+    """Upper bound of P(Δχ² > lr) under w = 0 when the w effect on the data (orthogonal to the other parameters)
+    turns by ``rotation_rad`` in data space as w grows (Davies 1987, the sup of a unit Gaussian process along a
+    curve of length V: P(sup z > u) ≤ Φ̄(u) + V/(2π)·exp(−u²/2), with Δχ² ≤ sup_w max(z(w), 0)²); V = 0 is the
+    regular one-parameter law ½χ²₀ + ½χ²₁."""
+    if not lr > 0:
+        return 1.0
+    return min(1.0, 0.5 * math.erfc(math.sqrt(lr / 2.0)) + rotation_rad / (2.0 * math.pi) * math.exp(-lr / 2.0))
+
+
+def likelihood_ratio_threshold(rotation_rad: float, alpha: float = ADHESION_ALPHA) -> float:
+    """The Δχ² whose :func:`likelihood_ratio_p_value` is ``alpha`` (ADHESION_LR_MIN at rotation 0)."""
+    return float(optimize.brentq(lambda c: likelihood_ratio_p_value(c, rotation_rad) - alpha, 1e-9, 200.0,
+                                 xtol=1e-10))
+
+
+def _stacked_residual(model, datas, tension, kappa, w, contacts, f0s, tilts):
+    outs = model.forces(tension, kappa, w, contacts)
+    return np.concatenate([residual(d, Fa, Fr, path, contacts[i], kappa, f0s[i], tilts[i])
+                           for i, (d, (Fa, Fr, path)) in enumerate(zip(datas, outs))])
+
+
+def w_direction_rotation(datas, flat: FitRecord, dt: float | None = None) -> dict:
+    """How far the direction of the w effect turns in data space, at the w = 0 fit ``flat`` (of
+    :func:`fit_adhesive_joint` on ``datas``): the residual change g(w) = r(w) − r(0) at fixed other parameters on
+    the w̃ grid ROTATION_W_GRID, made orthogonal to the columns of the w = 0 fit's Jacobian (its free σ, κ and every
+    curve's contact height, force offset, tilt; central differences), q(w); rotation V = the sum of the angles
+    between consecutive q(w)/|q(w)|, up to the first w where |q| > ROTATION_Q_MAX.  Under w = 0 data Δχ² is
+    about sup_w max(0, −r·q(w)/|q(w)|)²: one regular parameter when q keeps its direction (V = 0), a sup over a
+    curve of directions (larger exceedances, :func:`likelihood_ratio_p_value`) when it turns (measured ~1.3 rad from
+    w̃ 0.02 to 1 at σ̃ 1, issue 5)."""
+    out = {"rotation_rad": None, "w_tilde": [], "q_norm": [], "angle_rad": [], "n_evaluations": 0,
+           "q_max": ROTATION_Q_MAX, "success": False, "message": ""}
+    free = (flat.settings or {}).get("free", [])
+    kappa = flat.bending_rigidity_J
+    if flat.tension_N_per_m is None or kappa is None:
+        out["message"] = "no w = 0 fit values"
+        return out
+    n = len(datas)
+    nus = [flat.nuisance.get(d.curve_id, {}) for d in datas]
+    contacts = [nu.get("contact_height_m") for nu in nus]
+    if any(c is None for c in contacts):
+        out["message"] = "no fitted contact heights"
+        return out
+    f0s = [nu.get("force_offset_N", 0.0) for nu in nus]
+    tilts = [nu.get("baseline_tilt_N_per_m") for nu in nus]
+    model = JointAdhesiveModel(datas, dt=dt)
+    base = dict(tension=flat.tension_N_per_m, kappa=kappa, w=0.0, contacts=contacts, f0s=f0s, tilts=tilts)
+
+    def r(**change):
+        out["n_evaluations"] += 1
+        a = {**base, **change}
+        return _stacked_residual(model, datas, a["tension"], a["kappa"], a["w"], a["contacts"], a["f0s"], a["tilts"])
+
+    def moved(key, i, h):
+        v = list(base[key])
+        v[i] = v[i] + h
+        return {key: v}
+    try:
+        r0 = r()
+        steps = []
+        if "tension" in free:
+            steps.append({"tension": 1e-3 * flat.tension_N_per_m})
+        if "kappa" in free:
+            steps.append({"kappa": 1e-3 * kappa})
+        cols = []
+        for st in steps:
+            (k, h), = st.items()
+            cols.append((r(**{k: base[k] + h}) - r(**{k: base[k] - h})) / 2.0)
+        for i, d in enumerate(datas):
+            for key, h, used in (("contacts", 0.05e-9, True), ("f0s", 0.05 * d.noise_N, "force_offset_N" in nus[i]),
+                                 ("tilts", 0.1 * (nus[i].get("baseline_tilt_prior_stderr_N_per_m") or 0.0),
+                                  tilts[i] is not None)):
+                if used and h > 0:
+                    cols.append((r(**moved(key, i, h)) - r(**moved(key, i, -h))) / 2.0)
+        X = np.array(cols).T
+    except BranchRefused as exc:
+        out["message"] = f"the w = 0 fit's Jacobian: branch refused ({exc})"
+        return out
+    sc = Scales(datas[_informative_index(datas)].tip_radius_m, kappa)
+    prev, V, units = None, 0.0, []
+    for wt in ROTATION_W_GRID:
+        try:
+            g = r(w=sc.adhesion_J_per_m2(wt)) - r0
+        except BranchRefused as exc:
+            out["message"] = f"stopped at w~ {wt:.3g}: branch refused ({exc})"
+            break
+        beta, *_ = np.linalg.lstsq(X, g, rcond=None)
+        q = g - X @ beta
+        qn = float(np.linalg.norm(q))
+        if not qn > 0:
+            continue
+        u = q / qn
+        ang = 0.0 if prev is None else float(np.arccos(np.clip(prev @ u, -1.0, 1.0)))
+        V += ang
+        prev = u
+        out["w_tilde"].append(wt)
+        out["q_norm"].append(qn)
+        out["angle_rad"].append(ang)
+        units.append(u)
+        if qn > ROTATION_Q_MAX:
+            break
+    else:
+        out["message"] = f"|q| stayed below {ROTATION_Q_MAX:g} up to w~ {ROTATION_W_GRID[-1]:g}"
+    if len(out["w_tilde"]) < 2:
+        out["message"] = out["message"] or "fewer than two directions"
+        return out
+    # ζ_k = −r·u_k under white noise r: ζ = Rᵀ ξ, ξ ~ N(0, 1), Uᵀ = Q R (the Gram matrix of the directions is RᵀR)
+    R = np.linalg.qr(np.array(units).T, mode="r")
+    out.update(rotation_rad=V, success=True, message=out["message"] or
+               f"up to w~ {out['w_tilde'][-1]:.3g} (|q| = {out['q_norm'][-1]:.3g} > {ROTATION_Q_MAX:g})",
+               gram_factor=R.tolist())
+    return out
+
+
+def linearised_null_law(rotation: dict, draws: int = NULL_LAW_DRAWS, seed: int = NULL_LAW_SEED) -> np.ndarray:
+    """Sorted draws of Δχ² under w = 0 in the linearised model of :func:`w_direction_rotation`: the other
+    parameters linear (the directions q(w) are orthogonal to their Jacobian), w on its grid, the drop at w_k
+    2·|q_k|·ζ_k − |q_k|² with ζ_k = −r·q_k/|q_k| for white noise r (jointly Gaussian, covariance the Gram
+    matrix of the directions), Δχ² = max(0, max_k drop_k)."""
+    R = np.asarray(rotation["gram_factor"], float)
+    qn = np.asarray(rotation["q_norm"], float)
+    rng = np.random.default_rng(seed)
+    out = np.empty(draws)
+    for a in range(0, draws, 20_000):
+        b = min(a + 20_000, draws)
+        zeta = rng.standard_normal((b - a, R.shape[0])) @ R
+        out[a:b] = np.maximum(np.max(2.0 * qn * zeta - qn * qn, axis=1), 0.0)
+    return np.sort(out)
+
 
 def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_per_m, adhesion_J_per_m2, free,
                               t0, **kw) -> FitRecord:
     """``adhesion="auto"`` without a significant pull-off: fit the w = 0 theory and the adhesive one (w free,
     started at the given w or at w̃ = 1, below where the branch first reaches negative force), keep w when
-    the likelihood ratio Δχ² = χ²(w = 0) − χ²(w free) exceeds ADHESION_LR_MIN.  Both fits' χ², AIC, BIC,
-    status and σ go into ``model_selection["tried"]``."""
+    the likelihood ratio Δχ² = χ²(w = 0) − χ²(w free) exceeds the threshold of level ADHESION_ALPHA for the
+    measured rotation of the w effect (:func:`w_direction_rotation`, :func:`likelihood_ratio_threshold`; 9 without
+    rotation).  Why: on w = 0 simulations Δχ² exceeded the regular law ½χ²₀ + ½χ²₁ about twice (13 of 40 above 1,
+    6 above 2.71, reports/adhesion_choice.md); Δχ² tracks sup_w z(w)² of the linearised projections (correlation
+    0.92 over 37 seeds) and the direction of the w effect turns by ~1.3 rad from w̃ 0.02 to 1, while the noise scale
+    is right (z at w̃ 0.02 has sd 0.96; Δχ²/redchi exceeds as often as Δχ²).  Both fits' χ², AIC, BIC, status
+    and σ go into ``model_selection["tried"]``, the rotation into ``model_selection["w_direction_rotation"]``."""
     kappa0 = bending_rigidity_J if bending_rigidity_J is not None else 20 * 4.11e-21
     d0 = datas[_informative_index(datas)]
     w_start = adhesion_J_per_m2 if adhesion_J_per_m2 else Scales(d0.tip_radius_m, kappa0).adhesion_J_per_m2(1.0)
@@ -1238,10 +1390,27 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
                + ("adhesion fitted" if include else "the w = 0 theory fitted (w fixed at 0)"))
     else:
         lr = float(flat.chisqr - sticky.chisqr)
-        include = lr > ADHESION_LR_MIN
+        rotation = w_direction_rotation(datas, flat, dt=kw.get("dt"))
+        if rotation["success"]:
+            law = linearised_null_law(rotation)
+            threshold = float(np.quantile(law, 1.0 - ADHESION_ALPHA))
+            p_value = float((1 + np.count_nonzero(law >= lr)) / (law.size + 1))
+            rotation["null_law"] = (f"linearised, {law.size} seeded draws (linearised_null_law); Davies bound at the "
+                                    f"same rotation: threshold {likelihood_ratio_threshold(rotation['rotation_rad']):.3g}")
+            how = (f"the level-{100 * ADHESION_ALPHA:.3g} % threshold of its null law with w >= 0 on its bound and the "
+                   f"w effect turning by {rotation['rotation_rad']:.2f} rad in data space as w grows (linearised "
+                   f"null law; {ADHESION_LR_MIN:g} for a regular parameter), p = {p_value:.3g}")
+        else:
+            threshold = likelihood_ratio_threshold(ROTATION_FALLBACK_RAD)
+            p_value = likelihood_ratio_p_value(lr, ROTATION_FALLBACK_RAD)
+            rotation["null_law"] = f"Davies bound at the assumed rotation {ROTATION_FALLBACK_RAD:.3g} rad"
+            how = (f"the level-{100 * ADHESION_ALPHA:.3g} % threshold of the Davies bound at an assumed rotation "
+                   f"{ROTATION_FALLBACK_RAD:.2f} rad (the rotation of the w effect was not measured: "
+                   f"{rotation['message']}), p <= {p_value:.3g}")
+        rotation.pop("gram_factor", None)
+        include = lr > threshold
         why = (f"both theories fitted, likelihood ratio chi2(w = 0) - chi2(w free) = {lr:.3g} "
-               f"{'>' if include else '<='} {ADHESION_LR_MIN:g} (w >= 0 on its bound: false inclusion 0.13 % under "
-               f"the asymptotic null law; measured 0 of 120, reports/adhesion_choice.md): "
+               f"{'>' if include else '<='} {threshold:.3g}, {how}: "
                + ("adhesion fitted" if include else "the w = 0 theory fitted (w fixed at 0)"))
         if lr < -NESTED_CHI2_TOL:
             why += (f"; the w-free fit stayed {-lr:.3g} above the w = 0 minimum it contains even after a restart "
@@ -1253,8 +1422,12 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
                 why += (f"; caution: the w-free fit's sigma differs from this one by {shift:+.1f} stderr (weak "
                         f"adhesion below the likelihood-ratio threshold can bias sigma of the w = 0 theory)")
     rec = sticky if include else flat
+    if lr is None:
+        rotation, threshold, p_value = None, None, None
     rec.model_selection = {**decision, "include": bool(include), "likelihood_ratio": lr,
-                           "likelihood_ratio_threshold": ADHESION_LR_MIN, "tried": tried, "reason": head + why}
+                           "likelihood_ratio_threshold": threshold, "likelihood_ratio_p_value": p_value,
+                           "level": ADHESION_ALPHA, "w_direction_rotation": rotation, "tried": tried,
+                           "reason": head + why}
     rec.elapsed_s = time.perf_counter() - t0
     return rec
 
