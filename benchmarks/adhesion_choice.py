@@ -5,10 +5,12 @@ Part 1 — false inclusion (``null``): curves simulated with w = 0 (the origin b
 see W_NULL) go end to end through the pipeline
 (raw file -> calibration -> baseline -> ``adhesive_data_from_processed``) into
 ``fit_adhesive_joint(adhesion="auto")``: pooled pull-off statistic Z > ADHESION_Z_MIN, else the likelihood ratio
-Δχ² = χ²(w = 0) − χ²(w free) > ADHESION_LR_MIN.  The observed inclusion rate gets an exact binomial
-(Clopper–Pearson) interval and is compared with the claim 0.13 % (½χ²₀ + ½χ²₁ null law: P(Δχ² > 9) = ½·P(χ²₁ > 9)).
-Because 0.13 % cannot be resolved with a few hundred seeds, the Δχ² distribution is also compared with the null
-law at lower thresholds (1, 2.71, 5.41), where the expected counts are large enough to test.
+Δχ² = χ²(w = 0) − χ²(w free) above the 1 − ADHESION_ALPHA (0.135 %) quantile of the fit's own linearised null law
+(w on its bound, its effect on the data turning as w grows: w_direction_rotation, linearised_null_law; 9 would be
+that quantile for a regular parameter, ½χ²₀ + ½χ²₁).  The observed inclusion rate gets an exact binomial
+(Clopper–Pearson) interval and is compared with the level 0.135 %.  Because that cannot be resolved with a few
+hundred seeds, the Δχ² distribution is also compared at lower thresholds (1, 2.71, 5.41), where the expected counts
+are large enough to test, with the regular law and with the sum of the per-seed linearised laws.
 
 Part 2 — power (``power``): the same geometry and noise (same seeds) with a weak adhesion below the hysteresis
 threshold (w̃ = 1.0 and 0.5 at σ̃ = 0.97; w̃_thr ≈ 1.19): the fraction of seeds where ``auto`` keeps w.
@@ -99,9 +101,14 @@ def choice_one(args):
         return out
     ms = rec.model_selection
     tried = {t["theory"]: t for t in ms.get("tried", [])}
+    rot = ms.get("w_direction_rotation") or {}
     out.update(status=rec.status, message=rec.message, include=bool(ms["include"]), Z=ms["Z"],
                by=("Z" if ms["Z"] > ms["threshold"] else "likelihood ratio"),
                likelihood_ratio=ms.get("likelihood_ratio"),
+               likelihood_ratio_threshold=ms.get("likelihood_ratio_threshold"),
+               likelihood_ratio_p_value=ms.get("likelihood_ratio_p_value"),
+               rotation_rad=rot.get("rotation_rad"), rotation_success=rot.get("success"),
+               null_law_exceedance=rot.get("null_law_exceedance"), redchi=rec.redchi,
                tension=rec.tension_N_per_m, tension_stderr=rec.tension_N_per_m_stderr,
                adhesion=rec.adhesion_J_per_m2, adhesion_stderr=rec.adhesion_J_per_m2_stderr,
                tried={k: {"status": v["status"], "chisqr": v["chisqr"], "tension_N_per_m": v["tension_N_per_m"],
@@ -235,14 +242,31 @@ def summarise_choice(rows):
            else None, "max_likelihood_ratio": float(lrs.max()) if lrs.size else None,
            "median_fit_s": float(np.median([r["time_fit_s"] for r in done])) if done else None}
     ex = []
+    with_law = [r for r in done if r.get("likelihood_ratio") is not None and r.get("null_law_exceedance")]
     for c in (1.0, 2.71, 5.41, 9.0):
         m = int(np.sum(lrs > c))
         p = 0.5 * float(stats.chi2.sf(c, 1))
+        # the per-seed linearised null laws of the fit (w_direction_rotation): expected count = sum of P_seed(> c)
+        probs = np.array([r["null_law_exceedance"][f"{c:g}"] for r in with_law], float)
+        m_law = int(sum(r["likelihood_ratio"] > c for r in with_law))
         ex.append({"threshold": c, "observed": m, "n": int(lrs.size), "null_probability": p,
                    "expected": p * lrs.size, "clopper_pearson_95": list(clopper_pearson(m, int(lrs.size)))
                    if lrs.size else None,
-                   "binomial_p_value_two_sided": float(stats.binomtest(m, int(lrs.size), p).pvalue) if lrs.size else None})
+                   "binomial_p_value_two_sided": float(stats.binomtest(m, int(lrs.size), p).pvalue) if lrs.size else None,
+                   "n_with_law": len(with_law), "observed_with_law": m_law,
+                   "expected_linearised_law": float(probs.sum()) if probs.size else None,
+                   # Poisson-binomial sd of that count
+                   "expected_linearised_law_sd": float(np.sqrt(np.sum(probs * (1 - probs)))) if probs.size else None})
     out["exceedance"] = ex
+    thr = [r["likelihood_ratio_threshold"] for r in done if r.get("likelihood_ratio_threshold") is not None]
+    rot = [r["rotation_rad"] for r in done if r.get("rotation_rad") is not None]
+    pv = np.array([r["likelihood_ratio_p_value"] for r in with_law if r.get("likelihood_ratio_p_value") is not None])
+    rc = [r["redchi"] for r in done if r.get("redchi") is not None]
+    out["threshold_quantiles"] = {q: float(np.quantile(thr, q)) for q in (0.0, 0.5, 1.0)} if thr else {}
+    out["rotation_quantiles"] = {q: float(np.quantile(rot, q)) for q in (0.0, 0.5, 1.0)} if rot else {}
+    out["n_rotation_failed"] = sum(1 for r in done if r.get("rotation_success") is False)
+    out["p_value_below"] = {f"{a:g}": int(np.sum(pv < a)) for a in (0.5, 0.1, 0.05)} if pv.size else {}
+    out["redchi_mean_sd"] = [float(np.mean(rc)), float(np.std(rc, ddof=1))] if len(rc) > 1 else None
     return out
 
 
@@ -373,15 +397,31 @@ def render(doc) -> str:
                  f"{'–' if s['median_fit_s'] is None else format(s['median_fit_s'], '.1f')} s |")
     null = next((s for c, s in doc["choice"].items() if c.startswith("null")), None)
     if null:
-        L += ["", "Δχ² = χ²(w = 0) − χ²(w free) on the w = 0 curves against its null law (exceedance counts; the "
-              "binomial test is two-sided):", "",
-              "| threshold c | observed Δχ² > c | expected (½·P(χ²₁ > c)·n) | observed rate, 95 % interval | p-value |",
-              "|---|---|---|---|---|"]
+        L += ["", "Δχ² = χ²(w = 0) − χ²(w free) on the w = 0 curves against the regular null law ½χ²₀ + ½χ²₁ "
+              "(exceedance counts; the binomial test is two-sided) and against the sum over the seeds of each fit's "
+              "linearised null law (`linearised_null_law`: w's effect turning in data space; ± its Poisson-binomial "
+              "sd), whose 1 − 0.135 % quantile is the threshold the choice uses:", "",
+              "| threshold c | observed Δχ² > c | expected, regular law (½·P(χ²₁ > c)·n) | observed rate, 95 % interval "
+              "| p-value (regular law) | expected, linearised laws |",
+              "|---|---|---|---|---|---|"]
         for e in null["exceedance"]:
             lo, hi = e["clopper_pearson_95"] or (None, None)
+            law = ("–" if e.get("expected_linearised_law") is None else
+                   f"{e['expected_linearised_law']:.2f} ± {e['expected_linearised_law_sd']:.2f} "
+                   f"(observed {e['observed_with_law']} / {e['n_with_law']})")
             L.append(f"| {e['threshold']:g} | {e['observed']} / {e['n']} | {e['expected']:.2f} "
                      f"({_pct(e['null_probability'])}) | {_pct(e['observed'] / e['n'] if e['n'] else None)} "
-                     f"[{_pct(lo)}, {_pct(hi)}] | {e['binomial_p_value_two_sided']:.3g} |")
+                     f"[{_pct(lo)}, {_pct(hi)}] | {e['binomial_p_value_two_sided']:.3g} | {law} |")
+        tq, rq = null.get("threshold_quantiles") or {}, null.get("rotation_quantiles") or {}
+        if tq:
+            L += ["", "Thresholds used (min / median / max): " + " / ".join(f"{v:.3g}" for v in tq.values())
+                  + "; rotation of the w effect (rad): " + " / ".join(f"{v:.3g}" for v in rq.values())
+                  + f"; rotation not measured (Davies bound at 2π used) in {null.get('n_rotation_failed', 0)} seeds; "
+                  "p-values of the linearised law below 0.5 / 0.1 / 0.05: "
+                  + " / ".join(str(v) for v in (null.get("p_value_below") or {}).values())
+                  + f" (uniform: {0.5 * null['n_fitted']:.0f} / {0.1 * null['n_fitted']:.0f} / "
+                  f"{0.05 * null['n_fitted']:.0f}); redchi of the chosen fit mean / sd: "
+                  + (" / ".join(f"{v:.3f}" for v in null["redchi_mean_sd"]) if null.get("redchi_mean_sd") else "–")]
         q = null["likelihood_ratio_quantiles"]
         L += ["", f"Δχ² quantiles (5/25/50/75/95 %): " + " / ".join(f"{v:.3g}" for v in q.values())
               + f"; negative Δχ² (the w-free fit ended above the nested w = 0 minimum: optimizer tolerance or a "

@@ -576,16 +576,28 @@ MAX_RESTARTS = 3
 def _probes(data: AdhesiveData, model: AdhesiveModel, res, free, kappa0: float) -> list:
     """χ² around an lmfit result: for every free physical parameter and sign, the value moved by
     PROBE_STEP_STDERR stderr (10 % of the value, or 0.1 of its scaled unit at 0, when there is no stderr), the
-    contact height profiled (:func:`_chi2_profile_contact`, the fitted force offset and baseline tilt kept); with two or more
-    free, also ±PROBE_STEP_STDERR standard deviations along the major axis of their covariance.  Rows:
+    contact height profiled (:func:`_chi2_profile_contact`, the fitted force offset and baseline tilt kept); with two
+    or more free, also ±PROBE_STEP_STDERR standard deviations along the major axis of their covariance.  Rows:
     parameter (or "major axis"), sign, step and value ({parameter: in its fit unit}), chi2 (inf when the
     branch was refused), contact_height_m."""
     p = res.params
-    vals = {n: p[n].value for n in ("tension", "kappa", "adhesion")}
     f0 = p["f0"].value * 1e-12
     tilt = p["tilt"].value * TILT_UNIT if p["tilt"].vary else None
     depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
-    sc = Scales(data.tip_radius_m, vals["kappa"] * UNITS["kappa"])
+
+    def chi2_at(v):
+        br = model.branch(v["tension"] * UNITS["tension"], v["kappa"] * UNITS["kappa"],
+                          v["adhesion"] * UNITS["adhesion"], 1.3 * depth)
+        return _chi2_profile_contact(model, br, v["kappa"] * UNITS["kappa"], force_offset_N=f0, tilt_N_per_m=tilt)
+    return _probe_rows(res, free, kappa0, data.tip_radius_m, chi2_at)
+
+
+def _probe_rows(res, free, kappa0: float, tip_radius_m: float, chi2_at) -> list:
+    """The probes of :func:`_probes` (one curve) and :func:`_joint_probes` (several): ``chi2_at(values in fit
+    units)`` gives (χ², contact height(s) profiled) or raises BranchRefused."""
+    p = res.params
+    vals = {n: p[n].value for n in ("tension", "kappa", "adhesion")}
+    sc = Scales(tip_radius_m, vals["kappa"] * UNITS["kappa"])
     unit = {"tension": sc.tension_N_per_m(1.0) / UNITS["tension"], "kappa": 0.1 * kappa0 / UNITS["kappa"],
             "adhesion": sc.adhesion_J_per_m2(1.0) / UNITS["adhesion"]}
     names = [n for n in ("tension", "kappa", "adhesion") if n in free]
@@ -616,10 +628,7 @@ def _probes(data: AdhesiveData, model: AdhesiveModel, res, free, kappa0: float) 
             row = {"parameter": label, "sign": sign, "step": mv, "value": {n: v[n] for n in mv}, "chi2": math.inf,
                    "contact_height_m": None}
             try:
-                br = model.branch(v["tension"] * UNITS["tension"], v["kappa"] * UNITS["kappa"],
-                                  v["adhesion"] * UNITS["adhesion"], 1.3 * depth)
-                row["chi2"], row["contact_height_m"] = _chi2_profile_contact(model, br, v["kappa"] * UNITS["kappa"],
-                                                                             force_offset_N=f0, tilt_N_per_m=tilt)
+                row["chi2"], row["contact_height_m"] = chi2_at(v)
             except BranchRefused as exc:
                 row["message"] = str(exc)
             rows.append(row)
@@ -1018,7 +1027,8 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
                        adhesion_J_per_m2: float | None = None, free=("tension", "adhesion"), max_nfev: int = 300,
                        strategy: str = "adhesive_joint", search: bool | None = None, fit_force_offset: bool = True,
                        dt: float | None = None, adhesion: str = "fit",
-                       adhesion_threshold: float = ADHESION_Z_MIN, fit_baseline_tilt: bool = True) -> FitRecord:
+                       adhesion_threshold: float = ADHESION_Z_MIN, fit_baseline_tilt: bool = True,
+                       restarts: int = MAX_RESTARTS) -> FitRecord:
     """One least-squares fit of several adhesive curves (possibly of different pore and tip radii) sharing
     σ, w and κ (each shared parameter free when in ``free``), each curve with its own contact height
     ``contact_i`` (nm), force offset ``f0_i`` (pN, with ``fit_force_offset``) and baseline tilt ``tilt_i`` (pN/nm, with
@@ -1034,7 +1044,10 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     ``model_selection`` states the decision, the statistics and the fits tried.
     The record: shared values with stderr, per-curve nuisances (contact height, force offset, pull-off) in
     ``nuisance``, settings["per_curve"] (points, χ², observed jumps and their model offsets),
-    settings["solver"] (path error at the result against REFERENCE_DT, worst over the curves)."""
+    settings["solver"] (path error at the result against REFERENCE_DT, worst over the curves).
+    ``restarts``: as :func:`fit_adhesive`'s — rounds of probes ±PROBE_STEP_STDERR stderr around the result (one
+    branch per geometry, every curve's contact height profiled: :func:`_joint_probes`) and a new run from a probe
+    lower by more than PROBE_MIN_DROP; settings["runs"], ["chosen_run"], ["probe_rounds"]; ``nfev`` counts all runs."""
     t0 = time.perf_counter()
     datas = list(datas)
     if not datas:
@@ -1058,7 +1071,8 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
             return _auto_by_likelihood_ratio(
                 decision, datas, bending_rigidity_J=bending_rigidity_J, tension_N_per_m=tension_N_per_m,
                 adhesion_J_per_m2=adhesion_J_per_m2, free=free, max_nfev=max_nfev, strategy=strategy, search=search,
-                fit_force_offset=fit_force_offset, dt=dt, t0=t0, fit_baseline_tilt=fit_baseline_tilt)
+                fit_force_offset=fit_force_offset, dt=dt, t0=t0, fit_baseline_tilt=fit_baseline_tilt,
+                restarts=restarts)
     else:
         with_w = adhesion == "fit"
         decision["reason"] = ("adhesion fitted (set in the config)" if with_w else
@@ -1145,10 +1159,53 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
         return np.concatenate([residual(d, Fa, Fr, path, hc[i], kappa, v[f"f0_{i}"] * 1e-12, tilt_of(v, i))
                                for i, (d, (Fa, Fr, path)) in enumerate(zip(datas, outs))])
 
+    def run(params):
+        failures.clear()
+        r_ = lmfit.Minimizer(resid, params).minimize(method="least_squares", max_nfev=max_nfev, diff_step=1e-5,
+                                                     x_scale="jac")
+        return r_, list(failures)
+
+    def joint_run_row(origin, r_):
+        q = r_.params
+        row = {"from": origin, "chisqr": float(r_.chisqr), "nfev": int(r_.nfev), "success": bool(r_.success),
+               "message": str(r_.message)}
+        for key, short in (("start", "init_value"), ("result", "value")):
+            row[key] = {"tension_N_per_m": getattr(q["tension"], short) * UNITS["tension"],
+                        "adhesion_J_per_m2": getattr(q["adhesion"], short) * UNITS["adhesion"],
+                        "bending_rigidity_J": getattr(q["kappa"], short) * UNITS["kappa"],
+                        "contact_height_m": [d.contact_height_m + getattr(q[f"contact_{i}"], short) * 1e-9
+                                             for i, d in enumerate(datas)]}
+        return row
+
     rec = FitRecord(**rec0)
-    mini = lmfit.Minimizer(resid, p)
-    res = mini.minimize(method="least_squares", max_nfev=max_nfev, diff_step=1e-5, x_scale="jac")
-    _fill_record(rec, res, None, failures, curves)
+    res, run_failures = run(p)
+    runs, rounds, chosen, nfev, n_probe = [joint_run_row("start", res)], [], 0, int(res.nfev), 0
+    for _ in range(max(int(restarts), 0)):   # probes and restarts as fit_adhesive's (_fit_with_restarts)
+        pr = _joint_probes(datas, model, res, free, kappa0, tilts)
+        n_probe += len(pr)
+        best = min(pr, key=lambda r_: r_["chi2"], default=None)
+        drop = res.chisqr - best["chi2"] if best is not None else -math.inf
+        rounds.append({"from_run": chosen, "chisqr": float(res.chisqr), "probes": pr,
+                       "restart": bool(drop > PROBE_MIN_DROP)})
+        if not drop > PROBE_MIN_DROP:
+            break
+        p2 = res.params.copy()
+        for n, x in best["value"].items():
+            p2[n].set(value=x)
+        for i, (d, h) in enumerate(zip(datas, best["contact_height_m"])):
+            c = p2[f"contact_{i}"]
+            c.set(value=float(np.clip((h - d.contact_height_m) / 1e-9, c.min, c.max)))
+        for n in p2:
+            p2[n].init_value = p2[n].value
+        res2, f2 = run(p2)
+        nfev += int(res2.nfev)
+        runs.append(joint_run_row(f"probe {best['parameter']} {'+' if best['sign'] > 0 else '-'}"
+                                  f"{PROBE_STEP_STDERR:g} stderr from run {chosen}", res2))
+        if not res2.chisqr < res.chisqr:
+            break
+        res, run_failures, chosen = res2, f2, len(runs) - 1
+    _fill_record(rec, res, None, run_failures, curves)
+    rec.nfev = nfev
     if "kappa" in free and n_geom < 2 and rec.status == "ok":
         rec.message = (rec.message + "; " if rec.message != "ok" else "") + (
             "κ free with one geometry (pore and tip radius): σ, κ, w are separated only by the curve's shape")
@@ -1184,9 +1241,34 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
                                    for k, idx in model.groups.items()],
                     "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0, "adhesion_J_per_m2": w0,
                               "contact_height_m": contacts0, "search_curve": ids[i0] if search else None},
-                    "start_search": table}
+                    "start_search": table, "runs": runs, "chosen_run": chosen, "probe_rounds": rounds,
+                    "n_probe_branches": n_probe,
+                    "restarts": {"max_restarts": restarts, "probe_step_stderr": PROBE_STEP_STDERR,
+                                 "min_chi2_drop": PROBE_MIN_DROP, "chisqr_of_runs": [r_["chisqr"] for r_ in runs],
+                                 "nfev_of_the_chosen_run": int(res.nfev)}}
     rec.elapsed_s = time.perf_counter() - t0
     return rec
+
+
+def _joint_probes(datas, model: JointAdhesiveModel, res, free, kappa0: float, tilts) -> list:
+    """:func:`_probes` for a joint fit: at each probe one branch per geometry, every curve's contact height profiled
+    (its force offset and tilt kept); chi2 the sum over the curves, contact_height_m the list of the curves'."""
+    p = res.params
+
+    def chi2_at(v):
+        kappa = v["kappa"] * UNITS["kappa"]
+        contacts = [d.contact_height_m + p[f"contact_{i}"].value * 1e-9 for i, d in enumerate(datas)]
+        total, hcs = 0.0, list(contacts)
+        for key, idx in model.groups.items():
+            br = model.branch(key, v["tension"] * UNITS["tension"], kappa, v["adhesion"] * UNITS["adhesion"],
+                              1.3 * model._f_max(key, kappa, contacts))
+            for i in idx:
+                t = p[f"tilt_{i}"].value * TILT_UNIT if tilts[i] else None
+                chi, hcs[i] = _chi2_profile_contact(AdhesiveModel(datas[i]), br, kappa,
+                                                    force_offset_N=p[f"f0_{i}"].value * 1e-12, tilt_N_per_m=t)
+                total += chi
+        return total, hcs
+    return _probe_rows(res, free, kappa0, datas[_informative_index(datas)].tip_radius_m, chi2_at)
 
 
 #: χ² slack of the nested comparison: a w-free fit ending above χ²(w = 0) − this is restarted from the w = 0 fit
@@ -1397,6 +1479,8 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
             p_value = float((1 + np.count_nonzero(law >= lr)) / (law.size + 1))
             rotation["null_law"] = (f"linearised, {law.size} seeded draws (linearised_null_law); Davies bound at the "
                                     f"same rotation: threshold {likelihood_ratio_threshold(rotation['rotation_rad']):.3g}")
+            # P(Δχ² > c) of this law (c: the regular law's 15.9, 5, 1, 0.135 % points), to compare with observed rates
+            rotation["null_law_exceedance"] = {f"{c:g}": float(np.mean(law > c)) for c in (1.0, 2.71, 5.41, 9.0)}
             how = (f"the level-{100 * ADHESION_ALPHA:.3g} % threshold of its null law with w >= 0 on its bound and the "
                    f"w effect turning by {rotation['rotation_rad']:.2f} rad in data space as w grows (linearised "
                    f"null law; {ADHESION_LR_MIN:g} for a regular parameter), p = {p_value:.3g}")
