@@ -35,6 +35,18 @@ Scope
   major axis of their covariance (contact profiled); a probe lower by more than PROBE_MIN_DROP starts a new
   run, the lowest χ² is reported, every run and probe is in settings (a softened jump next to a noisy point
   makes local minima one data point deep; measured at R_pore/λ = 30).
+  The joint fit (:func:`fit_adhesive_joint`) has the same probes and restarts (:func:`_joint_probes`).
+* Baseline nuisance: the subtracted baseline line has an error the fit window cannot pin (the line is fitted
+  on the far approach); its offset part is the free force offset ``f0``, its slope part a tilt ``t`` of the
+  model force about the contact start with the Gaussian prior residual t / stderr(slope) of the baseline fit
+  (``fit_baseline_tilt``), so σ, κ, w stderrs include it (measured without: σ coverage 75 % with the fitted
+  baseline vs 100 % with the true one on 20 w = 0 seeds).
+* Adhesion choice (``adhesion="auto"`` of the joint fit): w fitted when the pooled pull-off statistic exceeds
+  ADHESION_Z_MIN; else both theories are fitted and w kept when Δχ² = χ²(w = 0) − χ²(w free) exceeds the
+  1 − ADHESION_ALPHA quantile of the linearised null law of this fit (:func:`w_direction_rotation`,
+  :func:`linearised_null_law`): w sits on its bound and the direction of its effect on the data (orthogonal to
+  σ, contact, offset, tilt) turns by ~3 rad before the effect reaches 8 noise, so Δχ² is a sup over a curve of
+  directions, not ½χ²₀ + ½χ²₁ (which it exceeded ~2× on w = 0 simulations; the threshold is ~10.4 instead of 9).
 * Pull-off inversion (:func:`adhesion_from_pull_off`): w from a measured pull-off force given σ, κ,
   the geometry, the cantilever and the deepest indentation reached (the lowest force on
   retraction can sit at the deepest point for strong adhesion), root of the model's pull-off force
