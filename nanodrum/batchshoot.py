@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
+import threading
 
 import numpy as np
 
@@ -140,15 +141,23 @@ class _Kernel:
         return out
 
 
-_KERNELS: dict = {}
+# work arrays per thread and lane count: a kernel's buffers hold the intermediate stages of one RK4 step, so two
+# threads integrating at once with one shared kernel overwrite each other's stages (the branch tracer's end
+# diagnostics run in tracer threads beside a batched round: with one module-level dict a label came out
+# differently between runs at identical inputs).  Each thread has its own dict; a kernel is used by one step at a
+# time within a thread, and every result (rk4's output, _rhs's) is a fresh array, never a buffer.
+_TLS = threading.local()
 
 
 def _kernel(L):
-    k = _KERNELS.get(L)
+    kernels = getattr(_TLS, "kernels", None)
+    if kernels is None:
+        kernels = _TLS.kernels = {}
+    k = kernels.get(L)
     if k is None:
-        if len(_KERNELS) > 64:
-            _KERNELS.clear()
-        k = _KERNELS[L] = _Kernel(L)
+        if len(kernels) > 64:
+            kernels.clear()
+        k = kernels[L] = _Kernel(L)
     return k
 
 

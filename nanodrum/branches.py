@@ -28,7 +28,9 @@ Algorithm
   within 3e-3 c of ρ = 0 with ψ ≈ π — the membrane touches itself on the axis; σ̃ = 1, w̃ = 10/15/20,
   overhang branches near f̃ ≈ 0.1), where the profile reaches the shooting's length limit
   3 R̃_pore + 3 ("max_arclength": σ̃ = 1, w̃ = 10/15/20 near f̃ ≈ −2.84 ≈ −2√(2σ̃), the pulled
-  membrane grows a tether of radius ≈ 1/√(2σ̃) whose length increases along the branch), where
+  membrane grows a tether of radius ≈ 1/√(2σ̃) whose length increases along the branch), where the same
+  growing tether makes the shooting residual too steep to follow before that limit ("tether": σ̃ = 4,
+  w̃ = 25, f̃ → ±2√(2σ̃), :func:`_tether_end`), where
   the profiles nearby stop reaching the rim for another reason ("no_rim_solution"), or else
   ("step_underflow") — when the branch closes on itself, or at ``max_points``.
 * Hairpins: the zero curve can turn back within less than the smallest step h_min = 1e-4, inside
@@ -65,7 +67,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
-import threading
 import time
 
 import numpy as np
@@ -75,18 +76,27 @@ from .errors import InputError, check_finite, check_nonnegative, check_positive,
 from .shape import bound_energy
 
 __all__ = ["BranchPoint", "Branch", "BranchSet", "Fold", "trace_branches", "Plane", "F_SCALE", "probe",
-           "UNRESOLVED_ENDS", "unreached_modes"]
+           "UNRESOLVED_ENDS", "unreached_modes", "tether_measures"]
 
 F_SCALE = 5.0
-# shoot_batch reuses per-lane-count work arrays (batchshoot._kernel), so two threads must not integrate at
-# once: the batched tracer threads (_Batcher) integrate only through the outermost plane.G, and the direct
-# calls of the end diagnostics (unreached_modes, _touches_wall), made from tracer threads, take this lock too
-# (without it the label of an end came out differently between runs at the same point)
-_SHOOT_LOCK = threading.Lock()
 # branch ends that are not an end of the solution set of the pore problem for a stated reason
 UNRESOLVED_ENDS = ("hairpin", "no_rim_solution", "step_underflow", "max_points", "no_gradient")
 _N_SPECULATIVE = 6  # later seeds traced speculatively with the next one (trace_branches, together=True)
 _DELTA = 1e-6  # finite-difference step in the scaled plane and in k
+# Newton along the normal also stops when its step |G / G_n| is below _X_TOL (scaled-plane units, ~50 ulp of
+# |X| ~ 1) with |G| < _X_TOL_G.  Where the zero curve runs inside a thin ribbon of reaching profiles, ψ_rim
+# spans ±π/2 across ~1e-5 and |∇G| reaches 2–3e5 (σ̃ = 4, w̃ = 25 near (u, f̃) = (0.4376, −5.144) and
+# (0.5970, 4.686)); the rounding noise of G there, ~|∇G| × 1e-15, is 1–2e-10 ≥ tol = 1e-10, Newton stalls
+# above tol and the step underflowed ("no_rim_solution") although the curve continues.  Elsewhere
+# (|∇G| ≲ 1e3) |G| < tol is reached first and this test never decides.
+_X_TOL = 1e-14
+# finite-difference step where the one of _DELTA leaves such a ribbon (its width falls below 1e-6 as the neck
+# of those profiles narrows); the rounding noise of G, ~1e-10 there, is ≲ 1e-4 of |∇G| × _DELTA_FINE
+_DELTA_FINE = 1e-9
+# ... used where G changes by more than _FD_JUMP over _DELTA (|∇G| > 1e5: only in such ribbons; elsewhere
+# |∇G| ≲ 3e3 and the step _DELTA is kept)
+_FD_JUMP = 0.1
+_X_TOL_G = 1e-8
 
 
 class Plane:
@@ -108,8 +118,7 @@ class Plane:
     def G(self, X):
         u, k, f = self.lanes(X)
         self.nfev += u.size
-        with _SHOOT_LOCK:
-            b = shoot_batch(u, k, f, self.sigma, self.pore, dt=self.dt)
+        b = shoot_batch(u, k, f, self.sigma, self.pore, dt=self.dt)
         return b.psi_rim, b
 
 
@@ -259,15 +268,25 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False):
         g0, g1 = g[:act.size], g[act.size:]
         Gv[act] = g0
         d = (g1 - g0) / _DELTA
+        redo = np.flatnonzero(np.isfinite(g0) & ~(np.abs(g1 - g0) < _FD_JUMP))
+        if redo.size:  # the difference point left a ribbon of reaching profiles (or G is far from linear over _DELTA)
+            nr = nn[:, act[redo]] if nn.shape[1] == m else nn
+            g1b, _ = plane.G(Q[:, redo] + _DELTA_FINE * nr)
+            d[redo] = (g1b - g0[redo]) / _DELTA_FINE
         slope[act] = d
         ok = np.isfinite(g0) & np.isfinite(d) & (np.abs(d) > 0) & (np.abs(g0) < 0.9 * gprev[act])
+        # converged in position: the Newton step |G / G_n| is below _X_TOL (only where |∇G| > 1e4 at |G| > tol:
+        # steep ribbons, whose rounding noise in G reaches tol, see _X_TOL)
+        near = (np.isfinite(g0) & np.isfinite(d) & (np.abs(g0) < _X_TOL * np.abs(d))
+                & (np.abs(g0) < _X_TOL_G))
         # the last step contracted |G| quadratically (not on the first iterate, whose history is unknown)
         quad = (np.abs(g0) < 0.01 * gprev[act]) if it > 0 else np.zeros(act.size, bool)
         gprev[act] = np.abs(g0)
-        conv[act[ok & (np.abs(g0) < tol)]] = True
+        conv[act[(ok & (np.abs(g0) < tol)) | near]] = True
+        ok |= near
         step = np.where(ok, -g0 / np.where(ok, d, 1.0), np.nan)
         step = np.clip(step, -0.5, 0.5)
-        upd = ok & ~(np.abs(g0) < tol)
+        upd = ok & ~(np.abs(g0) < tol) & ~near
         lam[act[upd]] += step[upd]
         # quadratic convergence: a Newton step from |G| < sqrt(tol)/10 lands below tol — where the
         # previous step contracted quadratically; else (a first iterate already small, e.g. after a tiny
@@ -401,8 +420,7 @@ def unreached_modes(sigma, pore, u, k, f, dt=DEFAULT_DT):
     "reached", "axis" (ρ fell below 1e-3 c: the profile runs into the symmetry axis), "curl"
     (|ψ| ≥ 3π/2), "arclength" (longer than the shooting's limit 3 R̃_pore + 3), "other" (runaway
     p_ψ, non-finite state, or the rim crossing not refined); and the number of RK4 steps per lane."""
-    with _SHOOT_LOCK:
-        b = shoot_batch(u, k, f, sigma, pore, dt=dt, profiles=True)
+    b = shoot_batch(u, k, f, sigma, pore, dt=dt, profiles=True)
     c = np.exp(b.u)
     t_lane = np.log(pore / np.minimum(c, pore)) / 3.0 + (3.0 * pore + 3.0) / step_scale(sigma)
     n_lane = np.ceil(t_lane / dt).astype(int)
@@ -434,8 +452,10 @@ def _unreached_end(plane, x, t, h_min):
     3 R̃_pore + 3 and profiles just ahead exceed it (or the end's profile itself is within 3 % of the
     limit, its neighbours failing earlier by curl or axis) — a domain end in the profile length (σ̃ = 1,
     w̃ = 10/15/20 near f̃ ≈ −2.84 ≈ −2√(2σ̃): the pulled membrane grows a tether of radius
-    ≈ 1/√(2σ̃) whose length increases along the branch).  Else "no_rim_solution" (e.g. the profiles
-    beside the end curl beyond |ψ| = 3π/2 before the rim: not resolved)."""
+    ≈ 1/√(2σ̃) whose length increases along the branch).  "tether": the same growing tether, ended
+    before the length limit by the resolution of the shooting (:func:`_tether_end`; σ̃ = 4, w̃ = 25 near
+    f̃ ≈ ±5.1–5.7).  Else "no_rim_solution" (e.g. the profiles beside the end curl beyond |ψ| = 3π/2 before
+    the rim: not resolved)."""
     n = _perp(t)
     lam = np.linspace(-20.0, 20.0, 17) * h_min
     P = np.concatenate([x[:, None]] + [(x + s * t)[:, None] + lam[None, :] * n[:, None]
@@ -454,7 +474,61 @@ def _unreached_end(plane, x, t, h_min):
         return "axis"
     if b.reached[0] and (steps[0] > 0.97 * n_lane[0] or ("arclength" in ahead and steps[0] > 0.85 * n_lane[0])):
         return "max_arclength"
+    if b.reached[0] and _tether_end(plane, u[0], f[0]):
+        return "tether"
     return "no_rim_solution"
+
+
+# a "tether" end (_tether_end): tether section at least _TETHER_MIN_LEN ρ_t long with |ρ/ρ_t − 1| < 0.2 and the
+# force within 15 % of the tether force
+_TETHER_MIN_LEN = 2.0
+
+
+def tether_measures(sigma, w, pore, u, f, dt=DEFAULT_DT, delta=_DELTA_FINE):
+    """At regular solutions (u, f̃): (length of the profile section with |ρ/ρ_t − 1| < 0.2 in units of the tether
+    radius ρ_t = 1/√(2σ̃), f̃ / f̃_t with the tether force f̃_t = 2√(2σ̃), |∇ψ_rim| in the scaled plane (u, f̃/F_SCALE)
+    by forward differences of ``delta``).  A tether is a cylinder of radius ρ_t (the shape equations' cylinder
+    solution at zero pressure); its force in the units of :mod:`nanodrum.shape` is 2√(2σ̃) (2π√(2κσ) with lengths in
+    R_tip and forces in πκ/R_tip)."""
+    u = np.atleast_1d(np.asarray(u, float))
+    f = np.atleast_1d(np.asarray(f, float))
+    n = u.size
+    rt = 1.0 / math.sqrt(2.0 * sigma)
+    U = np.concatenate([u, u + delta, u])
+    Fv = np.concatenate([f, f, f + delta * F_SCALE])
+    b = shoot_batch(U, contact_curvature(U, w), Fv, sigma, pore, dt=dt, profiles=True)
+    g = b.psi_rim.reshape(3, n)
+    grad = np.hypot((g[1] - g[0]) / delta, (g[2] - g[0]) / delta)
+    lengths = np.full(n, np.nan)
+    for i in range(n):
+        if not b.reached[i]:
+            continue
+        r, z, _ = b.profiles[i]
+        ds = np.hypot(np.diff(r), np.diff(z))
+        band = np.abs(0.5 * (r[1:] + r[:-1]) / rt - 1.0) < 0.2
+        lengths[i] = float(ds[band].sum()) / rt
+    return lengths, f / (2.0 * math.sqrt(2.0 * sigma)), grad
+
+
+def _tether_end(plane, u0, f0):
+    """True if the end (u0, f̃0), whose own profile reaches the rim while profiles just ahead do not, lies on a
+    growing tether: a section of the profile ≥ 2 ρ_t long within 20 % of the tether radius ρ_t = 1/√(2σ̃), at a
+    force within 15 % of the tether force ±2√(2σ̃) (:func:`tether_measures`).
+
+    Found at σ̃ = 4, w̃ = 25, R̃_pore = 3 (tests/adhesion/test_tether_ends.py).  The two branches that ended there
+    with "no_rim_solution" (f̃ ≈ −5.14 and 4.69) run towards the tether force ±5.657 while a neck of radius
+    ≈ 0.86 ρ_t grows into a tether (the ρ ≈ ρ_t section lengthens along the branch).  Shooting from the contact
+    point through the tether amplifies perturbations with its length: |∇ψ_rim| grows from ~1e3 to ~1e6, the
+    profiles that reach the rim form a ribbon ~1e-6 wide (ψ_rim spans ±π/2 across it); with the position test
+    of Newton (_X_TOL) and the fine differences (_DELTA_FINE) the trace follows the ribbon to |f̃| = 1.006 f̃_t,
+    a tether 4.7 ρ_t long, where the step underflows.  The σ̃ = 1 tether ends traced to the length limit
+    ("max_arclength", w̃ = 10/20) stop at the same stage: |f̃| = 1.003–1.005 f̃_t, 4.6–5.0 ρ_t.  Beyond, the tether
+    keeps lengthening at f̃ → ±f̃_t (the plateau of tether pulling); that continuation is not traced — the end is
+    a domain end of the tracer on a physically identified asymptotic end, like "max_arclength" for the length."""
+    if getattr(plane, "kind", None) != "uf" or not plane.sigma > 0:
+        return False
+    L, fr, _ = tether_measures(plane.sigma, plane.w, plane.pore, [u0], [f0], dt=plane.dt)
+    return bool(L[0] >= _TETHER_MIN_LEN and 0.85 <= abs(fr[0]) <= 1.15)
 
 
 def _touches_wall(plane, x, t, h_min):
@@ -471,8 +545,7 @@ def _touches_wall(plane, x, t, h_min):
         u, k, f = plane.lanes(x[:, None])
     except AttributeError:
         return False
-    with _SHOOT_LOCK:
-        r = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt, profiles=True).profiles[0][0]
+    r = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt, profiles=True).profiles[0][0]
     return bool(r.size > 4 and np.max(r[:-3]) > plane.pore - 1e-2)
 
 
@@ -673,7 +746,7 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
                         # the turn was not followed: the end is x; a physical end there (profile at the
                         # axis or at the length limit) is stated, else the unfollowed "hairpin"
                         phys = _unreached_end(plane, x, t, h_min)
-                        reason = phys if phys in ("axis", "max_arclength") else "hairpin"
+                        reason = phys if phys in ("axis", "max_arclength", "tether") else "hairpin"
                         break
                     pts.extend(list(Xs[:, 1:].T))
                     if r == "turn_exit" and len(pts) < max_points:
@@ -711,6 +784,10 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
 def _gradient_tangent(plane, x, with_gradient=False):
     g, _ = plane.G(np.array([[x[0], x[0] + _DELTA, x[0]], [x[1], x[1], x[1] + _DELTA]]))
     grad = np.array([(g[1] - g[0]) / _DELTA, (g[2] - g[0]) / _DELTA])
+    if np.isfinite(g[0]) and not np.all(np.abs(g[1:] - g[0]) < _FD_JUMP):  # x in a ribbon of width ≲ 1e-5
+        d = _DELTA_FINE
+        g, _ = plane.G(np.array([[x[0], x[0] + d, x[0]], [x[1], x[1], x[1] + d]]))
+        grad = np.array([(g[1] - g[0]) / d, (g[2] - g[0]) / d])
     if not np.all(np.isfinite(grad)) or not np.any(grad):
         return (None, g[0], None) if with_gradient else (None, g[0])
     t = _perp(grad) / np.linalg.norm(grad)

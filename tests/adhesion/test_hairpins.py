@@ -15,7 +15,7 @@ from nanodrum.batchshoot import contact_curvature, shoot_batch
 from nanodrum.shape import rhs, contact_state
 
 PHYSICAL_ENDS = {"origin", "pore_edge", "f_min", "f_max", "domain", "rim_crossing_switch", "closed_loop", "axis",
-                 "max_arclength"}
+                 "max_arclength", "tether"}
 
 
 def dop853_rim(u, f, sigma, w, pore):
@@ -161,11 +161,8 @@ def test_complete_small_w(w):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", [(1.0, 10.0, 3.0), (1.0, 15.0, 3.0), (1.0, 20.0, 3.0), pytest.param(
-    (4.0, 25.0, 3.0), marks=pytest.mark.xfail(strict=True, reason=(
-        "two ends 'no_rim_solution' remain: the returning arm of the followed hairpin at f = -4.0044 ends at "
-        "f = -5.144 and the branch that ends at the axis on its other side ends at f = 4.686, both inside a ribbon "
-        "of reaching profiles ~1e-5 wide (normal to the curve) whose profiles on both sides curl beyond "
-        "|psi| = 3 pi/2 before the rim; the slow h_min = 1e-7 trace of the first also stops (f = -5.20)")))])
+@pytest.mark.parametrize("case", [(1.0, 10.0, 3.0), (1.0, 15.0, 3.0), (1.0, 20.0, 3.0), (4.0, 25.0, 3.0)])
 def test_complete_large_w(case):
+    """sigma = 4, w = 25 was a strict xfail (two 'no_rim_solution' ends): they are growing tethers, followed to
+    |f| = 1.006 f_t and labelled 'tether' (tests/adhesion/test_tether_ends.py)."""
     _assert_complete(trace_branches(*case))

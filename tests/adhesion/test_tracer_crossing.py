@@ -210,8 +210,8 @@ def test_hairpin_is_followed_with_a_smaller_step():
 @pytest.mark.slow
 def test_every_end_of_the_full_set_is_stated():
     """sigma = 4, w = 25, full domain: every branch end is a domain end, a touch of the pore wall, a run into the
-    symmetry axis, or 'no_rim_solution' where the profiles just ahead do not reach the rim; the hairpins are
-    followed (none is left), so the only ends without a physical reason are the 'no_rim_solution' ones."""
+    symmetry axis, or a growing tether ('tether', tests/adhesion/test_tether_ends.py: the two ends that were
+    'no_rim_solution'); the hairpins are followed (none is left), and the set is complete."""
     bs = trace_branches(SIGMA, W, PORE, refine_folds=False)
     seen = set()
     for b in bs.branches:
@@ -231,13 +231,14 @@ def test_every_end_of_the_full_set_is_stated():
             elif e == "axis":
                 assert r[1:].min() < 3e-3 * math.exp(b.u[i])
             else:
-                assert e == "no_rim_solution"
-                assert not bs.complete
+                assert e == "tether"
                 nrm = np.array([-t[1], t[0]])
                 P = (x + 4e-4 * t)[:, None] + np.linspace(-0.05, 0.05, 11)[None, :] * nrm[:, None]
                 reached = shoot_batch(P[0], contact_curvature(P[0], W), P[1] * F_SCALE, SIGMA, PORE).reached
                 assert not reached.all()
-    assert "rim_crossing_switch" in seen and "hairpin" not in seen
+                assert abs(abs(b.f[i]) / (2 * math.sqrt(2 * SIGMA)) - 1.0) < 0.15
+    assert "rim_crossing_switch" in seen and "tether" in seen and "hairpin" not in seen
+    assert bs.complete, bs.message
 
 
 # ----------------------------------------------------------------------------- batched tracing
