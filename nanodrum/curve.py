@@ -20,6 +20,11 @@ Methods are chosen by exact name from :data:`METHODS`:
                    estimate (:mod:`nanodrum.branchcurve`); collocation per point
                    where the branch solver refuses (R_pore/λ > 150, …) or cannot
                    certify a point.
+``"mesh"``         exact nonlinear theory by our own Newton on a fixed graded mesh
+                   (Hermite–Simpson, banded solve), continued along the curve, with a
+                   Richardson error estimate per point (:mod:`nanodrum.meshcurve`);
+                   the exact per-point solver where it refuses (w̃ > 0, u > 0.97,
+                   exponentially small contact radius) or cannot certify a point.
 
 The default is ``"collocation"``: with the cached linear guess it is the fastest
 exact path measured (reports/speed_vs_error.md).
@@ -38,7 +43,7 @@ from .nonlinear import NonlinearProblem
 
 __all__ = ["CurveResult", "force_indentation", "METHODS"]
 
-METHODS = ("linear", "collocation", "fast", "branch")
+METHODS = ("linear", "collocation", "fast", "branch", "mesh")
 
 
 @dataclass(frozen=True)
@@ -114,6 +119,9 @@ def force_indentation(sigma: float, w: float, pore: float, h0, method: str = "co
     if method == "branch":
         from .branchcurve import branch_curve
         return branch_curve(prob, h0, tol=tol)
+    if method == "mesh":
+        from .meshcurve import mesh_curve
+        return mesh_curve(prob, h0, tol=tol)
     sols = prob.curve_h0(h0, tol=tol)
     f = np.array([s.f if s.success else math.nan for s in sols])
     ok = np.array([s.success for s in sols])

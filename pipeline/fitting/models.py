@@ -19,12 +19,14 @@ Theories (``theory=``):
                    exact (h̃0, f̃) pairs of :meth:`nanodrum.linear.LinearProblem.h0_f_of_logc`
                    on a fixed grid of ln c (≈ 25 ms per σ̃), then monotone
                    cubic (PCHIP) interpolation of ln(f̃/h̃0) against ln h̃0.
-``"collocation"``, ``"fast"``, ``"branch"``  exact nonlinear theory through
+``"collocation"``, ``"fast"``, ``"branch"``, ``"mesh"``  exact nonlinear theory through
                    :func:`nanodrum.curve.force_indentation` (``method=`` the same
                    name) on a geometric grid of ``n_grid`` (16) h̃0 values up to
                    ``h_max`` (the fit sets it from the data), with the h̃0 → 0
                    limit K̃ of the linear theory as an extra node; PCHIP of
-                   ln(f̃/h̃0) against ln h̃0 (log–log in f̃).
+                   ln(f̃/h̃0) against ln h̃0 (log–log in f̃).  ``"mesh"``: the fixed-mesh
+                   Newton continued along the grid (:mod:`nanodrum.meshcurve`, w̃ = 0;
+                   per-point Richardson estimate ≤ 1e-6, else the exact per-point solver).
 ``"table"``        exact nonlinear theory (w̃ = 0) from the tabulated master
                    ratio f̃_nonlinear/f̃_linear (:mod:`pipeline.fitting.master_table`,
                    computed with collocation; interpolation error measured and
@@ -71,8 +73,8 @@ __all__ = ["THEORIES", "NONLINEAR_THEORIES", "ScaledTheory", "theory_cache", "va
            "force_slope_at_push_N", "force_theory_at_push_N",
            "apparent_spring_constant_N_per_m", "make_lmfit_model", "FIT_UNITS"]
 
-THEORIES = ("slope", "linear", "collocation", "fast", "branch", "table")
-NONLINEAR_THEORIES = ("collocation", "fast", "branch", "table")
+THEORIES = ("slope", "linear", "collocation", "fast", "branch", "mesh", "table")
+NONLINEAR_THEORIES = ("collocation", "fast", "branch", "mesh", "table")
 
 #: units of the lmfit parameters (SI with a prefix, so that finite differences
 #: and starting values are of order one): value_SI = value_fit * unit

@@ -1,0 +1,634 @@
+"""Curve method "mesh": f̃(h̃0) by our own Newton on a fixed graded mesh, continued along the curve.
+
+Scope: for (σ̃, w̃ = 0, R̃_pore) and an array of indentations h̃0 (scaled units), the force of the
+exact nonlinear theory with a per-point error estimate, status and method.  Used through
+``nanodrum.curve.force_indentation(..., method="mesh")``.
+
+The boundary value problem is that of :func:`nanodrum.collocation.solve_collocation`, mode "h0":
+t = s/S ∈ [0, 1], unknown parameters p = (ln c, S, f̃) (c = tan α: ln c keeps c > 0 in Newton), the five states y = (ψ, ρ, z, p_ψ, p_ρ) of
+:mod:`nanodrum.shape` (the energy E is not an unknown: it is integrated after convergence by the
+scheme's own Simpson quadrature), conditions at the contact point ψ = α, ρ = tan α,
+p_ψ = 2(ρ cos³α + sin α), H = 0, z = −h̃0 + tan²α/2 and at the rim ψ = 0, ρ = R̃_pore, z = 0.
+
+Discretisation.  A FIXED mesh (no adaptive refinement) in t, equidistributing a node density that is
+the sum of four parts of equal weight: uniform; ∝ 1/(c + s) (the logarithmic behaviour of the free
+membrane near a contact point of radius c); ∝ exp(−s/(5ℓ)) at the contact point and
+∝ exp(−(S−s)/(5ℓ)) at the rim (the exponential tension layers, ℓ = min(λ, R̃_pore, S), λ = 1/√σ̃;
+exponent 1/5: the density that equidistributes the error of a 4th-order scheme in a layer
+e^{−s/ℓ}).  The scheme is Hermite–Simpson (3-stage Lobatto IIIA, 4th order, A-stable and symmetric,
+so the growing and decaying tension modes keep their dichotomy on cells much wider than λ) — the
+scheme of scipy's ``solve_bvp`` — with its analytic Jacobian built from :func:`nanodrum.shape.jac`.
+
+Linear algebra.  The parameters are carried as constant states (p_{i+1} − p_i = 0), so the Newton
+matrix is square and banded with 8 unknowns per node (lower/upper bandwidth 12/10), solved by
+``scipy.linalg.solve_banded`` (LAPACK gbsv, partial pivoting): O(N) per iteration.
+
+Curve.  The requested h̃0 are marched in increasing order; each point's Newton starts from the
+secant (or, after the first point, constant) extrapolation in h̃0 of the previous converged
+solutions; the first point from the linear theory's profile
+(:meth:`nanodrum.nonlinear.NonlinearProblem.guess_from_linear`).  The mesh is re-graded when the
+predicted contact radius or arclength moved by more than :data:`REMESH_LOG` in log from those it was
+graded for (the predictor is then carried over by cubic Hermite interpolation).
+
+Error estimate per point.  The same problem is solved on the coarse mesh made of every other node
+(Newton from the fine solution); for a 4th-order scheme on nested meshes the error of the fine
+force is ≈ |f̃_fine − f̃_coarse|/15 (Richardson).  The returned force is the extrapolated
+f̃_fine + (f̃_fine − f̃_coarse)/15 and its reported estimate is |f̃_fine − f̃_coarse|/15 (the error
+of the *un*extrapolated fine value: conservative for the returned one when the asymptotic regime
+holds; validated against collocation at tol 1e-11 in tests/core/test_mesh_curve.py).  Where the
+estimate is above ``rtol`` the point is re-solved once on a mesh with twice the nodes.
+
+Fallback (never a silent number).  A point goes to the exact per-point solver
+(:meth:`nanodrum.nonlinear.NonlinearProblem.solve_h0`: collocation, its linear and point-force
+limits, the matched start) — with the reason in ``messages`` and ``methods_used`` — when
+
+* w̃ > 0 (not supported by this method: every point, reason stated);
+* u = h̃0/h̃0max > :data:`U_MAX` (the annulus layer of width ≈ (h̃0max − h̃0)/R̃_pore near the maximal
+  indentation is not what the mesh is graded for);
+* the (predicted) contact radius is below :data:`C_MIN_FACTOR`·min(1, λ) (exponentially small
+  contact radii: the collocation's matched start);
+* Newton does not converge in :data:`MAX_NEWTON` iterations, the profile is unphysical (ρ ≤ 0,
+  α outside (0, arctan R̃_pore), a profile inside the tip), or the error estimate exceeds ``rtol``
+  after the refinement.
+
+After a fallback the march restarts from the fallback's solution when it is a contact-start
+collocation profile (else from the linear theory at the next point).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+from scipy.linalg import lapack
+
+from .shape import bound_energy, hamiltonian
+
+_dgbtrf, _dgbtrs = lapack.dgbtrf, lapack.dgbtrs
+
+__all__ = ["mesh_curve", "MeshSolver", "mesh_nodes", "N_NODES", "U_MAX", "C_MIN_FACTOR", "MAX_NEWTON"]
+
+N_NODES = 81  # nodes of the fine mesh (odd: the coarse mesh is every other node)
+N_NODES_MAX = 641  # the refinement doubles the cells up to this many nodes
+U_MAX = 0.97  # beyond u = h0/h0max: fallback (annulus layer near the maximal indentation)
+C_MIN_FACTOR = 1e-10  # contact radius below C_MIN_FACTOR min(1, λ): fallback (the matched start)
+MAX_NEWTON = 12
+NEWTON_TOL = 1e-11  # converged when the estimated remaining scaled error δ_k³/δ_{k−1}² is below this
+NEWTON_STEP_MAX = 1e-5  # ... and the last scaled step is below this
+COARSE_STEP_TOL = 1e-4  # the coarse solve (one Newton step from the fine solution) repeats above this
+DAMP_ABOVE = 0.3  # Newton steps above this scaled size are damped
+REMESH_LOG = 0.25
+COLD_HALVINGS = 6  # a cold start tries the linear theory at h0, h0/2, ..., h0/2^6
+COLD_U_MIN = 0.01  # ... not below u = 0.01
+COLD_STEP = 0.15  # internal march of a cold start: steps of at most 0.15 in ln h0
+PREDICTOR_POINTS = 3  # the predictor extrapolates the last 3 converged points (quadratic in h0)
+NS = 5  # states (ψ, ρ, z, p_ψ, p_ρ)
+NP = 3  # parameters (α, S, f̃)
+NB = NS + NP
+KL, KU = 12, 10  # lower/upper bandwidth of the Newton matrix
+
+
+def mesh_nodes(n: int, c: float, S: float, lam: float, pore: float) -> np.ndarray:
+    """Fixed mesh on t ∈ [0, 1] with n nodes (module docstring): the inverse of the cumulative node
+    density uniform + 1/(c+s) + exp(−s/5ℓ) + exp(−(S−s)/5ℓ), weights 1 : L : 1 : 1 with
+    L = max(1, log10(S/c)/3) (more nodes for the logarithmic part when c is many decades below S)."""
+    ell = min(lam, pore, S)
+    q = np.linspace(0.0, 1.0, 1201)
+    s = np.unique(np.concatenate([S * q**3, S - S * q**2]))
+    a = 5.0 * ell
+    c0 = max(c, 1e-300)
+    L = max(1.0, math.log10(1.0 + S / c0) / 3.0)
+    ea = -math.expm1(-S / a)
+    cum = (s / S + L * np.log1p(s / c0) / math.log1p(S / c0) - np.expm1(-s / a) / ea
+           + (np.exp(-(S - s) / a) - math.exp(-S / a)) / ea) / (3.0 + L)
+    cum[0], cum[-1] = 0.0, 1.0
+    t = np.interp(np.linspace(0.0, 1.0, n), cum, s) / S
+    t[0], t[-1] = 0.0, 1.0
+    return t
+
+
+def shape_5(Y, F, sigma):
+    """The shape equations of :func:`nanodrum.shape.rhs` without the energy row, and their Jacobian
+    (:func:`nanodrum.shape.jac`) in the layout of the Newton assembly: g (5, m), ∂g/∂y (m, 5, 5),
+    ∂g/∂F (m, 5)."""
+    psi, rho, _z, pp, pr = Y
+    s, c = np.sin(psi), np.cos(psi)
+    ir = 1.0 / rho
+    q = pp * ir
+    sr = s * ir
+    m = psi.size
+    g = np.empty((NS, m))
+    g[0] = 0.5 * q - sr
+    g[1] = c
+    g[2] = s
+    g[3] = (q - F) * c + pr * s
+    g[4] = q * (0.25 * q - sr) + 2.0 * sigma
+    J = np.zeros((m, NS, NS))
+    J[:, 0, 0] = -c * ir
+    J[:, 0, 1] = (-0.5 * q + sr) * ir
+    J[:, 0, 3] = 0.5 * ir
+    J[:, 1, 0] = -s
+    J[:, 2, 0] = c
+    J[:, 3, 0] = -(q - F) * s + pr * c
+    J[:, 3, 1] = -q * c * ir
+    J[:, 3, 3] = c * ir
+    J[:, 3, 4] = s
+    J[:, 4, 0] = -q * c * ir
+    J[:, 4, 1] = (-0.5 * q * q + 2.0 * q * sr) * ir
+    J[:, 4, 3] = (0.5 * q - sr) * ir
+    dF = np.zeros((m, NS))
+    dF[:, 3] = -c
+    return g, J, dF
+
+
+class MeshSolver:
+    """Hermite–Simpson discretisation of the mode-"h0" BVP on a fixed mesh ``t`` and its Newton."""
+
+    def __init__(self, sigma: float, w: float, pore: float, t: np.ndarray):
+        self.sigma, self.w, self.pore = float(sigma), float(w), float(pore)
+        self.sw = math.sqrt(self.w)
+        self.t = np.asarray(t, float)
+        n = self.n = self.t.size
+        self.h = np.diff(self.t)
+        self.dim = NB * n
+        a = np.arange(NB)[:, None]
+        b = np.arange(2 * NB)[None, :]
+        off = KL + KU  # LAPACK gbsv storage: a[i, j] at ab[KL + KU + i - j, j]
+        self._ri = np.broadcast_to(off + NS + a - b, (n - 1, NB, 2 * NB))
+        self._ci = NB * np.arange(n - 1)[:, None, None] + b[None]
+        r = np.arange(NS)[:, None]
+        cc = np.arange(NB)[None, :]
+        self._ra, self._ca = off + r - cc, np.broadcast_to(cc, (NS, NB))
+        r0, c0 = self.dim - 3, NB * (n - 1)
+        self._rb = off + r0 + np.arange(3) - (c0 + np.arange(3))
+        self._cb = c0 + np.arange(3)
+        self._I = np.eye(NS)
+        self._k = np.arange(NP)
+        self.nfev = 0  # points at which the shape equations were evaluated
+
+    def _f(self, y, p):
+        """f = dy/dt = S g(y; F), ∂f/∂y (m, 5, 5), ∂f/∂p (m, 5, 3); y of shape (5, m)."""
+        S, F = p[1], p[2]
+        g, J, dF = shape_5(y, F, self.sigma)
+        self.nfev += y.shape[1]
+        fp = np.zeros((y.shape[1], NS, NP))
+        fp[:, :, 1] = g.T
+        fp[:, :, 2] = S * dF
+        return S * g, S * J, fp
+
+    def residual(self, Y, p, h0, matrix=True):
+        """Residual vector (8n) and, with ``matrix``, the Newton matrix in LAPACK gbsv band storage,
+        at states Y (5, n) and parameters p; also (f at the nodes, midpoint states)."""
+        h = self.h
+        n = self.n
+        fn, Jn, fpn = self._f(Y, p)
+        hh = h[None, :]
+        ym = 0.5 * (Y[:, :-1] + Y[:, 1:]) - 0.125 * hh * (fn[:, 1:] - fn[:, :-1])
+        fm, Jm, fpm = self._f(ym, p)
+        r_col = Y[:, 1:] - Y[:, :-1] - hh / 6.0 * (fn[:, :-1] + 4.0 * fm + fn[:, 1:])
+        lc, S, F = p
+        ta = math.exp(min(lc, 50.0))  # c = tan α (a diverging step must not overflow)
+        a = math.atan(ta)
+        sa, ca = math.sin(a), math.cos(a)
+        y0, yb = Y[:, 0], Y[:, -1]
+        res = np.zeros(self.dim)
+        res[:NS] = (y0[0] - a, y0[1] - ta, y0[3] - 2.0 * (ta * (ca**3 - self.sw) + sa),
+                    float(hamiltonian(y0, F, self.sigma)), y0[2] - (-h0 + 0.5 * ta * ta))
+        res[NS:NS + NB * (n - 1)].reshape(n - 1, NB)[:, :NS] = r_col.T
+        res[-3:] = (yb[0], yb[1] - self.pore, yb[2])
+        if not matrix:
+            return res, None, (fn, ym)
+        I = self._I
+        h3 = h[:, None, None]
+        JmS = 4.0 * Jm
+        A = -I - h3 / 6.0 * (Jn[:-1] + JmS @ (0.5 * I + 0.125 * h3 * Jn[:-1]))
+        B = I - h3 / 6.0 * (Jn[1:] + JmS @ (0.5 * I - 0.125 * h3 * Jn[1:]))
+        P = -h3 / 6.0 * (fpn[:-1] + 4.0 * fpm + fpn[1:] + JmS @ (-0.125 * h3 * (fpn[1:] - fpn[:-1])))
+        M = np.zeros((n - 1, NB, 2 * NB))
+        M[:, :NS, :NS] = A
+        M[:, :NS, NS:NB] = P
+        M[:, :NS, NB:NB + NS] = B
+        k = self._k
+        M[:, NS + k, NS + k] = -1.0
+        M[:, NS + k, NB + NS + k] = 1.0
+        ab = np.zeros((2 * KL + KU + 1, self.dim))
+        ab[self._ri, self._ci] = M
+        # contact rows (rows 0..4, columns 0..7 = node 0's states and parameters); p[0] = ln c,
+        # dα/d ln c = sin α cos α, dc/d ln c = c
+        D = np.zeros((NS, NB))
+        da = sa * ca
+        D[0, 0], D[0, NS] = 1.0, -da
+        sec2 = 1.0 / ca**2
+        D[1, 1], D[1, NS] = 1.0, -ta
+        D[2, 3] = 1.0
+        D[2, NS] = -2.0 * (sec2 * (ca**3 - self.sw) + ta * (-3.0 * ca**2 * sa) + ca) * da
+        psi, rho, _z, pp, pr = y0
+        cp, sp = math.cos(psi), math.sin(psi)
+        D[3, 0] = -pp * cp / rho - pr * sp + F * cp
+        D[3, 1] = -0.25 * pp * pp / rho**2 + pp * sp / rho**2 - 2.0 * self.sigma
+        D[3, 3] = 0.5 * pp / rho - sp / rho
+        D[3, 4] = cp
+        D[3, NS + 2] = sp
+        D[4, 2] = 1.0
+        D[4, NS] = -ta * ta
+        ab[self._ra, self._ca] = D
+        ab[self._rb, self._cb] = 1.0  # rim rows: ψ, ρ, z of the last node
+        return res, ab, (fn, ym)
+
+    def _scaled(self, dX, Y, p):
+        """max scaled size of a correction dX (n, 8): states by their max over the profile (ρ by at
+        least 1), S and f̃ relative, ln c absolute."""
+        scale = np.maximum(np.max(np.abs(Y), axis=1), 1e-300)
+        scale[1] = max(scale[1], 1.0)
+        pscale = np.array([1.0, abs(p[1]), max(abs(p[2]), 1e-300)])
+        return max(float(np.max(np.abs(dX[:, :NS]) / scale)), float(np.max(np.abs(dX[0, NS:]) / pscale)))
+
+    def _correction(self, lu, piv, res):
+        dx, info = _dgbtrs(lu, KL, KU, -res, piv)
+        return dx.reshape(self.n, NB) if info == 0 else None
+
+    def newton(self, Y, p, h0, max_iter=MAX_NEWTON, single=False):
+        """Newton from (Y, p).  Converged when the estimated remaining error δ_k³/δ_{k−1}² (quadratic
+        convergence: error after step k ≈ K δ_k², K ≈ δ_k/δ_{k−1}²) is below NEWTON_TOL and
+        δ_k ≤ NEWTON_STEP_MAX (scaled steps, :meth:`_scaled`).  Steps larger than DAMP_ABOVE are
+        damped by the natural monotonicity test (Deuflhard: the simplified correction at the trial
+        point must shrink, λ halved down to 1/64).  ``single``: converged after a step ≤
+        COARSE_STEP_TOL.  Returns dict(converged, Y, p, iterations, steps, message, aux)."""
+        Y = np.array(Y, float)
+        p = np.array(p, float)
+        steps = []
+        fail = lambda it, msg: {"converged": False, "Y": Y, "p": p, "iterations": it, "steps": steps, "message": msg}
+        for it in range(1, max_iter + 1):
+            with np.errstate(all="ignore"):
+                res, ab, _ = self.residual(Y, p, h0)
+            if not (np.all(np.isfinite(res)) and np.all(np.isfinite(ab))):
+                return fail(it, "non-finite residual or Jacobian")
+            lu, piv, info = _dgbtrf(ab, KL, KU, overwrite_ab=1)
+            if info != 0:
+                return fail(it, f"singular Newton matrix (LAPACK dgbtrf info {info})")
+            dX = self._correction(lu, piv, res)
+            step = self._scaled(dX, Y, p)
+            if not math.isfinite(step):
+                return fail(it, "non-finite Newton step")
+            lam = 1.0
+            if step > DAMP_ABOVE:
+                while True:
+                    Yt, pt = Y + lam * dX[:, :NS].T, p + lam * dX[0, NS:]
+                    with np.errstate(all="ignore"):
+                        rt, _, _ = self.residual(Yt, pt, h0, matrix=False)
+                    dXt = self._correction(lu, piv, rt) if np.all(np.isfinite(rt)) else None
+                    st = self._scaled(dXt, Yt, pt) if dXt is not None else math.inf
+                    if st <= (1.0 - 0.25 * lam) * step:
+                        break
+                    lam *= 0.5
+                    if lam < 1.0 / 64.0:
+                        return fail(it, f"damped Newton stalled (scaled step {step:.3g}, no decrease down to "
+                                        "lambda = 1/64)")
+            Y += lam * dX[:, :NS].T
+            p += lam * dX[0, NS:]
+            steps.append(lam * step)
+            if lam < 1.0:
+                continue
+            if single and step <= COARSE_STEP_TOL:
+                break
+            if step <= NEWTON_STEP_MAX and len(steps) >= 2 and \
+                    step**3 <= NEWTON_TOL * max(steps[-2], 1e-300) ** 2:
+                break
+            if step < 1e-15:
+                break
+        else:
+            return fail(max_iter, f"no convergence in {max_iter} Newton iterations (last scaled step {steps[-1]:.3g})")
+        with np.errstate(all="ignore"):
+            res, _, aux = self.residual(Y, p, h0, matrix=False)
+        return {"converged": True, "Y": Y, "p": p, "iterations": it, "steps": steps,
+                "residual": float(np.max(np.abs(res))), "aux": aux,
+                "message": f"converged in {it} Newton iteration(s), scaled steps "
+                           + ", ".join(f"{v:.1e}" for v in steps)}
+
+    # -- after convergence
+    def energy(self, Y, p, aux):
+        """Ẽ^h (relative to the flat membrane): excess free energy by the scheme's Simpson rule
+        + bound cap − σ̃c²."""
+        _, ym = aux
+        S = p[1]
+        e = lambda y: 0.25 * y[3] ** 2 / y[1] + 4.0 * self.sigma * y[1] * np.sin(0.5 * y[0]) ** 2
+        en, em = e(Y), e(ym)
+        efree = S * float(np.sum(self.h / 6.0 * (en[:-1] + 4.0 * em + en[1:])))
+        c = math.exp(p[0])
+        return efree + bound_energy(c, self.sigma, self.w) - self.sigma * c * c
+
+
+def _unphysical(sol, pore, h0):
+    Y, p = sol["Y"], sol["p"]
+    if not p[0] < math.log(pore):
+        return f"contact radius c = exp({p[0]:.6g}) not below R_pore"
+    if not p[1] > 0:
+        return f"arclength S={p[1]:.6g} <= 0"
+    if np.any(Y[1] <= 0):
+        return "profile reaches rho <= 0"
+    gap = (-h0 + 0.5 * Y[1, 1:] ** 2) - (Y[2, 1:] - Y[2, -1])
+    if not float(np.min(gap)) >= -1e-6 * max(1.0, h0):
+        return f"profile penetrates the tip (z_tip - z = {float(np.min(gap)):.3g})"
+    return None
+
+
+class _Point:
+    """A converged mesh solution at one h̃0 (on its mesh t), with its C¹ interpolant in t."""
+
+    def __init__(self, h0, t, Y, p, fn):
+        self.h0, self.t, self.Y, self.p, self.fn = h0, t, Y, p, fn
+        self._sp = None
+
+    def on(self, t):
+        if t is self.t:
+            return self.Y
+        if self._sp is None:
+            self._sp = CubicHermiteSpline(self.t, self.Y, self.fn, axis=1)
+        return self._sp(t)
+
+
+class _Solvers:
+    """The fine and coarse :class:`MeshSolver` of the current mesh (re-built when the mesh changes)."""
+
+    def __init__(self, sigma, w, pore):
+        self.sigma, self.w, self.pore = sigma, w, pore
+        self.t = None
+        self.nfev = 0
+
+    def get(self, t):
+        if t is not self.t:
+            self._count()
+            self.t = t
+            self.fine = MeshSolver(self.sigma, self.w, self.pore, t)
+            self.coarse = MeshSolver(self.sigma, self.w, self.pore, t[::2])
+        return self.fine, self.coarse
+
+    def _count(self):
+        if self.t is not None:
+            self.nfev += self.fine.nfev + self.coarse.nfev
+            self.fine.nfev = self.coarse.nfev = 0
+
+    def total(self):
+        self._count()
+        return self.nfev
+
+
+def _solve_point(solvers, pore, h0, t, Y0, p0):
+    """Fine solve on mesh t (odd number of nodes) from (Y0, p0), then the coarse solve (every other
+    node, one Newton step from the fine solution) and the Richardson estimate.  Returns
+    (result dict or None, reason, fine Newton iterations, coarse Newton iterations)."""
+    fine, coarse = solvers.get(t)
+    r = fine.newton(Y0, p0, h0)
+    if not r["converged"]:
+        return None, f"Newton on {t.size} nodes: {r['message']}", r["iterations"], 0
+    bad = _unphysical(r, pore, h0)
+    if bad:
+        return None, f"Newton on {t.size} nodes converged to an unphysical profile: {bad}", r["iterations"], 0
+    rc = coarse.newton(r["Y"][:, ::2], r["p"], h0, max_iter=4, single=True)
+    if not rc["converged"]:
+        return (None, f"coarse-mesh Newton ({coarse.n} nodes) for the error estimate: {rc['message']}",
+                r["iterations"], rc["iterations"])
+    ff, fc = r["p"][2], rc["p"][2]
+    r["f"] = ff + (ff - fc) / 15.0
+    r["error"] = abs(ff - fc) / 15.0 / max(abs(ff), 1e-300)
+    r["coarse_iterations"] = rc["iterations"]
+    r["solver"] = fine
+    return r, "", r["iterations"], rc["iterations"]
+
+
+def _lagrange(xs, x):
+    """Weights of the Lagrange polynomial through the nodes xs evaluated at x."""
+    w = []
+    for k, xk in enumerate(xs):
+        v = 1.0
+        for j, xj in enumerate(xs):
+            if j != k:
+                v *= (x - xj) / (xk - xj)
+        w.append(v)
+    return w
+
+
+def _linear_start(prob, lin, n, lam):
+    """(p, t, Y) on an n-node mesh from the linear solution ``lin``: its profile in the nonlinear
+    state variables (:meth:`nanodrum.nonlinear.NonlinearProblem._linear_state`) from the contact
+    point c to the rim, arclength by the trapezoidal rule."""
+    c, R = lin.contact_radius, prob.pore
+    rho = np.unique(np.concatenate([c * (R / c) ** np.linspace(0.0, 1.0, 1500),
+                                    R - np.geomspace(1e-6 * R, 0.5 * (R - c), 300)]))
+    rho = rho[(rho >= c) & (rho <= R)]
+    rho[0], rho[-1] = c, R
+    y5, ds, _ = prob._linear_state(lin, rho)
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(rho))])
+    S = float(s[-1])
+    t = mesh_nodes(n, c, S, lam, R)
+    Y = np.vstack([np.interp(t * S, s, v) for v in y5])
+    Y[0, -1], Y[1, -1], Y[2, -1] = 0.0, R, 0.0
+    return np.array([lin.log_c, S, lin.f], float), t, Y
+
+
+_NUM_ERRORS = (np.linalg.LinAlgError, ValueError, FloatingPointError, OverflowError, ZeroDivisionError)
+
+
+def _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam):
+    """:func:`_solve_point`, then with the cells doubled (up to N_NODES_MAX nodes) while the estimate
+    is above rtol.  Returns (result or None, reason, Newton iterations)."""
+    r, why, it_f, it_c = _solve_point(solvers, pore, x, tm, Y0, p0)
+    it_total = it_f + it_c
+    for _ in range(2):
+        # a predictor far from the solution graded the mesh for another contact radius / arclength:
+        # re-grade for the converged ones (the estimate assumes the mesh fits the solution)
+        if r is None or r["steps"][0] <= 1e-2:
+            break
+        t2 = mesh_nodes(tm.size, math.exp(r["p"][0]), r["p"][1], lam, pore)
+        if max(abs(math.log(t2[1] / tm[1])), abs(math.log((1 - t2[-2]) / (1 - tm[-2])))) <= REMESH_LOG:
+            break
+        pt = _Point(x, tm, r["Y"], r["p"], r["aux"][0])
+        tm = t2
+        r, why, it_f, it_c = _solve_point(solvers, pore, x, tm, pt.on(tm), r["p"])
+        it_total += it_f + it_c
+    while r is not None and not r["error"] <= rtol:
+        n2 = 2 * r["solver"].n - 1
+        why = f"error estimate {r['error']:.2e} above {rtol:g} on {r['solver'].n} nodes"
+        if n2 > N_NODES_MAX:
+            return None, why, it_total
+        pt = _Point(x, r["solver"].t, r["Y"], r["p"], r["aux"][0])
+        t2 = mesh_nodes(n2, math.exp(r["p"][0]), r["p"][1], lam, pore)
+        r, why2, it_f, it_c = _solve_point(solvers, pore, x, t2, pt.on(t2), r["p"])
+        it_total += it_f + it_c
+        if r is None:
+            return None, f"{why}; on {n2} nodes: {why2}", it_total
+    return r, why, it_total
+
+
+def _predict(hist, x, n_nodes, lam, pore):
+    """(p, t, Y) at h̃0 = x: Lagrange extrapolation in ln h̃0 of the converged points ``hist`` (the
+    constant predictor where the extrapolated arclength is not positive), on the last point's mesh
+    unless the predicted ln c or ln S moved by more than REMESH_LOG (then a new mesh for them)."""
+    b = hist[-1]
+    wts = _lagrange([math.log(q.h0) for q in hist], math.log(x))
+    p0 = sum(wk * q.p for wk, q in zip(wts, hist))
+    if not p0[1] > 0:
+        wts = [0.0] * (len(hist) - 1) + [1.0]
+        p0 = b.p.copy()
+    tm = b.t
+    if abs(p0[0] - b.p[0]) > REMESH_LOG or abs(math.log(p0[1] / b.p[1])) > REMESH_LOG or tm.size != n_nodes:
+        tm = mesh_nodes(n_nodes, math.exp(p0[0]), p0[1], lam, pore)
+    return p0, tm, sum(wk * q.on(tm) for wk, q in zip(wts, hist))
+
+
+def _cold_start(prob, x, n_nodes, lam, solvers, c_min):
+    """Converged points (fine mesh only) to start the march at h̃0 = x: from the linear theory at x, or,
+    where that Newton fails (the linear force is far off at large u), from the linear theory at
+    x/2, x/4, … (u ≥ COLD_U_MIN) and an internal march in steps of ln h̃0 ≤ COLD_STEP up to x.
+    Returns (points or None, reason)."""
+    pore = prob.pore
+    hmax = 0.5 * pore * pore
+    why = ""
+    xs = x
+    for k in range(COLD_HALVINGS + 1):
+        xs = x * 0.5**k
+        if k and xs < COLD_U_MIN * hmax:
+            break
+        lins = prob.linear.solutions_at_h0(xs)
+        if not lins:
+            why = f"no linear solution at h0={xs:.6g} to start the march from"
+            continue
+        lin = min(lins, key=lambda s: s.energy)
+        if not lin.contact_radius >= c_min:
+            why = (f"linear contact radius {lin.contact_radius:.3g} at h0={xs:.6g} below {C_MIN_FACTOR:g} "
+                   "min(1, lambda) (exponentially small contact radius: the collocation's matched start)")
+            break
+        try:
+            p0, tm, Y0 = _linear_start(prob, lin, n_nodes, lam)
+            r = solvers.get(tm)[0].newton(Y0, p0, xs)
+        except _NUM_ERRORS as exc:
+            why = f"start from the linear theory at h0={xs:.6g}: {type(exc).__name__}: {exc}"
+            continue
+        bad = _unphysical(r, pore, xs) if r["converged"] else r["message"]
+        if bad:
+            why = f"Newton from the linear theory at h0={xs:.6g} ({n_nodes} nodes): {bad}"
+            continue
+        pts = [_Point(xs, tm, r["Y"], r["p"], r["aux"][0])]
+        n_steps = int(math.ceil(math.log(x / xs) / COLD_STEP))
+        for xj in xs * (x / xs) ** (np.arange(1, n_steps + 1) / max(n_steps, 1)):
+            try:
+                p0, tm, Y0 = _predict(pts, float(xj), n_nodes, lam, pore)
+                r = solvers.get(tm)[0].newton(Y0, p0, float(xj))
+            except _NUM_ERRORS as exc:
+                r = {"converged": False, "message": f"{type(exc).__name__}: {exc}"}
+            bad = _unphysical(r, pore, float(xj)) if r["converged"] else r["message"]
+            if bad:
+                return None, (f"internal march from h0={xs:.6g} (linear start) stalled at h0={float(xj):.6g}: "
+                              f"{bad}")
+            pts = (pts + [_Point(float(xj), tm, r["Y"], r["p"], r["aux"][0])])[-PREDICTOR_POINTS:]
+        return pts, ""
+    return None, f"no start for the march: {why}"
+
+
+def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N_NODES, energy: bool = False):
+    """f̃(h̃0) by the fixed-mesh Newton (module doc); ``prob`` a :class:`nanodrum.nonlinear.NonlinearProblem`
+    (its :meth:`solve_h0` at ``tol`` is the fallback).  Returns a :class:`nanodrum.curve.CurveResult` with
+    per-point ``error_estimate`` (relative force error), messages, methods, ``evaluations`` (points at
+    which the shape equations were evaluated by the mesh solver) and ``info`` (per point: Newton
+    iterations fine + coarse, nodes, max residual; fallback count, time; with ``energy=True`` also the
+    per-point energy Ẽ^h and the max |H̃| along each profile, NaN for fallback points).
+    """
+    from .curve import CurveResult
+    from .errors import InputError
+
+    t_start = time.perf_counter()
+    sigma, w, pore = prob.sigma, prob.w, prob.pore
+    h0 = np.asarray(h0, dtype=float)
+    if isinstance(n_nodes, bool) or not (isinstance(n_nodes, (int, np.integer)) and 9 <= n_nodes <= N_NODES_MAX
+                                         and n_nodes % 2 == 1):
+        raise InputError(f"n_nodes: expected an odd integer in [9, {N_NODES_MAX}], got {n_nodes!r}")
+    if isinstance(rtol, bool) or not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and rtol > 0):
+        raise InputError(f"rtol: expected a positive finite number, got {rtol!r}")
+    P = h0.size
+    hmax = 0.5 * pore * pore
+    lam = math.inf if sigma == 0 else 1.0 / math.sqrt(sigma)
+    lam_eff = min(lam, pore)
+    f = np.full(P, np.nan)
+    err = np.full(P, np.nan)
+    ok = np.zeros(P, bool)
+    msgs = [""] * P
+    used = [""] * P
+    iters = np.zeros(P, int)
+    nodes = np.zeros(P, int)
+    resid = np.full(P, np.nan)
+    ener = np.full(P, np.nan)
+    hres = np.full(P, np.nan)
+    fallback = {}
+    solvers = _Solvers(sigma, w, pore)
+    hist = []  # the last (up to two) converged points of the march: the predictor
+    c_min = C_MIN_FACTOR * min(1.0, lam)
+    for i in np.argsort(h0, kind="stable"):
+        x = float(h0[i])
+        if w != 0.0:
+            fallback[i] = f"w = {w!r} > 0: the mesh method supports w = 0 only"
+            continue
+        if x / hmax > U_MAX:
+            fallback[i] = f"u = h0/h0max = {x / hmax:.4g} > {U_MAX:g} (annulus layer near the maximal indentation)"
+            continue
+        if not hist:
+            hist, why = _cold_start(prob, x, n_nodes, lam_eff, solvers, c_min)
+            if not hist:
+                fallback[i] = why
+                continue
+        # ---- predictor, fine + coarse solve; the cells doubled while the estimate is above rtol
+        try:
+            p0, tm, Y0 = _predict(hist, x, n_nodes, lam_eff, pore)
+            r, why, it_total = _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam_eff)
+        except _NUM_ERRORS as exc:
+            r, why, it_total = None, f"{type(exc).__name__}: {exc}", 0
+        if r is None and hist[-1].h0 != x:  # from the predictor: once more from a cold start at this h0
+            hist2, why2 = _cold_start(prob, x, n_nodes, lam_eff, solvers, c_min)
+            if hist2:
+                try:
+                    p0, tm, Y0 = _predict(hist2, x, n_nodes, lam_eff, pore)
+                    r, why2, it2 = _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam_eff)
+                except _NUM_ERRORS as exc:
+                    r, why2, it2 = None, f"{type(exc).__name__}: {exc}", 0
+                it_total += it2
+            if r is None:
+                why = f"from the predictor: {why}; from a cold start: {why2}"
+        iters[i] = it_total
+        if r is not None:
+            c_got = math.exp(r["p"][0])
+            if not c_got >= c_min:
+                why = (f"contact radius {c_got:.3g} below {C_MIN_FACTOR:g} min(1, lambda) (exponentially small "
+                       "contact radius: the collocation's matched start)")
+                r = None
+        if r is None:
+            fallback[i] = f"mesh: {why}"
+            hist = []
+            continue
+        tm = r["solver"].t
+        f[i], err[i], ok[i] = r["f"], r["error"], True
+        nodes[i] = tm.size
+        resid[i] = r["residual"]
+        used[i] = "mesh"
+        msgs[i] = (f"mesh: {r['message']} on {tm.size} nodes (+{r['coarse_iterations']} on the coarse mesh), "
+                   f"estimated relative force error {r['error']:.1e} (Richardson-extrapolated force)")
+        if energy:
+            ener[i] = r["solver"].energy(r["Y"], r["p"], r["aux"])
+            hres[i] = float(np.max(np.abs(hamiltonian(r["Y"], r["p"][2], sigma))))
+        hist = (hist + [_Point(x, tm, r["Y"], r["p"], r["aux"][0])])[-PREDICTOR_POINTS:]
+    nfev = solvers.total()
+    # ---- fallback: the exact per-point solver
+    for i in sorted(fallback):
+        s = prob.solve_h0(float(h0[i]), tol=tol)
+        f[i] = s.f if s.success else math.nan
+        ok[i] = bool(s.success)
+        msgs[i] = f"{fallback[i]}; {s.method}: {s.message}"
+        used[i] = f"{s.method} (fallback: {fallback[i]})"
+    info = {"iterations": iters.tolist(), "nodes": nodes.tolist(), "max_residual": resid.tolist(),
+            "fallback_points": len(fallback), "mesh_points": int(sum(u == "mesh" for u in used)),
+            "n_nodes": int(n_nodes), "time_s": time.perf_counter() - t_start}
+    if energy:
+        info["energy"] = ener.tolist()
+        info["hamiltonian_residual"] = hres.tolist()
+    return CurveResult(sigma, w, pore, "mesh", h0, f, ok, tuple(msgs), tuple(used), error_estimate=err,
+                       evaluations=int(nfev), info=info)

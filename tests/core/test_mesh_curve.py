@@ -1,0 +1,172 @@
+"""Curve method "mesh" (nanodrum.meshcurve): fixed graded mesh, own Newton with a banded solve.
+
+Checked against an independent method (scipy solve_bvp collocation at tol 1e-11, its own adaptive
+mesh), against invariants (H = 0 along the profile, f = dE/dh0 along the curve), and that the
+per-point error estimate bounds the true error; the fallback path is reported, bad input raises.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from nanodrum.curve import force_indentation
+from nanodrum.errors import InputError
+from nanodrum.meshcurve import mesh_curve, shape_5, U_MAX
+from nanodrum.nonlinear import NonlinearProblem
+from nanodrum.shape import jac, rhs
+
+RTOL = 1e-6
+
+
+def _check_against_collocation(sigma, pore, u_all, u_ref, w=0.0):
+    """The curve through u_all (h0 = u h0max), reference at the u_ref subset; returns the result."""
+    hmax = 0.5 * pore * pore
+    h = np.asarray(u_all) * hmax
+    res = force_indentation(sigma, w, pore, h, method="mesh")
+    assert res.method == "mesh"
+    assert res.all_success, res.messages
+    idx = [int(np.argmin(np.abs(np.asarray(u_all) - u))) for u in u_ref]
+    ref = force_indentation(sigma, w, pore, h[idx], method="collocation", tol=1e-11)
+    assert ref.all_success
+    for k, i in enumerate(idx):
+        err = abs(res.f[i] / ref.f[k] - 1.0)
+        if res.methods_used[i] == "mesh":
+            est = res.error_estimate[i]
+            assert est <= RTOL
+            # the estimate (of the un-extrapolated fine force) bounds the error of the returned force;
+            # 1e-12: the reference's own error at tol 1e-11
+            assert err <= est + 1e-12, (sigma, pore, u_all[i], err, est)
+        else:
+            assert err <= 1e-7, (sigma, pore, u_all[i], err, res.messages[i])
+    return res
+
+
+def test_paper_case_curve_agrees_with_collocation():
+    # σ̃ = 1, R̃ = 3 (the benchmark curve, 25 points over h̃0 in [0.1, 4]); paper numbers at its precision
+    h = np.linspace(0.1, 4.0, 25)
+    res = _check_against_collocation(1.0, 3.0, h / 4.5, [4.0 / 4.5])  # both ends: the slow test below
+    assert all(m == "mesh" for m in res.methods_used), res.methods_used
+    prob = force_indentation(1.0, 0.0, 3.0, [0.3, 1.0, 2.0], method="mesh")
+    assert np.round(prob.f, 2).tolist() == [0.81, 2.45, 4.27]
+
+
+def test_zero_tension_agrees_with_collocation():
+    u = np.geomspace(0.03, 0.5, 8)
+    res = _check_against_collocation(0.0, 3.0, u, [0.1])
+    assert res.methods_used.count("mesh") >= 6
+
+
+def test_energy_derivative_is_force_and_hamiltonian_vanishes():
+    # f = dẼ/dh̃0 (5-point stencil, step 0.02: truncation ~1e-8) along the curve, and H ≈ 0 on every
+    # profile (H = 0 is imposed at the contact point only; elsewhere it is the scheme's accuracy)
+    prob = NonlinearProblem(1.0, 0.0, 3.0)
+    d = 0.02
+    for x in (0.5, 1.5, 3.0):
+        h = x + d * np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
+        r = mesh_curve(prob, h, energy=True)
+        assert r.all_success and all(m == "mesh" for m in r.methods_used)
+        E = np.array(r.info["energy"])
+        dE = (E[0] - 8 * E[1] + 8 * E[3] - E[4]) / (12 * d)
+        assert abs(dE / r.f[2] - 1.0) < 1e-5, (x, dE, r.f[2])
+        assert max(r.info["hamiltonian_residual"]) < 1e-5 * max(1.0, r.f[2])
+
+
+def test_jacobian_of_the_five_state_system():
+    # the shape equations without the energy row and their analytic Jacobian: against nanodrum.shape and
+    # against central differences of the right-hand side
+    rng = np.random.default_rng(3)
+    m = 7
+    Y = np.vstack([rng.uniform(-1.2, 1.2, m), rng.uniform(0.2, 3.0, m), rng.normal(size=m), rng.normal(size=m) * 3,
+                   rng.normal(size=m) * 2])
+    F, sigma = 1.7, 4.0
+    g, J, dF = shape_5(Y, F, sigma)
+    y6 = np.vstack([Y, np.zeros(m)])
+    assert np.allclose(g, rhs(y6, F, sigma)[:5], rtol=1e-14, atol=1e-14)
+    J6, dF6 = jac(y6, F, sigma)
+    assert np.allclose(J, np.moveaxis(J6[:5, :5], 2, 0), rtol=1e-13, atol=1e-13)
+    eps = 1e-6
+    for k in range(5):
+        e = np.zeros((5, 1))
+        e[k] = eps
+        fd = (shape_5(Y + e, F, sigma)[0] - shape_5(Y - e, F, sigma)[0]) / (2 * eps)
+        assert np.allclose(J[:, :, k], fd.T, rtol=1e-6, atol=1e-7)
+    fdF = (shape_5(Y, F + eps, sigma)[0] - shape_5(Y, F - eps, sigma)[0]) / (2 * eps)
+    assert np.allclose(dF, fdF.T, atol=1e-8)
+
+
+def test_fallback_is_reported_with_its_reason():
+    pore = 3.0
+    hmax = 0.5 * pore * pore
+    # tiny force at σ̃ = 0.1 (contact radius ~ e^-50), u beyond U_MAX, and ordinary points in between
+    h = np.array([1e-3 * hmax, 0.2 * hmax, 0.4 * hmax, 0.985 * hmax])
+    r = force_indentation(0.1, 0.0, pore, h, method="mesh")
+    assert r.all_success
+    assert r.methods_used[1] == r.methods_used[2] == "mesh"
+    assert "fallback" in r.methods_used[0] and "contact radius" in r.messages[0]
+    assert "fallback" in r.methods_used[3] and f"> {U_MAX:g}" in r.messages[3]
+    assert np.isnan(r.error_estimate[0]) and np.isnan(r.error_estimate[3])
+    assert r.info["fallback_points"] == 2 and r.info["mesh_points"] == 2
+    ref = force_indentation(0.1, 0.0, pore, h[[0, 3]], method="collocation")
+    assert np.allclose(r.f[[0, 3]], ref.f, rtol=1e-12)
+
+
+def test_adhesion_is_refused_by_the_mesh_method_and_solved_by_the_fallback():
+    r = force_indentation(1.0, 0.5, 3.0, [1.0], method="mesh")
+    assert "w = 0.5 > 0" in r.messages[0] and "fallback" in r.methods_used[0]
+    ref = force_indentation(1.0, 0.5, 3.0, [1.0], method="collocation")
+    assert r.success[0] == ref.success[0]
+    if ref.success[0]:
+        assert r.f[0] == pytest.approx(ref.f[0], rel=1e-12)
+
+
+def test_bad_input_names_the_argument():
+    prob = NonlinearProblem(1.0, 0.0, 3.0)
+    with pytest.raises(InputError, match="n_nodes"):
+        mesh_curve(prob, [1.0], n_nodes=80)
+    with pytest.raises(InputError, match="rtol"):
+        mesh_curve(prob, [1.0], rtol=-1.0)
+    with pytest.raises(InputError, match="h0"):
+        force_indentation(1.0, 0.0, 3.0, [1.0, 4.6], method="mesh")
+    with pytest.raises(InputError, match="h0"):
+        force_indentation(1.0, 0.0, 3.0, [math.nan], method="mesh")
+
+
+def test_refinement_meets_a_tight_rtol():
+    # rtol 1e-9 forces the doubled meshes (81 nodes give estimates ~1e-9 here): every point still meets it
+    prob = NonlinearProblem(1.0, 0.0, 3.0)
+    r = mesh_curve(prob, np.linspace(0.5, 3.5, 6), rtol=1e-9)
+    assert r.all_success
+    mesh = [i for i, m in enumerate(r.methods_used) if m == "mesh"]
+    assert mesh and all(r.error_estimate[i] <= 1e-9 for i in mesh)
+    assert max(r.info["nodes"]) > 81
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sigma,pore", [(1000.0, 20.0), (100.0, 40.0)])
+def test_high_tension_large_pores_agree_with_collocation(sigma, pore):
+    # R_pore/λ = 632 and 400; reference collocation at tol 1e-11 (~30-40 s per case)
+    u = np.array([0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9])
+    res = _check_against_collocation(sigma, pore, u, [0.05, 0.3, 0.9])
+    assert all(m == "mesh" for m in res.methods_used)
+
+
+@pytest.mark.slow
+def test_curve_ends_agree_with_collocation():
+    _check_against_collocation(1.0, 3.0, np.linspace(0.1, 4.0, 25) / 4.5, [0.1 / 4.5, 4.0 / 4.5])
+    _check_against_collocation(0.0, 3.0, np.geomspace(0.03, 0.5, 8), [0.03, 0.5])
+
+
+@pytest.mark.slow
+def test_near_maximal_indentation_agrees_with_collocation():
+    u = np.linspace(0.5, 0.95, 10)
+    res = _check_against_collocation(1.0, 3.0, u, [0.95])
+    assert res.methods_used[-1] == "mesh"
+
+
+@pytest.mark.slow
+def test_cost_vs_pore_over_lambda_points_agree_with_collocation():
+    # the benchmark's cost-vs-R_pore/λ curves (R̃ = 3, u geometric in [0.01, 0.5])
+    for ratio in (1.0, 10.0, 100.0, 1000.0):
+        sigma = (ratio / 3.0) ** 2
+        _check_against_collocation(sigma, 3.0, np.geomspace(0.01, 0.5, 10), [0.01, 0.0879, 0.5])
