@@ -2,41 +2,51 @@
 
 Scope: for (σ̃, w̃ = 0, R̃_pore) and an array of indentations h̃0 (scaled units), the force of the
 exact nonlinear theory with a per-point error estimate, status and method.  Used through
-``nanodrum.curve.force_indentation(..., method="mesh")``.
+``nanodrum.curve.force_indentation(..., method="mesh")``.  numpy/scipy only.
 
 The boundary value problem is that of :func:`nanodrum.collocation.solve_collocation`, mode "h0":
-t = s/S ∈ [0, 1], unknown parameters p = (ln c, S, f̃) (c = tan α: ln c keeps c > 0 in Newton), the five states y = (ψ, ρ, z, p_ψ, p_ρ) of
-:mod:`nanodrum.shape` (the energy E is not an unknown: it is integrated after convergence by the
-scheme's own Simpson quadrature), conditions at the contact point ψ = α, ρ = tan α,
-p_ψ = 2(ρ cos³α + sin α), H = 0, z = −h̃0 + tan²α/2 and at the rim ψ = 0, ρ = R̃_pore, z = 0.
+t = s/S ∈ [0, 1], unknown parameters p = (ln c, S, f̃) (c = tan α; ln c keeps c > 0 during Newton),
+the five states y = (ψ, ρ, z, p_ψ, p_ρ) of :mod:`nanodrum.shape` (the energy E is not an unknown: it
+is integrated after convergence by the scheme's own Simpson rule), conditions at the contact point
+ψ = α, ρ = tan α, p_ψ = 2(ρ cos³α + sin α), H = 0, z = −h̃0 + tan²α/2 and at the rim ψ = 0,
+ρ = R̃_pore, z = 0.
 
-Discretisation.  A FIXED mesh (no adaptive refinement) in t, equidistributing a node density that is
-the sum of four parts of equal weight: uniform; ∝ 1/(c + s) (the logarithmic behaviour of the free
-membrane near a contact point of radius c); ∝ exp(−s/(5ℓ)) at the contact point and
+Discretisation.  A FIXED mesh (no adaptive refinement) of :data:`N_NODES` nodes in t, equidistributing
+a node density that is the sum of four parts, weights 1 : L : 1 : 1: uniform; ∝ 1/(c + s) (the
+logarithmic behaviour of the free membrane near a contact point of radius c; L = max(1, log10(S/c)/3)
+gives it more nodes when c is many decades below S); ∝ exp(−s/(5ℓ)) at the contact point and
 ∝ exp(−(S−s)/(5ℓ)) at the rim (the exponential tension layers, ℓ = min(λ, R̃_pore, S), λ = 1/√σ̃;
 exponent 1/5: the density that equidistributes the error of a 4th-order scheme in a layer
 e^{−s/ℓ}).  The scheme is Hermite–Simpson (3-stage Lobatto IIIA, 4th order, A-stable and symmetric,
-so the growing and decaying tension modes keep their dichotomy on cells much wider than λ) — the
-scheme of scipy's ``solve_bvp`` — with its analytic Jacobian built from :func:`nanodrum.shape.jac`.
+so the growing and decaying tension modes keep their dichotomy on cells much wider than λ — the
+R_pore/λ = 1000 curve needs no more nodes than R_pore/λ = 10) — the scheme of scipy's ``solve_bvp``
+— with its analytic Jacobian (:func:`shape_5`, the rows of :func:`nanodrum.shape.jac` without E;
+checked against it and against finite differences in tests/core/test_mesh_curve.py).
 
 Linear algebra.  The parameters are carried as constant states (p_{i+1} − p_i = 0), so the Newton
-matrix is square and banded with 8 unknowns per node (lower/upper bandwidth 12/10), solved by
-``scipy.linalg.solve_banded`` (LAPACK gbsv, partial pivoting): O(N) per iteration.
+matrix is square and banded with 8 unknowns per node (lower/upper bandwidth 12/10), factorised by
+LAPACK dgbtrf (partial pivoting) and solved by dgbtrs: O(N) per iteration.  Newton stops when the
+remaining error estimated from quadratic convergence, δ_k³/δ_{k−1}² (δ the scaled step), is below
+:data:`NEWTON_TOL` = 1e-11; steps above 0.3 (cold starts) are damped by the natural monotonicity
+test.
 
 Curve.  The requested h̃0 are marched in increasing order; each point's Newton starts from the
-secant (or, after the first point, constant) extrapolation in h̃0 of the previous converged
-solutions; the first point from the linear theory's profile
-(:meth:`nanodrum.nonlinear.NonlinearProblem.guess_from_linear`).  The mesh is re-graded when the
-predicted contact radius or arclength moved by more than :data:`REMESH_LOG` in log from those it was
-graded for (the predictor is then carried over by cubic Hermite interpolation).
+Lagrange extrapolation in ln h̃0 of the last three converged solutions (quadratic; 2 fine Newton
+iterations per point on the benchmark curve).  The march starts from the linear theory's profile at
+the first h̃0 (:func:`_linear_start`), or — where that Newton fails (at large u the linear force is
+several times off) — from the linear theory at h̃0/2, h̃0/4, … and an internal march up to h̃0
+(:func:`_cold_start`).  The mesh is re-graded when the predicted ln c or ln S moved by more than
+:data:`REMESH_LOG` (the solutions are carried over by their cubic Hermite interpolants), and once
+more after convergence when the converged c, S are far from those the mesh was graded for.
 
 Error estimate per point.  The same problem is solved on the coarse mesh made of every other node
-(Newton from the fine solution); for a 4th-order scheme on nested meshes the error of the fine
-force is ≈ |f̃_fine − f̃_coarse|/15 (Richardson).  The returned force is the extrapolated
-f̃_fine + (f̃_fine − f̃_coarse)/15 and its reported estimate is |f̃_fine − f̃_coarse|/15 (the error
-of the *un*extrapolated fine value: conservative for the returned one when the asymptotic regime
-holds; validated against collocation at tol 1e-11 in tests/core/test_mesh_curve.py).  Where the
-estimate is above ``rtol`` the point is re-solved once on a mesh with twice the nodes.
+(one Newton step from the fine solution, repeated while the step is above :data:`COARSE_STEP_TOL`);
+for a 4th-order scheme on nested meshes the error of the fine force is ≈ |f̃_fine − f̃_coarse|/15
+(Richardson).  The returned force is the extrapolated f̃_fine + (f̃_fine − f̃_coarse)/15 and the
+reported estimate is |f̃_fine − f̃_coarse|/15 (the error of the *un*extrapolated fine value:
+conservative for the returned one in the asymptotic regime — measured against collocation at tol
+1e-11, the returned force's error was 10–1000× below the estimate, tests/core/test_mesh_curve.py).
+Where the estimate is above ``rtol`` the cells are doubled (up to :data:`N_NODES_MAX` nodes).
 
 Fallback (never a silent number).  A point goes to the exact per-point solver
 (:meth:`nanodrum.nonlinear.NonlinearProblem.solve_h0`: collocation, its linear and point-force
@@ -45,14 +55,13 @@ limits, the matched start) — with the reason in ``messages`` and ``methods_use
 * w̃ > 0 (not supported by this method: every point, reason stated);
 * u = h̃0/h̃0max > :data:`U_MAX` (the annulus layer of width ≈ (h̃0max − h̃0)/R̃_pore near the maximal
   indentation is not what the mesh is graded for);
-* the (predicted) contact radius is below :data:`C_MIN_FACTOR`·min(1, λ) (exponentially small
-  contact radii: the collocation's matched start);
-* Newton does not converge in :data:`MAX_NEWTON` iterations, the profile is unphysical (ρ ≤ 0,
-  α outside (0, arctan R̃_pore), a profile inside the tip), or the error estimate exceeds ``rtol``
-  after the refinement.
+* the linear or converged contact radius is below :data:`C_MIN_FACTOR`·min(1, λ) (exponentially small
+  contact radii, e.g. c ~ e^{−4/f̃} at small tension: the collocation's matched start);
+* Newton (from the predictor, and once more from a cold start) does not converge, the profile is
+  unphysical (c ≥ R̃_pore, S ≤ 0, ρ ≤ 0, a profile inside the tip), or the error estimate exceeds
+  ``rtol`` on N_NODES_MAX nodes.
 
-After a fallback the march restarts from the fallback's solution when it is a contact-start
-collocation profile (else from the linear theory at the next point).
+After a fallback the march restarts cold at the next point.
 """
 
 from __future__ import annotations
@@ -83,6 +92,7 @@ REMESH_LOG = 0.25
 COLD_HALVINGS = 6  # a cold start tries the linear theory at h0, h0/2, ..., h0/2^6
 COLD_U_MIN = 0.01  # ... not below u = 0.01
 COLD_STEP = 0.15  # internal march of a cold start: steps of at most 0.15 in ln h0
+COLD_SECANT = 0.02  # ... and a point at (1 − 0.02) h0 for the secant of the next point
 PREDICTOR_POINTS = 3  # the predictor extrapolates the last 3 converged points (quadratic in h0)
 NS = 5  # states (ψ, ρ, z, p_ψ, p_ρ)
 NP = 3  # parameters (α, S, f̃)
@@ -523,6 +533,14 @@ def _cold_start(prob, x, n_nodes, lam, solvers, c_min):
                 return None, (f"internal march from h0={xs:.6g} (linear start) stalled at h0={float(xj):.6g}: "
                               f"{bad}")
             pts = (pts + [_Point(float(xj), tm, r["Y"], r["p"], r["aux"][0])])[-PREDICTOR_POINTS:]
+        if len(pts) == 1:  # a second point just below x: the next point's predictor is a secant
+            xb = x * (1.0 - COLD_SECANT)
+            try:
+                r = solvers.get(pts[0].t)[0].newton(pts[0].Y, pts[0].p, xb)
+            except _NUM_ERRORS:
+                r = {"converged": False}
+            if r["converged"] and not _unphysical(r, pore, xb):
+                pts.insert(0, _Point(xb, pts[0].t, r["Y"], r["p"], r["aux"][0]))
         return pts, ""
     return None, f"no start for the march: {why}"
 
@@ -615,7 +633,7 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
         if energy:
             ener[i] = r["solver"].energy(r["Y"], r["p"], r["aux"])
             hres[i] = float(np.max(np.abs(hamiltonian(r["Y"], r["p"][2], sigma))))
-        hist = (hist + [_Point(x, tm, r["Y"], r["p"], r["aux"][0])])[-PREDICTOR_POINTS:]
+        hist = ([q for q in hist if q.h0 != x] + [_Point(x, tm, r["Y"], r["p"], r["aux"][0])])[-PREDICTOR_POINTS:]
     nfev = solvers.total()
     # ---- fallback: the exact per-point solver
     for i in sorted(fallback):

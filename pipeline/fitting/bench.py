@@ -12,7 +12,9 @@ linear fit.
 exact nonlinear theory, and reports the fitted σ of each against the
 exact-solver (collocation) fit.  :func:`profile_fit` gives the cProfile top
 entries of one fit.  :func:`cost_vs_pore_over_lambda` times the exact solver
-paths (collocation, fast, branch) on a curve for R_pore/λ = R̃_pore √σ̃ from 1 to 1000.
+paths (collocation, fast, branch, mesh) on a curve for R_pore/λ = R̃_pore √σ̃ from 1 to 1000;
+:func:`mesh_curve_rows` the 100-point curve of the solver table by "mesh", "branch" and
+collocation in one run (with the cProfile of the mesh curve).
 :func:`batch_throughput` runs a batch of simulated curve files (processing + a
 per-curve fit) through :func:`pipeline.batch.stream_batch` on 1 and 2 worker
 processes; :func:`memory_vs_n` measures the peak RSS of a streamed synthetic
@@ -41,7 +43,8 @@ from . import models
 from .data import fit_data_from_processed
 from .strategies import fit_multi_pore, fit_tension
 
-__all__ = ["fit_benchmark", "fit_speed_error", "profile_fit", "cost_vs_pore_over_lambda", "noisy_variant",
+__all__ = ["fit_benchmark", "fit_speed_error", "profile_fit", "cost_vs_pore_over_lambda", "mesh_curve_rows",
+           "noisy_variant",
            "write_curve_csv", "synthetic_force_map", "batch_throughput", "profile_batch", "memory_vs_n", "load_info"]
 
 KAPPA = 1e-19
@@ -122,13 +125,14 @@ def fit_speed_error(quick: bool = False, seed: int = 0, single_theories=None, mu
     The curves are simulated with the exact nonlinear theory (collocation truth,
     σ = 1.1 mN/m, κ = 1e-19 J) and processed by the pipeline.  Every fit starts
     from an empty theory cache, so its time includes all theory solves.
-    Defaults: full — single: linear, table, collocation, fast, branch; 3-pore: linear,
-    table, collocation.  Quick — single: linear, table, collocation; 3-pore:
-    linear, table.
+    Defaults: full — single: linear, table, collocation, fast, branch, mesh; 3-pore: linear,
+    table, collocation, mesh.  Quick — single: linear, table, collocation, mesh; 3-pore:
+    linear, table, mesh.
     """
-    single_theories = single_theories or (("linear", "table", "collocation") if quick else
-                                          ("linear", "table", "collocation", "fast", "branch"))
-    multi_theories = multi_theories or (("linear", "table") if quick else ("linear", "table", "collocation"))
+    single_theories = single_theories or (("linear", "table", "collocation", "mesh") if quick else
+                                          ("linear", "table", "collocation", "fast", "branch", "mesh"))
+    multi_theories = multi_theories or (("linear", "table", "mesh") if quick else
+                                        ("linear", "table", "collocation", "mesh"))
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         d, side = _data(tmp, seed=seed, theory="collocation")
@@ -214,7 +218,7 @@ def _solver_work(fn) -> dict:
 
 
 def cost_vs_pore_over_lambda(ratios=(1, 3, 10, 30, 100, 300, 1000), pore: float = 3.0, n_points: int = 10,
-                             u_range=(0.01, 0.5), methods=("collocation", "fast", "branch"), ref_tol: float = 1e-10,
+                             u_range=(0.01, 0.5), methods=("collocation", "fast", "branch", "mesh"), ref_tol: float = 1e-10,
                              tol: float = 1e-8) -> dict:
     """Time per curve of each exact solver path for R_pore/λ = R̃_pore √σ̃ in ``ratios``.
 
@@ -247,7 +251,7 @@ def cost_vs_pore_over_lambda(ratios=(1, 3, 10, 30, 100, 300, 1000), pore: float 
                          "points": int(h.size), "time_per_curve_s": dt, "time_per_point_s": dt / h.size,
                          "max_rel_force_error": float(np.nanmax(err)) if np.isfinite(err).any() else None,
                          "all_success": bool(r.all_success), "n_failed": int(np.count_nonzero(~r.success)),
-                         "points_by_fast_path": r.methods_used.count(m) if m in ("fast", "branch") else None,
+                         "points_by_fast_path": r.methods_used.count(m) if m in ("fast", "branch", "mesh") else None,
                          "max_error_estimate": (float(np.nanmax(r.error_estimate)) if r.error_estimate is not None
                                                 and np.isfinite(r.error_estimate).any() else None),
                          "reference_time_s": t_ref, "reference_ok": bool(np.isfinite(fr).all()),
@@ -266,6 +270,50 @@ def cost_vs_pore_over_lambda(ratios=(1, 3, 10, 30, 100, 300, 1000), pore: float 
                           e is not None for e in errs) else None}
     return {"pore_scaled": pore, "points": int(h.size), "u_range": list(u_range), "tol": tol, "ref_tol": ref_tol,
             "rows": rows, "summary": summary}
+
+
+def mesh_curve_rows(n_points: int = 100, methods=("mesh", "branch", "collocation"), check_every: int = 10,
+                    ref_tol: float = 1e-11, repeats: int = 3, profile_top: int = 14) -> dict:
+    """The solver table's 100-point curve (σ̃ = 1, w = 0, R̃_pore = 3, h̃0 in [0.1, 4]) by each of
+    ``methods`` in one run: best of ``repeats`` timings (collocation: one), the max relative force error
+    on every ``check_every``-th point against collocation at ``ref_tol`` (not timed), the points solved
+    by the method itself, the largest per-point error estimate; ratios to "branch" and "collocation"
+    measured in this run; the cProfile top entries of one more (untimed) mesh curve."""
+    from nanodrum.curve import force_indentation
+    from nanodrum.nonlinear import NonlinearProblem
+
+    h = np.linspace(0.1, 4.0, n_points)
+    sub = NonlinearProblem(1.0, 0.0, 3.0).curve_h0(h[::check_every], tol=ref_tol)
+    fref = np.array([x.f if x.success else np.nan for x in sub])
+    rows = []
+    for m in methods:
+        best, r = math.inf, None
+        for _ in range(1 if m == "collocation" else repeats):
+            t = time.perf_counter()
+            r = force_indentation(1.0, 0.0, 3.0, h, method=m)
+            best = min(best, time.perf_counter() - t)
+        err = np.abs(r.f[::check_every] / fref - 1.0)
+        est = r.error_estimate
+        rows.append({"method": f"{m}, one {h.size}-point curve", "name": m, "points": int(h.size),
+                     "curve_time_s": best, "time_per_point_s": best / h.size,
+                     "max_rel_force_error": float(np.nanmax(err)), "all_success": bool(r.all_success),
+                     "points_by_the_method": r.methods_used.count(m) if m != "collocation" else int(h.size),
+                     "max_error_estimate": (float(np.nanmax(est)) if est is not None and np.isfinite(est).any()
+                                            else None),
+                     "newton_iterations": (int(sum(r.info["iterations"])) if m == "mesh" else None)})
+    by = {r["name"]: r["curve_time_s"] for r in rows}
+    for r in rows:
+        r["time_vs_branch"] = r["curve_time_s"] / by["branch"] if "branch" in by else None
+        r["time_vs_collocation"] = r["curve_time_s"] / by["collocation"] if "collocation" in by else None
+    out = {"case": "σ̃ = 1, w = 0, R̃_pore = 3, h̃0 in [0.1, 4]", "reference": f"collocation tol = {ref_tol:g}",
+           "rows": rows}
+    if "mesh" in methods:
+        pr = cProfile.Profile()
+        pr.enable()
+        force_indentation(1.0, 0.0, 3.0, h, method="mesh")
+        pr.disable()
+        out["mesh_profile"] = _profile_tops(pr, profile_top)
+    return out
 
 
 # ------------------------------------------------------------------ synthetic curves (batch, memory)
