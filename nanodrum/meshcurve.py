@@ -39,6 +39,15 @@ several times off) — from the linear theory at h̃0/2, h̃0/4, … and an inte
 :data:`REMESH_LOG` (the solutions are carried over by their cubic Hermite interpolants), and once
 more after convergence when the converged c, S are far from those the mesh was graded for.
 
+Tiny contact radii (matched start).  Where the contact radius is below :data:`C_MIN_FACTOR`·min(1, λ)
+(c ~ e^{−4/f̃} at small tension) the mesh starts at ρm = 10⁻³ min(1, λ) instead of the contact point,
+matched there — as in :func:`nanodrum.collocation.solve_collocation` with ``inner`` — to the exact
+linear solution on c ≤ ρ ≤ ρm (:meth:`nanodrum.linear.LinearProblem.inner_state`: ψ, p_ψ, z at ρm
+from (ln c, f̃); their derivatives by finite differences), with ln c still the unknown; its energy is
+added to Ẽ.  The march switches formulation (restarting cold) when the predicted c crosses the
+threshold.  Measured: at ln c = −47 … −4.7·10⁴ (σ̃ = 0.1, 0 and 1000, R̃ = 3) the forces agree with
+collocation / the point-force closed form to 1e-13 … 1e-8.
+
 Error estimate per point.  The same problem is solved on the coarse mesh made of every other node
 (one Newton step from the fine solution, repeated while the step is above :data:`COARSE_STEP_TOL`);
 for a 4th-order scheme on nested meshes the error of the fine force is ≈ |f̃_fine − f̃_coarse|/15
@@ -55,8 +64,8 @@ limits, the matched start) — with the reason in ``messages`` and ``methods_use
 * w̃ > 0 (not supported by this method: every point, reason stated);
 * u = h̃0/h̃0max > :data:`U_MAX` (the annulus layer of width ≈ (h̃0max − h̃0)/R̃_pore near the maximal
   indentation is not what the mesh is graded for);
-* the linear or converged contact radius is below :data:`C_MIN_FACTOR`·min(1, λ) (exponentially small
-  contact radii, e.g. c ~ e^{−4/f̃} at small tension: the collocation's matched start);
+* the linear contact radius is below e^:data:`LOG_C_MIN` (f̃ ~ 1e-6: there the exact solver's linear
+  limit applies), or a contact-start solution converged to c below C_MIN_FACTOR·min(1, λ);
 * Newton (from the predictor, and once more from a cold start) does not converge, the profile is
   unphysical (c ≥ R̃_pore, S ≤ 0, ρ ≤ 0, a profile inside the tip), or the error estimate exceeds
   ``rtol`` on N_NODES_MAX nodes.
@@ -82,7 +91,8 @@ __all__ = ["mesh_curve", "MeshSolver", "mesh_nodes", "N_NODES", "U_MAX", "C_MIN_
 N_NODES = 81  # nodes of the fine mesh (odd: the coarse mesh is every other node)
 N_NODES_MAX = 641  # the refinement doubles the cells up to this many nodes
 U_MAX = 0.97  # beyond u = h0/h0max: fallback (annulus layer near the maximal indentation)
-C_MIN_FACTOR = 1e-10  # contact radius below C_MIN_FACTOR min(1, λ): fallback (the matched start)
+C_MIN_FACTOR = 1e-10  # contact radius below C_MIN_FACTOR min(1, λ): the matched start (from ρm = 1e-3 min(1, λ))
+LOG_C_MIN = -5e4  # ln c below this: fallback (tested down to ln c = -4.7e4 against collocation and the point-force limit)
 MAX_NEWTON = 12
 NEWTON_TOL = 1e-11  # converged when the estimated remaining scaled error δ_k³/δ_{k−1}² is below this
 NEWTON_STEP_MAX = 1e-5  # ... and the last scaled step is below this
@@ -156,8 +166,11 @@ def shape_5(Y, F, sigma):
 class MeshSolver:
     """Hermite–Simpson discretisation of the mode-"h0" BVP on a fixed mesh ``t`` and its Newton."""
 
-    def __init__(self, sigma: float, w: float, pore: float, t: np.ndarray):
+    def __init__(self, sigma: float, w: float, pore: float, t: np.ndarray, inner=None, rho_m=None):
         self.sigma, self.w, self.pore = float(sigma), float(w), float(pore)
+        # matched start (tiny contact radius): the mesh starts at rho_m, where the linear inner solution
+        # on c <= rho <= rho_m, inner(ln c, f) -> (h', h'', h(rho_m) - h(c), E_in), gives the state
+        self.inner, self.rho_m = inner, rho_m
         self.sw = math.sqrt(self.w)
         self.t = np.asarray(t, float)
         n = self.n = self.t.size
@@ -175,7 +188,10 @@ class MeshSolver:
         self._rb = off + r0 + np.arange(3) - (c0 + np.arange(3))
         self._cb = c0 + np.arange(3)
         self._I = np.eye(NS)
-        self._k = np.arange(NP)
+        k = np.arange(NP)
+        self._M0 = np.zeros((n - 1, NB, 2 * NB))  # interval blocks; the parameter-continuity rows are fixed
+        self._M0[:, NS + k, NS + k] = -1.0
+        self._M0[:, NS + k, NB + NS + k] = 1.0
         self.nfev = 0  # points at which the shape equations were evaluated
 
     def _f(self, y, p):
@@ -204,25 +220,32 @@ class MeshSolver:
         sa, ca = math.sin(a), math.cos(a)
         y0, yb = Y[:, 0], Y[:, -1]
         res = np.zeros(self.dim)
-        res[:NS] = (y0[0] - a, y0[1] - ta, y0[3] - 2.0 * (ta * (ca**3 - self.sw) + sa),
-                    float(hamiltonian(y0, F, self.sigma)), y0[2] - (-h0 + 0.5 * ta * ta))
+        if self.inner is None:
+            res[:NS] = (y0[0] - a, y0[1] - ta, y0[3] - 2.0 * (ta * (ca**3 - self.sw) + sa),
+                        float(hamiltonian(y0, F, self.sigma)), y0[2] - (-h0 + 0.5 * ta * ta))
+        else:
+            tg = self._targets(lc, F, h0)
+            res[:NS] = (y0[0] - tg[0], y0[1] - self.rho_m, y0[3] - tg[1], float(hamiltonian(y0, F, self.sigma)),
+                        y0[2] - tg[2])
         res[NS:NS + NB * (n - 1)].reshape(n - 1, NB)[:, :NS] = r_col.T
         res[-3:] = (yb[0], yb[1] - self.pore, yb[2])
         if not matrix:
             return res, None, (fn, ym)
         I = self._I
         h3 = h[:, None, None]
-        JmS = 4.0 * Jm
-        A = -I - h3 / 6.0 * (Jn[:-1] + JmS @ (0.5 * I + 0.125 * h3 * Jn[:-1]))
-        B = I - h3 / 6.0 * (Jn[1:] + JmS @ (0.5 * I - 0.125 * h3 * Jn[1:]))
-        P = -h3 / 6.0 * (fpn[:-1] + 4.0 * fpm + fpn[1:] + JmS @ (-0.125 * h3 * (fpn[1:] - fpn[:-1])))
-        M = np.zeros((n - 1, NB, 2 * NB))
-        M[:, :NS, :NS] = A
-        M[:, :NS, NS:NB] = P
-        M[:, :NS, NB:NB + NS] = B
-        k = self._k
-        M[:, NS + k, NS + k] = -1.0
-        M[:, NS + k, NB + NS + k] = 1.0
+        # ∂y_m/∂(y_i, p, y_{i+1}) side by side, one batched product with 4 J_m
+        G = np.empty((n - 1, NS, NB + NS))
+        G[:, :, :NS] = 0.5 * I + 0.125 * h3 * Jn[:-1]
+        G[:, :, NS:NB] = -0.125 * h3 * (fpn[1:] - fpn[:-1])
+        G[:, :, NB:] = 0.5 * I - 0.125 * h3 * Jn[1:]
+        JG = (4.0 * Jm) @ G
+        JG[:, :, :NS] += Jn[:-1]
+        JG[:, :, NS:NB] += fpn[:-1] + 4.0 * fpm + fpn[1:]
+        JG[:, :, NB:] += Jn[1:]
+        M = self._M0.copy()
+        M[:, :NS, :NB + NS] = (-h3 / 6.0) * JG
+        M[:, :NS, :NS] -= I
+        M[:, :NS, NB:NB + NS] += I
         ab = np.zeros((2 * KL + KU + 1, self.dim))
         ab[self._ri, self._ci] = M
         # contact rows (rows 0..4, columns 0..7 = node 0's states and parameters); p[0] = ln c,
@@ -243,9 +266,26 @@ class MeshSolver:
         D[3, NS + 2] = sp
         D[4, 2] = 1.0
         D[4, NS] = -ta * ta
+        if self.inner is not None:  # start rows of the matched start: (ln c, f) columns by differences
+            D[0, NS] = D[1, NS] = D[2, NS] = D[4, NS] = 0.0
+            tg = self._targets(lc, F, h0)
+            dl = 1e-6 * max(1.0, abs(lc))
+            dF = 1e-6 * max(abs(F), 1e-300)
+            d_lc = (self._targets(lc + dl, F, h0) - tg) / dl
+            d_F = (self._targets(lc, F + dF, h0) - tg) / dF
+            D[[0, 2, 4], NS] = -d_lc
+            D[[0, 2, 4], NS + 2] = -d_F
         ab[self._ra, self._ca] = D
         ab[self._rb, self._cb] = 1.0  # rim rows: ψ, ρ, z of the last node
         return res, ab, (fn, ym)
+
+    def _targets(self, lc, F, h0):
+        """Matched start: (ψ, p_ψ, z) at ρm from the linear inner solution at (ln c, f̃)."""
+        d1, d2, dz, _ = self.inner(lc, F)
+        psi_m = math.atan(d1)
+        psidot = d2 / (1.0 + d1 * d1) ** 1.5
+        c = math.exp(lc)
+        return np.array([psi_m, 2.0 * (self.rho_m * psidot + math.sin(psi_m)), -h0 + 0.5 * c * c + dz])
 
     def _scaled(self, dX, Y, p):
         """max scaled size of a correction dX (n, 8): states by their max over the profile (ρ by at
@@ -273,8 +313,8 @@ class MeshSolver:
         for it in range(1, max_iter + 1):
             with np.errstate(all="ignore"):
                 res, ab, _ = self.residual(Y, p, h0)
-            if not (np.all(np.isfinite(res)) and np.all(np.isfinite(ab))):
-                return fail(it, "non-finite residual or Jacobian")
+            if not np.all(np.isfinite(res)):  # (a non-finite Jacobian gives a non-finite step below)
+                return fail(it, "non-finite residual")
             lu, piv, info = _dgbtrf(ab, KL, KU, overwrite_ab=1)
             if info != 0:
                 return fail(it, f"singular Newton matrix (LAPACK dgbtrf info {info})")
@@ -327,11 +367,15 @@ class MeshSolver:
         en, em = e(Y), e(ym)
         efree = S * float(np.sum(self.h / 6.0 * (en[:-1] + 4.0 * em + en[1:])))
         c = math.exp(p[0])
+        if self.inner is not None:
+            efree += self.inner(p[0], p[2])[3]
         return efree + bound_energy(c, self.sigma, self.w) - self.sigma * c * c
 
 
-def _unphysical(sol, pore, h0):
+def _unphysical(sol, pore, h0, rho_m=None):
     Y, p = sol["Y"], sol["p"]
+    if rho_m is not None and not math.exp(min(p[0], 50.0)) <= 0.1 * rho_m:
+        return f"matched start invalid: contact radius exp({p[0]:.6g}) not << rho_m = {rho_m:.3g}"
     if not p[0] < math.log(pore):
         return f"contact radius c = exp({p[0]:.6g}) not below R_pore"
     if not p[1] > 0:
@@ -347,8 +391,8 @@ def _unphysical(sol, pore, h0):
 class _Point:
     """A converged mesh solution at one h̃0 (on its mesh t), with its C¹ interpolant in t."""
 
-    def __init__(self, h0, t, Y, p, fn):
-        self.h0, self.t, self.Y, self.p, self.fn = h0, t, Y, p, fn
+    def __init__(self, h0, t, Y, p, fn, rho_m=None):
+        self.h0, self.t, self.Y, self.p, self.fn, self.rho_m = h0, t, Y, p, fn, rho_m
         self._sp = None
 
     def on(self, t):
@@ -362,17 +406,36 @@ class _Point:
 class _Solvers:
     """The fine and coarse :class:`MeshSolver` of the current mesh (re-built when the mesh changes)."""
 
-    def __init__(self, sigma, w, pore):
-        self.sigma, self.w, self.pore = sigma, w, pore
+    def __init__(self, prob):
+        self.sigma, self.w, self.pore = prob.sigma, prob.w, prob.pore
+        self.linear = prob.linear
+        self.rho_m_value = 1e-3 * min(1.0, prob.lam)  # the collocation's matching radius
+        self.rho_m = None  # current formulation: None contact start, else the matched start at rho_m
         self.t = None
         self.nfev = 0
+
+    def form(self, matched: bool):
+        """Select the formulation (contact start or matched start)."""
+        rho_m = self.rho_m_value if matched else None
+        if rho_m != self.rho_m:
+            self._count()
+            self.t = None
+            self.rho_m = rho_m
+
+    def start(self, p):
+        """Radius where the mesh starts: c = e^{p[0]} (contact start) or ρm (matched start)."""
+        return self.rho_m if self.rho_m is not None else math.exp(p[0])
 
     def get(self, t):
         if t is not self.t:
             self._count()
             self.t = t
-            self.fine = MeshSolver(self.sigma, self.w, self.pore, t)
-            self.coarse = MeshSolver(self.sigma, self.w, self.pore, t[::2])
+            inner = None
+            if self.rho_m is not None:
+                lin, rm = self.linear, self.rho_m
+                inner = lambda lc, F: lin.inner_state(lc, F, rm)
+            self.fine = MeshSolver(self.sigma, self.w, self.pore, t, inner, self.rho_m)
+            self.coarse = MeshSolver(self.sigma, self.w, self.pore, t[::2], inner, self.rho_m)
         return self.fine, self.coarse
 
     def _count(self):
@@ -393,7 +456,7 @@ def _solve_point(solvers, pore, h0, t, Y0, p0):
     r = fine.newton(Y0, p0, h0)
     if not r["converged"]:
         return None, f"Newton on {t.size} nodes: {r['message']}", r["iterations"], 0
-    bad = _unphysical(r, pore, h0)
+    bad = _unphysical(r, pore, h0, solvers.rho_m)
     if bad:
         return None, f"Newton on {t.size} nodes converged to an unphysical profile: {bad}", r["iterations"], 0
     rc = coarse.newton(r["Y"][:, ::2], r["p"], h0, max_iter=4, single=True)
@@ -420,11 +483,11 @@ def _lagrange(xs, x):
     return w
 
 
-def _linear_start(prob, lin, n, lam):
+def _linear_start(prob, lin, n, lam, rho_m=None):
     """(p, t, Y) on an n-node mesh from the linear solution ``lin``: its profile in the nonlinear
     state variables (:meth:`nanodrum.nonlinear.NonlinearProblem._linear_state`) from the contact
-    point c to the rim, arclength by the trapezoidal rule."""
-    c, R = lin.contact_radius, prob.pore
+    point c (or from ``rho_m``: matched start) to the rim, arclength by the trapezoidal rule."""
+    c, R = (lin.contact_radius if rho_m is None else rho_m), prob.pore
     rho = np.unique(np.concatenate([c * (R / c) ** np.linspace(0.0, 1.0, 1500),
                                     R - np.geomspace(1e-6 * R, 0.5 * (R - c), 300)]))
     rho = rho[(rho >= c) & (rho <= R)]
@@ -451,10 +514,10 @@ def _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam):
         # re-grade for the converged ones (the estimate assumes the mesh fits the solution)
         if r is None or r["steps"][0] <= 1e-2:
             break
-        t2 = mesh_nodes(tm.size, math.exp(r["p"][0]), r["p"][1], lam, pore)
+        t2 = mesh_nodes(tm.size, solvers.start(r["p"]), r["p"][1], lam, pore)
         if max(abs(math.log(t2[1] / tm[1])), abs(math.log((1 - t2[-2]) / (1 - tm[-2])))) <= REMESH_LOG:
             break
-        pt = _Point(x, tm, r["Y"], r["p"], r["aux"][0])
+        pt = _Point(x, tm, r["Y"], r["p"], r["aux"][0], solvers.rho_m)
         tm = t2
         r, why, it_f, it_c = _solve_point(solvers, pore, x, tm, pt.on(tm), r["p"])
         it_total += it_f + it_c
@@ -464,7 +527,7 @@ def _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam):
         if n2 > N_NODES_MAX:
             return None, why, it_total
         pt = _Point(x, r["solver"].t, r["Y"], r["p"], r["aux"][0])
-        t2 = mesh_nodes(n2, math.exp(r["p"][0]), r["p"][1], lam, pore)
+        t2 = mesh_nodes(n2, solvers.start(r["p"]), r["p"][1], lam, pore)
         r, why2, it_f, it_c = _solve_point(solvers, pore, x, t2, pt.on(t2), r["p"])
         it_total += it_f + it_c
         if r is None:
@@ -472,7 +535,7 @@ def _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam):
     return r, why, it_total
 
 
-def _predict(hist, x, n_nodes, lam, pore):
+def _predict(hist, x, n_nodes, lam, pore, solvers):
     """(p, t, Y) at h̃0 = x: Lagrange extrapolation in ln h̃0 of the converged points ``hist`` (the
     constant predictor where the extrapolated arclength is not positive), on the last point's mesh
     unless the predicted ln c or ln S moved by more than REMESH_LOG (then a new mesh for them)."""
@@ -484,7 +547,7 @@ def _predict(hist, x, n_nodes, lam, pore):
         p0 = b.p.copy()
     tm = b.t
     if abs(p0[0] - b.p[0]) > REMESH_LOG or abs(math.log(p0[1] / b.p[1])) > REMESH_LOG or tm.size != n_nodes:
-        tm = mesh_nodes(n_nodes, math.exp(p0[0]), p0[1], lam, pore)
+        tm = mesh_nodes(n_nodes, solvers.start(p0), p0[1], lam, pore)
     return p0, tm, sum(wk * q.on(tm) for wk, q in zip(wts, hist))
 
 
@@ -506,41 +569,42 @@ def _cold_start(prob, x, n_nodes, lam, solvers, c_min):
             why = f"no linear solution at h0={xs:.6g} to start the march from"
             continue
         lin = min(lins, key=lambda s: s.energy)
-        if not lin.contact_radius >= c_min:
-            why = (f"linear contact radius {lin.contact_radius:.3g} at h0={xs:.6g} below {C_MIN_FACTOR:g} "
-                   "min(1, lambda) (exponentially small contact radius: the collocation's matched start)")
+        solvers.form(not lin.contact_radius >= c_min)  # matched start below c_min
+        if solvers.rho_m is not None and not lin.log_c >= LOG_C_MIN:
+            why = (f"linear contact radius e^{lin.log_c:.4g} at h0={xs:.6g} below e^{LOG_C_MIN:g} (the "
+                   "matched start's Newton in ln c loses its Jacobian: collocation, linear or point-force limit)")
             break
         try:
-            p0, tm, Y0 = _linear_start(prob, lin, n_nodes, lam)
+            p0, tm, Y0 = _linear_start(prob, lin, n_nodes, lam, solvers.rho_m)
             r = solvers.get(tm)[0].newton(Y0, p0, xs)
         except _NUM_ERRORS as exc:
             why = f"start from the linear theory at h0={xs:.6g}: {type(exc).__name__}: {exc}"
             continue
-        bad = _unphysical(r, pore, xs) if r["converged"] else r["message"]
+        bad = _unphysical(r, pore, xs, solvers.rho_m) if r["converged"] else r["message"]
         if bad:
             why = f"Newton from the linear theory at h0={xs:.6g} ({n_nodes} nodes): {bad}"
             continue
-        pts = [_Point(xs, tm, r["Y"], r["p"], r["aux"][0])]
+        pts = [_Point(xs, tm, r["Y"], r["p"], r["aux"][0], solvers.rho_m)]
         n_steps = int(math.ceil(math.log(x / xs) / COLD_STEP))
         for xj in xs * (x / xs) ** (np.arange(1, n_steps + 1) / max(n_steps, 1)):
             try:
-                p0, tm, Y0 = _predict(pts, float(xj), n_nodes, lam, pore)
+                p0, tm, Y0 = _predict(pts, float(xj), n_nodes, lam, pore, solvers)
                 r = solvers.get(tm)[0].newton(Y0, p0, float(xj))
             except _NUM_ERRORS as exc:
                 r = {"converged": False, "message": f"{type(exc).__name__}: {exc}"}
-            bad = _unphysical(r, pore, float(xj)) if r["converged"] else r["message"]
+            bad = _unphysical(r, pore, float(xj), solvers.rho_m) if r["converged"] else r["message"]
             if bad:
                 return None, (f"internal march from h0={xs:.6g} (linear start) stalled at h0={float(xj):.6g}: "
                               f"{bad}")
-            pts = (pts + [_Point(float(xj), tm, r["Y"], r["p"], r["aux"][0])])[-PREDICTOR_POINTS:]
+            pts = (pts + [_Point(float(xj), tm, r["Y"], r["p"], r["aux"][0], solvers.rho_m)])[-PREDICTOR_POINTS:]
         if len(pts) == 1:  # a second point just below x: the next point's predictor is a secant
             xb = x * (1.0 - COLD_SECANT)
             try:
                 r = solvers.get(pts[0].t)[0].newton(pts[0].Y, pts[0].p, xb)
             except _NUM_ERRORS:
                 r = {"converged": False}
-            if r["converged"] and not _unphysical(r, pore, xb):
-                pts.insert(0, _Point(xb, pts[0].t, r["Y"], r["p"], r["aux"][0]))
+            if r["converged"] and not _unphysical(r, pore, xb, solvers.rho_m):
+                pts.insert(0, _Point(xb, pts[0].t, r["Y"], r["p"], r["aux"][0], solvers.rho_m))
         return pts, ""
     return None, f"no start for the march: {why}"
 
@@ -579,7 +643,7 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
     ener = np.full(P, np.nan)
     hres = np.full(P, np.nan)
     fallback = {}
-    solvers = _Solvers(sigma, w, pore)
+    solvers = _Solvers(prob)
     hist = []  # the last (up to two) converged points of the march: the predictor
     c_min = C_MIN_FACTOR * min(1.0, lam)
     for i in np.argsort(h0, kind="stable"):
@@ -590,6 +654,13 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
         if x / hmax > U_MAX:
             fallback[i] = f"u = h0/h0max = {x / hmax:.4g} > {U_MAX:g} (annulus layer near the maximal indentation)"
             continue
+        if hist:  # the formulation (contact / matched start) for the predicted contact radius
+            wts = _lagrange([math.log(q.h0) for q in hist], math.log(x))
+            lc_pred = sum(wk * q.p[0] for wk, q in zip(wts, hist))
+            if (lc_pred < math.log(c_min)) != (hist[-1].rho_m is not None):
+                hist = []
+            else:
+                solvers.form(hist[-1].rho_m is not None)
         if not hist:
             hist, why = _cold_start(prob, x, n_nodes, lam_eff, solvers, c_min)
             if not hist:
@@ -597,7 +668,7 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
                 continue
         # ---- predictor, fine + coarse solve; the cells doubled while the estimate is above rtol
         try:
-            p0, tm, Y0 = _predict(hist, x, n_nodes, lam_eff, pore)
+            p0, tm, Y0 = _predict(hist, x, n_nodes, lam_eff, pore, solvers)
             r, why, it_total = _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam_eff)
         except _NUM_ERRORS as exc:
             r, why, it_total = None, f"{type(exc).__name__}: {exc}", 0
@@ -605,7 +676,7 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
             hist2, why2 = _cold_start(prob, x, n_nodes, lam_eff, solvers, c_min)
             if hist2:
                 try:
-                    p0, tm, Y0 = _predict(hist2, x, n_nodes, lam_eff, pore)
+                    p0, tm, Y0 = _predict(hist2, x, n_nodes, lam_eff, pore, solvers)
                     r, why2, it2 = _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam_eff)
                 except _NUM_ERRORS as exc:
                     r, why2, it2 = None, f"{type(exc).__name__}: {exc}", 0
@@ -613,7 +684,7 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
             if r is None:
                 why = f"from the predictor: {why}; from a cold start: {why2}"
         iters[i] = it_total
-        if r is not None:
+        if r is not None and solvers.rho_m is None:
             c_got = math.exp(r["p"][0])
             if not c_got >= c_min:
                 why = (f"contact radius {c_got:.3g} below {C_MIN_FACTOR:g} min(1, lambda) (exponentially small "
@@ -628,12 +699,13 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
         nodes[i] = tm.size
         resid[i] = r["residual"]
         used[i] = "mesh"
-        msgs[i] = (f"mesh: {r['message']} on {tm.size} nodes (+{r['coarse_iterations']} on the coarse mesh), "
+        msgs[i] = (f"mesh{'' if solvers.rho_m is None else f' (matched start at rho_m = {solvers.rho_m:.3g})'}: "
+                   f"{r['message']} on {tm.size} nodes (+{r['coarse_iterations']} on the coarse mesh), "
                    f"estimated relative force error {r['error']:.1e} (Richardson-extrapolated force)")
         if energy:
             ener[i] = r["solver"].energy(r["Y"], r["p"], r["aux"])
             hres[i] = float(np.max(np.abs(hamiltonian(r["Y"], r["p"][2], sigma))))
-        hist = ([q for q in hist if q.h0 != x] + [_Point(x, tm, r["Y"], r["p"], r["aux"][0])])[-PREDICTOR_POINTS:]
+        hist = ([q for q in hist if q.h0 != x] + [_Point(x, tm, r["Y"], r["p"], r["aux"][0], solvers.rho_m)])[-PREDICTOR_POINTS:]
     nfev = solvers.total()
     # ---- fallback: the exact per-point solver
     for i in sorted(fallback):

@@ -98,8 +98,9 @@ def test_jacobian_of_the_five_state_system():
 def test_fallback_is_reported_with_its_reason():
     pore = 3.0
     hmax = 0.5 * pore * pore
-    # tiny force at σ̃ = 0.1 (contact radius ~ e^-50), u beyond U_MAX, and ordinary points in between
-    h = np.array([1e-3 * hmax, 0.2 * hmax, 0.4 * hmax, 0.985 * hmax])
+    # f ~ 1e-6 at σ̃ = 0.1 (contact radius ~ e^-4e6, below the matched start's reach), u beyond U_MAX,
+    # and ordinary points in between
+    h = np.array([1e-7 * hmax, 0.2 * hmax, 0.4 * hmax, 0.985 * hmax])
     r = force_indentation(0.1, 0.0, pore, h, method="mesh")
     assert r.all_success
     assert r.methods_used[1] == r.methods_used[2] == "mesh"
@@ -109,6 +110,19 @@ def test_fallback_is_reported_with_its_reason():
     assert r.info["fallback_points"] == 2 and r.info["mesh_points"] == 2
     ref = force_indentation(0.1, 0.0, pore, h[[0, 3]], method="collocation")
     assert np.allclose(r.f[[0, 3]], ref.f, rtol=1e-12)
+
+
+def test_tiny_contact_radii_by_the_matched_start():
+    # ln c ~ -47, -473 at σ̃ = 0.1 and the σ̃ = 0 point-force regime (closed form, nanodrum.pointforce): the
+    # mesh starts at ρm, matched to the linear inner solution; against the exact per-point solver
+    for sigma, us, k in ((0.1, [1e-3, 3e-3, 1e-2], [1]), (0.0, [1e-3, 1e-2], [0, 1])):
+        h = np.asarray(us) * 4.5
+        r = force_indentation(sigma, 0.0, 3.0, h, method="mesh")
+        assert all(m == "mesh" for m in r.methods_used), r.messages
+        assert all("matched start" in m for m in r.messages[:2])
+        ref = force_indentation(sigma, 0.0, 3.0, h[k], method="collocation", tol=1e-10)
+        err = np.abs(r.f[k] / ref.f - 1.0)
+        assert np.all(err <= r.error_estimate[k] + 1e-11), (sigma, err, r.error_estimate)
 
 
 def test_adhesion_is_refused_by_the_mesh_method_and_solved_by_the_fallback():
