@@ -551,6 +551,26 @@ def _predict(hist, x, n_nodes, lam, pore, solvers):
     return p0, tm, sum(wk * q.on(tm) for wk, q in zip(wts, hist))
 
 
+def _linear_at(prob, x):
+    """The linear solution at h̃0 = x (w̃ = 0: h̃0 increases with ln c, one solution): ln c by the
+    monotone inversion of :func:`nanodrum.branchcurve._linear_logc` (vectorised, ~15x cheaper than the
+    root scan of :meth:`nanodrum.linear.LinearProblem.solutions_at_h0`, which is the fallback), checked
+    to reproduce h̃0 to 1e-9.  None where there is none."""
+    from .branchcurve import _linear_logc
+
+    lin = prob.linear
+    try:
+        u = float(_linear_logc(lin, np.array([x]))[0])
+        if math.isfinite(u):
+            sol = lin.solve_contact(u)
+            if sol.success and abs(sol.h0 / x - 1.0) <= 1e-9:
+                return sol
+    except _NUM_ERRORS:
+        pass
+    lins = [s for s in lin.solutions_at_h0(x) if s.success]
+    return min(lins, key=lambda s: s.energy) if lins else None
+
+
 def _cold_start(prob, x, n_nodes, lam, solvers, c_min):
     """Converged points (fine mesh only) to start the march at h̃0 = x: from the linear theory at x, or,
     where that Newton fails (the linear force is far off at large u), from the linear theory at
@@ -564,11 +584,10 @@ def _cold_start(prob, x, n_nodes, lam, solvers, c_min):
         xs = x * 0.5**k
         if k and xs < COLD_U_MIN * hmax:
             break
-        lins = prob.linear.solutions_at_h0(xs)
-        if not lins:
+        lin = _linear_at(prob, xs)
+        if lin is None:
             why = f"no linear solution at h0={xs:.6g} to start the march from"
             continue
-        lin = min(lins, key=lambda s: s.energy)
         solvers.form(not lin.contact_radius >= c_min)  # matched start below c_min
         if solvers.rho_m is not None and not lin.log_c >= LOG_C_MIN:
             why = (f"linear contact radius e^{lin.log_c:.4g} at h0={xs:.6g} below e^{LOG_C_MIN:g} (the "
