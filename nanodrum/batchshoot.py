@@ -204,6 +204,9 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
     pen = np.full(L, -np.inf)
     act = np.arange(L)
     ya, Fa, ca2, na = y.copy(), f.copy(), c * c, n_lane.copy()
+    # per active lane: the running max |ψ| and penetration (written back when lanes finish) and the axis limit
+    # 1e-3 c (the same values as computed per step; fewer array operations per step)
+    mp, pa, rmin = maxpsi.copy(), pen.copy(), 1e-3 * np.sqrt(ca2)
     hist = [] if profiles else None
     if profiles:
         hist.append((act.copy(), ya[1].copy(), ya[2].copy(), ya[0].copy()))
@@ -212,12 +215,13 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
         while act.size and step < n_max:
             yn = _rk4(ya, dt, Fa, sigma, beta, ell)
             step += 1
-            maxpsi[act] = np.maximum(maxpsi[act], np.abs(yn[0]))
+            apsi = np.abs(yn[0])
+            np.maximum(mp, apsi, out=mp)
             if step > 2:
-                pen[act] = np.maximum(pen[act], yn[2] - 0.5 * (yn[1] ** 2 - ca2))
+                np.maximum(pa, yn[2] - 0.5 * (yn[1] ** 2 - ca2), out=pa)
             crossed = yn[1] >= pore
-            bad = (~np.isfinite(yn).all(axis=0) | (yn[1] < 1e-3 * np.sqrt(ca2)) | (np.abs(yn[3]) > 1e8)
-                   | (np.abs(yn[0]) > 1.5 * math.pi) | (step >= na))
+            bad = (~np.isfinite(yn).all(axis=0) | (yn[1] < rmin) | (np.abs(yn[3]) > 1e8)
+                   | (apsi > 1.5 * math.pi) | (step >= na))
             done = crossed | bad
             if profiles:
                 hist.append((act.copy(), yn[1].copy(), yn[2].copy(), yn[0].copy()))
@@ -225,10 +229,14 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
                 idx = act[crossed & ~bad]
                 out_prev[:, idx] = ya[:, crossed & ~bad]
                 reached[idx] = True
+                fin = act[done]
+                maxpsi[fin], pen[fin] = mp[done], pa[done]
                 keep = ~done
                 act, ya, Fa, ca2, na = act[keep], yn[:, keep], Fa[keep], ca2[keep], na[keep]
+                mp, pa, rmin = mp[keep], pa[keep], rmin[keep]
             else:
                 ya = yn
+        maxpsi[act], pen[act] = mp, pa  # lanes still active at n_max
     # refine the crossing: Newton on the length h of one RK4 step from the last state before it
     idx = np.flatnonzero(reached)
     yr = np.full((6, L), np.nan)

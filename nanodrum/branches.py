@@ -247,10 +247,13 @@ def _perp(t):
     return np.array([-t[1], t[0]])
 
 
-def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False):
+def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False, t_dir=None):
     """Correct points P (2, m) onto G = 0 along the (common or per-point) normal n.
 
-    ``return_slope``: also return dG/dn at the last iterate of every point (NaN if never evaluated)."""
+    ``return_slope``: also return dG/dn at the last iterate of every point (NaN if never evaluated).
+    ``t_dir`` (a common unit 2-vector, with ``return_slope``): also evaluate G at Q + _DELTA t_dir in every
+    iteration and return dG/dt there as a fourth value — with dG/dn the gradient at the last iterate, from the
+    same shooting calls (the continuation's next tangent, :func:`_fused_tangent`, without a call of its own)."""
     m = P.shape[1]
     nn = n.reshape(2, 1) if n.ndim == 1 else n
     lam = np.zeros(m) if lam0 is None else lam0.copy()
@@ -258,14 +261,19 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False):
     Gv = np.full(m, np.nan)
     gprev = np.full(m, np.inf)
     slope = np.full(m, np.nan)
+    tslope = np.full(m, np.nan)
     for it in range(maxit):
         act = np.flatnonzero(~conv & np.isfinite(lam))
         if act.size == 0:
             break
         Q = P[:, act] + lam[act] * nn[:, act] if nn.shape[1] == m else P[:, act] + lam[act] * nn
         Q2 = Q + _DELTA * (nn[:, act] if nn.shape[1] == m else nn)
-        g, b = plane.G(np.concatenate([Q, Q2], axis=1))
-        g0, g1 = g[:act.size], g[act.size:]
+        if t_dir is None:
+            g, b = plane.G(np.concatenate([Q, Q2], axis=1))
+        else:
+            g, b = plane.G(np.concatenate([Q, Q2, Q + _DELTA * t_dir.reshape(2, 1)], axis=1))
+            tslope[act] = (g[2 * act.size:] - g[:act.size]) / _DELTA
+        g0, g1 = g[:act.size], g[act.size:2 * act.size]
         Gv[act] = g0
         d = (g1 - g0) / _DELTA
         redo = np.flatnonzero(np.isfinite(g0) & ~(np.abs(g1 - g0) < _FD_JUMP))
@@ -294,7 +302,7 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False):
         conv[act[upd & quad & (np.abs(g0) < 0.1 * math.sqrt(tol))]] = True
         lam[act[~ok]] = np.nan
     if return_slope:
-        return lam, conv, slope
+        return (lam, conv, slope) if t_dir is None else (lam, conv, slope, tslope)
     return lam, conv
 
 
@@ -335,6 +343,23 @@ def _next_tangent(plane, pts):
         tt = ((c - b) / d2) + ((c - b) / d2 - (b - a) / d1) * d2 / (d1 + d2)
         return tt / np.linalg.norm(tt), None
     return chord / np.linalg.norm(chord), None
+
+
+def _fused_tangent(plane, pts, n, t, g_n, g_t):
+    """The next tangent at pts[-1] from dG/dn and dG/dt evaluated by the corrector at that point (last iterate;
+    forward differences of _DELTA along the corrector's normal n and the old tangent t): ∇G = g_n n + g_t t,
+    the tangent ⟂ ∇G oriented along the last chord — what :func:`_next_tangent` computes with differences along
+    the axes, without its own shooting call (one sequential call per accepted step less: σ̃ = 1, w̃ = 20: RK4
+    steps of all calls 198 393 → 166 652 (−16 %); σ̃ = 4, w̃ = 25: CPU 0.905× the unfused trace in one run; the
+    converged folds agree to ≤ 8e-11).  Where a difference is not finite or G jumps by
+    _FD_JUMP over it (a ribbon of reaching profiles), :func:`_next_tangent` decides (its fine differences)."""
+    if not (np.isfinite(g_n) and np.isfinite(g_t) and abs(g_n) * _DELTA < _FD_JUMP and abs(g_t) * _DELTA < _FD_JUMP
+            and (g_n != 0 or g_t != 0)):
+        return _next_tangent(plane, pts)
+    grad = g_n * n + g_t * t
+    tt = _perp(grad) / np.linalg.norm(grad)
+    chord = pts[-1] - pts[-2]
+    return (tt if np.dot(tt, chord) >= 0 else -tt), grad
 
 
 def _hairpin(plane, x, t, h_min, n_side=150):
@@ -699,7 +724,7 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
             ok = np.linalg.norm(Pq - P, axis=0) < 0.15 * sj
             P[:, ok] = Pq[:, ok]
         n = _perp(t)
-        lam, conv, slope = _newton_normal(plane, P, n, tol, maxit=6, return_slope=True)
+        lam, conv, slope, tslope = _newton_normal(plane, P, n, tol, maxit=6, return_slope=True, t_dir=t)
         # along one smooth branch dG/dn keeps the sign it has at x (∇G ⟂ t); a corrected point
         # where it has the other sign lies on a neighbouring branch (a near-crossing, e.g. close to a
         # branch splitting): reject it, the step shrinks and the tracer turns with its own branch
@@ -773,7 +798,7 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
                 break
         if stop:
             break
-        t, grad = _next_tangent(plane, pts)
+        t, grad = _fused_tangent(plane, pts, n, t, slope[m - 1], tslope[m - 1])
         if m == K:
             h = min(h * 1.6, h_max)
         elif m < K // 3:

@@ -127,6 +127,8 @@ _END_MEANING = {
     "closed_loop": "the branch closes on itself",
     "axis": "the profile runs into the symmetry axis (self-contact)",
     "max_arclength": "profile length at the shooting's limit 3 R_pore + 3 (growing tether)",
+    "tether": ("growing tether at |f| ~ 2 sqrt(2 sigma) (radius 1/sqrt(2 sigma)), traced until the shooting"
+               " residual is too steep to follow (the stage of the max_arclength ends; continuation not traced)"),
     "hairpin": "turn not followed (set incomplete)",
     "no_rim_solution": "profiles nearby stop reaching the rim (unresolved)",
     "step_underflow": "step underflow (unresolved)", "max_points": "point limit (unresolved)",
