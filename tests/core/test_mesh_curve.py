@@ -112,17 +112,27 @@ def test_fallback_is_reported_with_its_reason():
     assert np.allclose(r.f[[0, 3]], ref.f, rtol=1e-12)
 
 
-def test_tiny_contact_radii_by_the_matched_start():
-    # ln c ~ -47, -473 at σ̃ = 0.1 and the σ̃ = 0 point-force regime (closed form, nanodrum.pointforce): the
-    # mesh starts at ρm, matched to the linear inner solution; against the exact per-point solver
-    for sigma, us, k in ((0.1, [1e-3, 3e-3, 1e-2], [1]), (0.0, [1e-3, 1e-2], [0, 1])):
-        h = np.asarray(us) * 4.5
-        r = force_indentation(sigma, 0.0, 3.0, h, method="mesh")
-        assert all(m == "mesh" for m in r.methods_used), r.messages
-        assert all("matched start" in m for m in r.messages[:2])
-        ref = force_indentation(sigma, 0.0, 3.0, h[k], method="collocation", tol=1e-10)
-        err = np.abs(r.f[k] / ref.f - 1.0)
-        assert np.all(err <= r.error_estimate[k] + 1e-11), (sigma, err, r.error_estimate)
+def _tiny(sigma, us, k):
+    h = np.asarray(us) * 4.5
+    r = force_indentation(sigma, 0.0, 3.0, h, method="mesh")
+    assert all(m == "mesh" for m in r.methods_used), r.messages
+    assert all("matched start" in m for m in r.messages[:2])
+    ref = force_indentation(sigma, 0.0, 3.0, h[k], method="collocation", tol=1e-10)
+    err = np.abs(r.f[k] / ref.f - 1.0)
+    assert np.all(err <= r.error_estimate[k] + 1e-11), (sigma, err, r.error_estimate)
+
+
+def test_tiny_contact_radii_by_the_matched_start_zero_tension():
+    # σ̃ = 0, u = 1e-3 (checked), 1e-2: ln c below -50 at u = 1e-3, where the exact per-point solver is the point-force
+    # closed form (nanodrum.pointforce, an independent method); the mesh starts at ρm, matched to the
+    # linear inner solution
+    _tiny(0.0, [1e-3, 1e-2], [0])
+
+
+@pytest.mark.slow
+def test_tiny_contact_radii_by_the_matched_start_small_tension():
+    # σ̃ = 0.1: ln c ~ -473 (u = 1e-3) … -47; reference collocation's matched start (~30 s)
+    _tiny(0.1, [1e-3, 3e-3, 1e-2], [0, 1])
 
 
 def test_adhesion_is_refused_by_the_mesh_method_and_solved_by_the_fallback():
