@@ -661,6 +661,20 @@ def _run_row(origin, res, data: AdhesiveData) -> dict:
                        "contact_height_m": data.contact_height_m + v["contact"].value * 1e-9}}
 
 
+def _exhausted(res, max_nfev) -> bool:
+    """A least-squares run that stopped at its evaluation budget, not converged.  It is continued once from its
+    end (measured: R_pore/λ = 30, seed 0, with the baseline-tilt nuisance a fifth column: stopped at 200
+    evaluations at χ² 787.6, status not_converged, where the fit without the tilt converged in 95 to 564.5)."""
+    return (not res.success) and int(res.nfev) >= int(max_nfev)
+
+
+def _continued(res) -> lmfit.Parameters:
+    p = res.params.copy()
+    for n in p:
+        p[n].init_value = p[n].value
+    return p
+
+
 def _fit_with_restarts(data: AdhesiveData, model: AdhesiveModel, params, free, kappa0, max_nfev, origin,
                        restarts=MAX_RESTARTS):
     """A least-squares run from ``params``, then up to ``restarts`` rounds of :func:`_probes` and a new run
@@ -669,6 +683,12 @@ def _fit_with_restarts(data: AdhesiveData, model: AdhesiveModel, params, free, k
     chosen run, total least-squares evaluations, probe branches)."""
     res, failures = _least_squares(data, model, params, max_nfev)
     runs, rounds, chosen, nfev, n_probe = [_run_row(origin, res, data)], [], 0, int(res.nfev), 0
+    if _exhausted(res, max_nfev):   # once more from where it stopped (see _exhausted)
+        res2, f2 = _least_squares(data, model, _continued(res), max_nfev)
+        nfev += int(res2.nfev)
+        runs.append(_run_row(f"continued from run 0 (max_nfev={max_nfev} reached)", res2, data))
+        if res2.chisqr <= res.chisqr:
+            res, failures, chosen = res2, f2, 1
     for _ in range(max(int(restarts), 0)):
         pr = _probes(data, model, res, free, kappa0)
         n_probe += len(pr)
@@ -1192,6 +1212,12 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     rec = FitRecord(**rec0)
     res, run_failures = run(p)
     runs, rounds, chosen, nfev, n_probe = [joint_run_row("start", res)], [], 0, int(res.nfev), 0
+    if _exhausted(res, max_nfev):   # once more from where it stopped
+        res2, f2 = run(_continued(res))
+        nfev += int(res2.nfev)
+        runs.append(joint_run_row(f"continued from run 0 (max_nfev={max_nfev} reached)", res2))
+        if res2.chisqr <= res.chisqr:
+            res, run_failures, chosen = res2, f2, 1
     for _ in range(max(int(restarts), 0)):   # probes and restarts as fit_adhesive's (_fit_with_restarts)
         pr = _joint_probes(datas, model, res, free, kappa0, tilts)
         n_probe += len(pr)
