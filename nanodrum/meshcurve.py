@@ -299,13 +299,14 @@ class MeshSolver:
         dx, info = _dgbtrs(lu, KL, KU, -res, piv)
         return dx.reshape(self.n, NB) if info == 0 else None
 
-    def newton(self, Y, p, h0, max_iter=MAX_NEWTON, single=False):
+    def newton(self, Y, p, h0, max_iter=MAX_NEWTON, single=False, final=True):
         """Newton from (Y, p).  Converged when the estimated remaining error δ_k³/δ_{k−1}² (quadratic
         convergence: error after step k ≈ K δ_k², K ≈ δ_k/δ_{k−1}²) is below NEWTON_TOL and
         δ_k ≤ NEWTON_STEP_MAX (scaled steps, :meth:`_scaled`).  Steps larger than DAMP_ABOVE are
         damped by the natural monotonicity test (Deuflhard: the simplified correction at the trial
         point must shrink, λ halved down to 1/64).  ``single``: converged after a step ≤
-        COARSE_STEP_TOL.  Returns dict(converged, Y, p, iterations, steps, message, aux)."""
+        COARSE_STEP_TOL; ``final=False``: no residual/interpolant data after convergence.
+        Returns dict(converged, Y, p, iterations, steps, message, aux)."""
         Y = np.array(Y, float)
         p = np.array(p, float)
         steps = []
@@ -350,6 +351,9 @@ class MeshSolver:
                 break
         else:
             return fail(max_iter, f"no convergence in {max_iter} Newton iterations (last scaled step {steps[-1]:.3g})")
+        if not final:  # (the coarse solve of the estimate needs only the force)
+            return {"converged": True, "Y": Y, "p": p, "iterations": it, "steps": steps, "residual": math.nan,
+                    "aux": None, "message": f"converged in {it} Newton iteration(s)"}
         with np.errstate(all="ignore"):
             res, _, aux = self.residual(Y, p, h0, matrix=False)
         return {"converged": True, "Y": Y, "p": p, "iterations": it, "steps": steps,
@@ -459,7 +463,7 @@ def _solve_point(solvers, pore, h0, t, Y0, p0):
     bad = _unphysical(r, pore, h0, solvers.rho_m)
     if bad:
         return None, f"Newton on {t.size} nodes converged to an unphysical profile: {bad}", r["iterations"], 0
-    rc = coarse.newton(r["Y"][:, ::2], r["p"], h0, max_iter=4, single=True)
+    rc = coarse.newton(r["Y"][:, ::2], r["p"], h0, max_iter=4, single=True, final=False)
     if not rc["converged"]:
         return (None, f"coarse-mesh Newton ({coarse.n} nodes) for the error estimate: {rc['message']}",
                 r["iterations"], rc["iterations"])
@@ -632,7 +636,7 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
     """f̃(h̃0) by the fixed-mesh Newton (module doc); ``prob`` a :class:`nanodrum.nonlinear.NonlinearProblem`
     (its :meth:`solve_h0` at ``tol`` is the fallback).  Returns a :class:`nanodrum.curve.CurveResult` with
     per-point ``error_estimate`` (relative force error), messages, methods, ``evaluations`` (points at
-    which the shape equations were evaluated by the mesh solver) and ``info`` (per point: Newton
+    which the shape equations were evaluated by the mesh solver, cold starts included, fallback solves not) and ``info`` (per point: Newton
     iterations fine + coarse, nodes, max residual; fallback count, time; with ``energy=True`` also the
     per-point energy Ẽ^h and the max |H̃| along each profile, NaN for fallback points).
     """
