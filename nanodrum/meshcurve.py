@@ -92,7 +92,7 @@ N_NODES = 81  # nodes of the fine mesh (odd: the coarse mesh is every other node
 N_NODES_MAX = 641  # the refinement doubles the cells up to this many nodes
 U_MAX = 0.97  # beyond u = h0/h0max: fallback (annulus layer near the maximal indentation)
 C_MIN_FACTOR = 1e-10  # contact radius below C_MIN_FACTOR min(1, λ): the matched start (from ρm = 1e-3 min(1, λ))
-LOG_C_MIN = -5e4  # ln c below this: fallback (tested down to ln c = -4.7e4 against collocation and the point-force limit)
+LOG_C_MIN = -5e4  # ln c below this: fallback (tested down to ln c = -4.7e4 against collocation, point-force limit)
 MAX_NEWTON = 12
 NEWTON_TOL = 1e-11  # converged when the estimated remaining scaled error δ_k³/δ_{k−1}² is below this
 NEWTON_STEP_MAX = 1e-5  # ... and the last scaled step is below this
@@ -636,7 +636,8 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
     """f̃(h̃0) by the fixed-mesh Newton (module doc); ``prob`` a :class:`nanodrum.nonlinear.NonlinearProblem`
     (its :meth:`solve_h0` at ``tol`` is the fallback).  Returns a :class:`nanodrum.curve.CurveResult` with
     per-point ``error_estimate`` (relative force error), messages, methods, ``evaluations`` (points at
-    which the shape equations were evaluated by the mesh solver, cold starts included, fallback solves not) and ``info`` (per point: Newton
+    which the shape equations were evaluated by the mesh solver, cold starts included, fallback solves not)
+    and ``info`` (per point: Newton
     iterations fine + coarse, nodes, max residual; fallback count, time; with ``energy=True`` also the
     per-point energy Ẽ^h and the max |H̃| along each profile, NaN for fallback points).
     """
@@ -728,7 +729,8 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
         if energy:
             ener[i] = r["solver"].energy(r["Y"], r["p"], r["aux"])
             hres[i] = float(np.max(np.abs(hamiltonian(r["Y"], r["p"][2], sigma))))
-        hist = ([q for q in hist if q.h0 != x] + [_Point(x, tm, r["Y"], r["p"], r["aux"][0], solvers.rho_m)])[-PREDICTOR_POINTS:]
+        new = _Point(x, tm, r["Y"], r["p"], r["aux"][0], solvers.rho_m)
+        hist = ([q for q in hist if q.h0 != x] + [new])[-PREDICTOR_POINTS:]
     nfev = solvers.total()
     # ---- fallback: the exact per-point solver
     for i in sorted(fallback):

@@ -218,7 +218,8 @@ def _solver_work(fn) -> dict:
 
 
 def cost_vs_pore_over_lambda(ratios=(1, 3, 10, 30, 100, 300, 1000), pore: float = 3.0, n_points: int = 10,
-                             u_range=(0.01, 0.5), methods=("collocation", "fast", "branch", "mesh"), ref_tol: float = 1e-10,
+                             u_range=(0.01, 0.5), methods=("collocation", "fast", "branch", "mesh"),
+                             ref_tol: float = 1e-10,
                              tol: float = 1e-8) -> dict:
     """Time per curve of each exact solver path for R_pore/λ = R̃_pore √σ̃ in ``ratios``.
 

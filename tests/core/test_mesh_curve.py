@@ -123,8 +123,8 @@ def _tiny(sigma, us, k):
 
 
 def test_tiny_contact_radii_by_the_matched_start_zero_tension():
-    # σ̃ = 0, u = 1e-3 (checked), 1e-2: ln c below -50 at u = 1e-3, where the exact per-point solver is the point-force
-    # closed form (nanodrum.pointforce, an independent method); the mesh starts at ρm, matched to the
+    # σ̃ = 0, u = 1e-3 (checked), 1e-2: ln c below -50 at u = 1e-3, where the exact per-point solver is
+    # the point-force closed form (nanodrum.pointforce, an independent method); the mesh starts at ρm, matched to the
     # linear inner solution
     _tiny(0.0, [1e-3, 1e-2], [0])
 
