@@ -46,7 +46,7 @@ Scope
   1 − ADHESION_ALPHA quantile of the linearised null law of this fit (:func:`w_direction_rotation`,
   :func:`linearised_null_law`): w sits on its bound and the direction of its effect on the data (orthogonal to
   σ, contact, offset, tilt) turns by ~3 rad before the effect reaches 8 noise, so Δχ² is a sup over a curve of
-  directions, not ½χ²₀ + ½χ²₁ (which it exceeded ~2× on w = 0 simulations; the threshold is ~10.4 instead of 9).
+  directions, not ½χ²₀ + ½χ²₁ (which it exceeded ~2× on w = 0 simulations; the threshold, from the free-amplitude law, is ~11.9 instead of 9).
 * Pull-off inversion (:func:`adhesion_from_pull_off`): w from a measured pull-off force given σ, κ,
   the geometry, the cantilever and the deepest indentation reached (the lowest force on
   retraction can sit at the deepest point for strong adhesion), root of the model's pull-off force
@@ -1448,11 +1448,17 @@ def w_direction_rotation(datas, flat: FitRecord, dt: float | None = None) -> dic
     return out
 
 
-def linearised_null_law(rotation: dict, draws: int = NULL_LAW_DRAWS, seed: int = NULL_LAW_SEED) -> np.ndarray:
-    """Sorted draws of Δχ² under w = 0 in the linearised model of :func:`w_direction_rotation`: the other
-    parameters linear (the directions q(w) are orthogonal to their Jacobian), w on its grid, the drop at w_k
-    2·|q_k|·ζ_k − |q_k|² with ζ_k = −r·q_k/|q_k| for white noise r (jointly Gaussian, covariance the Gram
-    matrix of the directions), Δχ² = max(0, max_k drop_k)."""
+def linearised_null_law(rotation: dict, draws: int = NULL_LAW_DRAWS, seed: int = NULL_LAW_SEED,
+                        free_amplitude: bool = True) -> np.ndarray:
+    """Sorted draws of Δχ² under w = 0 in the linearised model of :func:`w_direction_rotation`: ζ_k = −r·q_k/|q_k|
+    for white noise r (jointly Gaussian, covariance the Gram matrix of the directions q(w_k), which are orthogonal
+    to the other parameters' Jacobian).  ``free_amplitude`` (default, the law the choice uses):
+    Δχ² = max(0, max_k ζ_k)², the sup of the unit process over the directions, as if each could be reached with
+    any amplitude — what the Davies bound bounds; else the drop at w_k with its own amplitude, 2·|q_k|·ζ_k − |q_k|²,
+    Δχ² = max(0, max_k drop_k) (the other parameters strictly linear).  Measured on 40 w = 0 seeds
+    (reports/adhesion_choice.md): the observed exceedances of 1 / 2.71 / 5.41 (13 / 6 / 1) lie between the
+    fixed-amplitude law's (8.1 / 3.1 / 0.7) and the free-amplitude law's (~17 / 6.6 / 1.6): σ is far from linear
+    along the σ–w valley (σ of the w-free fits 0.25–0.7 mN/m at truth 0.2), which frees the amplitude."""
     R = np.asarray(rotation["gram_factor"], float)
     qn = np.asarray(rotation["q_norm"], float)
     rng = np.random.default_rng(seed)
@@ -1460,7 +1466,10 @@ def linearised_null_law(rotation: dict, draws: int = NULL_LAW_DRAWS, seed: int =
     for a in range(0, draws, 20_000):
         b = min(a + 20_000, draws)
         zeta = rng.standard_normal((b - a, R.shape[0])) @ R
-        out[a:b] = np.maximum(np.max(2.0 * qn * zeta - qn * qn, axis=1), 0.0)
+        if free_amplitude:
+            out[a:b] = np.maximum(np.max(zeta, axis=1), 0.0) ** 2
+        else:
+            out[a:b] = np.maximum(np.max(2.0 * qn * zeta - qn * qn, axis=1), 0.0)
     return np.sort(out)
 
 
@@ -1468,12 +1477,14 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
                               t0, **kw) -> FitRecord:
     """``adhesion="auto"`` without a significant pull-off: fit the w = 0 theory and the adhesive one (w free,
     started at the given w or at w̃ = 1, below where the branch first reaches negative force), keep w when
-    the likelihood ratio Δχ² = χ²(w = 0) − χ²(w free) exceeds the threshold of level ADHESION_ALPHA for the
-    measured rotation of the w effect (:func:`w_direction_rotation`, :func:`likelihood_ratio_threshold`; 9 without
-    rotation).  Why: on w = 0 simulations Δχ² exceeded the regular law ½χ²₀ + ½χ²₁ about twice (13 of 40 above 1,
-    6 above 2.71, reports/adhesion_choice.md); Δχ² tracks sup_w z(w)² of the linearised projections (correlation
-    0.92 over 37 seeds) and the direction of the w effect turns by ~1.3 rad from w̃ 0.02 to 1, while the noise scale
-    is right (z at w̃ 0.02 has sd 0.96; Δχ²/redchi exceeds as often as Δχ²).  Both fits' χ², AIC, BIC, status
+    the likelihood ratio Δχ² = χ²(w = 0) − χ²(w free) exceeds the 1 − ADHESION_ALPHA quantile of the fit's
+    linearised null law (:func:`w_direction_rotation`, :func:`linearised_null_law` with free amplitude; the Davies
+    bound :func:`likelihood_ratio_threshold` when the rotation cannot be measured; 9 for a regular parameter).
+    Why: on w = 0 simulations Δχ² exceeded the regular law ½χ²₀ + ½χ²₁ about twice (13 of 40 above 1, 6 above
+    2.71); the noise scale is right (the projection z on the w direction at w̃ 0.02 has sd 0.98 over 40 seeds;
+    Δχ²/redchi exceeds as often as Δχ²; model + white noise data without the pipeline exceed too: 6 / 3 of 20);
+    Δχ² tracks sup_w z(w)² of the projections (correlation 0.87) and the w direction turns by ~2.8 rad before
+    its effect reaches 8 noise (cos 0.28 between w̃ 0.02 and 1).  Both fits' χ², AIC, BIC, status
     and σ go into ``model_selection["tried"]``, the rotation into ``model_selection["w_direction_rotation"]``."""
     kappa0 = bending_rigidity_J if bending_rigidity_J is not None else 20 * 4.11e-21
     d0 = datas[_informative_index(datas)]
@@ -1517,11 +1528,16 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
             p_value = float((1 + np.count_nonzero(law >= lr)) / (law.size + 1))
             rotation["null_law"] = (f"linearised, {law.size} seeded draws (linearised_null_law); Davies bound at the "
                                     f"same rotation: threshold {likelihood_ratio_threshold(rotation['rotation_rad']):.3g}")
-            # P(Δχ² > c) of this law (c: the regular law's 15.9, 5, 1, 0.135 % points), to compare with observed rates
+            # P(Δχ² > c) of this law and of the fixed-amplitude one (c: the regular law's 15.9, 5, 1, 0.135 % points),
+            # to compare with observed rates
             rotation["null_law_exceedance"] = {f"{c:g}": float(np.mean(law > c)) for c in (1.0, 2.71, 5.41, 9.0)}
+            fixed = linearised_null_law(rotation, free_amplitude=False)
+            rotation["fixed_amplitude_law_exceedance"] = {f"{c:g}": float(np.mean(fixed > c))
+                                                         for c in (1.0, 2.71, 5.41, 9.0)}
+            rotation["fixed_amplitude_law_threshold"] = float(np.quantile(fixed, 1.0 - ADHESION_ALPHA))
             how = (f"the level-{100 * ADHESION_ALPHA:.3g} % threshold of its null law with w >= 0 on its bound and the "
                    f"w effect turning by {rotation['rotation_rad']:.2f} rad in data space as w grows (linearised "
-                   f"null law; {ADHESION_LR_MIN:g} for a regular parameter), p = {p_value:.3g}")
+                   f"null law, free amplitude; {ADHESION_LR_MIN:g} for a regular parameter), p = {p_value:.3g}")
         else:
             threshold = likelihood_ratio_threshold(ROTATION_FALLBACK_RAD)
             p_value = likelihood_ratio_p_value(lr, ROTATION_FALLBACK_RAD)

@@ -17,21 +17,23 @@ from pipeline.simulate import SimulationParameters, process_simulated, write_sim
 KAPPA = kappa_from_kT(20.0)
 
 
-def _law(directions, q_norm, draws=200_000):
+def _law(directions, q_norm, draws=200_000, free_amplitude=True):
     """The linearised law for unit directions (rows) and effect sizes, as w_direction_rotation gives them."""
     U = np.asarray(directions, float)
     R = np.linalg.qr(U.T, mode="r")
-    return linearised_null_law({"gram_factor": R.tolist(), "q_norm": list(q_norm)}, draws=draws)
+    return linearised_null_law({"gram_factor": R.tolist(), "q_norm": list(q_norm)}, draws=draws,
+                               free_amplitude=free_amplitude)
 
 
 def test_one_direction_gives_the_regular_boundary_law():
     """A w effect that keeps its direction (dense grid of sizes): Δχ² = max(0, ζ)², i.e. ½χ²₀ + ½χ²₁."""
     q = np.geomspace(0.01, 20.0, 400)
-    law = _law(np.tile([1.0, 0.0, 0.0], (q.size, 1)), q)
-    for c in (0.5, 1.0, 2.71, 5.41):
-        expected = 0.5 * stats.chi2.sf(c, 1)
-        assert np.mean(law > c) == pytest.approx(expected, abs=4 * math.sqrt(expected / law.size) + 2e-3)
-    assert np.mean(law == 0.0) == pytest.approx(0.5, abs=0.005)
+    for free in (True, False):   # with a dense grid of sizes the fixed-amplitude law is the free one
+        law = _law(np.tile([1.0, 0.0, 0.0], (q.size, 1)), q, free_amplitude=free)
+        for c in (0.5, 1.0, 2.71, 5.41):
+            expected = 0.5 * stats.chi2.sf(c, 1)
+            assert np.mean(law > c) == pytest.approx(expected, abs=4 * math.sqrt(expected / law.size) + 2e-3)
+        assert np.mean(law == 0.0) == pytest.approx(0.5, abs=0.005)
 
 
 def test_two_orthogonal_directions_give_the_sup_of_two_normals():
@@ -40,6 +42,7 @@ def test_two_orthogonal_directions_give_the_sup_of_two_normals():
     q = np.geomspace(0.01, 20.0, 200)
     U = np.vstack([np.tile([1.0, 0.0], (q.size, 1)), np.tile([0.0, 1.0], (q.size, 1))])
     law = _law(U, np.concatenate([q, q]))
+    assert np.array_equal(law, _law(U[[0, -1]], [1.0, 1.0]))   # free amplitude: only the directions count
     for c in (1.0, 2.71, 5.41):
         expected = 1.0 - stats.norm.cdf(math.sqrt(c)) ** 2
         assert np.mean(law > c) == pytest.approx(expected, abs=4 * math.sqrt(expected / law.size) + 2e-3)
@@ -63,8 +66,9 @@ def test_davies_bound():
     ang = np.linspace(0.0, math.pi / 2, 60)
     q = np.geomspace(0.05, 8.0, 60)
     law = _law(np.c_[np.cos(ang), np.sin(ang)], q)
+    fixed = _law(np.c_[np.cos(ang), np.sin(ang)], q, free_amplitude=False)
     for c in (1.0, 2.71, 5.41):
-        assert np.mean(law > c) <= likelihood_ratio_p_value(c, math.pi / 2) + 3e-3
+        assert np.mean(fixed > c) <= np.mean(law > c) <= likelihood_ratio_p_value(c, math.pi / 2) + 3e-3
 
 
 def test_auto_on_a_w0_curve_uses_the_threshold_of_its_rotation(tmp_path):
@@ -82,7 +86,10 @@ def test_auto_on_a_w0_curve_uses_the_threshold_of_its_rotation(tmp_path):
     rot = sel["w_direction_rotation"]
     assert rot["success"], rot["message"]
     assert rot["rotation_rad"] > 1.0 and rot["q_norm"][-1] > 8.0
-    assert ADHESION_LR_MIN < sel["likelihood_ratio_threshold"] < likelihood_ratio_threshold(rot["rotation_rad"])
+    # the free-amplitude law on the grid: above 9 and the fixed-amplitude law, at most the Davies bound of its rotation
+    # (the bound is for the sup over the continuous curve; the grid's sup is lower; ± the draws' precision)
+    assert ADHESION_LR_MIN < rot["fixed_amplitude_law_threshold"] < sel["likelihood_ratio_threshold"]
+    assert sel["likelihood_ratio_threshold"] < likelihood_ratio_threshold(rot["rotation_rad"]) + 0.2
     assert not sel["include"] and sel["likelihood_ratio"] < sel["likelihood_ratio_threshold"]
     assert 0.0 < sel["likelihood_ratio_p_value"] <= 1.0 and sel["level"] == ADHESION_ALPHA
     assert "turning by" in sel["reason"]
