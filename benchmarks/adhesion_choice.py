@@ -226,6 +226,7 @@ def _map(fn, jobs, workers, done=None, log=None, kind=""):
 
 
 def summarise_choice(rows):
+    from pipeline.fitting.adhesive import likelihood_ratio_p_value, likelihood_ratio_threshold
     done = [r for r in rows if "include" in r]
     n, k = len(done), sum(r["include"] for r in done)
     lo, hi = clopper_pearson(k, n) if n else (None, None)
@@ -249,6 +250,10 @@ def summarise_choice(rows):
         # the per-seed linearised null laws of the fit (w_direction_rotation): expected count = sum of P_seed(> c)
         probs = np.array([r["null_law_exceedance"][f"{c:g}"] for r in with_law], float)
         m_law = int(sum(r["likelihood_ratio"] > c for r in with_law))
+        # the Davies bound at each seed's rotation (≈ the free-amplitude law: 0.433 / 0.167 / 0.040 vs 0.429 / 0.164 /
+        # 0.039 at 2.84 rad); available for rows of either version of the law
+        dav = np.array([likelihood_ratio_p_value(c, r["rotation_rad"]) for r in with_law
+                        if r.get("rotation_rad") is not None], float)
         ex.append({"threshold": c, "observed": m, "n": int(lrs.size), "null_probability": p,
                    "expected": p * lrs.size, "clopper_pearson_95": list(clopper_pearson(m, int(lrs.size)))
                    if lrs.size else None,
@@ -256,7 +261,9 @@ def summarise_choice(rows):
                    "n_with_law": len(with_law), "observed_with_law": m_law,
                    "expected_linearised_law": float(probs.sum()) if probs.size else None,
                    # Poisson-binomial sd of that count
-                   "expected_linearised_law_sd": float(np.sqrt(np.sum(probs * (1 - probs)))) if probs.size else None})
+                   "expected_linearised_law_sd": float(np.sqrt(np.sum(probs * (1 - probs)))) if probs.size else None,
+                   "expected_davies": float(dav.sum()) if dav.size else None,
+                   "expected_davies_sd": float(np.sqrt(np.sum(dav * (1 - dav)))) if dav.size else None})
     out["exceedance"] = ex
     thr = [r["likelihood_ratio_threshold"] for r in done if r.get("likelihood_ratio_threshold") is not None]
     rot = [r["rotation_rad"] for r in done if r.get("rotation_rad") is not None]
@@ -267,6 +274,11 @@ def summarise_choice(rows):
     out["n_rotation_failed"] = sum(1 for r in done if r.get("rotation_success") is False)
     out["p_value_below"] = {f"{a:g}": int(np.sum(pv < a)) for a in (0.5, 0.1, 0.05)} if pv.size else {}
     out["redchi_mean_sd"] = [float(np.mean(rc)), float(np.std(rc, ddof=1))] if len(rc) > 1 else None
+    # inclusion at the Davies threshold of each seed's rotation (the free-amplitude law's threshold within ~0.05)
+    dv = [(r["likelihood_ratio"], likelihood_ratio_threshold(r["rotation_rad"])) for r in done
+          if r.get("likelihood_ratio") is not None and r.get("rotation_rad") is not None and not r["by"] == "Z"]
+    out["n_included_at_davies_threshold"] = sum(1 for lr, t in dv if lr > t) + out["n_included_by_Z"]
+    out["davies_thresholds"] = [float(min(t for _, t in dv)), float(max(t for _, t in dv))] if dv else None
     return out
 
 
@@ -402,16 +414,19 @@ def render(doc) -> str:
               "linearised null law (`linearised_null_law`: w's effect turning in data space; ± its Poisson-binomial "
               "sd), whose 1 − 0.135 % quantile is the threshold the choice uses:", "",
               "| threshold c | observed Δχ² > c | expected, regular law (½·P(χ²₁ > c)·n) | observed rate, 95 % interval "
-              "| p-value (regular law) | expected, linearised laws |",
-              "|---|---|---|---|---|---|"]
+              "| p-value (regular law) | expected, linearised laws (as stored in the rows) | expected, Davies bound "
+              "at each seed's rotation (≈ free-amplitude law) |",
+              "|---|---|---|---|---|---|---|"]
         for e in null["exceedance"]:
             lo, hi = e["clopper_pearson_95"] or (None, None)
             law = ("–" if e.get("expected_linearised_law") is None else
                    f"{e['expected_linearised_law']:.2f} ± {e['expected_linearised_law_sd']:.2f} "
                    f"(observed {e['observed_with_law']} / {e['n_with_law']})")
+            dav = ("–" if e.get("expected_davies") is None else
+                   f"{e['expected_davies']:.2f} ± {e['expected_davies_sd']:.2f}")
             L.append(f"| {e['threshold']:g} | {e['observed']} / {e['n']} | {e['expected']:.2f} "
                      f"({_pct(e['null_probability'])}) | {_pct(e['observed'] / e['n'] if e['n'] else None)} "
-                     f"[{_pct(lo)}, {_pct(hi)}] | {e['binomial_p_value_two_sided']:.3g} | {law} |")
+                     f"[{_pct(lo)}, {_pct(hi)}] | {e['binomial_p_value_two_sided']:.3g} | {law} | {dav} |")
         tq, rq = null.get("threshold_quantiles") or {}, null.get("rotation_quantiles") or {}
         if tq:
             L += ["", "Thresholds used (min / median / max): " + " / ".join(f"{v:.3g}" for v in tq.values())
@@ -428,6 +443,11 @@ def render(doc) -> str:
               f"local minimum) in {null['n_negative_likelihood_ratio']} of {null['n_likelihood_ratio']} seeds, "
               f"min {null['min_likelihood_ratio']:.3g}, max {null['max_likelihood_ratio']:.3g}. Under the null law "
               "half the seeds have Δχ² = 0 exactly (w at its bound)."]
+    L += ["", "Inclusions at the Davies threshold of each seed's rotation (the free-amplitude law's threshold, which "
+          "the final code uses, within ~0.05): " + "; ".join(
+              f"{c}: {s.get('n_included_at_davies_threshold')} of {s['n_fitted']} (thresholds "
+              + ("–" if not s.get("davies_thresholds") else " – ".join(f"{t:.3g}" for t in s["davies_thresholds"]))
+              + ")" for c, s in doc["choice"].items())]
     L += ["", "σ pulls of the chosen fit, (σ − truth)/stderr: " + "; ".join(
         f"{c}: mean {_f(t.get('mean_pull'), '+.2f')} ± {_f(t.get('mean_pull_sem'), '.2f')}, sd "
         f"{_f(t.get('sd_pull'), '.2f')}, coverage {_pct(t.get('coverage_2se'), 0)} (n {t['n']})"
