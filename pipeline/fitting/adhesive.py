@@ -1394,14 +1394,18 @@ def w_direction_rotation(datas, flat: FitRecord, dt: float | None = None) -> dic
     try:
         r0 = r()
         steps = []
-        if "tension" in free:
-            steps.append({"tension": 1e-3 * flat.tension_N_per_m})
+        sc0 = Scales(datas[_informative_index(datas)].tip_radius_m, kappa)
+        if "tension" in free:   # at its bound σ = 0 (or near it) a one-sided column (the fit can only raise σ there)
+            steps.append({"tension": 1e-3 * max(flat.tension_N_per_m, sc0.tension_N_per_m(1.0))})
         if "kappa" in free:
             steps.append({"kappa": 1e-3 * kappa})
         cols = []
         for st in steps:
             (k, h), = st.items()
-            cols.append((r(**{k: base[k] + h}) - r(**{k: base[k] - h})) / 2.0)
+            lo = base[k] - h
+            cols.append((r(**{k: base[k] + h}) - r(**{k: lo})) / 2.0 if lo >= 0 else r(**{k: base[k] + h}) - r0)
+        if "tension" in free and flat.tension_N_per_m < steps[0]["tension"]:
+            out["one_sided"] = "tension at (or within one step of) its bound 0: one-sided Jacobian column"
         for i, d in enumerate(datas):
             for key, h, used in (("contacts", 0.05e-9, True), ("f0s", 0.05 * d.noise_N, "force_offset_N" in nus[i]),
                                  ("tilts", 0.1 * (nus[i].get("baseline_tilt_prior_stderr_N_per_m") or 0.0),
