@@ -19,15 +19,16 @@ from nanodrum.shape import jac, rhs
 RTOL = 1e-6
 
 
-def _check_against_collocation(sigma, pore, u_all, u_ref, w=0.0):
-    """The curve through u_all (h0 = u h0max), reference at the u_ref subset; returns the result."""
+def _check_against_collocation(sigma, pore, u_all, u_ref, w=0.0, ref_tol=1e-11):
+    """The curve through u_all (h0 = u h0max), reference (collocation at ref_tol) at the u_ref subset;
+    returns the result."""
     hmax = 0.5 * pore * pore
     h = np.asarray(u_all) * hmax
     res = force_indentation(sigma, w, pore, h, method="mesh")
     assert res.method == "mesh"
     assert res.all_success, res.messages
     idx = [int(np.argmin(np.abs(np.asarray(u_all) - u))) for u in u_ref]
-    ref = force_indentation(sigma, w, pore, h[idx], method="collocation", tol=1e-11)
+    ref = force_indentation(sigma, w, pore, h[idx], method="collocation", tol=ref_tol)
     assert ref.all_success
     for k, i in enumerate(idx):
         err = abs(res.f[i] / ref.f[k] - 1.0)
@@ -35,8 +36,8 @@ def _check_against_collocation(sigma, pore, u_all, u_ref, w=0.0):
             est = res.error_estimate[i]
             assert est <= RTOL
             # the estimate (of the un-extrapolated fine force) bounds the error of the returned force;
-            # 1e-12: the reference's own error at tol 1e-11
-            assert err <= est + 1e-12, (sigma, pore, u_all[i], err, est)
+            # 0.1 ref_tol: the reference's own error (measured ~1e-12 at tol 1e-11)
+            assert err <= est + 0.1 * ref_tol, (sigma, pore, u_all[i], err, est)
         else:
             assert err <= 1e-7, (sigma, pore, u_all[i], err, res.messages[i])
     return res
@@ -189,8 +190,9 @@ def test_near_maximal_indentation_agrees_with_collocation():
 
 
 @pytest.mark.slow
-def test_cost_vs_pore_over_lambda_points_agree_with_collocation():
-    # the benchmark's cost-vs-R_pore/λ curves (R̃ = 3, u geometric in [0.01, 0.5])
-    for ratio in (1.0, 10.0, 100.0, 1000.0):
-        sigma = (ratio / 3.0) ** 2
-        _check_against_collocation(sigma, 3.0, np.geomspace(0.01, 0.5, 10), [0.01, 0.0879, 0.5])
+@pytest.mark.parametrize("ratio,ref_tol", [(1.0, 1e-11), (10.0, 1e-11), (100.0, 1e-11), (1000.0, 1e-10)])
+def test_cost_vs_pore_over_lambda_points_agree_with_collocation(ratio, ref_tol):
+    # the benchmark's cost-vs-R_pore/λ curves (R̃ = 3, u geometric in [0.01, 0.5]); at R_pore/λ = 1000 the
+    # per-point collocation fails at tol 1e-11 (measured), so the reference there is tol 1e-10 as in the benchmark
+    sigma = (ratio / 3.0) ** 2
+    _check_against_collocation(sigma, 3.0, np.geomspace(0.01, 0.5, 10), [0.01, 0.0879, 0.5], ref_tol=ref_tol)
