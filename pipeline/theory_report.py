@@ -305,6 +305,17 @@ def _solver_rows(quick=False):
     record("branch (origin branch traced by ln c, points polished)", branch)
     rows[-1]["points_solved_by_fast_path"] = branch_used["n"]
     rows[-1]["max_error_estimate"] = branch_used["est"]
+    mesh_used = {}
+
+    def mesh():
+        r = force_indentation(1.0, 0.0, 3.0, h, method="mesh")
+        mesh_used["n"] = r.methods_used.count("mesh")
+        mesh_used["est"] = float(np.nanmax(r.error_estimate))
+        return r.f
+
+    record("mesh (fixed graded mesh, own Newton with a banded solve, continued along the curve)", mesh)
+    rows[-1]["points_solved_by_fast_path"] = mesh_used["n"]
+    rows[-1]["max_error_estimate"] = mesh_used["est"]
     for tol in (1e-6, 1e-8):
         record(f"collocation tol={tol:g}, linear guess per point", lambda tol=tol: [s.f for s in P.curve_h0(h, tol=tol)])
     # single shooting at the reference forces (fixed-force method): error in h0 at the reference force,
@@ -324,34 +335,15 @@ def _solver_rows(quick=False):
     rows.append({"method": "single shooting + scan/Brent (paper's method, fixed force)", "points": m,
                  "time_per_point_s": dt / m, "max_rel_force_error": float(max(errs)) if errs else float("nan"),
                  "points_without_root": missed})
-    # a 100-point curve through the fast path (error checked on every 10th point against the reference solver)
-    h100 = np.linspace(0.05, 4.0, 100 if not quick else 30)
-    t = time.perf_counter()
-    r100 = force_indentation(1.0, 0.0, 3.0, h100, method="fast")
-    dt = time.perf_counter() - t
-    sub = P.curve_h0(h100[::10], tol=1e-11)
-    err100 = float(np.max(np.abs(r100.f[::10] / np.array([x.f for x in sub]) - 1)))
-    rows.append({"method": f"fast path, one {h100.size}-point curve", "points": int(h100.size),
-                 "time_per_point_s": dt / h100.size, "max_rel_force_error": err100,
-                 "curve_time_s": dt, "points_solved_by_fast_path": r100.methods_used.count("fast")})
-    # the same 100-point curve by the branch method, with its own timing breakdown
-    t = time.perf_counter()
-    rb = force_indentation(1.0, 0.0, 3.0, h100, method="branch")
-    dt = time.perf_counter() - t
-    errb = float(np.max(np.abs(rb.f[::10] / np.array([x.f for x in sub]) - 1)))
-    rows.append({"method": f"branch, one {h100.size}-point curve", "points": int(h100.size),
-                 "time_per_point_s": dt / h100.size, "max_rel_force_error": errb, "curve_time_s": dt,
-                 "points_solved_by_fast_path": rb.methods_used.count("branch"),
-                 "max_error_estimate": float(np.nanmax(rb.error_estimate)),
-                 "trace_time_s": rb.info["trace"]["time_s"], "trace_points": rb.info["trace"]["points"]})
-    # where its time goes: cProfile of one more (untimed) run
-    import cProfile
-    from pipeline.fitting.bench import _profile_tops
-    pr = cProfile.Profile()
-    pr.enable()
-    force_indentation(1.0, 0.0, 3.0, h100, method="branch")
-    pr.disable()
-    rows[-1]["profile"] = _profile_tops(pr, 14)
+    # one 100-point curve by each exact fast path, in one run (bench.mesh_curve_rows: error on every 10th point
+    # against collocation at tol 1e-11, not timed), with the profile of the fastest exact path ("mesh")
+    from pipeline.fitting.bench import mesh_curve_rows
+    mc = mesh_curve_rows(n_points=30 if quick else 100, methods=("fast", "branch", "mesh"), repeats=1)
+    for r in mc["rows"]:
+        r["method"] = {"fast": "fast path", "branch": "branch", "mesh": "mesh"}[r["name"]] + r["method"][len(r["name"]):]
+        if r["name"] == "mesh":
+            r["profile"] = mc["mesh_profile"]
+        rows.append(r)
     # the tabulated master curve (w = 0), if built: ratio x linear theory, no solve
     from pipeline.fitting.master_table import TABLE_PATH, MasterTable
     if TABLE_PATH.exists():
@@ -405,8 +397,11 @@ def _render_benchmark_md(d) -> str:
                          if r.get("trace_time_s") is not None else "")
                 est = (f"; largest per-point error estimate {r['max_error_estimate']:.1e}"
                        if r.get("max_error_estimate") is not None else "")
-                L.append(f"\n{r['method']}: {r['curve_time_s']:.2f} s for the curve{extra}{est}; points by that path: "
-                         f"{r.get('points_solved_by_fast_path')}/{r['points']} (error checked on every 10th point).")
+                by_path = r.get("points_by_the_method", r.get("points_solved_by_fast_path"))
+                newton = (f"; {r['newton_iterations']} Newton iterations (fine and coarse mesh)"
+                          if r.get("newton_iterations") is not None else "")
+                L.append(f"\n{r['method']}: {r['curve_time_s']:.3f} s for the curve{extra}{est}{newton}; points by "
+                         f"that path: {by_path}/{r['points']} (error checked on every 10th point).")
             if r.get("profile"):
                 L += ["", f"Where the time of the {r['method']} goes (cProfile of an untimed repeat; cumulative):", "",
                       "| function | calls | cumulative [s] | fraction | own [s] |", "|---|---|---|---|---|"]
@@ -431,7 +426,7 @@ def _render_benchmark_md(d) -> str:
               "from an empty theory cache (its time includes every theory solve). Δσ: fitted σ relative to "
               "the fit with the exact solver (collocation) on the same data; Δσ/SE: that difference in units "
               "of the exact fit's standard error. \"table\" is the master-table path (no solve per fit "
-              "step), \"collocation\"/\"fast\"/\"branch\" the exact solver paths, \"linear\" the linear theory "
+              "step), \"collocation\"/\"fast\"/\"branch\"/\"mesh\" the exact solver paths, \"linear\" the linear theory "
               "(a model error, not a solver error).", "",
               "| fit | theory | time [s] | target | σ [mN/m] | Δσ vs exact | Δσ/SE | κ [zJ] | nfev | status |",
               "|---|---|---|---|---|---|---|---|---|---|"]

@@ -36,7 +36,7 @@ e.g. ``90e-9``, ``"90 nm"``, ``"1e-19 J"``, ``"1.1 mN/m"``)::
         strategy:* tension        # tension | kappa | both | slope | multi_pore | adhesive_tip
         groups: [pore90]          # default: all groups
         model: auto               # auto | linear | nonlinear
-        nonlinear_method: table   # table | branch | collocation | fast (the exact theory used by "nonlinear"/"auto")
+        nonlinear_method: table   # table | mesh | branch | collocation | fast (the exact theory used by "nonlinear"/"auto")
         bending_rigidity_J: 1e-19 J   # fixed κ (required by "tension"; adhesive_tip: omit for κ free,
                                       #   allowed with >= 2 different pore or tip radii in its groups)
         tension_N_per_m: null     # fixed σ (required by "kappa")
@@ -81,7 +81,7 @@ __all__ = ["ConfigError", "load_config", "validate_config", "ResolvedConfig", "r
 
 STRATEGIES = ("tension", "kappa", "both", "slope", "multi_pore", "adhesive_tip")
 MODELS = ("auto", "linear", "nonlinear")
-NONLINEAR_METHODS = ("table", "collocation", "fast", "branch")
+NONLINEAR_METHODS = ("table", "collocation", "fast", "branch", "mesh")
 CONTACT_METHODS = ("threshold", "piecewise", "gradient")
 
 # --- quantities with units ---------------------------------------------------------------------------------

@@ -32,13 +32,14 @@ Theories (``theory=``):
                    computed with collocation; interpolation error measured and
                    bounded there) times the linear theory: no solve per fit step.
                    Nodes outside the table (u = h̃0/h̃0,max > 0.7, or beyond its
-                   σ̃ range) are solved by the ``"branch"`` method instead (the
-                   origin branch, ≤ 1e-6 relative force error per point with an
-                   estimate; collocation per point where it refuses), reported
-                   in ``messages``.  Measured in one run (R_pore/λ 9.4, nodes at
-                   0.72–0.95 h̃0,max, load 8 on 2 cores): collocation 4–5 s per
-                   node (its linear-guess start fails that deep), branch 1.1 s
-                   for 2 nodes and 1.4 s for 5; at R_pore/λ 1 both ~0.5–0.8 s.
+                   σ̃ range) are solved by the ``"mesh"`` method instead (fixed
+                   graded mesh, ≤ 1e-6 relative force error per point with a
+                   Richardson estimate; the exact per-point solver where it
+                   refuses, e.g. u > 0.97), reported in ``messages``.  Measured in
+                   one run (load ~3 on 2 cores), the same nodes by "branch" and
+                   "mesh": 16 nodes at R_pore/λ 45 (σ̃ 20, R̃_pore 10, up to 0.2
+                   h̃0,max) 0.82 s and 0.05 s; 2 nodes at 0.72–0.95 h̃0,max
+                   (σ̃ 4.4, R̃_pore 7.5) 0.68 s and 0.03 s; forces equal to 5e-10.
 
 Every theory evaluation is cached by its exact arguments (σ̃, R̃_pore, theory,
 grid), so a fit that only moves δ or F0 never re-solves the theory.
@@ -175,8 +176,8 @@ class ScaledTheory:
                 from .master_table import master_table
                 ratio = master_table().ratio(self.sigma, self.pore, grid / self.hmax)
                 outside = ~np.isfinite(ratio)
-                if outside.any():  # outside the table: the exact solver (origin branch) for those nodes
-                    res = force_indentation(self.sigma, 0.0, self.pore, grid[outside], method="branch")
+                if outside.any():  # outside the table: the exact solver (fixed-mesh Newton) for those nodes
+                    res = force_indentation(self.sigma, 0.0, self.pore, grid[outside], method="mesh")
                     ratio[outside] = np.where(res.success, res.f / self.linear.force(grid[outside]), np.nan)
                     self.messages = tuple(f"outside the master table, {u}: {m}"
                                           for u, m in zip(res.methods_used, res.messages))
