@@ -414,8 +414,8 @@ def render(doc) -> str:
               "linearised null law (`linearised_null_law`: w's effect turning in data space; ± its Poisson-binomial "
               "sd), whose 1 − 0.135 % quantile is the threshold the choice uses:", "",
               "| threshold c | observed Δχ² > c | expected, regular law (½·P(χ²₁ > c)·n) | observed rate, 95 % interval "
-              "| p-value (regular law) | expected, linearised laws (as stored in the rows) | expected, Davies bound "
-              "at each seed's rotation (≈ free-amplitude law) |",
+              "| p-value (regular law) | expected, the fits' linearised laws (fixed amplitude: the choice's) | expected, "
+              "Davies bound at each seed's rotation (≈ free-amplitude law) |",
               "|---|---|---|---|---|---|---|"]
         for e in null["exceedance"]:
             lo, hi = e["clopper_pearson_95"] or (None, None)
@@ -443,8 +443,8 @@ def render(doc) -> str:
               f"local minimum) in {null['n_negative_likelihood_ratio']} of {null['n_likelihood_ratio']} seeds, "
               f"min {null['min_likelihood_ratio']:.3g}, max {null['max_likelihood_ratio']:.3g}. Under the null law "
               "half the seeds have Δχ² = 0 exactly (w at its bound)."]
-    L += ["", "Inclusions at the Davies threshold of each seed's rotation (the free-amplitude law's threshold, which "
-          "the final code uses, within ~0.05): " + "; ".join(
+    L += ["", "Inclusions at the Davies threshold of each seed's rotation (≈ the free-amplitude law's threshold: the "
+          "conservative alternative, not used by the choice): " + "; ".join(
               f"{c}: {s.get('n_included_at_davies_threshold')} of {s['n_fitted']} (thresholds "
               + ("–" if not s.get("davies_thresholds") else " – ".join(f"{t:.3g}" for t in s["davies_thresholds"]))
               + ")" for c, s in doc["choice"].items())]

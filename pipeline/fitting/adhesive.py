@@ -46,7 +46,7 @@ Scope
   1 − ADHESION_ALPHA quantile of the linearised null law of this fit (:func:`w_direction_rotation`,
   :func:`linearised_null_law`): w sits on its bound and the direction of its effect on the data (orthogonal to
   σ, contact, offset, tilt) turns by ~3 rad before the effect reaches 8 noise, so Δχ² is a sup over a curve of
-  directions, not ½χ²₀ + ½χ²₁ (which it exceeded ~2× on w = 0 simulations; the threshold, from the free-amplitude law, is ~11.9 instead of 9).
+  directions, not ½χ²₀ + ½χ²₁ (which it exceeded ~1.5–2× on w = 0 simulations; the threshold is ~10.3 instead of 9).
 * Pull-off inversion (:func:`adhesion_from_pull_off`): w from a measured pull-off force given σ, κ,
   the geometry, the cantilever and the deepest indentation reached (the lowest force on
   retraction can sit at the deepest point for strong adhesion), root of the model's pull-off force
@@ -1453,16 +1453,16 @@ def w_direction_rotation(datas, flat: FitRecord, dt: float | None = None) -> dic
 
 
 def linearised_null_law(rotation: dict, draws: int = NULL_LAW_DRAWS, seed: int = NULL_LAW_SEED,
-                        free_amplitude: bool = True) -> np.ndarray:
+                        free_amplitude: bool = False) -> np.ndarray:
     """Sorted draws of Δχ² under w = 0 in the linearised model of :func:`w_direction_rotation`: ζ_k = −r·q_k/|q_k|
     for white noise r (jointly Gaussian, covariance the Gram matrix of the directions q(w_k), which are orthogonal
-    to the other parameters' Jacobian).  ``free_amplitude`` (default, the law the choice uses):
-    Δχ² = max(0, max_k ζ_k)², the sup of the unit process over the directions, as if each could be reached with
-    any amplitude — what the Davies bound bounds; else the drop at w_k with its own amplitude, 2·|q_k|·ζ_k − |q_k|²,
-    Δχ² = max(0, max_k drop_k) (the other parameters strictly linear).  Measured on 40 w = 0 seeds
-    (reports/adhesion_choice.md): the observed exceedances of 1 / 2.71 / 5.41 (13 / 6 / 1) lie between the
-    fixed-amplitude law's (8.1 / 3.1 / 0.7) and the free-amplitude law's (~17 / 6.6 / 1.6): σ is far from linear
-    along the σ–w valley (σ of the w-free fits 0.25–0.7 mN/m at truth 0.2), which frees the amplitude."""
+    to the other parameters' Jacobian).  Default (the law the choice uses): the drop at w_k with its own amplitude,
+    2·|q_k|·ζ_k − |q_k|², Δχ² = max(0, max_k drop_k) (the other parameters linear).  ``free_amplitude``:
+    Δχ² = max(0, max_k ζ_k)², the sup of the unit process over the directions as if each could be reached with any
+    amplitude (what the Davies bound bounds).  Measured on 120 w = 0 seeds (reports/adhesion_choice.md): observed
+    exceedances of 1 / 2.71 / 5.41 / 9: 29 / 12 / 2 / 0; the sum over the seeds of this law: 24.3 ± 4.4 / 9.2 ± 2.9 /
+    2.2 ± 1.5 / 0.3 (consistent); the free-amplitude law (Davies): 52 ± 5 / 20 ± 4 / 4.9 / 0.8 (too many); the
+    regular law ½χ²₀ + ½χ²₁: 19.0 / 6.0 / 1.2 / 0.16 (too few, p ≈ 0.02 at 1 and 2.71)."""
     R = np.asarray(rotation["gram_factor"], float)
     qn = np.asarray(rotation["q_norm"], float)
     rng = np.random.default_rng(seed)
@@ -1482,8 +1482,8 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
     """``adhesion="auto"`` without a significant pull-off: fit the w = 0 theory and the adhesive one (w free,
     started at the given w or at w̃ = 1, below where the branch first reaches negative force), keep w when
     the likelihood ratio Δχ² = χ²(w = 0) − χ²(w free) exceeds the 1 − ADHESION_ALPHA quantile of the fit's
-    linearised null law (:func:`w_direction_rotation`, :func:`linearised_null_law` with free amplitude; the Davies
-    bound :func:`likelihood_ratio_threshold` when the rotation cannot be measured; 9 for a regular parameter).
+    linearised null law (:func:`w_direction_rotation`, :func:`linearised_null_law`; at least 9, the regular
+    parameter's; the Davies bound :func:`likelihood_ratio_threshold` when the rotation cannot be measured).
     Why: on w = 0 simulations Δχ² exceeded the regular law ½χ²₀ + ½χ²₁ about twice (13 of 40 above 1, 6 above
     2.71); the noise scale is right (the projection z on the w direction at w̃ 0.02 has sd 0.98 over 40 seeds;
     Δχ²/redchi exceeds as often as Δχ²; model + white noise data without the pipeline exceed too: 6 / 3 of 20);
@@ -1528,20 +1528,22 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
         rotation = w_direction_rotation(datas, flat, dt=kw.get("dt"))
         if rotation["success"]:
             law = linearised_null_law(rotation)
-            threshold = float(np.quantile(law, 1.0 - ADHESION_ALPHA))
+            # at least the regular law's 9: a continuous w reaches every amplitude along a fixed direction, which the
+            # w grid's discrete amplitudes can miss by a few per cent
+            threshold = max(float(np.quantile(law, 1.0 - ADHESION_ALPHA)), ADHESION_LR_MIN)
             p_value = float((1 + np.count_nonzero(law >= lr)) / (law.size + 1))
             rotation["null_law"] = (f"linearised, {law.size} seeded draws (linearised_null_law); Davies bound at the "
                                     f"same rotation: threshold {likelihood_ratio_threshold(rotation['rotation_rad']):.3g}")
-            # P(Δχ² > c) of this law and of the fixed-amplitude one (c: the regular law's 15.9, 5, 1, 0.135 % points),
+            # P(Δχ² > c) of this law and of the free-amplitude one (c: the regular law's 15.9, 5, 1, 0.135 % points),
             # to compare with observed rates
             rotation["null_law_exceedance"] = {f"{c:g}": float(np.mean(law > c)) for c in (1.0, 2.71, 5.41, 9.0)}
-            fixed = linearised_null_law(rotation, free_amplitude=False)
-            rotation["fixed_amplitude_law_exceedance"] = {f"{c:g}": float(np.mean(fixed > c))
-                                                         for c in (1.0, 2.71, 5.41, 9.0)}
-            rotation["fixed_amplitude_law_threshold"] = float(np.quantile(fixed, 1.0 - ADHESION_ALPHA))
+            free_law = linearised_null_law(rotation, free_amplitude=True)
+            rotation["free_amplitude_law_exceedance"] = {f"{c:g}": float(np.mean(free_law > c))
+                                                        for c in (1.0, 2.71, 5.41, 9.0)}
+            rotation["free_amplitude_law_threshold"] = float(np.quantile(free_law, 1.0 - ADHESION_ALPHA))
             how = (f"the level-{100 * ADHESION_ALPHA:.3g} % threshold of its null law with w >= 0 on its bound and the "
                    f"w effect turning by {rotation['rotation_rad']:.2f} rad in data space as w grows (linearised "
-                   f"null law, free amplitude; {ADHESION_LR_MIN:g} for a regular parameter), p = {p_value:.3g}")
+                   f"null law; {ADHESION_LR_MIN:g} for a regular parameter), p = {p_value:.3g}")
         else:
             threshold = likelihood_ratio_threshold(ROTATION_FALLBACK_RAD)
             p_value = likelihood_ratio_p_value(lr, ROTATION_FALLBACK_RAD)

@@ -86,10 +86,10 @@ def test_auto_on_a_w0_curve_uses_the_threshold_of_its_rotation(tmp_path):
     rot = sel["w_direction_rotation"]
     assert rot["success"], rot["message"]
     assert rot["rotation_rad"] > 1.0 and rot["q_norm"][-1] > 8.0
-    # the free-amplitude law on the grid: above 9 and the fixed-amplitude law, at most the Davies bound of its rotation
+    # the fixed-amplitude law: above 9, below the free-amplitude law, which is at most the Davies bound of its rotation
     # (the bound is for the sup over the continuous curve; the grid's sup is lower; ± the draws' precision)
-    assert ADHESION_LR_MIN < rot["fixed_amplitude_law_threshold"] < sel["likelihood_ratio_threshold"]
-    assert sel["likelihood_ratio_threshold"] < likelihood_ratio_threshold(rot["rotation_rad"]) + 0.2
+    assert ADHESION_LR_MIN < sel["likelihood_ratio_threshold"] < rot["free_amplitude_law_threshold"]
+    assert rot["free_amplitude_law_threshold"] < likelihood_ratio_threshold(rot["rotation_rad"]) + 0.2
     assert not sel["include"] and sel["likelihood_ratio"] < sel["likelihood_ratio_threshold"]
     assert 0.0 < sel["likelihood_ratio_p_value"] <= 1.0 and sel["level"] == ADHESION_ALPHA
     assert "turning by" in sel["reason"]
