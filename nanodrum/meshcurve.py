@@ -24,7 +24,8 @@ R_pore/λ = 1000 curve needs no more nodes than R_pore/λ = 10) — the scheme o
 checked against it and against finite differences in tests/core/test_mesh_curve.py).
 
 Linear algebra.  The parameters are carried as constant states (p_{i+1} − p_i = 0), so the Newton
-matrix is square and banded with 8 unknowns per node (lower/upper bandwidth 12/10), factorised by
+matrix is square and banded with 8 unknowns per node (lower/upper bandwidth 9/7:
+collocation row a of interval k against y_k … y_{k+1}, only the non-zero pattern is stored), factorised by
 LAPACK dgbtrf (partial pivoting) and solved by dgbtrs: O(N) per iteration.  Newton stops when the
 remaining error estimated from quadratic convergence, δ_k³/δ_{k−1}² (δ the scaled step), is below
 :data:`NEWTON_TOL` = 1e-11; steps above 0.3 (cold starts) are damped by the natural monotonicity
@@ -107,7 +108,7 @@ PREDICTOR_POINTS = 3  # the predictor extrapolates the last 3 converged points (
 NS = 5  # states (ψ, ρ, z, p_ψ, p_ρ)
 NP = 3  # parameters (α, S, f̃)
 NB = NS + NP
-KL, KU = 12, 10  # lower/upper bandwidth of the Newton matrix
+KL, KU = 9, 7  # bandwidths of the Newton matrix (collocation row 0 vs y_{k+1}: +7; row 4 vs y_k: -9)
 
 
 def mesh_nodes(n: int, c: float, S: float, lam: float, pore: float) -> np.ndarray:
@@ -176,22 +177,27 @@ class MeshSolver:
         n = self.n = self.t.size
         self.h = np.diff(self.t)
         self.dim = NB * n
-        a = np.arange(NB)[:, None]
-        b = np.arange(2 * NB)[None, :]
-        off = KL + KU  # LAPACK gbsv storage: a[i, j] at ab[KL + KU + i - j, j]
-        self._ri = np.broadcast_to(off + NS + a - b, (n - 1, NB, 2 * NB))
-        self._ci = NB * np.arange(n - 1)[:, None, None] + b[None]
+        off = KL + KU  # LAPACK gbsv storage: a[i, j] at ab[KL + KU + i - j, j]; flat index (KL + KU + i - j) dim + j
+        dim = self.dim
+        flat = lambda i, j: (off + i - j) * dim + j
+        # collocation rows of interval k (rows NS + 8k + a, a < NS) against y_k, p_k, y_{k+1}
+        # (columns 8k + b, b < NB + NS): the only non-constant entries besides the contact rows
+        a = np.arange(NS)[None, :, None]
+        b = np.arange(NB + NS)[None, None, :]
+        k8 = NB * np.arange(n - 1)[:, None, None]
+        self._idx_col = flat(NS + k8 + a, k8 + b).ravel()
         r = np.arange(NS)[:, None]
         cc = np.arange(NB)[None, :]
-        self._ra, self._ca = off + r - cc, np.broadcast_to(cc, (NS, NB))
-        r0, c0 = self.dim - 3, NB * (n - 1)
-        self._rb = off + r0 + np.arange(3) - (c0 + np.arange(3))
-        self._cb = c0 + np.arange(3)
+        self._idx_d = flat(r, cc).ravel()  # contact rows 0..4 against node 0's states and parameters
+        # constant entries: parameter continuity p_{k+1} - p_k = 0, rim rows ψ, ρ, z of the last node
+        ab0 = np.zeros((2 * KL + KU + 1, dim))
+        kk = NB * np.arange(n - 1)[:, None] + NS + np.arange(NP)[None, :]
+        ab0.reshape(-1)[flat(kk + NS, kk).ravel()] = -1.0
+        ab0.reshape(-1)[flat(kk + NS, kk + NB).ravel()] = 1.0
+        c0 = NB * (n - 1)
+        ab0.reshape(-1)[flat(dim - 3 + np.arange(3), c0 + np.arange(3))] = 1.0
+        self._ab0 = ab0
         self._I = np.eye(NS)
-        k = np.arange(NP)
-        self._M0 = np.zeros((n - 1, NB, 2 * NB))  # interval blocks; the parameter-continuity rows are fixed
-        self._M0[:, NS + k, NS + k] = -1.0
-        self._M0[:, NS + k, NB + NS + k] = 1.0
         self.nfev = 0  # points at which the shape equations were evaluated
 
     def _f(self, y, p):
@@ -242,12 +248,12 @@ class MeshSolver:
         JG[:, :, :NS] += Jn[:-1]
         JG[:, :, NS:NB] += fpn[:-1] + 4.0 * fpm + fpn[1:]
         JG[:, :, NB:] += Jn[1:]
-        M = self._M0.copy()
-        M[:, :NS, :NB + NS] = (-h3 / 6.0) * JG
-        M[:, :NS, :NS] -= I
-        M[:, :NS, NB:NB + NS] += I
-        ab = np.zeros((2 * KL + KU + 1, self.dim))
-        ab[self._ri, self._ci] = M
+        M = (-h3 / 6.0) * JG
+        M[:, :, :NS] -= I
+        M[:, :, NB:] += I
+        ab = self._ab0.copy()
+        abf = ab.reshape(-1)
+        abf[self._idx_col] = M.reshape(-1)
         # contact rows (rows 0..4, columns 0..7 = node 0's states and parameters); p[0] = ln c,
         # dα/d ln c = sin α cos α, dc/d ln c = c
         D = np.zeros((NS, NB))
@@ -275,8 +281,7 @@ class MeshSolver:
             d_F = (self._targets(lc, F + dF, h0) - tg) / dF
             D[[0, 2, 4], NS] = -d_lc
             D[[0, 2, 4], NS + 2] = -d_F
-        ab[self._ra, self._ca] = D
-        ab[self._rb, self._cb] = 1.0  # rim rows: ψ, ρ, z of the last node
+        abf[self._idx_d] = D.reshape(-1)
         return res, ab, (fn, ym)
 
     def _targets(self, lc, F, h0):

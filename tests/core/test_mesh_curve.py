@@ -12,7 +12,7 @@ import pytest
 
 from nanodrum.curve import force_indentation
 from nanodrum.errors import InputError
-from nanodrum.meshcurve import mesh_curve, shape_5, U_MAX
+from nanodrum.meshcurve import KL, KU, MeshSolver, mesh_curve, mesh_nodes, shape_5, U_MAX
 from nanodrum.nonlinear import NonlinearProblem
 from nanodrum.shape import jac, rhs
 
@@ -94,6 +94,48 @@ def test_jacobian_of_the_five_state_system():
         assert np.allclose(J[:, :, k], fd.T, rtol=1e-6, atol=1e-7)
     fdF = (shape_5(Y, F + eps, sigma)[0] - shape_5(Y, F - eps, sigma)[0]) / (2 * eps)
     assert np.allclose(dF, fdF.T, atol=1e-8)
+
+
+def test_newton_matrix_is_the_jacobian_of_the_discrete_residual():
+    # the banded Newton matrix (analytic, only the non-zero pattern stored with bandwidths KL/KU) against
+    # central differences of the Hermite–Simpson residual in all 8n unknowns, at a smooth non-solution
+    n, c, S, pore, sigma, h0 = 21, 0.3, 3.5, 3.0, 2.0, 1.2
+    t = mesh_nodes(n, c, S, 1.0 / math.sqrt(sigma), pore)
+    sol = MeshSolver(sigma, 0.0, pore, t)
+    Y = np.vstack([0.4 * (1 - t) ** 2, c + (pore - c) * t + 0.1 * np.sin(3 * t), -h0 * (1 - t) ** 2,
+                   1.5 - t + 0.2 * np.cos(5 * t), 0.7 * t - 0.3])
+    p = np.array([math.log(c), S, 1.3])
+    res, ab, _ = sol.residual(Y, p, h0)
+    dim = sol.dim
+    A = np.zeros((dim, dim))
+    for j in range(dim):
+        for i in range(max(0, j - KU), min(dim, j + KL + 1)):
+            A[i, j] = ab[KL + KU + i - j, j]
+    eps = 1e-6
+    fd = np.zeros((dim, dim))
+    for j in range(dim):
+        if j % 8 >= 5:
+            continue
+        Ye, Yf = Y.copy(), Y.copy()
+        Ye[j % 8, j // 8] += eps
+        Yf[j % 8, j // 8] -= eps
+        fd[:, j] = (sol.residual(Ye, p, h0, matrix=False)[0] - sol.residual(Yf, p, h0, matrix=False)[0]) / (2 * eps)
+    # the parameters are one copy per node (continuity rows); the residual sees them as one vector p:
+    # the sum over the copies of each parameter column is its derivative
+    for q in range(3):
+        cols = 5 + q + 8 * np.arange(n)
+        pe, pf = p.copy(), p.copy()
+        pe[q] += eps
+        pf[q] -= eps
+        d = (sol.residual(Y, pe, h0, matrix=False)[0] - sol.residual(Y, pf, h0, matrix=False)[0]) / (2 * eps)
+        assert np.max(np.abs(A[:, cols].sum(axis=1) - d)) < 1e-6 * max(1.0, np.max(np.abs(d)))
+        fd[:, cols] = A[:, cols]  # (compared as a sum above)
+        # continuity rows: p_{k+1} - p_k
+        for k in range(n - 1):
+            assert A[5 + 8 * k + 5 + q, cols[k]] == -1.0 and A[5 + 8 * k + 5 + q, cols[k + 1]] == 1.0
+    scale = np.maximum(np.abs(A), 1.0)
+    assert np.max(np.abs(A - fd) / scale) < 1e-6
+    assert np.count_nonzero(np.abs(fd) > 1e-3) > 5 * dim  # not a comparison of (near-)empty matrices
 
 
 def test_fallback_is_reported_with_its_reason():
