@@ -198,34 +198,65 @@ class MeshSolver:
         ab0.reshape(-1)[flat(dim - 3 + np.arange(3), c0 + np.arange(3))] = 1.0
         self._ab0 = ab0
         self._I = np.eye(NS)
+        self._hh = self.h[None, :]
+        self._h8 = 0.125 * self.h[:, None, None]
+        self._mh6 = -self.h[:, None, None] / 6.0
+        self._Jn = np.zeros((n, NS, NS))  # Jacobian buffers (nodes, midpoints): structural zeros stay zero
+        self._Jm = np.zeros((n - 1, NS, NS))
         self.nfev = 0  # points at which the shape equations were evaluated
 
-    def _f(self, y, p):
-        """f = dy/dt = S g(y; F), ∂f/∂y (m, 5, 5), ∂f/∂p (m, 5, 3); y of shape (5, m)."""
-        S, F = p[1], p[2]
-        g, J, dF = shape_5(y, F, self.sigma)
-        self.nfev += y.shape[1]
-        fp = np.zeros((y.shape[1], NS, NP))
-        fp[:, :, 1] = g.T
-        fp[:, :, 2] = S * dF
-        return S * g, S * J, fp
+    def _f(self, y, S, F, J=None):
+        """f = dy/dt = S g(y; F) and g, y of shape (5, m); with a buffer ``J`` (m, 5, 5) whose
+        structural zeros are zero, also ∂f/∂y = S ∂g/∂y written into it (the rows of :func:`shape_5`,
+        fused: no per-call allocation of the Jacobian)."""
+        psi, rho, pp, pr = y[0], y[1], y[3], y[4]
+        s, c = np.sin(psi), np.cos(psi)
+        ir = 1.0 / rho
+        q = pp * ir
+        sr = s * ir
+        g = np.empty((NS, psi.size))
+        g0 = g[0]
+        np.subtract(0.5 * q, sr, out=g0)
+        g[1] = c
+        g[2] = s
+        qF = q - F
+        np.add(qF * c, pr * s, out=g[3])
+        np.add(q * (0.25 * q - sr), 2.0 * self.sigma, out=g[4])
+        self.nfev += psi.size
+        if J is not None:
+            Sir = S * ir
+            Sc, Ss = S * c, S * s
+            qcir = q * c * Sir
+            J[:, 0, 0] = -c * Sir
+            J[:, 0, 1] = -g0 * Sir
+            J[:, 0, 3] = 0.5 * Sir
+            J[:, 1, 0] = -Ss
+            J[:, 2, 0] = Sc
+            J[:, 3, 0] = pr * Sc - qF * Ss
+            J[:, 3, 1] = -qcir
+            J[:, 3, 3] = c * Sir
+            J[:, 3, 4] = Ss
+            J[:, 4, 0] = -qcir
+            J[:, 4, 1] = (2.0 * sr - 0.5 * q) * q * Sir
+            J[:, 4, 3] = g0 * Sir
+        return S * g, g
 
     def residual(self, Y, p, h0, matrix=True):
         """Residual vector (8n) and, with ``matrix``, the Newton matrix in LAPACK gbsv band storage,
         at states Y (5, n) and parameters p; also (f at the nodes, midpoint states)."""
-        h = self.h
         n = self.n
-        fn, Jn, fpn = self._f(Y, p)
-        hh = h[None, :]
-        ym = 0.5 * (Y[:, :-1] + Y[:, 1:]) - 0.125 * hh * (fn[:, 1:] - fn[:, :-1])
-        fm, Jm, fpm = self._f(ym, p)
-        r_col = Y[:, 1:] - Y[:, :-1] - hh / 6.0 * (fn[:, :-1] + 4.0 * fm + fn[:, 1:])
         lc, S, F = p
+        Jn, Jm = (self._Jn, self._Jm) if matrix else (None, None)
+        fn, gn = self._f(Y, S, F, Jn)
+        hh = self._hh
+        ym = 0.5 * (Y[:, :-1] + Y[:, 1:]) - 0.125 * hh * (fn[:, 1:] - fn[:, :-1])
+        fm, gm = self._f(ym, S, F, Jm)
+        r_col = Y[:, 1:] - Y[:, :-1] - hh / 6.0 * (fn[:, :-1] + 4.0 * fm + fn[:, 1:])
         ta = math.exp(min(lc, 50.0))  # c = tan α (a diverging step must not overflow)
         a = math.atan(ta)
         sa, ca = math.sin(a), math.cos(a)
         y0, yb = Y[:, 0], Y[:, -1]
-        res = np.zeros(self.dim)
+        res = np.empty(self.dim)
         if self.inner is None:
             res[:NS] = (y0[0] - a, y0[1] - ta, y0[3] - 2.0 * (ta * (ca**3 - self.sw) + sa),
                         float(hamiltonian(y0, F, self.sigma)), y0[2] - (-h0 + 0.5 * ta * ta))
@@ -233,22 +264,29 @@ class MeshSolver:
             tg = self._targets(lc, F, h0)
             res[:NS] = (y0[0] - tg[0], y0[1] - self.rho_m, y0[3] - tg[1], float(hamiltonian(y0, F, self.sigma)),
                         y0[2] - tg[2])
-        res[NS:NS + NB * (n - 1)].reshape(n - 1, NB)[:, :NS] = r_col.T
+        rr = res[NS:NS + NB * (n - 1)].reshape(n - 1, NB)
+        rr[:, :NS] = r_col.T
+        rr[:, NS:] = 0.0
         res[-3:] = (yb[0], yb[1] - self.pore, yb[2])
         if not matrix:
             return res, None, (fn, ym)
         I = self._I
-        h3 = h[:, None, None]
-        # ∂y_m/∂(y_i, p, y_{i+1}) side by side, one batched product with 4 J_m
+        h8 = self._h8
+        # ∂y_m/∂(y_i, p, y_{i+1}) side by side, one batched product with 4 J_m; ∂f/∂p: column ln c
+        # zero, column S = g, column F = −S cos ψ in row 3
         G = np.empty((n - 1, NS, NB + NS))
-        G[:, :, :NS] = 0.5 * I + 0.125 * h3 * Jn[:-1]
-        G[:, :, NS:NB] = -0.125 * h3 * (fpn[1:] - fpn[:-1])
-        G[:, :, NB:] = 0.5 * I - 0.125 * h3 * Jn[1:]
+        G[:, :, :NS] = 0.5 * I + h8 * Jn[:-1]
+        G[:, :, NS] = 0.0
+        G[:, :, NS + 1] = (-0.125 * hh * (gn[:, 1:] - gn[:, :-1])).T
+        G[:, :, NS + 2] = 0.0
+        G[:, 3, NS + 2] = 0.125 * S * self.h * (gn[1, 1:] - gn[1, :-1])
+        G[:, :, NB:] = 0.5 * I - h8 * Jn[1:]
         JG = (4.0 * Jm) @ G
         JG[:, :, :NS] += Jn[:-1]
-        JG[:, :, NS:NB] += fpn[:-1] + 4.0 * fpm + fpn[1:]
+        JG[:, :, NS + 1] += (gn[:, :-1] + 4.0 * gm + gn[:, 1:]).T
+        JG[:, 3, NS + 2] -= S * (gn[1, :-1] + 4.0 * gm[1] + gn[1, 1:])
         JG[:, :, NB:] += Jn[1:]
-        M = (-h3 / 6.0) * JG
+        M = self._mh6 * JG
         M[:, :, :NS] -= I
         M[:, :, NB:] += I
         ab = self._ab0.copy()
