@@ -26,12 +26,16 @@ import argparse
 import json
 import math
 import os
+import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from recovery_verdict import BIAS_FRACTION, verdict  # noqa: E402  (the acceptance rule of issue 5)
 
 KT20 = 20 * 1.380649e-23 * 298.15
 BASE = dict(tip_radius_m=20e-9, pore_radius_m=60e-9, bending_rigidity_J=KT20, spring_constant_N_per_m=0.02,
@@ -94,19 +98,7 @@ def one(args):
     return out
 
 
-BIAS_FRACTION = 0.25  # |bias| <= this many mean stderr (the "fraction of the stderr" of issue 5)
-COVERAGE_RANGE = (0.90, 0.98)
-CONFIDENCE = 0.99
 UNUSABLE = ("failed", "not_converged")
-
-
-def coverage_count_range(n: int, lo: float = COVERAGE_RANGE[0], hi: float = COVERAGE_RANGE[1],
-                         confidence: float = CONFIDENCE):
-    """Counts of covering seeds out of n consistent with a coverage probability in [lo, hi]: from the
-    (1 - confidence)/2 quantile of Binomial(n, lo) to the (1 + confidence)/2 quantile of Binomial(n, hi)."""
-    from scipy.stats import binom
-    a = (1.0 - confidence) / 2.0
-    return int(binom.ppf(a, n, lo)), int(binom.isf(a, n, hi))
 
 
 def summarise(rows, truth, key, ekey, n_seeds=None):
@@ -116,23 +108,7 @@ def summarise(rows, truth, key, ekey, n_seeds=None):
     ok = [r for r in rows if r.get(key) is not None and r.get(ekey) and r.get("status") not in UNUSABLE]
     if not ok:
         return {"n": 0, "n_seeds": n_seeds, "verdict": "n/a"}
-    err = np.array([r[key] - truth for r in ok])
-    se = np.array([r[ekey] for r in ok])
-    n = len(ok)
-    sd = float(err.std(ddof=1)) if n > 1 else math.inf
-    z = 2.576  # two-sided 99 %
-    bias_limit = BIAS_FRACTION * float(se.mean()) + z * sd / math.sqrt(n)
-    covered = int(np.sum(np.abs(err) <= 2 * se))
-    c_lo, c_hi = coverage_count_range(n_seeds)
-    bias_ok = bool(abs(float(err.mean())) <= bias_limit)
-    cov_ok = bool(c_lo <= covered <= c_hi)
-    return {"n": n, "n_seeds": n_seeds, "mean_error": float(err.mean()), "mean_stderr": float(se.mean()),
-            "bias_over_stderr": float(err.mean() / se.mean()),
-            "bias_over_sem": float(err.mean() / (sd / math.sqrt(n))) if n > 1 else None,
-            "scatter_over_stderr": sd / float(se.mean()) if n > 1 else None,
-            "coverage_2se": covered / n_seeds, "covered": covered, "coverage_count_range": [c_lo, c_hi],
-            "bias_limit_over_stderr": bias_limit / float(se.mean()), "bias_ok": bias_ok, "coverage_ok": cov_ok,
-            "verdict": "pass" if bias_ok and cov_ok else "FAIL"}
+    return verdict([r[key] - truth for r in ok], [r[ekey] for r in ok], n_seeds=n_seeds)
 
 
 def main(argv=None):
