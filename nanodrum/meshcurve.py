@@ -177,26 +177,27 @@ class MeshSolver:
         n = self.n = self.t.size
         self.h = np.diff(self.t)
         self.dim = NB * n
-        off = KL + KU  # LAPACK gbsv storage: a[i, j] at ab[KL + KU + i - j, j]; flat index (KL + KU + i - j) dim + j
+        # LAPACK gbsv storage a[i, j] at ab[KL + KU + i - j, j], held in Fortran order (dgbtrf factorises it
+        # in place, no copy): a[i, j] at flat position KL + KU + i - j + NR j, NR = 2 KL + KU + 1 rows
+        off, NR = KL + KU, 2 * KL + KU + 1
         dim = self.dim
-        flat = lambda i, j: (off + i - j) * dim + j
-        # collocation rows of interval k (rows NS + 8k + a, a < NS) against y_k, p_k, y_{k+1}
-        # (columns 8k + b, b < NB + NS): the only non-constant entries besides the contact rows
-        a = np.arange(NS)[None, :, None]
-        b = np.arange(NB + NS)[None, None, :]
-        k8 = NB * np.arange(n - 1)[:, None, None]
-        self._idx_col = flat(NS + k8 + a, k8 + b).ravel()
-        r = np.arange(NS)[:, None]
-        cc = np.arange(NB)[None, :]
-        self._idx_d = flat(r, cc).ravel()  # contact rows 0..4 against node 0's states and parameters
+        self._nr = NR
+        ab0 = np.zeros((NR, dim), order="F")
+        fl = ab0.T.reshape(-1)  # (a view: the Fortran-order buffer)
+        flat = lambda i, j: off + i - j + NR * j
         # constant entries: parameter continuity p_{k+1} - p_k = 0, rim rows ψ, ρ, z of the last node
-        ab0 = np.zeros((2 * KL + KU + 1, dim))
         kk = NB * np.arange(n - 1)[:, None] + NS + np.arange(NP)[None, :]
-        ab0.reshape(-1)[flat(kk + NS, kk).ravel()] = -1.0
-        ab0.reshape(-1)[flat(kk + NS, kk + NB).ravel()] = 1.0
+        fl[flat(kk + NS, kk).ravel()] = -1.0
+        fl[flat(kk + NS, kk + NB).ravel()] = 1.0
         c0 = NB * (n - 1)
-        ab0.reshape(-1)[flat(dim - 3 + np.arange(3), c0 + np.arange(3))] = 1.0
+        fl[flat(dim - 3 + np.arange(3), c0 + np.arange(3))] = 1.0
         self._ab0 = ab0
+        # the non-constant entries as strided views: collocation row a of interval k (row NS + 8k + a)
+        # against column 8k + b (y_k, p_k, y_{k+1}: b < NB + NS) at off + NS + a + (NR - 1) b + NR NB k;
+        # contact rows r < NS against node 0's states and parameters (c < NB) at off + r + (NR - 1) c
+        it = fl.itemsize
+        self._col_view = dict(offset=off + NS, shape=(n - 1, NS, NB + NS), strides=(NR * NB * it, it, (NR - 1) * it))
+        self._d_view = dict(offset=off, shape=(NS, NB), strides=(it, (NR - 1) * it))
         self._I = np.eye(NS)
         self._hh = self.h[None, :]
         self._h8 = 0.125 * self.h[:, None, None]
@@ -286,12 +287,12 @@ class MeshSolver:
         JG[:, :, NS + 1] += (gn[:, :-1] + 4.0 * gm + gn[:, 1:]).T
         JG[:, 3, NS + 2] -= S * (gn[1, :-1] + 4.0 * gm[1] + gn[1, 1:])
         JG[:, :, NB:] += Jn[1:]
-        M = self._mh6 * JG
+        ab = self._ab0.copy(order="F")
+        fl = ab.T.reshape(-1)
+        M = self._view(fl, self._col_view)
+        np.multiply(self._mh6, JG, out=M)
         M[:, :, :NS] -= I
         M[:, :, NB:] += I
-        ab = self._ab0.copy()
-        abf = ab.reshape(-1)
-        abf[self._idx_col] = M.reshape(-1)
         # contact rows (rows 0..4, columns 0..7 = node 0's states and parameters); p[0] = ln c,
         # dα/d ln c = sin α cos α, dc/d ln c = c
         D = np.zeros((NS, NB))
@@ -319,8 +320,13 @@ class MeshSolver:
             d_F = (self._targets(lc, F + dF, h0) - tg) / dF
             D[[0, 2, 4], NS] = -d_lc
             D[[0, 2, 4], NS + 2] = -d_F
-        abf[self._idx_d] = D.reshape(-1)
+        self._view(fl, self._d_view)[...] = D
         return res, ab, (fn, ym)
+
+    @staticmethod
+    def _view(fl, v):
+        return np.lib.stride_tricks.as_strided(fl[v["offset"]:], shape=v["shape"], strides=v["strides"],
+                                               writeable=True)
 
     def _targets(self, lc, F, h0):
         """Matched start: (ψ, p_ψ, z) at ρm from the linear inner solution at (ln c, f̃)."""
