@@ -285,37 +285,20 @@ def _solver_rows(quick=False):
 
     lin = P.linear
     record("linear theory (model error, not solver error)", lambda: [lin.solutions_at_h0(x)[0].f for x in h])
-    fast_used = {}
+    for method, label in (("fast", "fast path (vectorised Newton shooting, all points at once)"),
+                          ("branch", "branch (origin branch traced by ln c, points polished)"),
+                          ("mesh", "mesh (fixed graded mesh, own Newton with a banded solve, continued along the curve)")):
+        got = {}
 
-    def fast():
-        r = force_indentation(1.0, 0.0, 3.0, h, method="fast")
-        fast_used["n"] = r.methods_used.count("fast")
-        return r.f
+        def curve(method=method, got=got):
+            got["r"] = force_indentation(1.0, 0.0, 3.0, h, method=method)
+            return got["r"].f
 
-    record("fast path (vectorised Newton shooting, all points at once)", fast)
-    rows[-1]["points_solved_by_fast_path"] = fast_used["n"]
-    branch_used = {}
-
-    def branch():
-        r = force_indentation(1.0, 0.0, 3.0, h, method="branch")
-        branch_used["n"] = r.methods_used.count("branch")
-        branch_used["est"] = float(np.nanmax(r.error_estimate))
-        return r.f
-
-    record("branch (origin branch traced by ln c, points polished)", branch)
-    rows[-1]["points_solved_by_fast_path"] = branch_used["n"]
-    rows[-1]["max_error_estimate"] = branch_used["est"]
-    mesh_used = {}
-
-    def mesh():
-        r = force_indentation(1.0, 0.0, 3.0, h, method="mesh")
-        mesh_used["n"] = r.methods_used.count("mesh")
-        mesh_used["est"] = float(np.nanmax(r.error_estimate))
-        return r.f
-
-    record("mesh (fixed graded mesh, own Newton with a banded solve, continued along the curve)", mesh)
-    rows[-1]["points_solved_by_fast_path"] = mesh_used["n"]
-    rows[-1]["max_error_estimate"] = mesh_used["est"]
+        record(label, curve)
+        r = got["r"]
+        rows[-1]["points_solved_by_fast_path"] = r.methods_used.count(method)
+        if r.error_estimate is not None:
+            rows[-1]["max_error_estimate"] = float(np.nanmax(r.error_estimate))
     for tol in (1e-6, 1e-8):
         record(f"collocation tol={tol:g}, linear guess per point", lambda tol=tol: [s.f for s in P.curve_h0(h, tol=tol)])
     # single shooting at the reference forces (fixed-force method): error in h0 at the reference force,

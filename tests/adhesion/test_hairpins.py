@@ -8,35 +8,16 @@ import math
 
 import numpy as np
 import pytest
-from scipy import integrate
 
 from nanodrum.branches import trace_branches, unreached_modes, F_SCALE
 from nanodrum.batchshoot import contact_curvature, shoot_batch
-from nanodrum.shape import rhs, contact_state
+from rimshot import PHYSICAL_ENDS, dop853_shot
 
-PHYSICAL_ENDS = {"origin", "pore_edge", "f_min", "f_max", "domain", "rim_crossing_switch", "closed_loop", "axis",
-                 "max_arclength", "tether"}
 
 
 def dop853_rim(u, f, sigma, w, pore):
     """psi at the first crossing of rho = R_pore, by DOP853 from the contact point (None if not reached)."""
-    y0 = contact_state(math.atan(math.exp(u)), f, sigma, w)
-
-    def cross(s, y):
-        return y[1] - pore
-
-    cross.terminal = True
-    cross.direction = 1
-
-    def curl(s, y):
-        return 1.5 * math.pi - abs(y[0])
-
-    curl.terminal = True
-    sol = integrate.solve_ivp(lambda s, y: rhs(y, f, sigma), (0.0, 6.0 * pore + 6.0), y0, method="DOP853",
-                              rtol=1e-12, atol=1e-14, events=(cross, curl))
-    if not sol.t_events[0].size:
-        return None
-    return sol.y_events[0][0][0]
+    return dop853_shot(u, f, sigma, w, pore)[0]
 
 
 def _arm_check(b, idx, sigma, w, pore, tol, tol_u=1e-7):

@@ -13,37 +13,18 @@ import math
 
 import numpy as np
 import pytest
-from scipy import integrate
 
 from nanodrum.batchshoot import contact_curvature
 from nanodrum.branches import F_SCALE, trace_branches, tether_measures, unreached_modes
-from nanodrum.shape import rhs, contact_state
+from rimshot import PHYSICAL_ENDS, dop853_shot
 
 SIGMA, W, PORE = 4.0, 25.0, 3.0
 RT, FT = 1.0 / math.sqrt(2 * SIGMA), 2.0 * math.sqrt(2 * SIGMA)
-PHYSICAL_ENDS = {"origin", "pore_edge", "f_min", "f_max", "domain", "rim_crossing_switch", "closed_loop", "axis",
-                 "max_arclength", "tether"}
 
 
 def _dop853(u, f, sigma=SIGMA, w=W, pore=PORE):
     """(psi at the first crossing of rho = R_pore, the profile (s, rho, z, psi) dense) by DOP853, None if not reached."""
-    y0 = contact_state(math.atan(math.exp(u)), f, sigma, w)
-
-    def cross(s, y):
-        return y[1] - pore
-
-    cross.terminal = True
-    cross.direction = 1
-
-    def curl(s, y):
-        return 1.5 * math.pi - abs(y[0])
-
-    curl.terminal = True
-    sol = integrate.solve_ivp(lambda s, y: rhs(y, f, sigma), (0.0, 6.0 * pore + 6.0), y0, method="DOP853",
-                              rtol=1e-12, atol=1e-14, events=(cross, curl), dense_output=True)
-    if not sol.t_events[0].size:
-        return None, None
-    return sol.y_events[0][0][0], sol
+    return dop853_shot(u, f, sigma, w, pore)
 
 
 def _end_side(b):
