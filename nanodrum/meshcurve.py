@@ -195,9 +195,13 @@ class MeshSolver:
         # the non-constant entries as strided views: collocation row a of interval k (row NS + 8k + a)
         # against column 8k + b (y_k, p_k, y_{k+1}: b < NB + NS) at off + NS + a + (NR - 1) b + NR NB k;
         # contact rows r < NS against node 0's states and parameters (c < NB) at off + r + (NR - 1) c
-        it = fl.itemsize
-        self._col_view = dict(offset=off + NS, shape=(n - 1, NS, NB + NS), strides=(NR * NB * it, it, (NR - 1) * it))
-        self._d_view = dict(offset=off, shape=(NS, NB), strides=(it, (NR - 1) * it))
+        # the buffer the Newton matrix is assembled (and LU-factorised in place) in: re-used by every call
+        self._ab = ab0.copy(order="F")
+        fb = self._ab.T.reshape(-1)
+        it = fb.itemsize
+        ast = np.lib.stride_tricks.as_strided
+        self._M_view = ast(fb[off + NS:], shape=(n - 1, NS, NB + NS), strides=(NR * NB * it, it, (NR - 1) * it))
+        self._D_view = ast(fb[off:], shape=(NS, NB), strides=(it, (NR - 1) * it))
         self._I = np.eye(NS)
         self._hh = self.h[None, :]
         self._h8 = 0.125 * self.h[:, None, None]
@@ -243,8 +247,10 @@ class MeshSolver:
         return S * g, g
 
     def residual(self, Y, p, h0, matrix=True):
-        """Residual vector (8n) and, with ``matrix``, the Newton matrix in LAPACK gbsv band storage,
-        at states Y (5, n) and parameters p; also (f at the nodes, midpoint states)."""
+        """Residual vector (8n) and, with ``matrix``, the Newton matrix in LAPACK gbsv band storage
+        (Fortran order; a per-solver buffer, overwritten by the next call with ``matrix`` — and by
+        the in-place factorisation in :meth:`newton`), at states Y (5, n) and parameters p; also
+        (f at the nodes, midpoint states)."""
         n = self.n
         lc, S, F = p
         Jn, Jm = (self._Jn, self._Jm) if matrix else (None, None)
@@ -287,9 +293,9 @@ class MeshSolver:
         JG[:, :, NS + 1] += (gn[:, :-1] + 4.0 * gm + gn[:, 1:]).T
         JG[:, 3, NS + 2] -= S * (gn[1, :-1] + 4.0 * gm[1] + gn[1, 1:])
         JG[:, :, NB:] += Jn[1:]
-        ab = self._ab0.copy(order="F")
-        fl = ab.T.reshape(-1)
-        M = self._view(fl, self._col_view)
+        ab = self._ab
+        np.copyto(ab, self._ab0)
+        M = self._M_view
         np.multiply(self._mh6, JG, out=M)
         M[:, :, :NS] -= I
         M[:, :, NB:] += I
@@ -320,13 +326,8 @@ class MeshSolver:
             d_F = (self._targets(lc, F + dF, h0) - tg) / dF
             D[[0, 2, 4], NS] = -d_lc
             D[[0, 2, 4], NS + 2] = -d_F
-        self._view(fl, self._d_view)[...] = D
+        self._D_view[...] = D
         return res, ab, (fn, ym)
-
-    @staticmethod
-    def _view(fl, v):
-        return np.lib.stride_tricks.as_strided(fl[v["offset"]:], shape=v["shape"], strides=v["strides"],
-                                               writeable=True)
 
     def _targets(self, lc, F, h0):
         """Matched start: (ψ, p_ψ, z) at ρm from the linear inner solution at (ln c, f̃)."""
