@@ -204,10 +204,13 @@ class MeshSolver:
         self._D_view = ast(fb[off:], shape=(NS, NB), strides=(it, (NR - 1) * it))
         self._I = np.eye(NS)
         self._hh = self.h[None, :]
-        self._h8 = 0.125 * self.h[:, None, None]
         self._mh6 = -self.h[:, None, None] / 6.0
         self._Jn = np.zeros((n, NS, NS))  # Jacobian buffers (nodes, midpoints): structural zeros stay zero
         self._Jm = np.zeros((n - 1, NS, NS))
+        self._G = np.zeros((n - 1, NS, NB + NS))
+        self._h2 = 0.5 * self.h[:, None, None]
+        self._I2 = 2.0 * np.eye(NS)
+        self._I6h = (6.0 / self.h)[:, None, None] * np.eye(NS)
         self.nfev = 0  # points at which the shape equations were evaluated
 
     def _f(self, y, S, F, J=None):
@@ -277,28 +280,23 @@ class MeshSolver:
         res[-3:] = (yb[0], yb[1] - self.pore, yb[2])
         if not matrix:
             return res, None, (fn, ym)
-        I = self._I
-        h8 = self._h8
-        # ∂y_m/∂(y_i, p, y_{i+1}) side by side, one batched product with 4 J_m; ∂f/∂p: column ln c
+        # ∂y_m/∂(y_i, p, y_{i+1}) side by side (times 4), one batched product with J_m; ∂f/∂p: column ln c
         # zero, column S = g, column F = −S cos ψ in row 3
-        G = np.empty((n - 1, NS, NB + NS))
-        G[:, :, :NS] = 0.5 * I + h8 * Jn[:-1]
-        G[:, :, NS] = 0.0
-        G[:, :, NS + 1] = (-0.125 * hh * (gn[:, 1:] - gn[:, :-1])).T
-        G[:, :, NS + 2] = 0.0
-        G[:, 3, NS + 2] = 0.125 * S * self.h * (gn[1, 1:] - gn[1, :-1])
-        G[:, :, NB:] = 0.5 * I - h8 * Jn[1:]
-        JG = (4.0 * Jm) @ G
-        JG[:, :, :NS] += Jn[:-1]
+        G = self._G  # 4 ∂y_m/∂(...) (buffer: the ln c column and the F column outside row 3 stay zero)
+        h2 = self._h2
+        np.add(self._I2, h2 * Jn[:-1], out=G[:, :, :NS])
+        G[:, :, NS + 1] = (-0.5 * hh * (gn[:, 1:] - gn[:, :-1])).T
+        G[:, 3, NS + 2] = 0.5 * S * self.h * (gn[1, 1:] - gn[1, :-1])
+        np.subtract(self._I2, h2 * Jn[1:], out=G[:, :, NB:])
+        JG = Jm @ G
+        # M = −h/6 JG ∓ I on the y_k / y_{k+1} blocks: ±6I/h folded into JG before the one strided write
+        JG[:, :, :NS] += Jn[:-1] + self._I6h
         JG[:, :, NS + 1] += (gn[:, :-1] + 4.0 * gm + gn[:, 1:]).T
         JG[:, 3, NS + 2] -= S * (gn[1, :-1] + 4.0 * gm[1] + gn[1, 1:])
-        JG[:, :, NB:] += Jn[1:]
+        JG[:, :, NB:] += Jn[1:] - self._I6h
         ab = self._ab
         np.copyto(ab, self._ab0)
-        M = self._M_view
-        np.multiply(self._mh6, JG, out=M)
-        M[:, :, :NS] -= I
-        M[:, :, NB:] += I
+        np.multiply(self._mh6, JG, out=self._M_view)
         # contact rows (rows 0..4, columns 0..7 = node 0's states and parameters); p[0] = ln c,
         # dα/d ln c = sin α cos α, dc/d ln c = c
         D = np.zeros((NS, NB))
