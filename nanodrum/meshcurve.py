@@ -218,15 +218,12 @@ class MeshSolver:
         structural zeros are zero, also ∂f/∂y = S ∂g/∂y written into it (the rows of :func:`shape_5`,
         fused: no per-call allocation of the Jacobian)."""
         psi, rho, pp, pr = y[0], y[1], y[3], y[4]
-        s, c = np.sin(psi), np.cos(psi)
+        g = np.empty((NS, psi.size))
+        c, s = np.cos(psi, out=g[1]), np.sin(psi, out=g[2])
         ir = 1.0 / rho
         q = pp * ir
         sr = s * ir
-        g = np.empty((NS, psi.size))
-        g0 = g[0]
-        np.subtract(0.5 * q, sr, out=g0)
-        g[1] = c
-        g[2] = s
+        g0 = np.subtract(0.5 * q, sr, out=g[0])
         qF = q - F
         np.add(qF * c, pr * s, out=g[3])
         np.add(q * (0.25 * q - sr), 2.0 * self.sigma, out=g[4])
