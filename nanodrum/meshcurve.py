@@ -26,7 +26,10 @@ checked against it and against finite differences in tests/core/test_mesh_curve.
 Linear algebra.  The parameters are carried as constant states (p_{i+1} − p_i = 0), so the Newton
 matrix is square and banded with 8 unknowns per node (lower/upper bandwidth 9/7:
 collocation row a of interval k against y_k … y_{k+1}, only the non-zero pattern is stored), factorised by
-LAPACK dgbtrf (partial pivoting) and solved by dgbtrs: O(N) per iteration.  Newton stops when the
+LAPACK dgbtrf (partial pivoting) and solved by dgbtrs: O(N) per iteration.  Per mesh, the constant
+entries of the band (continuity and rim rows), its Fortran-order buffer (factorised in place) with
+strided views onto the interval and contact blocks, and the Jacobian buffers are built once (no
+per-iteration allocation or fancy-index scatter of the band or the Jacobians).  Newton stops when the
 remaining error estimated from quadratic convergence, δ_k³/δ_{k−1}² (δ the scaled step), is below
 :data:`NEWTON_TOL` = 1e-11; steps above 0.3 (cold starts) are damped by the natural monotonicity
 test.
