@@ -32,7 +32,10 @@ strided views onto the interval and contact blocks, and the Jacobian buffers are
 per-iteration allocation or fancy-index scatter of the band or the Jacobians).  Newton stops when the
 remaining error estimated from quadratic convergence, δ_k³/δ_{k−1}² (δ the scaled step), is below
 :data:`NEWTON_TOL` = 1e-11; steps above 0.3 (cold starts) are damped by the natural monotonicity
-test.
+test.  After a full step below 1e-2 the iteration continues with chord steps (the same factorisation,
+residual only) while they contract 100x per step, down to an estimated remaining error 1e-13 (on the
+benchmark curves typically 1 full step + 2 chord steps in place of 2 full steps; the forces are closer
+to the fully iterated discrete solution than with the 2 full steps: 4e-14 against 5e-12 at R_pore/λ 1).
 
 Curve.  The requested h̃0 are marched in increasing order; each point's Newton starts from the
 Lagrange extrapolation in ln h̃0 of the last three converged solutions (quadratic; 2 fine Newton
@@ -102,6 +105,9 @@ NEWTON_TOL = 1e-11  # converged when the estimated remaining scaled error δ_k³
 NEWTON_STEP_MAX = 1e-5  # ... and the last scaled step is below this
 COARSE_STEP_TOL = 1e-4  # the coarse solve (one Newton step from the fine solution) repeats above this
 DAMP_ABOVE = 0.3  # Newton steps above this scaled size are damped
+CHORD_BELOW = 1e-2  # after a full step below this, chord steps (the same factorisation) ...
+CHORD_THETA = 1e-2  # ... while they contract by at least this factor ...
+CHORD_TOL = 1e-2 * NEWTON_TOL  # ... until the estimated remaining error θδ/(1 − θ) is below this
 REMESH_LOG = 0.25
 COLD_HALVINGS = 6  # a cold start tries the linear theory at h0, h0/2, ..., h0/2^6
 COLD_U_MIN = 0.01  # ... not below u = 0.01
@@ -354,12 +360,36 @@ class MeshSolver:
         damped by the natural monotonicity test (Deuflhard: the simplified correction at the trial
         point must shrink, λ halved down to 1/64).  ``single``: converged after a step ≤
         COARSE_STEP_TOL; ``final=False``: no residual/interpolant data after convergence.
+        After a full undamped step below CHORD_BELOW (not ``single``), chord steps re-use its LU
+        factorisation (residual only, no matrix, no dgbtrf) while each contracts by θ = δ_k/δ_{k−1}
+        ≤ CHORD_THETA; they stop when the remaining error of the linear convergence, θδ_k/(1 − θ), is
+        below CHORD_TOL = NEWTON_TOL/100 (a slower contraction returns to full steps).
         Returns dict(converged, Y, p, iterations, steps, message, aux)."""
         Y = np.array(Y, float)
         p = np.array(p, float)
         steps = []
         fail = lambda it, msg: {"converged": False, "Y": Y, "p": p, "iterations": it, "steps": steps, "message": msg}
+        chord = None  # (lu, piv) of the last full step while the chord iteration contracts fast
+        n_chord = 0
         for it in range(1, max_iter + 1):
+            if chord is not None:  # chord step: the last factorisation, the residual only
+                with np.errstate(all="ignore"):
+                    res, _, _ = self.residual(Y, p, h0, matrix=False)
+                dX = self._correction(*chord, res) if np.all(np.isfinite(res)) else None
+                step = self._scaled(dX, Y, p) if dX is not None else math.inf
+                theta = step / max(steps[-1], 1e-300)
+                if theta <= CHORD_THETA:
+                    Y += dX[:, :NS].T
+                    p += dX[0, NS:]
+                    steps.append(step)
+                    n_chord += 1
+                    # linear convergence at rate θ: remaining error ≈ θ δ_k / (1 − θ)
+                    if step <= NEWTON_STEP_MAX and theta * step / (1.0 - theta) <= CHORD_TOL:
+                        break
+                    if step < 1e-15:
+                        break
+                    continue
+                chord = None  # not contracting fast enough: a full Newton step from the same point
             with np.errstate(all="ignore"):
                 res, ab, _ = self.residual(Y, p, h0)
             if not np.all(np.isfinite(res)):  # (a non-finite Jacobian gives a non-finite step below)
@@ -397,6 +427,8 @@ class MeshSolver:
                 break
             if step < 1e-15:
                 break
+            if not single and step <= CHORD_BELOW:
+                chord = (lu, piv)
         else:
             return fail(max_iter, f"no convergence in {max_iter} Newton iterations (last scaled step {steps[-1]:.3g})")
         if not final:  # (the coarse solve of the estimate needs only the force)
@@ -406,7 +438,7 @@ class MeshSolver:
             res, _, aux = self.residual(Y, p, h0, matrix=False)
         return {"converged": True, "Y": Y, "p": p, "iterations": it, "steps": steps,
                 "residual": float(np.max(np.abs(res))), "aux": aux,
-                "message": f"converged in {it} Newton iteration(s), scaled steps "
+                "message": f"converged in {it} Newton iteration(s) ({n_chord} of them chord steps), scaled steps "
                            + ", ".join(f"{v:.1e}" for v in steps)}
 
     # -- after convergence
