@@ -34,7 +34,7 @@ remaining error estimated from quadratic convergence, δ_k³/δ_{k−1}² (δ th
 :data:`NEWTON_TOL` = 1e-11; steps above 0.3 (cold starts) are damped by the natural monotonicity
 test.  After a full step below 1e-2 the iteration continues with chord steps (the same factorisation,
 residual only) while they contract 100x per step, down to an estimated remaining error 1e-13 (on the
-benchmark curves typically 1 full step + 2 chord steps in place of 2 full steps; the forces are closer
+100-point benchmark curve 1 full step + 1–3 chord steps (2 on 44 points) in place of 2 full steps; the forces are closer
 to the fully iterated discrete solution than with the 2 full steps: 4e-14 against 5e-12 at R_pore/λ 1).
 
 Curve.  The requested h̃0 are marched in increasing order; each point's Newton starts from the
