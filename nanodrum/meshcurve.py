@@ -776,7 +776,32 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
             r, why, it_total = _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam_eff)
         except _NUM_ERRORS as exc:
             r, why, it_total = None, f"{type(exc).__name__}: {exc}", 0
-        if r is None and hist[-1].h0 != x:  # from the predictor: once more from a cold start at this h0
+        if r is None and hist[-1].h0 != x:  # from the predictor: one continuation substep (the geometric
+            # midpoint from the same history, then this h0 from it) before a cold start.  Measured (σ̃ = 1/9,
+            # R̃_pore = 3, u 0.01–0.5 in steps of ×1.54): the quadratic predictor's start stalled twice, each
+            # time costing a cold start's march
+            xm = math.sqrt(hist[-1].h0 * x)
+            try:
+                p0, tm, Y0 = _predict(hist, xm, n_nodes, lam_eff, pore, solvers)
+                rm, _, itm = _solve_refined(solvers, pore, xm, tm, Y0, p0, rtol, lam_eff)
+            except _NUM_ERRORS:
+                rm, itm = None, 0
+            it_total += itm
+            if rm is not None:
+                hist_m = ([q for q in hist if q.h0 != xm]
+                          + [_Point(xm, rm["solver"].t, rm["Y"], rm["p"], rm["aux"][0], solvers.rho_m)])
+                hist_m = hist_m[-PREDICTOR_POINTS:]
+                try:
+                    p0, tm, Y0 = _predict(hist_m, x, n_nodes, lam_eff, pore, solvers)
+                    r, why_m, it2 = _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam_eff)
+                except _NUM_ERRORS as exc:
+                    r, why_m, it2 = None, f"{type(exc).__name__}: {exc}", 0
+                it_total += it2
+                if r is None:
+                    why = f"{why}; after a substep at h0 = {xm:.6g}: {why_m}"
+                else:
+                    hist = hist_m
+        if r is None and hist[-1].h0 != x:  # once more from a cold start at this h0
             hist2, why2 = _cold_start(prob, x, n_nodes, lam_eff, solvers, c_min)
             if hist2:
                 try:
