@@ -83,6 +83,7 @@ def test_pulled_branch_ends_on_a_tether():
     _check_tether_end(bs, -1.0)
 
 
+@pytest.mark.slow   # ~10 s; the pulled end (default run) checks the same stage
 def test_pushed_branch_ends_on_a_tether():
     """The branch that ends at the axis near f = 0.04 (branch 4 of the full set): its other end was
     'no_rim_solution' at f = 4.686; now 'tether' at f = +1.006 f_t (the tether runs down from the rim, the tip

@@ -4,6 +4,7 @@ beside the batched rounds; before the work arrays were per thread a lock in bran
 import threading
 
 import numpy as np
+import pytest
 
 from nanodrum.batchshoot import shoot_batch, contact_curvature, shoot_segments, start_state
 from nanodrum.branches import trace_branches
@@ -72,6 +73,7 @@ def _summary(bs):
             for b in bs.branches]
 
 
+@pytest.mark.slow   # ~12 s; the kernel-level race is covered by the default tests above
 def test_two_traces_in_threads_equal_serial():
     """sigma = 1, w = 2 and w = 5 traced at once in two threads (each with its own tracer threads): the same branches
     point for point, the same end labels and folds as each traced alone."""
