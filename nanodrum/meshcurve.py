@@ -771,31 +771,27 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
                 fallback[i] = why
                 continue
         # ---- predictor, fine + coarse solve; the cells doubled while the estimate is above rtol
-        try:
-            p0, tm, Y0 = _predict(hist, x, n_nodes, lam_eff, pore, solvers)
-            r, why, it_total = _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam_eff)
-        except _NUM_ERRORS as exc:
-            r, why, it_total = None, f"{type(exc).__name__}: {exc}", 0
+        def attempt(points, xq):
+            """(result or None, reason, Newton iterations) of the solve at xq from the predictor of points."""
+            try:
+                p0, tm, Y0 = _predict(points, xq, n_nodes, lam_eff, pore, solvers)
+                return _solve_refined(solvers, pore, xq, tm, Y0, p0, rtol, lam_eff)
+            except _NUM_ERRORS as exc:
+                return None, f"{type(exc).__name__}: {exc}", 0
+
+        r, why, it_total = attempt(hist, x)
         if r is None and hist[-1].h0 != x:  # from the predictor: one continuation substep (the geometric
             # midpoint from the same history, then this h0 from it) before a cold start.  Measured (σ̃ = 1/9,
             # R̃_pore = 3, u 0.01–0.5 in steps of ×1.54): the quadratic predictor's start stalled twice, each
             # time costing a cold start's march
             xm = math.sqrt(hist[-1].h0 * x)
-            try:
-                p0, tm, Y0 = _predict(hist, xm, n_nodes, lam_eff, pore, solvers)
-                rm, _, itm = _solve_refined(solvers, pore, xm, tm, Y0, p0, rtol, lam_eff)
-            except _NUM_ERRORS:
-                rm, itm = None, 0
+            rm, _, itm = attempt(hist, xm)
             it_total += itm
             if rm is not None:
                 hist_m = ([q for q in hist if q.h0 != xm]
                           + [_Point(xm, rm["solver"].t, rm["Y"], rm["p"], rm["aux"][0], solvers.rho_m)])
                 hist_m = hist_m[-PREDICTOR_POINTS:]
-                try:
-                    p0, tm, Y0 = _predict(hist_m, x, n_nodes, lam_eff, pore, solvers)
-                    r, why_m, it2 = _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam_eff)
-                except _NUM_ERRORS as exc:
-                    r, why_m, it2 = None, f"{type(exc).__name__}: {exc}", 0
+                r, why_m, it2 = attempt(hist_m, x)
                 it_total += it2
                 if r is None:
                     why = f"{why}; after a substep at h0 = {xm:.6g}: {why_m}"
@@ -804,11 +800,7 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
         if r is None and hist[-1].h0 != x:  # once more from a cold start at this h0
             hist2, why2 = _cold_start(prob, x, n_nodes, lam_eff, solvers, c_min)
             if hist2:
-                try:
-                    p0, tm, Y0 = _predict(hist2, x, n_nodes, lam_eff, pore, solvers)
-                    r, why2, it2 = _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam_eff)
-                except _NUM_ERRORS as exc:
-                    r, why2, it2 = None, f"{type(exc).__name__}: {exc}", 0
+                r, why2, it2 = attempt(hist2, x)
                 it_total += it2
             if r is None:
                 why = f"from the predictor: {why}; from a cold start: {why2}"
