@@ -43,6 +43,7 @@ from ._bessel_basis import Basis
 __all__ = [
     "LinearSolution",
     "LinearProblem",
+    "InnerMatch",
     "linear_force",
     "linear_indentation",
     "tension_only_indentation",
@@ -240,6 +241,10 @@ class LinearProblem:
         e_in = rho_m * lap_m * d1 - c * lap_c * c + 0.5 * f * (hm - hc)
         return float(d1), float(d2), float(hm - hc), float(e_in)
 
+    def inner_match(self, rho_m: float) -> "InnerMatch":
+        """:meth:`inner_state` at the fixed matching radius ``rho_m`` for repeated calls (:class:`InnerMatch`)."""
+        return InnerMatch(self, rho_m)
+
     def h0_f_of_logc(self, log_c):
         """(h0, f) for an array of ln c: the five boundary conditions of every c built and solved as one
         stack (the same column-equilibrated system as :meth:`solve_contact`; a singular system gives NaN)."""
@@ -350,6 +355,97 @@ class LinearProblem:
         if f == 0.0:
             return []
         return [self.solve_contact(l) for l in self._roots(f, 1)]
+
+
+class InnerMatch:
+    """:meth:`LinearProblem.inner_state` at one fixed matching radius ρm, for the many calls of a Newton
+    iteration in ln c and f̃ (the mesh solver's matched start, :mod:`nanodrum.meshcurve`).
+
+    The same linear inner solution (the same 3×3 column-equilibrated system), organised for repeated calls:
+
+    * the basis at ρm is evaluated once.  It does not depend on the contact point wherever the basis itself
+      does not (the power series, x_p ≤ 2, and the log-regular K-basis, x_c ≤ 2 — every matched start, where
+      c ≪ λ); otherwise (x_c > 2) every call evaluates it afresh, exactly as :meth:`LinearProblem.inner_state`;
+    * for a fixed ln c the three conditions are linear in f̃ (only the flux condition's right-hand side
+      −f̃/2 carries it), so (h'(ρm), h''(ρm), h(ρm) − h(c)) = a + f̃ b: :meth:`affine` returns (a, b) from
+      one solve with two right-hand sides, and ∂/∂f̃ is b exactly;
+    * :meth:`affine` evaluates the contact-point basis at several ln c in one call (ln c and ln c + δ for a
+      finite difference in ln c) and keeps the last few results.
+
+    ``__call__(log_c, f)`` returns what :meth:`LinearProblem.inner_state` returns (to rounding: the two
+    right-hand sides are solved separately and summed; tests/core/test_mesh_curve.py checks ≤ 1e-12).
+    """
+
+    _CACHE = 8
+
+    def __init__(self, lin: LinearProblem, rho_m: float):
+        self.lin = lin
+        self.rho_m = float(rho_m)
+        Rp = lin.pore
+        self._lrm = math.log(self.rho_m) - lin.log_pore
+        self._rm = math.exp(self._lrm)
+        self._y2 = np.array([[Rp**2, 0.0], [Rp**2 * (1.0 - math.sqrt(lin.w)), 0.0], [0.0, -0.5]])
+        self._basis = None  # the contact-point-independent basis and its values at ρm (computed on first use)
+        self._em = None
+        self._cache = {}
+
+    def _regular(self, lrc: float) -> bool:
+        """True where the basis does not depend on the contact point (series, or log-regular K-basis)."""
+        return self.lin.xp <= 2.0 or self.lin.xp * math.exp(min(lrc, 50.0)) <= 2.0
+
+    def _solve(self, lrc, ec, em):
+        """(a, b): rows (h'(ρm), h''(ρm), h(ρm) − h(c), ∇²h(ρm)) at f̃ = 0 and per unit f̃; ec, em: the
+        basis at c and at ρm (dicts of shape (4,) rows)."""
+        lin = self.lin
+        Rp, sg, rm = lin.pore, lin.sigma, self._rm
+        rc2 = math.exp(2.0 * lrc)
+        A = np.array([[1.0, ec["d1r"][2], ec["d1r"][3]],
+                      [-1.0, ec["d2"][2], ec["d2"][3]],
+                      [-sg * rc2 / rm * rm, rm * (em["lap1"][2] / Rp**2 - sg * em["d1"][2]),
+                       rm * (em["lap1"][3] / Rp**2 - sg * em["d1"][3])]])
+        sc = np.max(np.abs(A), axis=0)
+        sc[sc == 0] = 1.0
+        x = np.linalg.solve(A / sc, self._y2) / sc[:, None]  # (eta, a3, a4) × (f^0, f^1)
+        coef = np.zeros((4, 2))
+        coef[1] = x[0] * rc2
+        coef[2:] = x[1:]
+        hm, hc = em["v"] @ coef, ec["v"] @ coef
+        return np.array([em["d1"] @ coef / Rp, em["d2"] @ coef / Rp**2, hm - hc, em["lap"] @ coef / Rp**2])
+
+    def affine(self, log_c: float, extra=()):
+        """(4, 2) arrays [a | b] for ln c and for each ln c in ``extra``: rows h'(ρm), h''(ρm), h(ρm) − h(c),
+        ∇²h(ρm), each = a + f̃ b.  One basis evaluation for all of them (where the basis is regular)."""
+        keys = [float(log_c)] + [float(v) for v in extra]
+        todo = [k for k in dict.fromkeys(keys) if k not in self._cache]
+        if todo:
+            lin = self.lin
+            lrcs = [k - lin.log_pore for k in todo]
+            if all(self._regular(l) for l in lrcs):
+                if self._basis is None:
+                    self._basis = lin.basis(todo[0])
+                    em = self._basis.eval(np.array([self._lrm]))
+                    self._em = {k: v[0] for k, v in em.items()}
+                ec = self._basis.eval(np.array(lrcs))
+                for j, (k, l) in enumerate(zip(todo, lrcs)):
+                    self._cache[k] = self._solve(l, {q: v[j] for q, v in ec.items()}, self._em)
+            else:
+                for k, l in zip(todo, lrcs):
+                    b = lin.basis(k)
+                    ev = b.eval(np.array([l, self._lrm]))
+                    self._cache[k] = self._solve(l, {q: v[0] for q, v in ev.items()},
+                                                 {q: v[1] for q, v in ev.items()})
+            while len(self._cache) > self._CACHE:
+                self._cache.pop(next(iter(self._cache)))
+        return [self._cache[k] for k in keys]
+
+    def __call__(self, log_c: float, f: float):
+        """(h'(ρm), h''(ρm), h(ρm) − h(c), E_inner) as :meth:`LinearProblem.inner_state`."""
+        v = self.affine(log_c)[0]
+        d1, d2, dz, lap_m = v[:, 0] + f * v[:, 1]
+        c = math.exp(log_c)
+        lap_c = 2.0 - math.sqrt(self.lin.w)
+        e_in = self.rho_m * lap_m * d1 - c * lap_c * c + 0.5 * f * dz
+        return float(d1), float(d2), float(dz), float(e_in)
 
 
 def linear_force(sigma: float, w: float, pore: float, h0: float) -> float:

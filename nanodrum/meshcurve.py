@@ -50,8 +50,9 @@ Tiny contact radii (matched start).  Where the contact radius is below :data:`C_
 (c ~ e^{−4/f̃} at small tension) the mesh starts at ρm = 10⁻³ min(1, λ) instead of the contact point,
 matched there — as in :func:`nanodrum.collocation.solve_collocation` with ``inner`` — to the exact
 linear solution on c ≤ ρ ≤ ρm (:meth:`nanodrum.linear.LinearProblem.inner_state`: ψ, p_ψ, z at ρm
-from (ln c, f̃); their derivatives by finite differences), with ln c still the unknown; its energy is
-added to Ẽ.  The march switches formulation (restarting cold) when the predicted c crosses the
+from (ln c, f̃); evaluated through :class:`nanodrum.linear.InnerMatch`, whose outputs are affine in f̃ at
+fixed ln c: ∂/∂f̃ analytic, ∂/∂ln c by a forward difference, one basis evaluation per Newton matrix
+where there were four inner solutions), with ln c still the unknown; its energy is added to Ẽ.  The march switches formulation (restarting cold) when the predicted c crosses the
 threshold.  Measured: at ln c = −47 … −4.7·10⁴ (σ̃ = 0.1, 0 and 1000, R̃ = 3) the forces agree with
 collocation / the point-force closed form to 1e-13 … 1e-8.
 
@@ -277,7 +278,7 @@ class MeshSolver:
             res[:NS] = (y0[0] - a, y0[1] - ta, y0[3] - 2.0 * (ta * (ca**3 - self.sw) + sa),
                         float(hamiltonian(y0, F, self.sigma)), y0[2] - (-h0 + 0.5 * ta * ta))
         else:
-            tg = self._targets(lc, F, h0)
+            tg, d_lc, d_F = self._match(lc, F, h0, matrix)
             res[:NS] = (y0[0] - tg[0], y0[1] - self.rho_m, y0[3] - tg[1], float(hamiltonian(y0, F, self.sigma)),
                         y0[2] - tg[2])
         rr = res[NS:NS + NB * (n - 1)].reshape(n - 1, NB)
@@ -321,13 +322,8 @@ class MeshSolver:
         D[3, NS + 2] = sp
         D[4, 2] = 1.0
         D[4, NS] = -ta * ta
-        if self.inner is not None:  # start rows of the matched start: (ln c, f) columns by differences
+        if self.inner is not None:  # start rows of the matched start: their (ln c, f) columns (_match)
             D[0, NS] = D[1, NS] = D[2, NS] = D[4, NS] = 0.0
-            tg = self._targets(lc, F, h0)
-            dl = 1e-6 * max(1.0, abs(lc))
-            dF = 1e-6 * max(abs(F), 1e-300)
-            d_lc = (self._targets(lc + dl, F, h0) - tg) / dl
-            d_F = (self._targets(lc, F + dF, h0) - tg) / dF
             D[[0, 2, 4], NS] = -d_lc
             D[[0, 2, 4], NS + 2] = -d_F
         self._D_view[...] = D
@@ -340,6 +336,42 @@ class MeshSolver:
         psidot = d2 / (1.0 + d1 * d1) ** 1.5
         c = math.exp(lc)
         return np.array([psi_m, 2.0 * (self.rho_m * psidot + math.sin(psi_m)), -h0 + 0.5 * c * c + dz])
+
+    def _match(self, lc, F, h0, matrix):
+        """Matched start: the targets (ψ, p_ψ, z) at ρm (:meth:`_targets`) and, with ``matrix``, their
+        derivatives in ln c and f̃ (else None, None).  With an ``inner`` that has ``affine``
+        (:class:`nanodrum.linear.InnerMatch`: h'(ρm), h''(ρm), h(ρm) − h(c) affine in f̃ at fixed ln c)
+        ∂/∂f̃ is analytic and the values at ln c and ln c + δ come from one basis evaluation; with a plain
+        callable ``inner(ln c, f̃)`` both derivatives are forward differences (steps 1e-6 relative)."""
+        dl = 1e-6 * max(1.0, abs(lc))
+        affine = getattr(self.inner, "affine", None)
+        if affine is None:
+            tg = self._targets(lc, F, h0)
+            if not matrix:
+                return tg, None, None
+            dF = 1e-6 * max(abs(F), 1e-300)
+            return (tg, (self._targets(lc + dl, F, h0) - tg) / dl, (self._targets(lc, F + dF, h0) - tg) / dF)
+        vals = affine(lc, (lc + dl,) if matrix else ())
+        rm = self.rho_m
+
+        def targets(v, lcv, deriv):
+            d1, d2, dz = v[:3, 0] + F * v[:3, 1]
+            q = 1.0 + d1 * d1
+            psi_m = math.atan(d1)
+            psidot = d2 / q**1.5
+            c = math.exp(lcv)
+            tg = np.array([psi_m, 2.0 * (rm * psidot + math.sin(psi_m)), -h0 + 0.5 * c * c + dz])
+            if not deriv:
+                return tg, None
+            b1, b2, b3 = v[:3, 1]
+            dpsi = b1 / q
+            dpsidot = b2 / q**1.5 - 3.0 * d2 * d1 * b1 / q**2.5
+            return tg, np.array([dpsi, 2.0 * (rm * dpsidot + math.cos(psi_m) * dpsi), b3])
+
+        tg, d_F = targets(vals[0], lc, matrix)
+        if not matrix:
+            return tg, None, None
+        return tg, (targets(vals[1], lc + dl, False)[0] - tg) / dl, d_F
 
     def _scaled(self, dX, Y, p):
         """max scaled size of a correction dX (n, 8): states by their max over the profile (ρ by at
@@ -495,6 +527,7 @@ class _Solvers:
         self.linear = prob.linear
         self.rho_m_value = 1e-3 * min(1.0, prob.lam)  # the collocation's matching radius
         self.rho_m = None  # current formulation: None contact start, else the matched start at rho_m
+        self._inner = None  # the matched start's linear inner solution at rho_m_value (InnerMatch)
         self.t = None
         self.nfev = 0
 
@@ -515,9 +548,10 @@ class _Solvers:
             self._count()
             self.t = t
             inner = None
-            if self.rho_m is not None:
-                lin, rm = self.linear, self.rho_m
-                inner = lambda lc, F: lin.inner_state(lc, F, rm)
+            if self.rho_m is not None:  # one InnerMatch per problem: its cache serves fine and coarse solvers
+                if self._inner is None:
+                    self._inner = self.linear.inner_match(self.rho_m)
+                inner = self._inner
             self.fine = MeshSolver(self.sigma, self.w, self.pore, t, inner, self.rho_m)
             self.coarse = MeshSolver(self.sigma, self.w, self.pore, t[::2], inner, self.rho_m)
         return self.fine, self.coarse

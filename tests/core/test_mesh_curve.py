@@ -238,3 +238,56 @@ def test_cost_vs_pore_over_lambda_points_agree_with_collocation(ratio, ref_tol):
     # per-point collocation fails at tol 1e-11 (measured), so the reference there is tol 1e-10 as in the benchmark
     sigma = (ratio / 3.0) ** 2
     _check_against_collocation(sigma, 3.0, np.geomspace(0.01, 0.5, 10), [0.01, 0.0879, 0.5], ref_tol=ref_tol)
+
+
+@pytest.mark.parametrize("sigma", [0.0, 1.0 / 9.0, 1.0, 1e4])
+def test_inner_match_is_the_linear_inner_state(sigma):
+    # nanodrum.linear.InnerMatch (the matched start's inner solution: basis at rho_m once, outputs affine in f)
+    # against LinearProblem.inner_state, for the power-series basis (R_pore/λ ≤ 2), the log-regular K-basis
+    # (x_c ≤ 2) and, at ln c = -1 with σ̃ = 1e4 (x_c = 37), the scaled K-basis that depends on c
+    from nanodrum.linear import LinearProblem
+
+    lin = LinearProblem(sigma, 0.0, 3.0)
+    rho_m = 1e-3 * min(1.0, 1.0 / math.sqrt(sigma)) if sigma > 0 else 1e-3
+    im = lin.inner_match(rho_m)
+    for lc in (-25.0, -47.5, -480.0, -4.7e4) + ((-1.0,) if sigma == 1e4 else ()):
+        for f in (0.01, 0.3, 2.0):
+            a, b = np.array(lin.inner_state(lc, f, rho_m)), np.array(im(lc, f))
+            # h', h'' to rounding; h(ρm) − h(c) is a difference of two ~1e7 times larger values, and E_inner
+            # contains it: both codes round there at ~1e-9 relative (measured up to 1.1e-9 and 3e-11)
+            assert np.allclose(b[:2], a[:2], rtol=1e-12, atol=0.0), (lc, f, a, b)
+            assert np.all(np.abs(b[2:] - a[2:]) <= 1e-8 * np.abs(a[2:])), (lc, f, a, b)
+
+
+def test_matched_start_newton_matrix_is_the_jacobian_of_the_discrete_residual():
+    # the matched start's Newton matrix (its start rows carry the inner solution's derivatives: ∂/∂f̃
+    # analytic, ∂/∂ln c by a forward difference) against central differences of the residual
+    n, S, pore, sigma, h0, lc = 21, 3.0, 3.0, 1.0 / 9.0, 0.05, -40.0
+    prob = NonlinearProblem(sigma, 0.0, pore)
+    rho_m = 1e-3
+    t = mesh_nodes(n, rho_m, S, 3.0, pore)
+    sol = MeshSolver(sigma, 0.0, pore, t, prob.linear.inner_match(rho_m), rho_m)
+    Y = np.vstack([0.02 * (1 - t) ** 2 + 1e-3, rho_m + (pore - rho_m) * t, -h0 * (1 - t) ** 2,
+                   0.1 - 0.05 * t, 0.03 * t - 0.01])
+    p = np.array([lc, S, 0.09])
+    res, ab, _ = sol.residual(Y, p, h0)
+    dim = sol.dim
+    A = np.zeros((dim, dim))
+    for j in range(dim):
+        for i in range(max(0, j - KU), min(dim, j + KL + 1)):
+            A[i, j] = ab[KL + KU + i - j, j]
+    for q, eps, tol in ((0, 1e-4, 1e-5), (1, 1e-6, 1e-6), (2, 1e-7, 1e-7)):
+        cols = 5 + q + 8 * np.arange(n)
+        pe, pf = p.copy(), p.copy()
+        pe[q] += eps
+        pf[q] -= eps
+        d = (sol.residual(Y, pe, h0, matrix=False)[0] - sol.residual(Y, pf, h0, matrix=False)[0]) / (2 * eps)
+        assert np.max(np.abs(d[:5])) > 0 or q == 1  # the start rows do depend on ln c and f̃
+        assert np.max(np.abs(A[:, cols].sum(axis=1) - d)) <= tol * max(1.0, np.max(np.abs(d))), q
+    eps = 1e-7
+    for j in range(5):  # node 0's states (the start rows)
+        Ye, Yf = Y.copy(), Y.copy()
+        Ye[j, 0] += eps
+        Yf[j, 0] -= eps
+        d = (sol.residual(Ye, p, h0, matrix=False)[0] - sol.residual(Yf, p, h0, matrix=False)[0]) / (2 * eps)
+        assert np.max(np.abs(A[:, j] - d)) <= 1e-6 * max(1.0, np.max(np.abs(d))), j
