@@ -77,8 +77,12 @@ class _Kernel:
         self.t = np.empty((8, L))
 
     def rhs(self, y, F, sigma, beta, ell, out):
+        # the six rows are formed unscaled and multiplied by J in one operation at the end (out *= J): each
+        # element is the same product as J·(row) of the plain expressions (IEEE multiplication commutes), with
+        # five array operations less; cos ψ and sin ψ are computed straight into out[1], out[2] (J cosψ, J sinψ)
         psi, rho, pp, pr = y[0], y[1], y[3], y[4]
-        s_, c_, ir, a, J, sh, si, t2 = self.t
+        o0, c_, s_, o3, o4, o5 = out
+        ir, a, J, sh, si, t2 = self.t[:6]
         np.sin(psi, out=s_)
         np.cos(psi, out=c_)
         np.divide(1.0, rho, out=ir)
@@ -89,32 +93,23 @@ class _Kernel:
         np.multiply(0.5, psi, out=sh)
         np.sin(sh, out=sh)
         np.multiply(s_, ir, out=si)
-        o = out[0]  # J (a/2 − sinψ/ρ)
-        np.multiply(0.5, a, out=o)
-        o -= si
-        o *= J
-        np.multiply(J, c_, out=out[1])
-        np.multiply(J, s_, out=out[2])
-        o = out[3]  # J ((a − F) cosψ + p_ρ sinψ)
-        np.subtract(a, F, out=o)
-        o *= c_
+        np.multiply(0.5, a, out=o0)  # J (a/2 − sinψ/ρ)
+        o0 -= si
+        np.subtract(a, F, out=o3)  # J ((a − F) cosψ + p_ρ sinψ)
+        o3 *= c_
         np.multiply(pr, s_, out=t2)
-        o += t2
-        o *= J
-        o = out[4]  # J (a (a/4 − sinψ/ρ) + 2σ)
-        np.multiply(0.25, a, out=o)
-        o -= si
-        o *= a
-        o += 2.0 * sigma
-        o *= J
-        o = out[5]  # J (p_ψ a/4 + 4σρ sin²(ψ/2))
-        np.multiply(0.25, pp, out=o)
-        o *= a
+        o3 += t2
+        np.multiply(0.25, a, out=o4)  # J (a (a/4 − sinψ/ρ) + 2σ)
+        o4 -= si
+        o4 *= a
+        o4 += 2.0 * sigma
+        np.multiply(0.25, pp, out=o5)  # J (p_ψ a/4 + 4σρ sin²(ψ/2))
+        o5 *= a
         np.multiply(4.0 * sigma, rho, out=t2)
         t2 *= sh
         t2 *= sh
-        o += t2
-        o *= J
+        o5 += t2
+        out *= J
         return out
 
     def rk4(self, y, h, F, sigma, beta, ell):

@@ -247,8 +247,14 @@ def _perp(t):
     return np.array([-t[1], t[0]])
 
 
-def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False, t_dir=None):
+def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False, t_dir=None, prefix=False):
     """Correct points P (2, m) onto G = 0 along the (common or per-point) normal n.
+
+    ``prefix``: only the converged run P[:, :i] before the first point i that fails is wanted (the continuation
+    accepts the candidates in order up to the first one that is not converged): once point i has failed (its
+    λ is NaN, final), the points after it are no longer iterated (their ``conv`` stays False).  The points
+    before it iterate exactly as without ``prefix`` (lanes are independent), so the accepted run is the same;
+    what it saves are the Newton iterations (sequential shooting calls) that only far candidates needed.
 
     ``return_slope``: also return dG/dn at the last iterate of every point (NaN if never evaluated).
     ``t_dir`` (a common unit 2-vector, with ``return_slope``): also evaluate G at Q + _DELTA t_dir in every
@@ -263,7 +269,12 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False, t_d
     slope = np.full(m, np.nan)
     tslope = np.full(m, np.nan)
     for it in range(maxit):
-        act = np.flatnonzero(~conv & np.isfinite(lam))
+        live = ~conv & np.isfinite(lam)
+        if prefix:
+            failed = np.flatnonzero(~np.isfinite(lam))
+            if failed.size:
+                live[failed[0] + 1:] = False
+        act = np.flatnonzero(live)
         if act.size == 0:
             break
         Q = P[:, act] + lam[act] * nn[:, act] if nn.shape[1] == m else P[:, act] + lam[act] * nn
@@ -724,7 +735,8 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
             ok = np.linalg.norm(Pq - P, axis=0) < 0.15 * sj
             P[:, ok] = Pq[:, ok]
         n = _perp(t)
-        lam, conv, slope, tslope = _newton_normal(plane, P, n, tol, maxit=6, return_slope=True, t_dir=t)
+        lam, conv, slope, tslope = _newton_normal(plane, P, n, tol, maxit=6, return_slope=True, t_dir=t,
+                                                    prefix=True)
         # along one smooth branch dG/dn keeps the sign it has at x (∇G ⟂ t); a corrected point
         # where it has the other sign lies on a neighbouring branch (a near-crossing, e.g. close to a
         # branch splitting): reject it, the step shrinks and the tracer turns with its own branch
@@ -1116,8 +1128,11 @@ def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=7, n_pts=
         qs = np.empty(P.shape[1])
         for kind in set(kinds):
             sel = np.array([kinds[i % m] == kind for i in range(P.shape[1])])
-            q, _ = _quantity(plane, P[:, sel], kind)
-            qs[sel] = q
+            if kind == "f":  # f̃ is a coordinate of the plane: no shooting (the values _quantity returns)
+                qs[sel] = plane.lanes(P[:, sel])[2]
+            else:
+                q, _ = _quantity(plane, P[:, sel], kind)
+                qs[sel] = q
         qs = np.where(conv & np.isfinite(qs), qs, np.nan).reshape(n_pts, m)
         if sg is None:  # a maximum if the middle samples lie above the chord of the end samples
             sg = np.ones(m)
