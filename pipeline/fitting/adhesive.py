@@ -31,11 +31,11 @@ Scope
   the last branch computed (Newton at fixed contact radii), so a Jacobian costs a few batched
   integrations.  A branch the solver refuses (status, message of nanodrum.origin) makes the residual
   fail and the record says so; it is never replaced by another model.
-  Restarts (:func:`_fit_with_restarts`): after a run, probes 3 stderr away along each free parameter and the
-  major axis of their covariance (contact profiled); a probe lower by more than PROBE_MIN_DROP starts a new
-  run, the lowest χ² is reported, every run and probe is in settings (a softened jump next to a noisy point
+  Restarts (:func:`_restart_loop`, one loop for both fits): after a run, probes 3 stderr away along each free
+  parameter and the major axis of their covariance (contact profiled); a probe lower by more than PROBE_MIN_DROP
+  starts a new run, the lowest χ² is reported, every run and probe is in settings (a softened jump next to a noisy point
   makes local minima one data point deep; measured at R_pore/λ = 30).
-  The joint fit (:func:`fit_adhesive_joint`) has the same probes and restarts (:func:`_joint_probes`).
+  The joint fit (:func:`fit_adhesive_joint`) runs the same loop with its probes (:func:`_joint_probes`).
 * Baseline nuisance: the subtracted baseline line has an error the fit window cannot pin (the line is fitted
   on the far approach); its offset part is the free force offset ``f0``, its slope part a tilt ``t`` of the
   model force about the contact start with the Gaussian prior residual t / stderr(slope) of the baseline fit
@@ -675,22 +675,25 @@ def _continued(res) -> lmfit.Parameters:
     return p
 
 
-def _fit_with_restarts(data: AdhesiveData, model: AdhesiveModel, params, free, kappa0, max_nfev, origin,
-                       restarts=MAX_RESTARTS):
-    """A least-squares run from ``params``, then up to ``restarts`` rounds of :func:`_probes` and a new run
-    from the lowest probe when it is below the current χ² by more than PROBE_MIN_DROP; the lowest-χ² run
-    wins.  Returns (lmfit result, its refusals, runs (rows of :func:`_run_row`), probe rounds, index of the
-    chosen run, total least-squares evaluations, probe branches)."""
-    res, failures = _least_squares(data, model, params, max_nfev)
-    runs, rounds, chosen, nfev, n_probe = [_run_row(origin, res, data)], [], 0, int(res.nfev), 0
+def _restart_loop(run, run_row, probes, set_contacts, params, origin, max_nfev, restarts=MAX_RESTARTS):
+    """The restart loop of :func:`fit_adhesive` and :func:`fit_adhesive_joint`: a least-squares run from ``params``
+    (continued once from its end when it stopped at ``max_nfev``: :func:`_exhausted`), then up to ``restarts``
+    rounds of probes and a new run from the lowest probe when it is below the current χ² by more than
+    PROBE_MIN_DROP; the lowest-χ² run wins.  ``run(params)`` -> (lmfit result, refusal messages);
+    ``run_row(origin, result)`` -> the run's row; ``probes(result)`` -> probe rows (:func:`_probe_rows`);
+    ``set_contacts(params, contact_height_m)`` puts a probe's profiled contact height(s) into ``params``.
+    Returns (lmfit result, its refusals, runs, probe rounds, index of the chosen run, total least-squares
+    evaluations, probe branches)."""
+    res, failures = run(params)
+    runs, rounds, chosen, nfev, n_probe = [run_row(origin, res)], [], 0, int(res.nfev), 0
     if _exhausted(res, max_nfev):   # once more from where it stopped (see _exhausted)
-        res2, f2 = _least_squares(data, model, _continued(res), max_nfev)
+        res2, f2 = run(_continued(res))
         nfev += int(res2.nfev)
-        runs.append(_run_row(f"continued from run 0 (max_nfev={max_nfev} reached)", res2, data))
+        runs.append(run_row(f"continued from run 0 (max_nfev={max_nfev} reached)", res2))
         if res2.chisqr <= res.chisqr:
             res, failures, chosen = res2, f2, 1
     for _ in range(max(int(restarts), 0)):
-        pr = _probes(data, model, res, free, kappa0)
+        pr = probes(res)
         n_probe += len(pr)
         best = min(pr, key=lambda r: r["chi2"], default=None)
         drop = res.chisqr - best["chi2"] if best is not None else -math.inf
@@ -701,18 +704,29 @@ def _fit_with_restarts(data: AdhesiveData, model: AdhesiveModel, params, free, k
         p2 = res.params.copy()
         for n, x in best["value"].items():
             p2[n].set(value=x)
-        c = (best["contact_height_m"] - data.contact_height_m) / 1e-9
-        p2["contact"].set(value=float(np.clip(c, p2["contact"].min, p2["contact"].max)))
-        for n in ("tension", "kappa", "adhesion", "contact", "f0", "tilt"):
+        set_contacts(p2, best["contact_height_m"])
+        for n in p2:
             p2[n].init_value = p2[n].value
-        res2, f2 = _least_squares(data, model, p2, max_nfev)
+        res2, f2 = run(p2)
         nfev += int(res2.nfev)
-        runs.append(_run_row(f"probe {best['parameter']} {'+' if best['sign'] > 0 else '-'}"
-                             f"{PROBE_STEP_STDERR:g} stderr from run {chosen}", res2, data))
+        runs.append(run_row(f"probe {best['parameter']} {'+' if best['sign'] > 0 else '-'}"
+                            f"{PROBE_STEP_STDERR:g} stderr from run {chosen}", res2))
         if not res2.chisqr < res.chisqr:
             break
         res, failures, chosen = res2, f2, len(runs) - 1
     return res, failures, runs, rounds, chosen, nfev, n_probe
+
+
+def _fit_with_restarts(data: AdhesiveData, model: AdhesiveModel, params, free, kappa0, max_nfev, origin,
+                       restarts=MAX_RESTARTS):
+    """:func:`_restart_loop` of one curve: runs of :func:`_least_squares`, probes of :func:`_probes`."""
+    def set_contact(p2, hc):
+        c = (hc - data.contact_height_m) / 1e-9
+        p2["contact"].set(value=float(np.clip(c, p2["contact"].min, p2["contact"].max)))
+    return _restart_loop(lambda p_: _least_squares(data, model, p_, max_nfev),
+                         lambda o, r_: _run_row(o, r_, data),
+                         lambda r_: _probes(data, model, r_, free, kappa0), set_contact, params, origin, max_nfev,
+                         restarts)
 
 
 def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, tension_N_per_m: float | None = None,
@@ -1060,7 +1074,7 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
                        strategy: str = "adhesive_joint", search: bool | None = None, fit_force_offset: bool = True,
                        dt: float | None = None, adhesion: str = "fit",
                        adhesion_threshold: float = ADHESION_Z_MIN, fit_baseline_tilt: bool = True,
-                       restarts: int = MAX_RESTARTS) -> FitRecord:
+                       restarts: int = MAX_RESTARTS, _state: dict | None = None) -> FitRecord:
     """One least-squares fit of several adhesive curves (possibly of different pore and tip radii) sharing
     σ, w and κ (each shared parameter free when in ``free``), each curve with its own contact height
     ``contact_i`` (nm), force offset ``f0_i`` (pN, with ``fit_force_offset``) and baseline tilt ``tilt_i`` (pN/nm, with
@@ -1079,7 +1093,10 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     settings["solver"] (path error at the result against REFERENCE_DT, worst over the curves).
     ``restarts``: as :func:`fit_adhesive`'s — rounds of probes ±PROBE_STEP_STDERR stderr around the result (one
     branch per geometry, every curve's contact height profiled: :func:`_joint_probes`) and a new run from a probe
-    lower by more than PROBE_MIN_DROP; settings["runs"], ["chosen_run"], ["probe_rounds"]; ``nfev`` counts all runs."""
+    lower by more than PROBE_MIN_DROP; settings["runs"], ["chosen_run"], ["probe_rounds"]; ``nfev`` counts all runs.
+    ``_state`` (internal, for ``auto``): a dict that receives the fit's model, the chosen run's lmfit result (its
+    Jacobian at the solution: :func:`w_direction_rotation`), the residual function and its refusal list
+    (:func:`_profile_point`)."""
     t0 = time.perf_counter()
     datas = list(datas)
     if not datas:
@@ -1209,39 +1226,17 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
                                              for i, d in enumerate(datas)]}
         return row
 
-    rec = FitRecord(**rec0)
-    res, run_failures = run(p)
-    runs, rounds, chosen, nfev, n_probe = [joint_run_row("start", res)], [], 0, int(res.nfev), 0
-    if _exhausted(res, max_nfev):   # once more from where it stopped
-        res2, f2 = run(_continued(res))
-        nfev += int(res2.nfev)
-        runs.append(joint_run_row(f"continued from run 0 (max_nfev={max_nfev} reached)", res2))
-        if res2.chisqr <= res.chisqr:
-            res, run_failures, chosen = res2, f2, 1
-    for _ in range(max(int(restarts), 0)):   # probes and restarts as fit_adhesive's (_fit_with_restarts)
-        pr = _joint_probes(datas, model, res, free, kappa0, tilts)
-        n_probe += len(pr)
-        best = min(pr, key=lambda r_: r_["chi2"], default=None)
-        drop = res.chisqr - best["chi2"] if best is not None else -math.inf
-        rounds.append({"from_run": chosen, "chisqr": float(res.chisqr), "probes": pr,
-                       "restart": bool(drop > PROBE_MIN_DROP)})
-        if not drop > PROBE_MIN_DROP:
-            break
-        p2 = res.params.copy()
-        for n, x in best["value"].items():
-            p2[n].set(value=x)
-        for i, (d, h) in enumerate(zip(datas, best["contact_height_m"])):
+    def set_contacts(p2, heights):
+        for i, (d, h) in enumerate(zip(datas, heights)):
             c = p2[f"contact_{i}"]
             c.set(value=float(np.clip((h - d.contact_height_m) / 1e-9, c.min, c.max)))
-        for n in p2:
-            p2[n].init_value = p2[n].value
-        res2, f2 = run(p2)
-        nfev += int(res2.nfev)
-        runs.append(joint_run_row(f"probe {best['parameter']} {'+' if best['sign'] > 0 else '-'}"
-                                  f"{PROBE_STEP_STDERR:g} stderr from run {chosen}", res2))
-        if not res2.chisqr < res.chisqr:
-            break
-        res, run_failures, chosen = res2, f2, len(runs) - 1
+
+    rec = FitRecord(**rec0)
+    res, run_failures, runs, rounds, chosen, nfev, n_probe = _restart_loop(
+        run, joint_run_row, lambda r_: _joint_probes(datas, model, r_, free, kappa0, tilts), set_contacts, p,
+        "start", max_nfev, restarts)
+    if _state is not None:
+        _state.update(model=model, result=res, residual=resid, failures=failures)
     _fill_record(rec, res, None, run_failures, curves)
     rec.nfev = nfev
     if "kappa" in free and n_geom < 2 and rec.status == "ok":
@@ -1355,23 +1350,30 @@ def _stacked_residual(model, datas, tension, kappa, w, contacts, f0s, tilts):
                            for i, (d, (Fa, Fr, path)) in enumerate(zip(datas, outs))])
 
 
-def w_direction_rotation(datas, flat: FitRecord, dt: float | None = None) -> dict:
+def w_direction_rotation(datas, flat: FitRecord, dt: float | None = None, fit_state: dict | None = None) -> dict:
     """How far the direction of the w effect turns in data space, at the w = 0 fit ``flat`` (of
     :func:`fit_adhesive_joint` on ``datas``): the residual change g(w) = r(w) − r(0) at fixed other parameters on
     the w̃ grid ROTATION_W_GRID, made orthogonal to the columns of the w = 0 fit's Jacobian (its free σ, κ and every
-    curve's contact height, force offset, tilt; central differences), q(w); rotation V = the sum of the angles
-    between consecutive q(w)/|q(w)|, up to the first w where |q| > ROTATION_Q_MAX.  Under w = 0 data Δχ² is
-    about sup_w max(0, −r·q(w)/|q(w)|)²: one regular parameter when q keeps its direction (V = 0), a sup over a
-    curve of directions (larger exceedances, :func:`likelihood_ratio_p_value`) when it turns (measured ~1.3 rad from
-    w̃ 0.02 to 1 at σ̃ 1, issue 5)."""
+    curve's contact height, force offset, tilt), q(w); rotation V = the sum of the angles between consecutive
+    q(w)/|q(w)|, up to the first w where |q| > ROTATION_Q_MAX.  Under w = 0 data Δχ² is about
+    sup_w max(0, −r·q(w)/|q(w)|)²: one regular parameter when q keeps its direction (V = 0), a sup over a curve of
+    directions (larger exceedances, :func:`likelihood_ratio_p_value`) when it turns (measured ~1.3 rad from w̃ 0.02
+    to 1 at σ̃ 1, issue 5).
+
+    The Jacobian: with ``fit_state`` (``{"model": JointAdhesiveModel, "result": lmfit result}`` of that fit, as
+    :func:`fit_adhesive_joint` fills ``_state``) the least-squares run's own Jacobian at its solution (forward
+    differences, in fit units; no model evaluation) and the fit's model, warm at the solution (r(0) from its branch
+    cache); without it (or without a Jacobian there) central differences on a new model (a cold branch and two
+    branches per σ, κ column).  ``jacobian`` in the result says which, ``n_branch_solves`` what the rotation cost.
+    The private key ``"_linear"`` (popped before the record keeps the dict) holds what :func:`tension_model_interval`
+    needs: the Jacobian, r(0), the g(w) and the residual function."""
     out = {"rotation_rad": None, "w_tilde": [], "q_norm": [], "angle_rad": [], "n_evaluations": 0,
-           "q_max": ROTATION_Q_MAX, "success": False, "message": ""}
+           "n_branch_solves": 0, "q_max": ROTATION_Q_MAX, "success": False, "message": "", "jacobian": None}
     free = (flat.settings or {}).get("free", [])
     kappa = flat.bending_rigidity_J
     if flat.tension_N_per_m is None or kappa is None:
         out["message"] = "no w = 0 fit values"
         return out
-    n = len(datas)
     nus = [flat.nuisance.get(d.curve_id, {}) for d in datas]
     contacts = [nu.get("contact_height_m") for nu in nus]
     if any(c is None for c in contacts):
@@ -1379,51 +1381,78 @@ def w_direction_rotation(datas, flat: FitRecord, dt: float | None = None) -> dic
         return out
     f0s = [nu.get("force_offset_N", 0.0) for nu in nus]
     tilts = [nu.get("baseline_tilt_N_per_m") for nu in nus]
-    model = JointAdhesiveModel(datas, dt=dt)
+    res = (fit_state or {}).get("result")
+    jac = getattr(res, "jac", None) if res is not None else None
+    model = (fit_state or {}).get("model")
+    use_fit = (jac is not None and model is not None and
+               np.shape(jac) == (np.size(res.residual), len(res.var_names)))
+    model = model if use_fit else JointAdhesiveModel(datas, dt=dt)
+    n_branches0 = model.n_branches
     base = dict(tension=flat.tension_N_per_m, kappa=kappa, w=0.0, contacts=contacts, f0s=f0s, tilts=tilts)
+
+    def r_uncounted(**change):
+        a = {**base, **change}
+        return _stacked_residual(model, datas, a["tension"], a["kappa"], a["w"], a["contacts"], a["f0s"], a["tilts"])
 
     def r(**change):
         out["n_evaluations"] += 1
-        a = {**base, **change}
-        return _stacked_residual(model, datas, a["tension"], a["kappa"], a["w"], a["contacts"], a["f0s"], a["tilts"])
+        return r_uncounted(**change)
 
     def moved(key, i, h):
         v = list(base[key])
         v[i] = v[i] + h
         return {key: v}
+    # sigma_column, sigma_unit: the column of σ in X and the σ change (N/m) per unit of its coefficient
+    sigma_column, sigma_unit = None, None
     try:
         r0 = r()
-        steps = []
-        sc0 = Scales(datas[_informative_index(datas)].tip_radius_m, kappa)
-        if "tension" in free:   # at its bound σ = 0 (or near it) a one-sided column (the fit can only raise σ there)
-            steps.append({"tension": 1e-3 * max(flat.tension_N_per_m, sc0.tension_N_per_m(1.0))})
-        if "kappa" in free:
-            steps.append({"kappa": 1e-3 * kappa})
-        cols = []
-        for st in steps:
-            (k, h), = st.items()
-            lo = base[k] - h
-            cols.append((r(**{k: base[k] + h}) - r(**{k: lo})) / 2.0 if lo >= 0 else r(**{k: base[k] + h}) - r0)
-        if "tension" in free and flat.tension_N_per_m < steps[0]["tension"]:
-            out["one_sided"] = "tension at (or within one step of) its bound 0: one-sided Jacobian column"
-        for i, d in enumerate(datas):
-            for key, h, used in (("contacts", 0.05e-9, True), ("f0s", 0.05 * d.noise_N, "force_offset_N" in nus[i]),
-                                 ("tilts", 0.1 * (nus[i].get("baseline_tilt_prior_stderr_N_per_m") or 0.0),
-                                  tilts[i] is not None)):
-                if used and h > 0:
-                    cols.append((r(**moved(key, i, h)) - r(**moved(key, i, -h))) / 2.0)
-        X = np.array(cols).T
+        if use_fit:
+            X = np.asarray(jac, float)
+            if X.shape != (r0.size, len(res.var_names)):
+                raise ValueError(f"the fit's Jacobian has shape {X.shape}, expected ({r0.size}, {len(res.var_names)})")
+            if "tension" in res.var_names:
+                sigma_column, sigma_unit = res.var_names.index("tension"), UNITS["tension"]
+            out["jacobian"] = ("the w = 0 fit's least-squares Jacobian at its solution (forward differences, "
+                               "diff_step 1e-5)")
+        else:
+            steps = []
+            sc0 = Scales(datas[_informative_index(datas)].tip_radius_m, kappa)
+            if "tension" in free:   # at its bound σ = 0 (or near it) a one-sided column (the fit can only raise σ)
+                steps.append({"tension": 1e-3 * max(flat.tension_N_per_m, sc0.tension_N_per_m(1.0))})
+                sigma_column, sigma_unit = 0, steps[0]["tension"]
+            if "kappa" in free:
+                steps.append({"kappa": 1e-3 * kappa})
+            cols = []
+            for st in steps:
+                (k, h), = st.items()
+                lo = base[k] - h
+                cols.append((r(**{k: base[k] + h}) - r(**{k: lo})) / 2.0 if lo >= 0 else r(**{k: base[k] + h}) - r0)
+            if "tension" in free and flat.tension_N_per_m < steps[0]["tension"]:
+                out["one_sided"] = "tension at (or within one step of) its bound 0: one-sided Jacobian column"
+            for i, d in enumerate(datas):
+                for key, h, used in (("contacts", 0.05e-9, True),
+                                     ("f0s", 0.05 * d.noise_N, "force_offset_N" in nus[i]),
+                                     ("tilts", 0.1 * (nus[i].get("baseline_tilt_prior_stderr_N_per_m") or 0.0),
+                                      tilts[i] is not None)):
+                    if used and h > 0:
+                        cols.append((r(**moved(key, i, h)) - r(**moved(key, i, -h))) / 2.0)
+            X = np.array(cols).T
+            out["jacobian"] = "central differences at the w = 0 fit (no least-squares Jacobian given)"
     except BranchRefused as exc:
         out["message"] = f"the w = 0 fit's Jacobian: branch refused ({exc})"
+        out["n_branch_solves"] = model.n_branches - n_branches0
         return out
     sc = Scales(datas[_informative_index(datas)].tip_radius_m, kappa)
-    prev, V, units = None, 0.0, []
-    for wt in ROTATION_W_GRID:
+    prev, V, units, gs, k_next = None, 0.0, [], [], 0
+    for k, wt in enumerate(ROTATION_W_GRID):
+        k_next = k + 1
         try:
             g = r(w=sc.adhesion_J_per_m2(wt)) - r0
         except BranchRefused as exc:
             out["message"] = f"stopped at w~ {wt:.3g}: branch refused ({exc})"
+            k_next = len(ROTATION_W_GRID)   # no further w (the interval's extension stops here too)
             break
+        gs.append((wt, g))
         beta, *_ = np.linalg.lstsq(X, g, rcond=None)
         q = g - X @ beta
         qn = float(np.linalg.norm(q))
@@ -1441,6 +1470,11 @@ def w_direction_rotation(datas, flat: FitRecord, dt: float | None = None) -> dic
             break
     else:
         out["message"] = f"|q| stayed below {ROTATION_Q_MAX:g} up to w~ {ROTATION_W_GRID[-1]:g}"
+    out["n_branch_solves"] = model.n_branches - n_branches0
+    out["_linear"] = {"X": X, "r0": r0, "g": gs, "r": r_uncounted, "scales": sc, "k_next": k_next,
+                      "sigma_column": sigma_column, "sigma_unit": sigma_unit, "model": model,
+                      "var_names": list(res.var_names) if use_fit else None,
+                      "values": res.params.valuesdict() if use_fit else {}}
     if len(out["w_tilde"]) < 2:
         out["message"] = out["message"] or "fewer than two directions"
         return out
@@ -1477,6 +1511,267 @@ def linearised_null_law(rotation: dict, draws: int = NULL_LAW_DRAWS, seed: int =
     return np.sort(out)
 
 
+#: σ's model interval when ``auto`` rejects w (:func:`tension_model_interval`): this many σ stderr around every σ(w)
+#: of the w the data do not exclude (issue 5's acceptance counts 2-stderr intervals)
+MODEL_INTERVAL_K = 2.0
+#: the exact profile's walk along w (:func:`tension_model_interval`): from the linearised edge by this factor per
+#: point, at most PROFILE_MAX_POINTS points of at most PROFILE_MAX_NFEV evaluations each.  Why exact: the
+#: linearisation in the other parameters misjudges Δχ²(w) where σ(w) moves far (measured on a w = 0 seed: Δχ² 8.2
+#: linearised, −0.85 exact at w̃ 1.5, where the profile's σ is 2.4 times the w = 0 fit's)
+PROFILE_W_FACTOR = 1.5
+PROFILE_MAX_POINTS = 5
+PROFILE_MAX_NFEV = 100
+#: relative χ² tolerance of a profile point (the fits' 1e-8 ground on for ~40 more evaluations at w̃ 2.3 of a w = 0
+#: seed); 1e-5 of χ² ≈ 500 is 0.005, far below what the threshold comparison resolves
+PROFILE_FTOL = 1e-5
+
+
+def _bounded_lstsq(X, y, j, lo):
+    """(c, bound active) minimising |y + X c| subject to c_j >= lo (no bound when j is None): the unconstrained
+    least squares, or, when it violates the bound, c_j = lo and the others refitted (a convex quadratic with one
+    bound has its minimum there).  Columns scaled to unit norm for the solve."""
+    norms = np.linalg.norm(X, axis=0)
+    norms[norms == 0] = 1.0
+    Xs = X / norms
+    c = np.linalg.lstsq(Xs, -y, rcond=None)[0] / norms
+    if j is None or c[j] >= lo:
+        return c, False
+    c = np.zeros(X.shape[1])
+    c[j] = lo
+    rest = [k for k in range(X.shape[1]) if k != j]
+    if rest:
+        c[rest] = np.linalg.lstsq(Xs[:, rest], -(y + X[:, j] * lo), rcond=None)[0] / norms[rest]
+    return c, True
+
+
+def _crossing(a, b, level):
+    """The point between a = (w, Δχ², σ) (allowed) and b (excluded) where Δχ² reaches ``level``: interpolated in
+    log w (in w when a is at w = 0), σ with it."""
+    (w_a, D_a, s_a), (w_b, D_b, s_b) = a, b
+    t = float(np.clip((level - D_a) / (D_b - D_a), 0.0, 1.0)) if D_b > D_a else 0.0
+    w = math.exp(math.log(w_a) + t * (math.log(w_b) - math.log(w_a))) if w_a > 0 else t * w_b
+    return w, s_a + t * (s_b - s_a)
+
+
+def tension_model_interval(rotation: dict, flat: FitRecord, threshold: float, likelihood_ratio: float,
+                           sticky: FitRecord | None = None, profile=None) -> dict:
+    """σ's interval over the w the data do not exclude, for ``auto`` when it rejects w (the w = 0 fit ``flat``'s σ
+    is biased when the truth has a small w: pulls −9.5 at w̃ 0.5, −11 at w̃ 1.0 in reports/adhesion_choice.md).
+
+    Allowed w: χ²(w) − χ²_min ≤ ``threshold`` (the one the choice used; χ²(w) profiled over the other parameters,
+    χ²_min the lowest known: the w = 0 fit, the w-free fit ``sticky`` (``likelihood_ratio`` below it), the profile
+    points) — the inversion of the choice's test, so w = 0 is allowed whenever w was rejected.
+    1. Linearised (no model evaluation beyond the rotation's): per w̃ of the rotation's grid (the private
+       ``_linear`` of :func:`w_direction_rotation`: the w = 0 fit's Jacobian X, residual r0, the exact effects g(w)
+       of w at fixed other parameters) min |r0 + g(w) + X c| with σ ≥ 0 (:func:`_bounded_lstsq`) gives Δχ²(w)
+       (|q|² + 2 r0·q for an interior stationary fit) and σ(w); the grid goes on past the rotation's last w while
+       its last point is allowed; the edge is interpolated (:func:`_crossing`).
+    2. Exact (with ``profile(w J/m², start {parameter: fit-unit value} or None) -> dict`` of chisqr, tension_N_per_m,
+       values, status, message, nfev): the profile at the linearised edge, then by PROFILE_W_FACTOR up while it is
+       allowed (down while it is not) until the edge is bracketed (at most PROFILE_MAX_POINTS); the edge
+       interpolated between the bracketing points.  A profile point that fails or does not converge ends the walk
+       (said in the message); with no usable point the linearised edge is kept.
+    Interval: [min σ − K·se, max σ + K·se] (lower end ≥ 0) over σ at w = 0, the w-free fit, the allowed points
+    (the exact ones, and the linearised ones below the first exact point) and the edge; K = MODEL_INTERVAL_K, se
+    the w = 0 fit's σ stderr (the linearised one when it has none).  ``open``: the allowed set reached the last w
+    computed (grid end, a refused branch or the walk's end): the upper w and the far end of σ are then bounds of
+    what was computed, not of what the data allow."""
+    out = {"method": "", "threshold": threshold, "k_stderr": MODEL_INTERVAL_K,
+           "linearised": {"w_tilde": [], "adhesion_J_per_m2": [], "delta_chi2": [], "tension_N_per_m": [],
+                          "allowed": [], "sigma_at_bound": [], "n_extra_evaluations": 0},
+           "profile": [], "tension_stderr_N_per_m": None, "stderr_from": None, "tension_range_N_per_m": None,
+           "tension_model_lower_N_per_m": None, "tension_model_upper_N_per_m": None, "adhesion_upper_J_per_m2": None,
+           "open": False, "success": False, "message": ""}
+    lin = rotation.get("_linear")
+    if lin is None:
+        out["message"] = f"not computed: no linearised projections ({rotation.get('message') or 'no rotation'})"
+        return out
+    j, unit = lin["sigma_column"], lin["sigma_unit"]
+    if j is None or flat.tension_N_per_m is None or flat.chisqr is None:
+        out["message"] = "not computed: sigma is not free in the w = 0 fit"
+        return out
+    X, r0, sc, r = lin["X"], lin["r0"], lin["scales"], lin["r"]
+    names = lin.get("var_names")   # the fit's parameter names of X's columns (None: central differences)
+    sigma0 = float(flat.tension_N_per_m)
+    lo_c = -sigma0 / unit
+    c0, _ = _bounded_lstsq(X, r0, j, lo_c)
+    chi0 = float(np.sum((r0 + X @ c0) ** 2))
+    se = flat.tension_N_per_m_stderr
+    out["stderr_from"] = "the w = 0 fit"
+    if not (se and math.isfinite(se) and se > 0):
+        try:
+            se = float(math.sqrt(np.linalg.inv(X.T @ X)[j, j])) * unit
+            out["stderr_from"] = "linearised (the w = 0 fit has no sigma stderr: sigma at its bound 0)"
+        except np.linalg.LinAlgError:
+            out["message"] = "not computed: singular Jacobian of the w = 0 fit"
+            return out
+    out["tension_stderr_N_per_m"] = se
+    L = out["linearised"]
+    starts = []   # per linearised point: the refitted parameters (fit units) as a profile start
+
+    def add(wt, g):
+        c, bound = _bounded_lstsq(X, r0 + g, j, lo_c)
+        L["w_tilde"].append(wt)
+        L["adhesion_J_per_m2"].append(sc.adhesion_J_per_m2(wt))
+        L["delta_chi2"].append(float(np.sum((r0 + g + X @ c) ** 2)) - chi0)
+        s = max(sigma0 + (c[j] - c0[j]) * unit, 0.0)
+        L["tension_N_per_m"].append(s)
+        L["sigma_at_bound"].append(bool(bound))
+        starts.append({n: lin["values"][n] + (c[i] - c0[i]) for i, n in enumerate(names)} if names else
+                      {"tension": s / UNITS["tension"]})
+    for wt, g in lin["g"]:
+        add(wt, g)
+    lr = likelihood_ratio if likelihood_ratio is not None and math.isfinite(likelihood_ratio) else 0.0
+    exact_D = []
+
+    def dmin():
+        known = exact_D if profile is not None else L["delta_chi2"]
+        return min([0.0, -max(lr, 0.0)] + known)
+
+    def allowed(D):
+        return D - dmin() <= threshold
+    k, stop = lin["k_next"], None
+    while L["w_tilde"] and allowed(L["delta_chi2"][-1]):   # past the rotation's last w while allowed
+        if k >= len(ROTATION_W_GRID):
+            stop = rotation["message"] if rotation.get("message", "").startswith("stopped") else \
+                f"the grid ends at w~ {ROTATION_W_GRID[-1]:g}"
+            break
+        wt = ROTATION_W_GRID[k]
+        try:
+            L["n_extra_evaluations"] += 1
+            g = r(w=sc.adhesion_J_per_m2(wt)) - r0
+        except BranchRefused as exc:
+            stop = f"branch refused at w~ {wt:.3g} ({exc})"
+            break
+        add(wt, g)
+        k += 1
+    L["allowed"] = [bool(allowed(D)) for D in L["delta_chi2"]]
+    ia = max((i for i, a in enumerate(L["allowed"]) if a), default=-1)
+    pa = (L["adhesion_J_per_m2"][ia], L["delta_chi2"][ia], L["tension_N_per_m"][ia]) if ia >= 0 else \
+        (0.0, 0.0, sigma0)
+    if ia + 1 < len(L["w_tilde"]):
+        pb = (L["adhesion_J_per_m2"][ia + 1], L["delta_chi2"][ia + 1], L["tension_N_per_m"][ia + 1])
+        w_lin, s_lin = _crossing(pa, pb, threshold + dmin())
+        t = 0.0 if pb[0] == pa[0] else (w_lin - pa[0]) / (pb[0] - pa[0])
+        start_lin = {n: (starts[ia][n] if ia >= 0 else lin["values"].get(n, 0.0)) * (1 - t) + starts[ia + 1][n] * t
+                     for n in starts[ia + 1]}
+    else:
+        w_lin, s_lin, start_lin = pa[0], pa[2], (starts[ia] if ia >= 0 else None)
+        out["open"] = True
+    L.update(adhesion_upper_J_per_m2=w_lin, tension_at_edge_N_per_m=s_lin, open=out["open"], stop=stop)
+    sigmas = [sigma0]
+    if sticky is not None and sticky.tension_N_per_m is not None and sticky.status not in ("failed", "not_converged"):
+        sigmas.append(float(sticky.tension_N_per_m))
+    w_edge, s_edge, how = w_lin, s_lin, "linearised"
+    walk_note = ""
+    if profile is not None:
+        w = w_lin if w_lin > 0 else sc.adhesion_J_per_m2(ROTATION_W_GRID[0])
+        start, up = start_lin, None
+        prev = (0.0, dict(lin["values"]))
+        for _ in range(PROFILE_MAX_POINTS):
+            try:
+                pt = profile(w, start)
+            except BranchRefused as exc:
+                pt = {"status": "failed", "message": str(exc), "chisqr": None, "tension_N_per_m": None}
+            pt = {"adhesion_J_per_m2": w, **pt}
+            pt["delta_chi2"] = pt["chisqr"] - flat.chisqr if pt.get("chisqr") is not None else None
+            ok = pt["status"] == "ok" and pt["delta_chi2"] is not None
+            if ok:
+                exact_D.append(pt["delta_chi2"])
+            pt.pop("values", None) if not ok else None
+            out["profile"].append(pt)
+            if not ok:
+                walk_note = f"; the exact profile stopped at w {w:.3g} J/m2 ({pt['status']}: {pt['message']})"
+                break
+            a = allowed(pt["delta_chi2"])
+            if up is None:
+                up = a
+            elif a != up:
+                break
+            w_next = w * PROFILE_W_FACTOR if up else w / PROFILE_W_FACTOR
+            # start: the fitted values extrapolated linearly in w from the previous point (the w = 0 fit's before
+            # the second), which the next w's fit then needs only a few steps from (σ(w) is close to linear in w)
+            w_prev, v_prev = prev
+            start = {n: v + (v - v_prev.get(n, v)) * (w_next - w) / (w - w_prev) for n, v in pt["values"].items()
+                     if n in v_prev} if w != w_prev else {}
+            start = start or pt["values"]
+            prev = (w, pt["values"])
+            w = w_next
+        for pt in out["profile"]:
+            pt["allowed"] = bool(pt["delta_chi2"] is not None and pt["status"] == "ok" and allowed(pt["delta_chi2"]))
+            pt.pop("values", None)
+        good = [p_ for p_ in out["profile"] if p_["status"] == "ok" and p_["delta_chi2"] is not None]
+        if good:
+            how = "exact profile"
+            out["open"] = False
+            pts = sorted([(0.0, 0.0, sigma0, True)] + [(p_["adhesion_J_per_m2"], p_["delta_chi2"],
+                                                         p_["tension_N_per_m"], p_["allowed"]) for p_ in good])
+            sigmas += [p_[2] for p_ in pts if p_[3]]
+            # below the first exact point: the linearised allowed points
+            sigmas += [s for w_, s, a in zip(L["adhesion_J_per_m2"], L["tension_N_per_m"], L["allowed"])
+                       if a and w_ < pts[1][0]]
+            iA = max(i for i, p_ in enumerate(pts) if p_[3])
+            if iA + 1 < len(pts):
+                w_edge, s_edge = _crossing(pts[iA][:3], pts[iA + 1][:3], threshold + dmin())
+            else:
+                w_edge, s_edge = pts[iA][0], pts[iA][2]
+                out["open"] = True
+                stop = (walk_note[2:] if walk_note else
+                        f"the walk ended after {PROFILE_MAX_POINTS} points, the last allowed")
+        else:
+            walk_note += "; no usable exact profile point: the linearised edge kept"
+    if how == "linearised":
+        sigmas += [s for s, a in zip(L["tension_N_per_m"], L["allowed"]) if a]
+    sigmas.append(s_edge)
+    lower = max(min(sigmas) - MODEL_INTERVAL_K * se, 0.0)
+    upper = max(sigmas) + MODEL_INTERVAL_K * se
+    out.update(method=how, tension_range_N_per_m=[min(sigmas), max(sigmas)], tension_model_lower_N_per_m=lower,
+               tension_model_upper_N_per_m=upper, adhesion_upper_J_per_m2=w_edge, success=True)
+    out["message"] = (
+        f"sigma over the w not excluded (chi2 within {threshold:.3g} of the lowest, the choice's threshold; {how}): "
+        f"w from 0 to {w_edge:.3g} J/m2{' or more' if out['open'] else ''}, sigma {min(sigmas):.4g} to "
+        f"{max(sigmas):.4g} N/m, +-{MODEL_INTERVAL_K:g} stderr ({se:.3g} N/m, {out['stderr_from']}): "
+        f"[{lower:.4g}, {upper:.4g}] N/m" + walk_note
+        + (f"; open: {stop or 'the last w computed is allowed'}: the w range and sigma's far end are bounds of what "
+           "was computed" if out["open"] else ""))
+    return out
+
+
+def _profile_point(state: dict, w_J_per_m2: float, start: dict | None) -> dict:
+    """The w = 0 fit's least squares (its residual function and model, warm: ``state`` of
+    :func:`fit_adhesive_joint`) with w fixed at ``w_J_per_m2``, from the w = 0 fit's values updated by ``start``
+    ({parameter: fit-unit value}); one run of at most PROFILE_MAX_NFEV evaluations.  Returns chisqr,
+    tension_N_per_m, values (fit units), status (ok, not_converged, failed), message, nfev, n_branch_solves."""
+    p = state["result"].params.copy()
+    p["adhesion"].set(value=w_J_per_m2 / UNITS["adhesion"], vary=False)
+    for n, v in (start or {}).items():
+        if n in p and p[n].vary:
+            p[n].set(value=float(np.clip(v, p[n].min, p[n].max)))
+    for n in p:
+        p[n].init_value = p[n].value
+    failures, model = state["failures"], state["model"]
+    failures.clear()
+    b0 = model.n_branches
+    r_ = lmfit.Minimizer(state["residual"], p).minimize(method="least_squares", max_nfev=PROFILE_MAX_NFEV,
+                                                        diff_step=1e-5, x_scale="jac", ftol=PROFILE_FTOL)
+    status = "ok" if r_.success else "not_converged"
+    msg = str(r_.message)
+    if failures:
+        msg += f"; {len(failures)} evaluation(s) refused by the branch solver, e.g.: {failures[-1]}"
+        if r_.chisqr >= 1e5 * max(r_.ndata, 1):
+            status = "failed"
+    return {"chisqr": float(r_.chisqr), "tension_N_per_m": float(r_.params["tension"].value * UNITS["tension"]),
+            "values": r_.params.valuesdict(), "status": status, "message": msg, "nfev": int(r_.nfev),
+            "n_branch_solves": model.n_branches - b0}
+
+
+def _set_model_interval(rec: FitRecord, interval: dict) -> None:
+    """The record's plain fields of :func:`tension_model_interval` (None when it was not computed)."""
+    for name in ("tension_model_lower_N_per_m", "tension_model_upper_N_per_m", "adhesion_upper_J_per_m2"):
+        setattr(rec, name, interval.get(name) if interval.get("success") else None)
+    rec.model_interval_message = interval["message"]
+
+
 def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_per_m, adhesion_J_per_m2, free,
                               t0, **kw) -> FitRecord:
     """``adhesion="auto"`` without a significant pull-off: fit the w = 0 theory and the adhesive one (w free,
@@ -1494,7 +1789,8 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
     d0 = datas[_informative_index(datas)]
     w_start = adhesion_J_per_m2 if adhesion_J_per_m2 else Scales(d0.tip_radius_m, kappa0).adhesion_J_per_m2(1.0)
     common = dict(bending_rigidity_J=bending_rigidity_J, tension_N_per_m=tension_N_per_m, free=free, **kw)
-    flat = fit_adhesive_joint(datas, adhesion="none", **common)
+    flat_state = {}   # the w = 0 fit's model and least-squares result (its Jacobian: w_direction_rotation)
+    flat = fit_adhesive_joint(datas, adhesion="none", _state=flat_state, **common)
     sticky = fit_adhesive_joint(datas, adhesion="fit", adhesion_J_per_m2=w_start, **common) \
         if "adhesion" in free else None
     usable = lambda r: r is not None and r.chisqr is not None and r.status not in ("failed", "not_converged")
@@ -1513,6 +1809,7 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
               "tension_N_per_m": r.tension_N_per_m, "adhesion_J_per_m2": r.adhesion_J_per_m2, "message": r.message,
               "kept": r is (sticky if name.startswith("w free") else flat)}
              for name, r in fits if r is not None]
+    interval = None
     head = (f"pooled pull-off statistic Z = {decision['Z']:.3g} <= {decision['threshold']:g}: no pull-off above the "
             f"noise; ")
     if sticky is None:
@@ -1525,7 +1822,7 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
                + ("adhesion fitted" if include else "the w = 0 theory fitted (w fixed at 0)"))
     else:
         lr = float(flat.chisqr - sticky.chisqr)
-        rotation = w_direction_rotation(datas, flat, dt=kw.get("dt"))
+        rotation = w_direction_rotation(datas, flat, dt=kw.get("dt"), fit_state=flat_state)
         if rotation["success"]:
             law = linearised_null_law(rotation)
             # at least the regular law's 9: a continuous w reaches every amplitude along a fixed direction, which the
@@ -1565,13 +1862,23 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
             if abs(shift) > 3.0:
                 why += (f"; caution: the w-free fit's sigma differs from this one by {shift:+.1f} stderr (weak "
                         f"adhesion below the likelihood-ratio threshold can bias sigma of the w = 0 theory)")
+        if not include:   # σ over the w the data do not exclude (the w = 0 fit's σ alone is biased by a small w)
+            interval = tension_model_interval(rotation, flat, threshold, lr, sticky,
+                                              profile=functools.partial(_profile_point, flat_state)
+                                              if flat_state.get("result") is not None else None)
+            _set_model_interval(flat, interval)
+            why += "; " + interval["message"]
+        rotation.pop("_linear", None)
     rec = sticky if include else flat
     if lr is None:
         rotation, threshold, p_value = None, None, None
+    if interval is None:
+        rec.model_interval_message = ("not computed: " + ("w is fitted (its uncertainty is in sigma's stderr)"
+                                                          if include else "no likelihood ratio (" + why + ")"))
     rec.model_selection = {**decision, "include": bool(include), "likelihood_ratio": lr,
                            "likelihood_ratio_threshold": threshold, "likelihood_ratio_p_value": p_value,
                            "level": ADHESION_ALPHA, "w_direction_rotation": rotation, "tried": tried,
-                           "reason": head + why}
+                           "tension_model_interval": interval, "reason": head + why}
     rec.elapsed_s = time.perf_counter() - t0
     return rec
 

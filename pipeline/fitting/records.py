@@ -9,6 +9,11 @@ optional ``_lower``/``_upper`` (profile-likelihood interval at
 ``interval_level``) and ``_sys_stderr`` (systematic: Monte Carlo over the stated
 uncertainties of spring constant, tip and pore radius; reported separately).
 
+When the adhesive fit's adhesion choice rejects w (the w = 0 theory is reported), σ of that theory is biased if
+the truth has a small w the data cannot tell from 0: ``tension_model_lower_N_per_m`` /
+``tension_model_upper_N_per_m`` bound σ over every w the data do not exclude (up to ``adhesion_upper_J_per_m2``),
+its stderr included; ``model_interval_message`` says how they were found, or why they were not.
+
 ``status`` is one of ``"ok"``, ``"degenerate"`` (σ and κ not separately
 determined: see ``determined``), ``"at_bound"``, ``"no_uncertainty"``,
 ``"not_converged"``, ``"no_contact"``, ``"failed"``; ``success`` is True only for
@@ -67,6 +72,12 @@ class FitRecord:
     adhesion_J_per_m2_stderr: float | None = None
     adhesion_J_per_m2_fixed: bool = True
     adhesion_J_per_m2_sys_stderr: float | None = None
+    # σ's model interval when the adhesion choice (``adhesion: auto``) rejects w: σ over the w the data do not
+    # exclude, ± MODEL_INTERVAL_K stderr (pipeline.fitting.adhesive.tension_model_interval); what it is in words
+    tension_model_lower_N_per_m: float | None = None
+    tension_model_upper_N_per_m: float | None = None
+    adhesion_upper_J_per_m2: float | None = None      # the largest w not excluded (J/m²)
+    model_interval_message: str = ""
     apparent_spring_constant_N_per_m: float | None = None
     apparent_spring_constant_N_per_m_stderr: float | None = None
     apparent_spring_constant_N_per_m_sys_stderr: float | None = None
