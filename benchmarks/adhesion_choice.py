@@ -17,8 +17,9 @@ threshold (w̃ = 1.0 and 0.5 at σ̃ = 0.97; w̃_thr ≈ 1.19): the fraction of 
 
 Part 3 — σ bias of the w = 0 theory (``bias``): w = 0 curves fitted with ``adhesion="none"`` in controlled variants
 of the data, same seeds, same fit (σ start 30 % high, κ fixed):
-  * ``pipeline``: the pipeline's baseline (robust line on the far approach beyond the rough contact + 5 % margin)
-    and contact start (first deviation of the approach);
+  * ``pipeline``: the pipeline's default baseline (robust line on the far approach; since issue 5's data-driven
+    region its end is set from the contact slope and the noise and structure-tested, before that it was the rough
+    contact + 5 % margin) and contact start (first deviation of the approach);
   * ``true baseline``: the same points and windows, the force corrected with the simulator's true offset and tilt
     (the noise estimate and the windows kept);
   * ``true baseline + true contact``: also the contact start at the true contact height;
@@ -117,8 +118,8 @@ def choice_one(args):
     return out
 
 
-def _process(curve, margin_fraction=0.05):
-    """pipeline.process.process_curve with the baseline's margin as the option to vary."""
+def _process(curve, margin_fraction=None):
+    """pipeline.process.process_curve with the baseline's margin as the option to vary (None: the default)."""
     from pipeline.process import ProcessOptions, process_curve
     return process_curve(curve, ProcessOptions(baseline_margin_fraction=margin_fraction))
 

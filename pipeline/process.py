@@ -32,9 +32,10 @@ class ProcessOptions:
     correct_drag: bool = False
     event_window_points: int = 5
     dwell_tolerance_m: float = 0.0
-    #: fraction of the approach's height range left out between the baseline fit and the contact start
-    #: (:func:`pipeline.baseline.correct_baseline`)
-    baseline_margin_fraction: float = 0.05
+    #: None (default): the baseline region's end chosen from the data (contact slope and noise, structure-tested:
+    #: :func:`pipeline.baseline.correct_baseline`); a number: the fixed rule, this fraction of the approach's height
+    #: range left out between the baseline fit and the rough contact
+    baseline_margin_fraction: float | None = None
 
 
 @dataclass(frozen=True, eq=False)

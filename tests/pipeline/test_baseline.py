@@ -81,7 +81,7 @@ def test_robust_scale_and_huber_line():
 @settings(max_examples=40, deadline=None)
 @given(a=st.floats(-5.0, 5.0), b=st.floats(-5e6, 5e6), seed=st.integers(0, 50))
 def test_invariant_to_added_line_on_raw_deflection(a, b, seed):
-    """Adding a + b*h (V) to the raw deflection leaves the corrected force unchanged."""
+    """Adding a + b*h (V) to the raw deflection leaves the corrected force and the baseline region unchanged."""
     c, _ = make_curve(n=300, seed=seed)
     v = c.raw["deflection_V"] + a + b * c.raw["height_m"]
     c2 = Curve(raw={**c.raw, "deflection_V": v}, metadata=c.metadata)
@@ -95,6 +95,10 @@ def test_invariant_to_added_line_on_raw_deflection(a, b, seed):
     np.testing.assert_allclose(out[1][0], out[0][0], rtol=0, atol=1e-9 * scale + 1e-15)
     assert out[1][1].noise_N == pytest.approx(out[0][1].noise_N, rel=1e-6, abs=1e-18)
     assert out[1][1].rough_contact_height_m == out[0][1].rough_contact_height_m
+    # the data-driven region (its end, structure test, status) is a property of the curve, not of the line
+    assert out[1][1].region_m == out[0][1].region_m
+    assert out[1][1].status == out[0][1].status and out[1][1].n_points == out[0][1].n_points
+    assert out[1][1].region_choice["shrink_steps"] == out[0][1].region_choice["shrink_steps"]
 
 
 def test_corrected_approach_is_flat_before_contact(prep):
