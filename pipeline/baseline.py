@@ -25,12 +25,13 @@ Algorithm
    baseline.
 3. Region end, from the data (default, ``margin_fraction=None``): the rough
    contact ``h_r`` lies where the contact force became detectable, not where it
-   began.  A line fitted to the contact side just below ``h_r`` (down to where
-   the force reaches ``2 k_sigma`` noise) gives the force ``F_r`` at ``h_r`` and the
-   contact slope ``s``; the onset ``h_0 = h_r + delta``, ``delta = F_r/|s|`` (0 when the
-   line at ``h_r`` is on the baseline's side of zero) holds for a linear onset,
-   ``h_r + 2 delta`` for a convex one up to ``F ~ d^2``.  The region ends at
-   ``h_r + 2 delta + buffer_noise * noise/|s|`` (the second term: the height
+   began.  A line fitted to the contact side below ``h_r`` (from where its moving
+   average last leaves the band of 2 noise-of-the-average, ``h_s <= h_r``, down to
+   where the force reaches ``2 k_sigma`` noise) gives the force ``F_r`` at ``h_s`` and
+   the contact slope ``s``; the onset ``h_0 = h_s + delta``, ``delta = F_r/|s|`` (0 when
+   the line at ``h_s`` is on the baseline's side of zero) holds for a linear onset,
+   ``h_s + 2 delta`` for a convex one up to ``F ~ d^2``.  The region ends at
+   ``max(h_s + 2 delta + buffer_noise * noise/|s|, h_r + 3 steps)`` (the second term: the height
    over which the contact force changes by ``buffer_noise`` single-point noise
    units, i.e. the onset's height resolution at this noise and slope), at least
    three sampling steps; the onset's statistical stderr from the window fit
@@ -275,26 +276,37 @@ def _contact_side(hd, rd, i_r, scale, k_sigma, win):
     big = np.flatnonzero(np.abs(rs[i_r + 2 * win:]) >= 2 * k_sigma * scale)
     end = i_r + 2 * win + int(big[0]) if big.size else n
     end = min(max(end, i_r + 5), n)
-    hs, fs = hd[i_r:end], rd[i_r:end]
-    out = {"window_m": [float(hs.min()), float(hs.max())] if hs.size else None, "n_points": int(hs.size)}
+    # the window starts where the contact side's moving average last entered (walking back from ``end`` toward the
+    # far side) the band of 2 noise-of-the-average around zero: a noise excursion that kept the rough contact's
+    # walk going above the real onset is not part of it
+    sgn0 = math.copysign(1.0, float(np.mean(rd[max(end - win, i_r):end])))
+    lim = 2.0 * scale / math.sqrt(win)
+    inside = np.flatnonzero(sgn0 * rs[i_r:end] <= lim)
+    i_s = i_r + int(inside[-1]) + 1 if inside.size else i_r
+    if end - i_s < 5:
+        i_s = max(i_r, end - 5)
+    hs, fs = hd[i_s:end], rd[i_s:end]
+    out = {"window_m": [float(hs.min()), float(hs.max())] if hs.size else None, "n_points": int(hs.size),
+           "start_height_m": float(hd[i_s]) if i_s < n else None}
     if hs.size < 3 or not np.ptp(hs) > 0:
         out.update(usable=False, reason=f"only {hs.size} contact-side points below the rough contact")
         return out
-    (s, c0), V = np.polyfit(hs - hd[i_r], fs, 1, cov="unscaled")
-    res = fs - (c0 + s * (hs - hd[i_r]))
+    (s, c0), V = np.polyfit(hs - hd[i_s], fs, 1, cov="unscaled")
+    res = fs - (c0 + s * (hs - hd[i_s]))
     _, infl = _ar1(res[::-1])
     var_res = float(np.sum(res ** 2)) / max(hs.size - 2, 1) * infl ** 2
     s_se = math.sqrt(max(V[0, 0], 0.0) * var_res)
     F_se = math.sqrt(max(V[1, 1], 0.0) * var_res)
     F_r = float(c0)
-    # the contact force's sign: that of the contact side's mean force (F_r may lie on either side of zero)
+    # the contact force's sign: that of the contact side's mean force (F_r, at the window's start, may lie on
+    # either side of zero)
     sgn = math.copysign(1.0, float(np.mean(fs)))
-    F_on = F_r * sgn   # > 0: the line at the rough contact is already on the contact's side of zero
+    F_on = F_r * sgn   # > 0: the line at the window's start is already on the contact's side of zero
     jump = F_on > k_sigma * scale
     # |F| grows toward the sample (dF/dh of the opposite sign of F), significantly (3 stderr)
     rising = float(s) * sgn < 0 and abs(float(s)) > 3.0 * s_se
-    out.update(slope_N_per_m=float(s), slope_stderr_N_per_m=s_se, force_at_rough_contact_N=F_r,
-               force_at_rough_contact_stderr_N=F_se, jump=bool(jump), rising=bool(rising))
+    out.update(slope_N_per_m=float(s), slope_stderr_N_per_m=s_se, force_at_start_N=F_r,
+               force_at_start_stderr_N=F_se, jump=bool(jump), rising=bool(rising))
     if not (rising or jump):
         out.update(usable=False, reason="the contact-side force does not grow significantly toward the sample")
         return out
@@ -428,8 +440,10 @@ def correct_baseline(curve: Curve, prelim_fraction: float = 0.3, margin_fraction
                                  max(5, hd.size // 100))
             if side["usable"]:
                 res_h = s0 / side["effective_slope_N_per_m"]   # height over which the onset force changes by 1 noise
-                buffer = max(2.0 * side["onset_distance_m"] + buffer_noise * res_h, 3.0 * side["step_m"])
-                choice["end"] = {"rule": "rough contact + 2 onset distance + buffer_noise * noise / contact slope",
+                # from the window's start (at or below the rough contact), never ending below the rough contact
+                buffer = max(side["start_height_m"] - rough + 2.0 * side["onset_distance_m"] + buffer_noise * res_h,
+                             3.0 * side["step_m"])
+                choice["end"] = {"rule": "contact side's start + 2 onset distance + buffer_noise * noise / contact slope",
                                  "buffer_m": buffer, "height_resolution_m": res_h, "buffer_noise": buffer_noise,
                                  "contact_side": side}
                 cap = min(max_buffer_fraction * span, 0.5 * (h_max - rough))
