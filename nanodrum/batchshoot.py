@@ -77,63 +77,90 @@ class _Kernel:
         self.t = np.empty((8, L))
 
     def rhs(self, y, F, sigma, beta, ell, out):
+        return self._rhs(y, F, _consts(sigma, beta, ell), out)
+
+    def _rhs(self, y, F, cs, out):
         # the six rows are formed unscaled and multiplied by J in one operation at the end (out *= J): each
         # element is the same product as J·(row) of the plain expressions (IEEE multiplication commutes), with
-        # five array operations less; cos ψ and sin ψ are computed straight into out[1], out[2] (J cosψ, J sinψ)
+        # five array operations less; cos ψ and sin ψ are computed straight into out[1], out[2] (J cosψ, J sinψ).
+        # The scalar operands are 0-d float64 arrays (cs, _HALF, ...): the same values and operations as with
+        # Python floats, with less conversion overhead per numpy call.
+        beta, iell, two_s, four_s = cs
         psi, rho, pp, pr = y[0], y[1], y[3], y[4]
         o0, c_, s_, o3, o4, o5 = out
         ir, a, J, sh, si, t2 = self.t[:6]
         np.sin(psi, out=s_)
         np.cos(psi, out=c_)
-        np.divide(1.0, rho, out=ir)
+        np.divide(_ONE, rho, out=ir)
         np.multiply(pp, ir, out=a)
         np.divide(ir, beta, out=J)
-        J += 1.0 / ell
-        np.divide(1.0, J, out=J)
-        np.multiply(0.5, psi, out=sh)
+        np.add(J, iell, out=J)
+        np.divide(_ONE, J, out=J)
+        np.multiply(_HALF, psi, out=sh)
         np.sin(sh, out=sh)
         np.multiply(s_, ir, out=si)
-        np.multiply(0.5, a, out=o0)  # J (a/2 − sinψ/ρ)
+        np.multiply(_HALF, a, out=o0)  # J (a/2 − sinψ/ρ)
         o0 -= si
         np.subtract(a, F, out=o3)  # J ((a − F) cosψ + p_ρ sinψ)
         o3 *= c_
         np.multiply(pr, s_, out=t2)
         o3 += t2
-        np.multiply(0.25, a, out=o4)  # J (a (a/4 − sinψ/ρ) + 2σ)
+        np.multiply(_QUARTER, a, out=o4)  # J (a (a/4 − sinψ/ρ) + 2σ)
         o4 -= si
         o4 *= a
-        o4 += 2.0 * sigma
-        np.multiply(0.25, pp, out=o5)  # J (p_ψ a/4 + 4σρ sin²(ψ/2))
+        np.add(o4, two_s, out=o4)
+        np.multiply(_QUARTER, pp, out=o5)  # J (p_ψ a/4 + 4σρ sin²(ψ/2))
         o5 *= a
-        np.multiply(4.0 * sigma, rho, out=t2)
+        np.multiply(four_s, rho, out=t2)
         t2 *= sh
         t2 *= sh
         o5 += t2
         out *= J
         return out
 
-    def rk4(self, y, h, F, sigma, beta, ell):
+    def rk4(self, y, h, F, sigma, beta, ell, out=None):
+        """One RK4 step of length h (a float or per-lane array); the new state in ``out`` (a fresh array by
+        default; never one of the kernel's work arrays)."""
         k1, k2, k3, k4 = self.k
         yt, acc = self.yt, self.acc
-        hh = 0.5 * h
-        self.rhs(y, F, sigma, beta, ell, k1)
+        cs = _consts(sigma, beta, ell)
+        if type(h) is float:
+            hh, hc, h6 = np.array(0.5 * h), np.array(h), np.array(h / 6.0)
+        else:
+            hh, hc, h6 = 0.5 * h, h, h / 6.0
+        self._rhs(y, F, cs, k1)
         np.multiply(hh, k1, out=yt)
         yt += y
-        self.rhs(yt, F, sigma, beta, ell, k2)
+        self._rhs(yt, F, cs, k2)
         np.multiply(hh, k2, out=yt)
         yt += y
-        self.rhs(yt, F, sigma, beta, ell, k3)
-        np.multiply(h, k3, out=yt)
+        self._rhs(yt, F, cs, k3)
+        np.multiply(hc, k3, out=yt)
         yt += y
-        self.rhs(yt, F, sigma, beta, ell, k4)
-        np.multiply(2.0, k2, out=acc)  # k1 + 2 k2 + 2 k3 + k4, summed left to right
+        self._rhs(yt, F, cs, k4)
+        np.multiply(_TWO, k2, out=acc)  # k1 + 2 k2 + 2 k3 + k4, summed left to right
         acc += k1
-        np.multiply(2.0, k3, out=yt)
+        np.multiply(_TWO, k3, out=yt)
         acc += yt
         acc += k4
-        out = np.multiply(h / 6.0, acc)
+        out = np.multiply(h6, acc, out=out)
         out += y
         return out
+
+
+def _const(x):
+    a = np.array(float(x))
+    a.flags.writeable = False
+    return a
+
+
+_ONE, _HALF, _QUARTER, _TWO = _const(1.0), _const(0.5), _const(0.25), _const(2.0)
+
+
+def _consts(sigma, beta, ell):
+    """The scalar operands of the right-hand side as 0-d arrays (beta, 1/ℓ, 2σ, 4σ), values as in the plain
+    expressions (1.0 / ell, 2.0 * sigma, 4.0 * sigma computed in Python floats, then stored)."""
+    return (np.array(beta, float), np.array(1.0 / ell), np.array(2.0 * sigma), np.array(4.0 * sigma))
 
 
 # work arrays per thread and lane count: a kernel's buffers hold the intermediate stages of one RK4 step, so two
@@ -206,29 +233,64 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
     if profiles:
         hist.append((act.copy(), ya[1].copy(), ya[2].copy(), ya[0].copy()))
     step = 0
+    # per-step checks written into work arrays sized to the active lanes (remade when lanes finish); the RK4
+    # output alternates between two buffers (ya is read while yn is written); na_min: no lane reaches its step
+    # limit before it (the test step >= na is only made from there on)
+    pi15 = 1.5 * math.pi
+
+    def work(n):
+        return (_kernel(n), [np.empty((6, n)), np.empty((6, n))], np.empty(n), np.empty(n), np.empty(n, bool),
+                np.empty(n, bool), np.empty(n, bool), np.empty((6, n), bool))
+
+    ker, obuf, apsi, tpen, crossed, bad, tb, fin6 = work(act.size)
+    na_min = int(na.min(initial=0))
+    ib = 0
     with np.errstate(all="ignore"):
         while act.size and step < n_max:
-            yn = _rk4(ya, dt, Fa, sigma, beta, ell)
+            yn = ker.rk4(ya, dt, Fa, sigma, beta, ell, out=obuf[ib])
+            ib ^= 1
             step += 1
-            apsi = np.abs(yn[0])
+            np.abs(yn[0], out=apsi)
             np.maximum(mp, apsi, out=mp)
-            if step > 2:
-                np.maximum(pa, yn[2] - 0.5 * (yn[1] ** 2 - ca2), out=pa)
-            crossed = yn[1] >= pore
-            bad = (~np.isfinite(yn).all(axis=0) | (yn[1] < rmin) | (np.abs(yn[3]) > 1e8)
-                   | (apsi > 1.5 * math.pi) | (step >= na))
-            done = crossed | bad
+            if step > 2:  # yn[2] − 0.5 (yn[1]² − c²), the same operations in place
+                np.multiply(yn[1], yn[1], out=tpen)
+                tpen -= ca2
+                np.multiply(0.5, tpen, out=tpen)
+                np.subtract(yn[2], tpen, out=tpen)
+                np.maximum(pa, tpen, out=pa)
+            np.greater_equal(yn[1], pore, out=crossed)
+            # bad = ~finite(all rows) | (ρ < 1e-3 c) | (|p_ψ| > 1e8) | (|ψ| > 3π/2) | (step >= n_lane)
+            np.isfinite(yn, out=fin6)
+            np.logical_and.reduce(fin6, axis=0, out=bad)
+            np.logical_not(bad, out=bad)
+            np.less(yn[1], rmin, out=tb)
+            bad |= tb
+            np.abs(yn[3], out=tpen)
+            np.greater(tpen, 1e8, out=tb)
+            bad |= tb
+            np.greater(apsi, pi15, out=tb)
+            bad |= tb
+            if step >= na_min:
+                np.greater_equal(step, na, out=tb)
+                bad |= tb
+            np.logical_or(crossed, bad, out=tb)
+            done = tb
             if profiles:
                 hist.append((act.copy(), yn[1].copy(), yn[2].copy(), yn[0].copy()))
             if done.any():
-                idx = act[crossed & ~bad]
-                out_prev[:, idx] = ya[:, crossed & ~bad]
+                cb = crossed & ~bad
+                idx = act[cb]
+                out_prev[:, idx] = ya[:, cb]
                 reached[idx] = True
                 fin = act[done]
                 maxpsi[fin], pen[fin] = mp[done], pa[done]
                 keep = ~done
                 act, ya, Fa, ca2, na = act[keep], yn[:, keep], Fa[keep], ca2[keep], na[keep]
                 mp, pa, rmin = mp[keep], pa[keep], rmin[keep]
+                if act.size:
+                    ker, obuf, apsi, tpen, crossed, bad, tb, fin6 = work(act.size)
+                    na_min = int(na.min())
+                    ib = 0
             else:
                 ya = yn
         maxpsi[act], pen[act] = mp, pa  # lanes still active at n_max
