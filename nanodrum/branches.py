@@ -81,7 +81,7 @@ __all__ = ["BranchPoint", "Branch", "BranchSet", "Fold", "trace_branches", "Plan
 F_SCALE = 5.0
 # branch ends that are not an end of the solution set of the pore problem for a stated reason
 UNRESOLVED_ENDS = ("hairpin", "no_rim_solution", "step_underflow", "max_points", "no_gradient")
-_N_SPECULATIVE = 6  # later seeds traced speculatively with the next one (trace_branches, together=True)
+_N_SPECULATIVE = 14  # later seeds traced speculatively with the next one (trace_branches, together=True)
 _DELTA = 1e-6  # finite-difference step in the scaled plane and in k
 # Newton along the normal also stops when its step |G / G_n| is below _X_TOL (scaled-plane units, ~50 ulp of
 # |X| ~ 1) with |G| < _X_TOL_G.  Where the zero curve runs inside a thin ribbon of reaching profiles, ψ_rim
@@ -704,11 +704,15 @@ def _turn_from_behind(plane, pts, h_min, dom, tol, K, in_domain, end_reason, max
 
 
 def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_domain=_in_domain,
-               end_reason=_end_reason, h_min=1e-4, follow_turns=True, max_turns=8):
+               end_reason=_end_reason, h_min=1e-4, follow_turns=True, max_turns=8, progress=None):
     """Continuation in one direction from x0 (tangent t0).  ``follow_turns``: a step underflow at a
     hairpin is followed through the turn in stretched coordinates (:func:`_follow_turn`, at most
-    ``max_turns`` times), then the ordinary continuation resumes on the returning arm."""
+    ``max_turns`` times), then the ordinary continuation resumes on the returning arm.  ``progress``: a list
+    to which the (growing) list of traced points is appended, for a reader in another thread (the early
+    cancellation of speculative traces in :func:`trace_branches`)."""
     pts = [x0]
+    if progress is not None:
+        progress.append(pts)
     n_turns = 0
     h = h0
     t = t0 / np.linalg.norm(t0)
@@ -844,16 +848,32 @@ class _Batcher:
     call of its own would give — the traces are those of the sequential tracer — while the number
     of (overhead-bound) shooting calls is that of the longest tracer, not the sum."""
 
-    def __init__(self, plane, n):
+    def __init__(self, plane, n, on_round=None):
         import threading
         self.plane = plane
         self.cv = threading.Condition()
         self.active = n
         self.req, self.res = {}, {}
         self.cancelled = set()
+        self.on_round = on_round  # on_round(cancelled, cancel) before each round, every active tracer waiting
 
     def _run(self):  # with the lock held
+        if self.on_round is not None:
+            try:
+                self.on_round(self.cancelled, self.cancelled.add)
+            except BaseException as exc:
+                for i in list(self.req):
+                    self.res[i] = exc
+                self.req.clear()
+                self.cv.notify_all()
+                return
+        for i in [i for i in self.req if i in self.cancelled]:  # cancelled in this round: not integrated
+            del self.req[i]
+            self.res[i] = _Cancelled()
         ids = list(self.req)
+        if not ids:
+            self.cv.notify_all()
+            return
         Xs = [self.req.pop(i) for i in ids]
         sizes = np.cumsum([X.shape[1] for X in Xs])[:-1]
         try:
@@ -904,13 +924,14 @@ class _LanePlane:
         return getattr(self._batcher.plane, name)
 
 
-def _run_together(plane, jobs, on_done=None):
+def _run_together(plane, jobs, on_done=None, on_round=None):
     """Run jobs (functions of a plane) in threads with their G evaluations batched; their results in order.
 
     ``on_done(i, result, cancel)`` is called when job i returns; ``cancel(j)`` stops job j (its result is
-    then None)."""
+    then None).  ``on_round(cancelled, cancel)`` is called before every batched round (the lock held, every
+    active job waiting for its values): it may cancel jobs (``cancelled``: the set of those cancelled)."""
     import threading
-    bat = _Batcher(plane, len(jobs))
+    bat = _Batcher(plane, len(jobs), on_round)
     out = [None] * len(jobs)
     errors = []
 
@@ -940,7 +961,7 @@ def _run_together(plane, jobs, on_done=None):
 
 
 def trace_curve(plane, seed, dom, tol=1e-10, K=12, h0=0.02, max_points=600, in_domain=_in_domain,
-                end_reason=_end_reason, h_min=1e-4, together=True, follow_turns=True):
+                end_reason=_end_reason, h_min=1e-4, together=True, follow_turns=True, progress=None):
     """Trace the component of the zero set through ``seed`` (already on it) in both directions.
 
     ``together``: the two directions are traced at once with their shooting batched
@@ -951,11 +972,11 @@ def trace_curve(plane, seed, dom, tol=1e-10, K=12, h0=0.02, max_points=600, in_d
 
     def fwd(pl):
         return _trace_dir(pl, seed, t, dom, h0, tol, K, max_points, stop_near=seed, in_domain=in_domain,
-                          end_reason=end_reason, h_min=h_min, follow_turns=follow_turns)
+                          end_reason=end_reason, h_min=h_min, follow_turns=follow_turns, progress=progress)
 
     def bwd(pl):
         return _trace_dir(pl, seed, -t, dom, h0, tol, K, max_points, in_domain=in_domain, end_reason=end_reason,
-                          h_min=h_min, follow_turns=follow_turns)
+                          h_min=h_min, follow_turns=follow_turns, progress=progress)
 
     if together:
         def on_done(i, res, cancel):
@@ -1021,6 +1042,42 @@ def find_seeds(plane, dom, tol=1e-10, grid=None):
     if S.shape[1] == 0:
         return S, (u, f, G)
     return _refine_seeds(plane, S, tol), (u, f, G)
+
+
+def _early_cancel(seeds, progress, radius=0.08):
+    """Round hook of a batch of speculative seed traces (:func:`_run_together`): cancel trace k as soon as the
+    points traced so far from an earlier seed j < k (not cancelled) cover seed k (within ``radius`` of their
+    densified polyline, the rule by which trace_branches skips seeds).  Trace j's final curve contains those
+    points, so seed k is then skipped if trace j is used — and if it is not, seed k comes up later and is
+    traced again: a cancellation changes no result, it only stops a trace whose points would be discarded.
+    The tracers' point lists are read while every tracer waits for its round (no list is changing); only the
+    points added since the last round are tested."""
+    n = seeds.shape[1]
+    seen = {}  # (j, d) -> number of points of list d of trace j already tested
+
+    def on_round(cancelled, cancel):
+        for j in range(n - 1):
+            if j in cancelled:
+                continue
+            later = [k for k in range(j + 1, n) if k not in cancelled]
+            if not later:
+                break
+            for d, pts in enumerate(list(progress[j])):
+                m = len(pts)
+                m0 = min(seen.get((j, d), 0), m)
+                seen[(j, d)] = m
+                if m - m0 < 1 or m < 2:
+                    continue
+                new = np.array(pts[max(m0 - 1, 0):m]).T  # with the last tested point: the segment to the new ones
+                cov = _covered(seeds[:, later], _densify(new), radius)
+                for k, c in zip(later, cov):
+                    if c:
+                        cancel(k)
+                later = [k for k in later if k not in cancelled]
+                if not later:
+                    break
+
+    return on_round
 
 
 def _covered(X, curve, radius):
@@ -1256,9 +1313,9 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
     cache = {}
     n_spec = _N_SPECULATIVE if together else 0
 
-    def job(sd):
+    def job(sd, progress=None):
         return lambda pl: trace_curve(pl, sd, dom, tol=tol, max_points=max_points, h_min=h_min, together=together,
-                                      follow_turns=follow_turns)
+                                      follow_turns=follow_turns, progress=progress)
 
     while rem.size:
         i0 = int(rem[0])
@@ -1285,7 +1342,10 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
                         if k2 not in finished and _covered(remaining[:, [cand[k2]]], dn, 0.08)[0]:
                             cancel(k2)
 
-                out = _run_together(plane, [job(remaining[:, c]) for c in cand], on_done)
+                progress = [[] for _ in cand]  # per candidate: the point lists of its two directions
+                on_round = _early_cancel(remaining[:, cand], progress)
+                out = _run_together(plane, [job(remaining[:, c], progress[k]) for k, c in enumerate(cand)], on_done,
+                                    on_round)
                 for c, res in zip(cand, out):
                     if res is not None:
                         cache[c] = res
