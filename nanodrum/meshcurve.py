@@ -38,23 +38,35 @@ residual only) while they contract 100x per step, down to an estimated remaining
 to the fully iterated discrete solution than with the 2 full steps: 4e-14 against 5e-12 at R_pore/λ 1).
 
 Curve.  The requested h̃0 are marched in increasing order; each point's Newton starts from the
-Lagrange extrapolation in ln h̃0 of the last three converged solutions (quadratic; 2 fine Newton
-iterations per point on the benchmark curve).  The march starts from the linear theory's profile at
+Lagrange extrapolation of the last three converged solutions (quadratic) in h̃0^(1/2) (:data:`PREDICTOR_POWER`;
+states, S, f̃ grow like h̃0 at small u, so the former extrapolation in ln h̃0 was ~7 % off in f̃ and the
+states), except ln c: the extrapolated offset ln c − ln c_lin(h̃0) from the linear theory's contact radius
+(a table per curve, :meth:`_Solvers.linear_logc`), plus ln c_lin(h̃0) — where c ~ e^{−4/f̃} the plain
+extrapolation of ln c was off by 0.2–2 in ln c.  Newton iterations (fine + coarse) measured against the
+ln h̃0 predictor: 117 → 61 on the bench's R_pore/λ = 1 curve (σ̃ = 1/9, R̃ = 3, 10 points u 0.01–0.5),
+75 → 55, 52 → 43, 44 → 39, 44 → 38 at R_pore/λ 10, 30, 100, 1000, 430 → 405 on the 100-point benchmark
+curve.  The march starts from the linear theory's profile at
 the first h̃0 (:func:`_linear_start`), or — where that Newton fails (at large u the linear force is
 several times off) — from the linear theory at h̃0/2, h̃0/4, … and an internal march up to h̃0
 (:func:`_cold_start`).  The mesh is re-graded when the predicted ln c or ln S moved by more than
 :data:`REMESH_LOG` (the solutions are carried over by their cubic Hermite interpolants), and once
 more after convergence when the converged c, S are far from those the mesh was graded for.
 
-Tiny contact radii (matched start).  Where the contact radius is below :data:`C_MIN_FACTOR`·min(1, λ)
-(c ~ e^{−4/f̃} at small tension) the mesh starts at ρm = 10⁻³ min(1, λ) instead of the contact point,
+Tiny contact radii (matched start).  Where the contact radius is below :data:`C_SWITCH_FACTOR`·min(1, λ)
+= 1e-7 min(1, λ) (c ~ e^{−4/f̃} at small tension) the mesh starts at ρm = 10⁻³ min(1, λ) instead of the contact point,
 matched there — as in :func:`nanodrum.collocation.solve_collocation` with ``inner`` — to the exact
 linear solution on c ≤ ρ ≤ ρm (:meth:`nanodrum.linear.LinearProblem.inner_state`: ψ, p_ψ, z at ρm
 from (ln c, f̃); evaluated through :class:`nanodrum.linear.InnerMatch`, whose outputs are affine in f̃ at
 fixed ln c: ∂/∂f̃ analytic, ∂/∂ln c by a forward difference, one basis evaluation per Newton matrix
-where there were four inner solutions), with ln c still the unknown; its energy is added to Ẽ.  The march switches formulation (restarting cold) when the predicted c crosses the
-threshold.  Measured: at ln c = −47 … −4.7·10⁴ (σ̃ = 0.1, 0 and 1000, R̃ = 3) the forces agree with
-collocation / the point-force closed form to 1e-13 … 1e-8.
+where there were four inner solutions), with ln c still the unknown; its energy is added to Ẽ.  The
+march switches formulation (restarting cold) when the predicted c crosses the threshold.  The threshold was
+C_MIN_FACTOR = 1e-10, the floor below which a contact-start solution is not accepted: a point predicted just
+above it and converged just below fell back to the per-point collocation (σ̃ = 1/9, R̃ = 3, u = 0.02:
+c = 9.2e-11), and the contact start's Newton fails towards it (cold start at c ~ 5e-12, coarse solve at
+~3e-11); the matched start is valid up to c = 0.1 ρm, so the switch is 1000× above the floor.  In the
+overlap the two formulations agree to 3e-12 (σ̃ = 1/9, u 0.022–0.034: c ~ 1e-10 … 1e-6, estimates
+2e-10 … 2e-9; tests/core/test_mesh_curve.py).  Measured: at ln c = −47 … −4.7·10⁴ (σ̃ = 0.1, 0 and 1000,
+R̃ = 3) the forces agree with collocation / the point-force closed form to 1e-13 … 1e-8.
 
 Error estimate per point.  The same problem is solved on the coarse mesh made of every other node
 (one Newton step from the fine solution, repeated while the step is above :data:`COARSE_STEP_TOL`);
@@ -73,7 +85,7 @@ limits, the matched start) — with the reason in ``messages`` and ``methods_use
 * u = h̃0/h̃0max > :data:`U_MAX` (the annulus layer of width ≈ (h̃0max − h̃0)/R̃_pore near the maximal
   indentation is not what the mesh is graded for);
 * the linear contact radius is below e^:data:`LOG_C_MIN` (f̃ ~ 1e-6: there the exact solver's linear
-  limit applies), or a contact-start solution converged to c below C_MIN_FACTOR·min(1, λ);
+  limit applies), or a contact-start solution converged to c below :data:`C_MIN_FACTOR`·min(1, λ);
 * Newton (from the predictor, and once more from a cold start) does not converge, the profile is
   unphysical (c ≥ R̃_pore, S ≤ 0, ρ ≤ 0, a profile inside the tip), or the error estimate exceeds
   ``rtol`` on N_NODES_MAX nodes.
@@ -94,12 +106,16 @@ from .shape import bound_energy, hamiltonian
 
 _dgbtrf, _dgbtrs = lapack.dgbtrf, lapack.dgbtrs
 
-__all__ = ["mesh_curve", "MeshSolver", "mesh_nodes", "N_NODES", "U_MAX", "C_MIN_FACTOR", "MAX_NEWTON"]
+__all__ = ["mesh_curve", "MeshSolver", "mesh_nodes", "N_NODES", "U_MAX", "C_MIN_FACTOR", "C_SWITCH_FACTOR",
+           "MAX_NEWTON"]
 
 N_NODES = 81  # nodes of the fine mesh (odd: the coarse mesh is every other node)
 N_NODES_MAX = 641  # the refinement doubles the cells up to this many nodes
 U_MAX = 0.97  # beyond u = h0/h0max: fallback (annulus layer near the maximal indentation)
-C_MIN_FACTOR = 1e-10  # contact radius below C_MIN_FACTOR min(1, λ): the matched start (from ρm = 1e-3 min(1, λ))
+C_MIN_FACTOR = 1e-10  # a contact-start solution with c below C_MIN_FACTOR min(1, λ) is not accepted, and ...
+C_SWITCH_FACTOR = 1e-7  # ... below C_SWITCH_FACTOR min(1, λ) (predicted) the march uses the matched start (from
+# ρm = 1e-3 min(1, λ), valid while c ≤ 0.1 ρm): the contact start's Newton is fragile towards 1e-10 (measured at
+# σ̃ = 1/9, R̃ = 3: its cold start stalls at c ~ 5e-12, its coarse solve at c ~ 3e-11), the matched start is not
 LOG_C_MIN = -5e4  # ln c below this: fallback (tested down to ln c = -4.7e4 against collocation, point-force limit)
 MAX_NEWTON = 12
 NEWTON_TOL = 1e-11  # converged when the estimated remaining scaled error δ_k³/δ_{k−1}² is below this
@@ -114,7 +130,8 @@ COLD_HALVINGS = 6  # a cold start tries the linear theory at h0, h0/2, ..., h0/2
 COLD_U_MIN = 0.01  # ... not below u = 0.01
 COLD_STEP = 0.15  # internal march of a cold start: steps of at most 0.15 in ln h0
 COLD_SECANT = 0.02  # ... and a point at (1 − 0.02) h0 for the secant of the next point
-PREDICTOR_POINTS = 3  # the predictor extrapolates the last 3 converged points (quadratic in h0)
+PREDICTOR_POINTS = 3  # the predictor extrapolates the last 3 converged points (quadratic) ...
+PREDICTOR_POWER = 0.5  # ... in h0^(1/2) (ln c: its offset from the linear theory's, in ln h0)
 NS = 5  # states (ψ, ρ, z, p_ψ, p_ρ)
 NP = 3  # parameters (α, S, f̃)
 NB = NS + NP
@@ -528,8 +545,30 @@ class _Solvers:
         self.rho_m_value = 1e-3 * min(1.0, prob.lam)  # the collocation's matching radius
         self.rho_m = None  # current formulation: None contact start, else the matched start at rho_m
         self._inner = None  # the matched start's linear inner solution at rho_m_value (InnerMatch)
+        self._lin_table = None  # (lowest ln c, spline ln h0 -> ln c of the linear theory): linear_logc
         self.t = None
         self.nfev = 0
+
+    def linear_logc(self, h0s, lc_low):
+        """ln c of the linear theory at each h̃0 in ``h0s`` (NaN outside its table): a cubic spline of ln c
+        against ln h̃0 (w̃ = 0: monotone) through 400 contact radii from lc_low − 10 to R̃_pore, built on
+        first use (rebuilt once lower contact radii are asked for); a predictor's shape function only."""
+        if self._lin_table is None or lc_low < self._lin_table[0]:
+            from scipy.interpolate import CubicSpline
+
+            top = self.linear.log_pore - 1e-6
+            lo = min(lc_low, top - 1.0) - 10.0
+            grid = top - np.geomspace(top - lo, 1e-4, 400)
+            hg, _ = self.linear.h0_f_of_logc(grid)
+            ok = np.isfinite(hg) & (hg > 0)
+            grid, lh = grid[ok], np.log(hg[ok])
+            keep = np.logical_and.accumulate(np.concatenate([[True], np.diff(lh) > 0]))
+            grid, lh = grid[keep], lh[keep]
+            self._lin_table = (lo, CubicSpline(lh, grid, extrapolate=False) if grid.size >= 4 else None)
+        sp = self._lin_table[1]
+        if sp is None:
+            return np.full(len(h0s), np.nan)
+        return sp(np.log(np.asarray(h0s, float)))
 
     def form(self, matched: bool):
         """Select the formulation (contact start or matched start)."""
@@ -653,13 +692,30 @@ def _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam):
     return r, why, it_total
 
 
+def _predict_logc(hist, x, solvers, wts=None):
+    """ln c predicted at h̃0 = x from the converged points ``hist``: the Lagrange extrapolation (weights
+    ``wts``, default in h̃0^PREDICTOR_POWER as :func:`_predict`) of the offset ln c − ln c_lin(h̃0) from the
+    linear theory's contact radius (:meth:`_Solvers.linear_logc`), plus ln c_lin(x); the plain
+    extrapolation of ln c where the linear table does not cover them."""
+    if wts is None:
+        wts = _lagrange([q.h0**PREDICTOR_POWER for q in hist], x**PREDICTOR_POWER)
+    plain = sum(wk * q.p[0] for wk, q in zip(wts, hist))
+    L = solvers.linear_logc([q.h0 for q in hist] + [x], min(q.p[0] for q in hist))
+    if not np.all(np.isfinite(L)):
+        return plain
+    return float(sum(wk * (q.p[0] - lk) for wk, q, lk in zip(wts, hist, L[:-1])) + L[-1])
+
+
 def _predict(hist, x, n_nodes, lam, pore, solvers):
-    """(p, t, Y) at h̃0 = x: Lagrange extrapolation in ln h̃0 of the converged points ``hist`` (the
-    constant predictor where the extrapolated arclength is not positive), on the last point's mesh
-    unless the predicted ln c or ln S moved by more than REMESH_LOG (then a new mesh for them)."""
+    """(p, t, Y) at h̃0 = x from the converged points ``hist``: S, f̃ and the states by Lagrange
+    extrapolation in h̃0^PREDICTOR_POWER, ln c by :func:`_predict_logc` (the constant predictor where the
+    extrapolated arclength is not positive), on the last point's mesh unless the predicted ln c or ln S
+    moved by more than REMESH_LOG (then a new mesh for them)."""
     b = hist[-1]
-    wts = _lagrange([math.log(q.h0) for q in hist], math.log(x))
+    g = PREDICTOR_POWER
+    wts = _lagrange([q.h0**g for q in hist], x**g)
     p0 = sum(wk * q.p for wk, q in zip(wts, hist))
+    p0[0] = _predict_logc(hist, x, solvers, wts)
     if not p0[1] > 0:
         wts = [0.0] * (len(hist) - 1) + [1.0]
         p0 = b.p.copy()
@@ -667,6 +723,7 @@ def _predict(hist, x, n_nodes, lam, pore, solvers):
     if abs(p0[0] - b.p[0]) > REMESH_LOG or abs(math.log(p0[1] / b.p[1])) > REMESH_LOG or tm.size != n_nodes:
         tm = mesh_nodes(n_nodes, solvers.start(p0), p0[1], lam, pore)
     return p0, tm, sum(wk * q.on(tm) for wk, q in zip(wts, hist))
+
 
 
 def _linear_at(prob, x):
@@ -689,7 +746,7 @@ def _linear_at(prob, x):
     return min(lins, key=lambda s: s.energy) if lins else None
 
 
-def _cold_start(prob, x, n_nodes, lam, solvers, c_min):
+def _cold_start(prob, x, n_nodes, lam, solvers, c_switch):
     """Converged points (fine mesh only) to start the march at h̃0 = x: from the linear theory at x, or,
     where that Newton fails (the linear force is far off at large u), from the linear theory at
     x/2, x/4, … (u ≥ COLD_U_MIN) and an internal march in steps of ln h̃0 ≤ COLD_STEP up to x.
@@ -706,7 +763,7 @@ def _cold_start(prob, x, n_nodes, lam, solvers, c_min):
         if lin is None:
             why = f"no linear solution at h0={xs:.6g} to start the march from"
             continue
-        solvers.form(not lin.contact_radius >= c_min)  # matched start below c_min
+        solvers.form(not lin.contact_radius >= c_switch)  # matched start below c_switch
         if solvers.rho_m is not None and not lin.log_c >= LOG_C_MIN:
             why = (f"linear contact radius e^{lin.log_c:.4g} at h0={xs:.6g} below e^{LOG_C_MIN:g} (the "
                    "matched start's Newton in ln c loses its Jacobian: collocation, linear or point-force limit)")
@@ -784,6 +841,7 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
     solvers = _Solvers(prob)
     hist = []  # the last (up to two) converged points of the march: the predictor
     c_min = C_MIN_FACTOR * min(1.0, lam)
+    c_switch = C_SWITCH_FACTOR * min(1.0, lam)
     for i in np.argsort(h0, kind="stable"):
         x = float(h0[i])
         if w != 0.0:
@@ -793,14 +851,13 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
             fallback[i] = f"u = h0/h0max = {x / hmax:.4g} > {U_MAX:g} (annulus layer near the maximal indentation)"
             continue
         if hist:  # the formulation (contact / matched start) for the predicted contact radius
-            wts = _lagrange([math.log(q.h0) for q in hist], math.log(x))
-            lc_pred = sum(wk * q.p[0] for wk, q in zip(wts, hist))
-            if (lc_pred < math.log(c_min)) != (hist[-1].rho_m is not None):
+            lc_pred = _predict_logc(hist, x, solvers)
+            if (lc_pred < math.log(c_switch)) != (hist[-1].rho_m is not None):
                 hist = []
             else:
                 solvers.form(hist[-1].rho_m is not None)
         if not hist:
-            hist, why = _cold_start(prob, x, n_nodes, lam_eff, solvers, c_min)
+            hist, why = _cold_start(prob, x, n_nodes, lam_eff, solvers, c_switch)
             if not hist:
                 fallback[i] = why
                 continue
@@ -832,7 +889,7 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
                 else:
                     hist = hist_m
         if r is None and hist[-1].h0 != x:  # once more from a cold start at this h0
-            hist2, why2 = _cold_start(prob, x, n_nodes, lam_eff, solvers, c_min)
+            hist2, why2 = _cold_start(prob, x, n_nodes, lam_eff, solvers, c_switch)
             if hist2:
                 r, why2, it2 = attempt(hist2, x)
                 it_total += it2

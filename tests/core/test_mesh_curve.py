@@ -291,3 +291,30 @@ def test_matched_start_newton_matrix_is_the_jacobian_of_the_discrete_residual():
         Yf[j, 0] -= eps
         d = (sol.residual(Ye, p, h0, matrix=False)[0] - sol.residual(Yf, p, h0, matrix=False)[0]) / (2 * eps)
         assert np.max(np.abs(A[:, j] - d)) <= 1e-6 * max(1.0, np.max(np.abs(d))), j
+
+
+def test_the_two_formulations_agree_at_the_switch(monkeypatch):
+    # σ̃ = 1/9, R̃ = 3 (the benchmark's R_pore/λ = 1 curve) around its switch from the matched start to the
+    # contact start (predicted c crossing C_SWITCH_FACTOR min(1, λ) = 1e-7, between u = 0.026 and 0.03; c from
+    # ~1e-10 to ~1e-6 on these points): the same points solved all by the matched start (switch at 1e-5) and all
+    # from the contact point (switch and floor at 1e-11) agree within the sum of their estimates, and the
+    # default run, which switches between them, agrees with both: no jump at the switch
+    import nanodrum.meshcurve as mc
+
+    h = np.array([0.022, 0.026, 0.03, 0.034]) * 4.5
+    runs = {}
+    for name, switch, floor in (("matched", 1e-5, mc.C_MIN_FACTOR), ("contact", 1e-11, 1e-11),
+                                ("default", mc.C_SWITCH_FACTOR, mc.C_MIN_FACTOR)):
+        monkeypatch.setattr(mc, "C_SWITCH_FACTOR", switch)
+        monkeypatch.setattr(mc, "C_MIN_FACTOR", floor)
+        r = force_indentation(1.0 / 9.0, 0.0, 3.0, h, method="mesh")
+        assert all(m == "mesh" for m in r.methods_used), r.messages
+        runs[name] = r
+    monkeypatch.undo()
+    assert all("matched start" in m for m in runs["matched"].messages)
+    assert not any("matched start" in m for m in runs["contact"].messages)
+    matched = ["matched start" in m for m in runs["default"].messages]
+    assert matched[0] and not matched[-1]  # the default run switches inside these points
+    for a, b in (("matched", "contact"), ("default", "matched"), ("default", "contact")):
+        ra, rb = runs[a], runs[b]
+        assert np.all(np.abs(ra.f / rb.f - 1.0) <= ra.error_estimate + rb.error_estimate), (a, b, ra.f / rb.f - 1.0)
