@@ -410,7 +410,8 @@ class InnerMatch:
         coef[1] = x[0] * rc2
         coef[2:] = x[1:]
         hm, hc = em["v"] @ coef, ec["v"] @ coef
-        return np.array([em["d1"] @ coef / Rp, em["d2"] @ coef / Rp**2, hm - hc, em["lap"] @ coef / Rp**2])
+        vals = np.array([em["d1"] @ coef / Rp, em["d2"] @ coef / Rp**2, hm - hc, em["lap"] @ coef / Rp**2])
+        return vals, coef, hc
 
     def affine(self, log_c: float, extra=()):
         """(4, 2) arrays [a | b] for ln c and for each ln c in ``extra``: rows h'(ρm), h''(ρm), h(ρm) − h(c),
@@ -436,7 +437,19 @@ class InnerMatch:
                                                  {q: v[1] for q, v in ev.items()})
             while len(self._cache) > self._CACHE:
                 self._cache.pop(next(iter(self._cache)))
-        return [self._cache[k] for k in keys]
+        return [self._cache[k][0] for k in keys]
+
+    def profile(self, log_c: float, f: float, rho):
+        """(h', h'', h − h(c)) of the same inner solution at the radii ``rho`` (c ≤ ρ ≤ ρm)."""
+        self.affine(log_c)
+        _, coef, hc = self._cache[float(log_c)]
+        lin = self.lin
+        Rp = lin.pore
+        lr = np.log(np.asarray(rho, dtype=float)) - lin.log_pore
+        b = self._basis if self._regular(log_c - lin.log_pore) and self._basis is not None else lin.basis(log_c)
+        e = b.eval(lr)
+        c = coef[:, 0] + f * coef[:, 1]
+        return e["d1"] @ c / Rp, e["d2"] @ c / Rp**2, e["v"] @ c - (hc[0] + f * hc[1])
 
     def __call__(self, log_c: float, f: float):
         """(h'(ρm), h''(ρm), h(ρm) − h(c), E_inner) as :meth:`LinearProblem.inner_state`."""

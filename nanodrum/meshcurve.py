@@ -59,7 +59,10 @@ linear solution on c ≤ ρ ≤ ρm (:meth:`nanodrum.linear.LinearProblem.inner_
 from (ln c, f̃); evaluated through :class:`nanodrum.linear.InnerMatch`, whose outputs are affine in f̃ at
 fixed ln c: ∂/∂f̃ analytic, ∂/∂ln c by a forward difference, one basis evaluation per Newton matrix
 where there were four inner solutions), with ln c still the unknown; its energy is added to Ẽ.  The
-march switches formulation (restarting cold) when the predicted c crosses the threshold.  The threshold was
+march switches formulation when the predicted c crosses the threshold: from the matched start to the
+contact start by converting the last matched solution (:func:`_contact_points`: the inner linear solution
+prepended, the predictor of the first contact-start point; before, a cold start: a linear start and a
+secant point), the other way (not met on an increasing march) by a cold start.  The threshold was
 C_MIN_FACTOR = 1e-10, the floor below which a contact-start solution is not accepted: a point predicted just
 above it and converged just below fell back to the per-point collocation (σ̃ = 1/9, R̃ = 3, u = 0.02:
 c = 9.2e-11), and the contact start's Newton fails towards it (cold start at c ~ 5e-12, coarse solve at
@@ -126,6 +129,7 @@ CHORD_BELOW = 1e-2  # after a full step below this, chord steps (the same factor
 CHORD_THETA = 1e-2  # ... while they contract by at least this factor ...
 CHORD_TOL = 1e-2 * NEWTON_TOL  # ... until the estimated remaining error θδ/(1 − θ) is below this
 REMESH_LOG = 0.25
+INNER_POINTS = 60  # radii of the inner solution when a matched-start point becomes a contact-start point
 COLD_HALVINGS = 6  # a cold start tries the linear theory at h0, h0/2, ..., h0/2^6
 COLD_U_MIN = 0.01  # ... not below u = 0.01
 COLD_STEP = 0.15  # internal march of a cold start: steps of at most 0.15 in ln h0
@@ -551,14 +555,14 @@ class _Solvers:
 
     def linear_logc(self, h0s, lc_low):
         """ln c of the linear theory at each h̃0 in ``h0s`` (NaN outside its table): a cubic spline of ln c
-        against ln h̃0 (w̃ = 0: monotone) through 400 contact radii from lc_low − 10 to R̃_pore, built on
+        against ln h̃0 (w̃ = 0: monotone) through 120 contact radii from lc_low − 10 to R̃_pore, built on
         first use (rebuilt once lower contact radii are asked for); a predictor's shape function only."""
         if self._lin_table is None or lc_low < self._lin_table[0]:
             from scipy.interpolate import CubicSpline
 
             top = self.linear.log_pore - 1e-6
             lo = min(lc_low, top - 1.0) - 10.0
-            grid = top - np.geomspace(top - lo, 1e-4, 400)
+            grid = top - np.geomspace(top - lo, 1e-4, 120)
             hg, _ = self.linear.h0_f_of_logc(grid)
             ok = np.isfinite(hg) & (hg > 0)
             grid, lh = grid[ok], np.log(hg[ok])
@@ -746,6 +750,33 @@ def _linear_at(prob, x):
     return min(lins, key=lambda s: s.energy) if lins else None
 
 
+def _contact_points(hist, solvers):
+    """The matched-start points ``hist`` as contact-start points, for the predictor of the first point after
+    the switch of formulation (in place of a cold start: no linear start, no secant point): each profile extended from ρm down to its contact
+    point by the linear inner solution it is matched to (:meth:`nanodrum.linear.InnerMatch.profile` on
+    :data:`INNER_POINTS` radii geometric in [c, ρm]: ψ = atan h', p_ψ = 2(ρψ̇ + sin ψ), z = −h̃0 + c²/2 + h − h(c),
+    p_ρ from H = 0, arclength by the trapezoidal rule); (ln c, S + inner arclength, f̃)."""
+    inner, sigma = solvers._inner, solvers.sigma
+    out = []
+    for q in hist:
+        lc, S_out, F = (float(v) for v in q.p)
+        c = math.exp(lc)
+        rho = np.geomspace(c, q.rho_m, INNER_POINTS)
+        d1, d2, dz = inner.profile(lc, F, rho)
+        ds = np.sqrt(1.0 + d1 * d1)
+        psi = np.arctan(d1)
+        sp = np.sin(psi)
+        pp = 2.0 * (rho * d2 / ds**3 + sp)
+        pr = -(0.25 * pp * pp / rho - pp * sp / rho - 2.0 * sigma * rho + F * sp) / np.cos(psi)
+        s_in = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(rho))])
+        S = s_in[-1] + S_out
+        t = np.concatenate([s_in[:-1], s_in[-1] + S_out * q.t]) / S
+        t[-1] = 1.0
+        Y = np.hstack([np.vstack([psi, rho, -q.h0 + 0.5 * c * c + dz, pp, pr])[:, :-1], q.Y])
+        out.append(_Point(q.h0, t, Y, np.array([lc, S, F]), S * shape_5(Y, F, sigma)[0], None))
+    return out
+
+
 def _cold_start(prob, x, n_nodes, lam, solvers, c_switch):
     """Converged points (fine mesh only) to start the march at h̃0 = x: from the linear theory at x, or,
     where that Newton fails (the linear force is far off at large u), from the linear theory at
@@ -853,7 +884,15 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
         if hist:  # the formulation (contact / matched start) for the predicted contact radius
             lc_pred = _predict_logc(hist, x, solvers)
             if (lc_pred < math.log(c_switch)) != (hist[-1].rho_m is not None):
-                hist = []
+                if hist[-1].rho_m is not None:  # matched -> contact start: the last point converted (the
+                    # whole history extrapolates states of different contact radii near the contact: Newton stalled)
+                    try:
+                        hist = _contact_points(hist[-1:], solvers)
+                        solvers.form(False)
+                    except _NUM_ERRORS:
+                        hist = []
+                else:
+                    hist = []
             else:
                 solvers.form(hist[-1].rho_m is not None)
         if not hist:

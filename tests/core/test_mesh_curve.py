@@ -318,3 +318,30 @@ def test_the_two_formulations_agree_at_the_switch(monkeypatch):
     for a, b in (("matched", "contact"), ("default", "matched"), ("default", "contact")):
         ra, rb = runs[a], runs[b]
         assert np.all(np.abs(ra.f / rb.f - 1.0) <= ra.error_estimate + rb.error_estimate), (a, b, ra.f / rb.f - 1.0)
+
+
+@pytest.mark.parametrize("sigma", [1.0 / 9.0, 1.0])
+def test_inner_match_profile_is_the_matched_linear_solution(sigma):
+    # InnerMatch.profile (the inner solution on c ≤ ρ ≤ ρm, used where matched-start points become
+    # contact-start points): the contact conditions h'(c) = c, h''(c) = 1, h(c) − h(c) = 0, its values at ρm
+    # equal to inner_state's, and the equation itself, (ρ h')' /ρ = h'' + h'/ρ = ∇²h, with the flux
+    # ρ[(∇²h)' − σ̃ h'] = −f̃/2 constant across the inner region (5-point differences of the profile's own ∇²h)
+    from nanodrum.linear import LinearProblem
+
+    lin = LinearProblem(sigma, 0.0, 3.0)
+    rho_m, lc, f = 1e-3, -20.0, 0.2
+    im = lin.inner_match(rho_m)
+    c = math.exp(lc)
+    d1, d2, dz = im.profile(lc, f, np.array([c, rho_m]))
+    assert d1[0] == pytest.approx(c, rel=1e-12) and d2[0] == pytest.approx(1.0, rel=1e-12) and abs(dz[0]) < 1e-15
+    a = lin.inner_state(lc, f, rho_m)
+    assert d1[1] == pytest.approx(a[0], rel=1e-12) and d2[1] == pytest.approx(a[1], rel=1e-12)
+    assert dz[1] == pytest.approx(a[2], rel=1e-8)
+    for r0 in (1e-6, 1e-4, 5e-4):
+        dr = 1e-3 * r0
+        rho = r0 + dr * np.arange(-2.0, 3.0)
+        g1, g2, _ = im.profile(lc, f, rho)
+        lap = g2 + g1 / rho
+        dlap = (lap[0] - 8 * lap[1] + 8 * lap[3] - lap[4]) / (12 * dr)
+        flux = r0 * (dlap - sigma * g1[2])
+        assert flux == pytest.approx(-0.5 * f, rel=1e-6), (r0, flux)
