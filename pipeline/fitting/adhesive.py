@@ -47,6 +47,11 @@ Scope
   :func:`linearised_null_law`): w sits on its bound and the direction of its effect on the data (orthogonal to
   σ, contact, offset, tilt) turns by ~3 rad before the effect reaches 8 noise, so Δχ² is a sup over a curve of
   directions, not ½χ²₀ + ½χ²₁ (which it exceeded ~1.5–2× on w = 0 simulations; the threshold is ~10.3 instead of 9).
+  When it rejects w, σ of the w = 0 theory is biased if the truth has a w the data cannot tell from 0 (pulls −9.5
+  at w̃ 0.5, −11 at w̃ 1.0): the record's ``tension_model_lower_N_per_m`` / ``tension_model_upper_N_per_m`` give σ
+  over the w not excluded at the same threshold, up to ``adhesion_upper_J_per_m2`` (:func:`tension_model_interval`:
+  the rotation's linearised projections, then an exact profile walk along w, ± MODEL_INTERVAL_K stderr).
+  The rotation uses the w = 0 fit's own least-squares Jacobian and warm model (no Jacobian evaluation).
 * Pull-off inversion (:func:`adhesion_from_pull_off`): w from a measured pull-off force given σ, κ,
   the geometry, the cantilever and the deepest indentation reached (the lowest force on
   retraction can sit at the deepest point for strong adhesion), root of the model's pull-off force
@@ -1384,9 +1389,15 @@ def w_direction_rotation(datas, flat: FitRecord, dt: float | None = None, fit_st
     res = (fit_state or {}).get("result")
     jac = getattr(res, "jac", None) if res is not None else None
     model = (fit_state or {}).get("model")
-    use_fit = (jac is not None and model is not None and
+    sc0 = Scales(datas[_informative_index(datas)].tip_radius_m, kappa)
+    sigma_step = 1e-3 * max(flat.tension_N_per_m, sc0.tension_N_per_m(1.0))
+    # the fit's Jacobian, except with σ at (or within one step of) its bound 0, where its forward-difference σ column
+    # (step 1e-5 of the fit unit) is ~0 (measured: singular on 3 of 12 w~ 1.0 seeds whose w = 0 fit ends at σ = 0)
+    near_bound = "tension" in free and flat.tension_N_per_m < sigma_step
+    use_fit = (jac is not None and model is not None and not near_bound and
                np.shape(jac) == (np.size(res.residual), len(res.var_names)))
-    model = model if use_fit else JointAdhesiveModel(datas, dt=dt)
+    out["model"] = "the w = 0 fit's (warm at its solution)" if model is not None else "new (cold start)"
+    model = model if model is not None else JointAdhesiveModel(datas, dt=dt)
     n_branches0 = model.n_branches
     base = dict(tension=flat.tension_N_per_m, kappa=kappa, w=0.0, contacts=contacts, f0s=f0s, tilts=tilts)
 
@@ -1402,42 +1413,43 @@ def w_direction_rotation(datas, flat: FitRecord, dt: float | None = None, fit_st
         v = list(base[key])
         v[i] = v[i] + h
         return {key: v}
-    # sigma_column, sigma_unit: the column of σ in X and the σ change (N/m) per unit of its coefficient
-    sigma_column, sigma_unit = None, None
+    # columns: per column of X the fit parameter and its change (fit units) per unit of the column's coefficient
+    columns = []
     try:
         r0 = r()
         if use_fit:
             X = np.asarray(jac, float)
             if X.shape != (r0.size, len(res.var_names)):
                 raise ValueError(f"the fit's Jacobian has shape {X.shape}, expected ({r0.size}, {len(res.var_names)})")
-            if "tension" in res.var_names:
-                sigma_column, sigma_unit = res.var_names.index("tension"), UNITS["tension"]
+            columns = [(n, 1.0) for n in res.var_names]
             out["jacobian"] = ("the w = 0 fit's least-squares Jacobian at its solution (forward differences, "
                                "diff_step 1e-5)")
         else:
             steps = []
-            sc0 = Scales(datas[_informative_index(datas)].tip_radius_m, kappa)
             if "tension" in free:   # at its bound σ = 0 (or near it) a one-sided column (the fit can only raise σ)
-                steps.append({"tension": 1e-3 * max(flat.tension_N_per_m, sc0.tension_N_per_m(1.0))})
-                sigma_column, sigma_unit = 0, steps[0]["tension"]
+                steps.append(("tension", sigma_step, "tension", sigma_step / UNITS["tension"]))
             if "kappa" in free:
-                steps.append({"kappa": 1e-3 * kappa})
+                steps.append(("kappa", 1e-3 * kappa, "kappa", 1e-3 * kappa / UNITS["kappa"]))
             cols = []
-            for st in steps:
-                (k, h), = st.items()
+            for k, h, name, per in steps:
                 lo = base[k] - h
                 cols.append((r(**{k: base[k] + h}) - r(**{k: lo})) / 2.0 if lo >= 0 else r(**{k: base[k] + h}) - r0)
-            if "tension" in free and flat.tension_N_per_m < steps[0]["tension"]:
+                columns.append((name, per))
+            if near_bound:
                 out["one_sided"] = "tension at (or within one step of) its bound 0: one-sided Jacobian column"
             for i, d in enumerate(datas):
-                for key, h, used in (("contacts", 0.05e-9, True),
-                                     ("f0s", 0.05 * d.noise_N, "force_offset_N" in nus[i]),
-                                     ("tilts", 0.1 * (nus[i].get("baseline_tilt_prior_stderr_N_per_m") or 0.0),
-                                      tilts[i] is not None)):
+                h_t = 0.1 * (nus[i].get("baseline_tilt_prior_stderr_N_per_m") or 0.0)
+                for key, h, used, name, per in (
+                        ("contacts", 0.05e-9, True, f"contact_{i}", 0.05),
+                        ("f0s", 0.05 * d.noise_N, "force_offset_N" in nus[i], f"f0_{i}", 0.05 * d.noise_N / 1e-12),
+                        ("tilts", h_t, tilts[i] is not None, f"tilt_{i}", h_t / TILT_UNIT)):
                     if used and h > 0:
                         cols.append((r(**moved(key, i, h)) - r(**moved(key, i, -h))) / 2.0)
+                        columns.append((name, per))
             X = np.array(cols).T
-            out["jacobian"] = "central differences at the w = 0 fit (no least-squares Jacobian given)"
+            out["jacobian"] = ("central differences at the w = 0 fit (" + (
+                "its sigma at the bound 0, where the fit's forward-difference column vanishes" if near_bound and
+                jac is not None else "no least-squares Jacobian given") + ")")
     except BranchRefused as exc:
         out["message"] = f"the w = 0 fit's Jacobian: branch refused ({exc})"
         out["n_branch_solves"] = model.n_branches - n_branches0
@@ -1472,9 +1484,8 @@ def w_direction_rotation(datas, flat: FitRecord, dt: float | None = None, fit_st
         out["message"] = f"|q| stayed below {ROTATION_Q_MAX:g} up to w~ {ROTATION_W_GRID[-1]:g}"
     out["n_branch_solves"] = model.n_branches - n_branches0
     out["_linear"] = {"X": X, "r0": r0, "g": gs, "r": r_uncounted, "scales": sc, "k_next": k_next,
-                      "sigma_column": sigma_column, "sigma_unit": sigma_unit, "model": model,
-                      "var_names": list(res.var_names) if use_fit else None,
-                      "values": res.params.valuesdict() if use_fit else {}}
+                      "columns": columns, "model": model,
+                      "values": res.params.valuesdict() if res is not None else {}}
     if len(out["w_tilde"]) < 2:
         out["message"] = out["message"] or "fewer than two directions"
         return out
@@ -1519,6 +1530,7 @@ MODEL_INTERVAL_K = 2.0
 #: linearisation in the other parameters misjudges Δχ²(w) where σ(w) moves far (measured on a w = 0 seed: Δχ² 8.2
 #: linearised, −0.85 exact at w̃ 1.5, where the profile's σ is 2.4 times the w = 0 fit's)
 PROFILE_W_FACTOR = 1.5
+PROFILE_MAX_FACTOR = 4.0
 PROFILE_MAX_POINTS = 5
 PROFILE_MAX_NFEV = 100
 #: relative χ² tolerance of a profile point (the fits' 1e-8 ground on for ~40 more evaluations at w̃ 2.3 of a w = 0
@@ -1567,13 +1579,15 @@ def tension_model_interval(rotation: dict, flat: FitRecord, threshold: float, li
        (|q|² + 2 r0·q for an interior stationary fit) and σ(w); the grid goes on past the rotation's last w while
        its last point is allowed; the edge is interpolated (:func:`_crossing`).
     2. Exact (with ``profile(w J/m², start {parameter: fit-unit value} or None) -> dict`` of chisqr, tension_N_per_m,
-       values, status, message, nfev): the profile at the linearised edge, then by PROFILE_W_FACTOR up while it is
-       allowed (down while it is not) until the edge is bracketed (at most PROFILE_MAX_POINTS); the edge
-       interpolated between the bracketing points.  A profile point that fails or does not converge ends the walk
-       (said in the message); with no usable point the linearised edge is kept.
-    Interval: [min σ − K·se, max σ + K·se] (lower end ≥ 0) over σ at w = 0, the w-free fit, the allowed points
+       values, status, message, nfev, tension_stderr_N_per_m): the profile at the linearised edge, then up while it
+       is allowed (down while it is not) until the edge is bracketed (at most PROFILE_MAX_POINTS), each step where
+       the secant of Δχ² reaches the edge, by a factor PROFILE_W_FACTOR to PROFILE_MAX_FACTOR; the edge interpolated
+       between the bracketing points.  A profile point that fails or does not converge ends the walk (said in the
+       message); with no usable point the linearised edge is kept.
+    Interval: [min (σ − K·se), max (σ + K·se)] (lower end ≥ 0) over σ at w = 0, the w-free fit, the allowed points
     (the exact ones, and the linearised ones below the first exact point) and the edge; K = MODEL_INTERVAL_K, se
-    the w = 0 fit's σ stderr (the linearised one when it has none).  ``open``: the allowed set reached the last w
+    each exact point's own σ stderr (at fixed w), else the w = 0 fit's (the linearised one when it has none or its
+    σ is at the bound 0).  ``open``: the allowed set reached the last w
     computed (grid end, a refused branch or the walk's end): the upper w and the far end of σ are then bounds of
     what was computed, not of what the data allow."""
     out = {"method": "", "threshold": threshold, "k_stderr": MODEL_INTERVAL_K,
@@ -1586,25 +1600,29 @@ def tension_model_interval(rotation: dict, flat: FitRecord, threshold: float, li
     if lin is None:
         out["message"] = f"not computed: no linearised projections ({rotation.get('message') or 'no rotation'})"
         return out
-    j, unit = lin["sigma_column"], lin["sigma_unit"]
+    columns = lin["columns"]   # [(fit parameter, its fit-unit change per unit of the column's coefficient)]
+    j = next((i for i, (n, _) in enumerate(columns) if n == "tension"), None)
     if j is None or flat.tension_N_per_m is None or flat.chisqr is None:
         out["message"] = "not computed: sigma is not free in the w = 0 fit"
         return out
+    unit = columns[j][1] * UNITS["tension"]   # σ change (N/m) per unit of its coefficient
     X, r0, sc, r = lin["X"], lin["r0"], lin["scales"], lin["r"]
-    names = lin.get("var_names")   # the fit's parameter names of X's columns (None: central differences)
     sigma0 = float(flat.tension_N_per_m)
     lo_c = -sigma0 / unit
     c0, _ = _bounded_lstsq(X, r0, j, lo_c)
     chi0 = float(np.sum((r0 + X @ c0) ** 2))
     se = flat.tension_N_per_m_stderr
     out["stderr_from"] = "the w = 0 fit"
-    if not (se and math.isfinite(se) and se > 0):
+    if not (se and math.isfinite(se) and se > 0) or "tension" in (flat.at_bound or []):
+        # at the bound σ = 0 the fit's covariance (if any) is that of a vanishing column: the linearised one instead
         try:
             se = float(math.sqrt(np.linalg.inv(X.T @ X)[j, j])) * unit
-            out["stderr_from"] = "linearised (the w = 0 fit has no sigma stderr: sigma at its bound 0)"
         except np.linalg.LinAlgError:
+            se = math.nan
+        if not (math.isfinite(se) and se > 0):
             out["message"] = "not computed: singular Jacobian of the w = 0 fit"
             return out
+        out["stderr_from"] = "linearised (the w = 0 fit's sigma is at its bound 0)"
     out["tension_stderr_N_per_m"] = se
     L = out["linearised"]
     starts = []   # per linearised point: the refitted parameters (fit units) as a profile start
@@ -1617,8 +1635,8 @@ def tension_model_interval(rotation: dict, flat: FitRecord, threshold: float, li
         s = max(sigma0 + (c[j] - c0[j]) * unit, 0.0)
         L["tension_N_per_m"].append(s)
         L["sigma_at_bound"].append(bool(bound))
-        starts.append({n: lin["values"][n] + (c[i] - c0[i]) for i, n in enumerate(names)} if names else
-                      {"tension": s / UNITS["tension"]})
+        starts.append({n: lin["values"][n] + (c[i] - c0[i]) * per for i, (n, per) in enumerate(columns)
+                       if n in lin["values"]} or {"tension": s / UNITS["tension"]})
     for wt, g in lin["g"]:
         add(wt, g)
     lr = likelihood_ratio if likelihood_ratio is not None and math.isfinite(likelihood_ratio) else 0.0
@@ -1659,15 +1677,15 @@ def tension_model_interval(rotation: dict, flat: FitRecord, threshold: float, li
         w_lin, s_lin, start_lin = pa[0], pa[2], (starts[ia] if ia >= 0 else None)
         out["open"] = True
     L.update(adhesion_upper_J_per_m2=w_lin, tension_at_edge_N_per_m=s_lin, open=out["open"], stop=stop)
-    sigmas = [sigma0]
+    points = [(sigma0, se)]   # (σ, its stderr) of every allowed point
     if sticky is not None and sticky.tension_N_per_m is not None and sticky.status not in ("failed", "not_converged"):
-        sigmas.append(float(sticky.tension_N_per_m))
-    w_edge, s_edge, how = w_lin, s_lin, "linearised"
+        points.append((float(sticky.tension_N_per_m), se))
+    w_edge, s_edge, se_edge, how = w_lin, s_lin, se, "linearised"
     walk_note = ""
     if profile is not None:
         w = w_lin if w_lin > 0 else sc.adhesion_J_per_m2(ROTATION_W_GRID[0])
         start, up = start_lin, None
-        prev = (0.0, dict(lin["values"]))
+        prev = (0.0, 0.0, dict(lin["values"]))   # (w, Δχ², values) of the previous point: the w = 0 fit first
         for _ in range(PROFILE_MAX_POINTS):
             try:
                 pt = profile(w, start)
@@ -1676,26 +1694,27 @@ def tension_model_interval(rotation: dict, flat: FitRecord, threshold: float, li
             pt = {"adhesion_J_per_m2": w, **pt}
             pt["delta_chi2"] = pt["chisqr"] - flat.chisqr if pt.get("chisqr") is not None else None
             ok = pt["status"] == "ok" and pt["delta_chi2"] is not None
-            if ok:
-                exact_D.append(pt["delta_chi2"])
-            pt.pop("values", None) if not ok else None
             out["profile"].append(pt)
             if not ok:
                 walk_note = f"; the exact profile stopped at w {w:.3g} J/m2 ({pt['status']}: {pt['message']})"
                 break
+            exact_D.append(pt["delta_chi2"])
             a = allowed(pt["delta_chi2"])
             if up is None:
                 up = a
             elif a != up:
                 break
-            w_next = w * PROFILE_W_FACTOR if up else w / PROFILE_W_FACTOR
-            # start: the fitted values extrapolated linearly in w from the previous point (the w = 0 fit's before
-            # the second), which the next w's fit then needs only a few steps from (σ(w) is close to linear in w)
-            w_prev, v_prev = prev
-            start = {n: v + (v - v_prev.get(n, v)) * (w_next - w) / (w - w_prev) for n, v in pt["values"].items()
-                     if n in v_prev} if w != w_prev else {}
-            start = start or pt["values"]
-            prev = (w, pt["values"])
+            # the next w: where the secant of Δχ² through the previous point reaches the edge, PROFILE_W_FACTOR to
+            # PROFILE_MAX_FACTOR times further (the whole factor when Δχ² does not move towards the edge)
+            w_p, D_p, v_p = prev
+            D, level = pt["delta_chi2"], threshold + dmin()
+            guess = w + (level - D) * (w - w_p) / (D - D_p) if (D - D_p) * (level - D) > 0 else math.inf
+            f = min(max(guess / w if up else w / max(guess, 1e-300), PROFILE_W_FACTOR), PROFILE_MAX_FACTOR)
+            w_next = w * f if up else w / f
+            # start: the fitted values extrapolated linearly in w from the previous point (σ(w) is near linear in w)
+            start = {n: v + (v - v_p.get(n, v)) * (w_next - w) / (w - w_p) for n, v in pt["values"].items()
+                     if n in v_p} or pt["values"]
+            prev = (w, D, pt["values"])
             w = w_next
         for pt in out["profile"]:
             pt["allowed"] = bool(pt["delta_chi2"] is not None and pt["status"] == "ok" and allowed(pt["delta_chi2"]))
@@ -1704,34 +1723,39 @@ def tension_model_interval(rotation: dict, flat: FitRecord, threshold: float, li
         if good:
             how = "exact profile"
             out["open"] = False
-            pts = sorted([(0.0, 0.0, sigma0, True)] + [(p_["adhesion_J_per_m2"], p_["delta_chi2"],
-                                                         p_["tension_N_per_m"], p_["allowed"]) for p_ in good])
-            sigmas += [p_[2] for p_ in pts if p_[3]]
+            se_of = lambda p_: p_.get("tension_stderr_N_per_m") or se
+            pts = sorted([(0.0, 0.0, sigma0, True, se)] + [(p_["adhesion_J_per_m2"], p_["delta_chi2"],
+                                                             p_["tension_N_per_m"], p_["allowed"], se_of(p_))
+                                                            for p_ in good])
+            points += [(p_[2], p_[4]) for p_ in pts if p_[3]]
             # below the first exact point: the linearised allowed points
-            sigmas += [s for w_, s, a in zip(L["adhesion_J_per_m2"], L["tension_N_per_m"], L["allowed"])
+            points += [(s, se) for w_, s, a in zip(L["adhesion_J_per_m2"], L["tension_N_per_m"], L["allowed"])
                        if a and w_ < pts[1][0]]
             iA = max(i for i, p_ in enumerate(pts) if p_[3])
             if iA + 1 < len(pts):
                 w_edge, s_edge = _crossing(pts[iA][:3], pts[iA + 1][:3], threshold + dmin())
+                t = (w_edge - pts[iA][0]) / (pts[iA + 1][0] - pts[iA][0])
+                se_edge = pts[iA][4] + t * (pts[iA + 1][4] - pts[iA][4])
             else:
-                w_edge, s_edge = pts[iA][0], pts[iA][2]
+                w_edge, s_edge, se_edge = pts[iA][0], pts[iA][2], pts[iA][4]
                 out["open"] = True
                 stop = (walk_note[2:] if walk_note else
                         f"the walk ended after {PROFILE_MAX_POINTS} points, the last allowed")
         else:
             walk_note += "; no usable exact profile point: the linearised edge kept"
     if how == "linearised":
-        sigmas += [s for s, a in zip(L["tension_N_per_m"], L["allowed"]) if a]
-    sigmas.append(s_edge)
-    lower = max(min(sigmas) - MODEL_INTERVAL_K * se, 0.0)
-    upper = max(sigmas) + MODEL_INTERVAL_K * se
+        points += [(s, se) for s, a in zip(L["tension_N_per_m"], L["allowed"]) if a]
+    points.append((s_edge, se_edge))
+    sigmas = [p_[0] for p_ in points]
+    lower = max(min(s - MODEL_INTERVAL_K * e for s, e in points), 0.0)
+    upper = max(s + MODEL_INTERVAL_K * e for s, e in points)
     out.update(method=how, tension_range_N_per_m=[min(sigmas), max(sigmas)], tension_model_lower_N_per_m=lower,
                tension_model_upper_N_per_m=upper, adhesion_upper_J_per_m2=w_edge, success=True)
     out["message"] = (
         f"sigma over the w not excluded (chi2 within {threshold:.3g} of the lowest, the choice's threshold; {how}): "
         f"w from 0 to {w_edge:.3g} J/m2{' or more' if out['open'] else ''}, sigma {min(sigmas):.4g} to "
-        f"{max(sigmas):.4g} N/m, +-{MODEL_INTERVAL_K:g} stderr ({se:.3g} N/m, {out['stderr_from']}): "
-        f"[{lower:.4g}, {upper:.4g}] N/m" + walk_note
+        f"{max(sigmas):.4g} N/m; with +-{MODEL_INTERVAL_K:g} stderr (at w = 0 {se:.3g} N/m, {out['stderr_from']}; "
+        f"each exact point its own): [{lower:.4g}, {upper:.4g}] N/m" + walk_note
         + (f"; open: {stop or 'the last w computed is allowed'}: the w range and sigma's far end are bounds of what "
            "was computed" if out["open"] else ""))
     return out
@@ -1760,7 +1784,10 @@ def _profile_point(state: dict, w_J_per_m2: float, start: dict | None) -> dict:
         msg += f"; {len(failures)} evaluation(s) refused by the branch solver, e.g.: {failures[-1]}"
         if r_.chisqr >= 1e5 * max(r_.ndata, 1):
             status = "failed"
+    e = r_.params["tension"].stderr
+    scale = math.sqrt(r_.redchi) if r_.redchi > 1.0 + 3.0 * math.sqrt(2.0 / max(r_.nfree, 1)) else 1.0  # as _fill_record
     return {"chisqr": float(r_.chisqr), "tension_N_per_m": float(r_.params["tension"].value * UNITS["tension"]),
+            "tension_stderr_N_per_m": float(e) * scale * UNITS["tension"] if e is not None and np.isfinite(e) else None,
             "values": r_.params.valuesdict(), "status": status, "message": msg, "nfev": int(r_.nfev),
             "n_branch_solves": model.n_branches - b0}
 

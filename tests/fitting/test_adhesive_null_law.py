@@ -93,3 +93,20 @@ def test_auto_on_a_w0_curve_uses_the_threshold_of_its_rotation(tmp_path):
     assert not sel["include"] and sel["likelihood_ratio"] < sel["likelihood_ratio_threshold"]
     assert 0.0 < sel["likelihood_ratio_p_value"] <= 1.0 and sel["level"] == ADHESION_ALPHA
     assert "turning by" in sel["reason"]
+    # the rotation from the w = 0 fit's own least-squares Jacobian and warm model: no Jacobian evaluation (r(0) and
+    # the w grid only); test_adhesion_model_interval checks it against central differences (slow)
+    assert rot["jacobian"].startswith("the w = 0 fit's least-squares Jacobian")
+    assert rot["n_evaluations"] == 1 + len(rot["w_tilde"])
+    # w rejected: sigma over the w the data do not exclude contains the w = 0 fit's 2-stderr interval, up to a w > 0
+    se = rec.tension_N_per_m_stderr
+    assert rec.tension_model_lower_N_per_m <= rec.tension_N_per_m - 2 * se
+    assert rec.tension_model_upper_N_per_m >= rec.tension_N_per_m + 2 * se
+    assert rec.adhesion_upper_J_per_m2 > 0 and "not excluded" in rec.model_interval_message
+    mi = sel["tension_model_interval"]
+    assert mi["success"] and mi["method"] == "exact profile" and not mi["open"]
+    lowest = min([0.0, -sel["likelihood_ratio"]] + [p["delta_chi2"] for p in mi["profile"]])
+    for p in mi["profile"]:   # every exact point is classified by the threshold the choice used
+        assert p["allowed"] == (p["delta_chi2"] - lowest <= sel["likelihood_ratio_threshold"])
+    allowed = [p["adhesion_J_per_m2"] for p in mi["profile"] if p["allowed"]]
+    excluded = [p["adhesion_J_per_m2"] for p in mi["profile"] if not p["allowed"]]
+    assert excluded and max(allowed, default=0.0) <= rec.adhesion_upper_J_per_m2 <= min(excluded)
