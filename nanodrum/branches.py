@@ -247,7 +247,8 @@ def _perp(t):
     return np.array([-t[1], t[0]])
 
 
-def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False, t_dir=None, prefix=False):
+def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False, t_dir=None, prefix=False, fine=False,
+                   info=None):
     """Correct points P (2, m) onto G = 0 along the (common or per-point) normal n.
 
     ``prefix``: only the converged run P[:, :i] before the first point i that fails is wanted (the continuation
@@ -255,6 +256,17 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False, t_d
     λ is NaN, final), the points after it are no longer iterated (their ``conv`` stays False).  The points
     before it iterate exactly as without ``prefix`` (lanes are independent), so the accepted run is the same;
     what it saves are the Newton iterations (sequential shooting calls) that only far candidates needed.
+
+    ``prefix`` may be a function ``prefix(conv, lam, slope)`` (the current values; those of converged or failed
+    points are final) returning the index from which no point is wanted any more (or None): the continuation's
+    acceptance rule (:func:`_accepted_run`) applied to the points decided so far.
+
+    ``fine``: the points Q + _DELTA_FINE n of the fine differences (used where G jumps by _FD_JUMP over _DELTA)
+    are integrated in the same shooting call as Q and Q + _DELTA n, for every point — the values of the second
+    call they would otherwise need (lanes are independent: bitwise the same numbers), one sequential call per
+    iteration less where the fine differences are used (inside ribbons of reaching profiles), more lanes
+    elsewhere; after an iteration that needed them the later iterations do so anyway.  ``info`` (a dict):
+    info["fine_used"] is set to whether any fine difference was used.
 
     ``return_slope``: also return dG/dn at the last iterate of every point (NaN if never evaluated).
     ``t_dir`` (a common unit 2-vector, with ``return_slope``): also evaluate G at Q + _DELTA t_dir in every
@@ -268,29 +280,44 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False, t_d
     gprev = np.full(m, np.inf)
     slope = np.full(m, np.nan)
     tslope = np.full(m, np.nan)
+    info_used = False
     for it in range(maxit):
         live = ~conv & np.isfinite(lam)
         if prefix:
             failed = np.flatnonzero(~np.isfinite(lam))
             if failed.size:
                 live[failed[0] + 1:] = False
+            if callable(prefix):
+                r = prefix(conv, lam, slope)
+                if r is not None:
+                    live[r:] = False
         act = np.flatnonzero(live)
         if act.size == 0:
             break
         Q = P[:, act] + lam[act] * nn[:, act] if nn.shape[1] == m else P[:, act] + lam[act] * nn
-        Q2 = Q + _DELTA * (nn[:, act] if nn.shape[1] == m else nn)
-        if t_dir is None:
-            g, b = plane.G(np.concatenate([Q, Q2], axis=1))
-        else:
-            g, b = plane.G(np.concatenate([Q, Q2, Q + _DELTA * t_dir.reshape(2, 1)], axis=1))
-            tslope[act] = (g[2 * act.size:] - g[:act.size]) / _DELTA
-        g0, g1 = g[:act.size], g[act.size:2 * act.size]
+        na_ = act.size
+        nq = nn[:, act] if nn.shape[1] == m else nn
+        Q2 = Q + _DELTA * nq
+        parts = [Q, Q2] + ([] if t_dir is None else [Q + _DELTA * t_dir.reshape(2, 1)])
+        spec = fine or bool(info_used)
+        if spec:
+            parts.append(Q + _DELTA_FINE * nq)
+        g, b = plane.G(np.concatenate(parts, axis=1))
+        if t_dir is not None:
+            tslope[act] = (g[2 * na_:3 * na_] - g[:na_]) / _DELTA
+        g0, g1 = g[:na_], g[na_:2 * na_]
         Gv[act] = g0
         d = (g1 - g0) / _DELTA
         redo = np.flatnonzero(np.isfinite(g0) & ~(np.abs(g1 - g0) < _FD_JUMP))
         if redo.size:  # the difference point left a ribbon of reaching profiles (or G is far from linear over _DELTA)
-            nr = nn[:, act[redo]] if nn.shape[1] == m else nn
-            g1b, _ = plane.G(Q[:, redo] + _DELTA_FINE * nr)
+            info_used = True
+            if info is not None:
+                info["fine_used"] = True
+            if spec:
+                g1b = g[len(parts) * na_ - na_:][redo]
+            else:
+                nr = nn[:, act[redo]] if nn.shape[1] == m else nn
+                g1b, _ = plane.G(Q[:, redo] + _DELTA_FINE * nr)
             d[redo] = (g1b - g0[redo]) / _DELTA_FINE
         slope[act] = d
         ok = np.isfinite(g0) & np.isfinite(d) & (np.abs(d) > 0) & (np.abs(g0) < 0.9 * gprev[act])
@@ -719,6 +746,7 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
     reason = "max_points"
     h_max = 0.3
     use_quad = True
+    fine_next = False
     _, _, grad = _gradient_tangent(plane, x0, with_gradient=True)
     while len(pts) < max_points:
         x = pts[-1]
@@ -739,30 +767,24 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
             ok = np.linalg.norm(Pq - P, axis=0) < 0.15 * sj
             P[:, ok] = Pq[:, ok]
         n = _perp(t)
-        lam, conv, slope, tslope = _newton_normal(plane, P, n, tol, maxit=6, return_slope=True, t_dir=t,
-                                                    prefix=True)
+        # the fine differences are integrated with the first call of every iteration where the last corrector
+        # of this trace needed them (inside a ribbon; values unchanged, one call per iteration less there)
+        info = {}
         # along one smooth branch dG/dn keeps the sign it has at x (∇G ⟂ t); a corrected point
         # where it has the other sign lies on a neighbouring branch (a near-crossing, e.g. close to a
-        # branch splitting): reject it, the step shrinks and the tracer turns with its own branch
+        # branch splitting): rejected by _accepted_run, the step shrinks and the tracer turns with its own branch
         s_ref = np.sign(np.dot(grad, n)) if grad is not None else 0.0
+
+        def decide(conv_, lam_, slope_, x=x, t=t, h=h, P=P, n=n, s_ref=s_ref):
+            # the candidates from the first one at which the accepted run is final are not iterated further
+            _, i_stop, final = _accepted_run(x, t, h, P, n, lam_, conv_, slope_, s_ref, K)
+            return i_stop if final else None
+
+        lam, conv, slope, tslope = _newton_normal(plane, P, n, tol, maxit=6, return_slope=True, t_dir=t,
+                                                    prefix=decide, fine=fine_next, info=info)
+        fine_next = bool(info.get("fine_used", False))
         Q = P + lam * n[:, None]
-        m = 0
-        prev = x
-        prev_dir = t
-        for i in range(K):
-            if not conv[i] or abs(lam[i]) > 0.3 * h * (i + 1):
-                break
-            if s_ref != 0 and not np.sign(slope[i]) == s_ref:
-                break
-            d = Q[:, i] - prev
-            dist = np.linalg.norm(d)
-            if not (0.25 * h < dist < 2.0 * h):
-                break
-            if np.dot(d / dist, prev_dir) < math.cos(math.radians(25)):
-                break
-            prev_dir = d / dist
-            prev = Q[:, i]
-            m += 1
+        m = _accepted_run(x, t, h, P, n, lam, conv, slope, s_ref, K)[0]
         if m == 0:
             use_quad = False  # retry with the tangent predictor, whose error is O(h²)
             h /= 4.0
@@ -822,13 +844,44 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
     return np.array(pts).T, reason
 
 
+def _accepted_run(x, t, h, P, n, lam, conv, slope, s_ref, K):
+    """The continuation's acceptance of corrected candidates Q = P + λ n (in order, from x with tangent t and step h):
+    (m, i_stop, final) — the number m of candidates accepted, the index at which the scan stopped, and whether that
+    stop is final (candidate i_stop failed or converged and was rejected, or all K were accepted): then the run
+    cannot change whatever the candidates after i_stop do.  A candidate is accepted while it converged, moved by at
+    most 0.3 h (i+1) along the normal, has dG/dn of the sign s_ref of the branch at x (else it lies on a
+    neighbouring branch), lies 0.25 h .. 2 h beyond the previous one and turns by less than 25°."""
+    Q = P + lam * n[:, None]
+    m = 0
+    prev = x
+    prev_dir = t
+    for i in range(K):
+        if not conv[i]:
+            return m, i, not np.isfinite(lam[i])
+        if abs(lam[i]) > 0.3 * h * (i + 1):
+            return m, i, True
+        if s_ref != 0 and not np.sign(slope[i]) == s_ref:
+            return m, i, True
+        d = Q[:, i] - prev
+        dist = np.linalg.norm(d)
+        if not (0.25 * h < dist < 2.0 * h):
+            return m, i, True
+        if np.dot(d / dist, prev_dir) < math.cos(math.radians(25)):
+            return m, i, True
+        prev_dir = d / dist
+        prev = Q[:, i]
+        m += 1
+    return m, K, True
+
+
 def _gradient_tangent(plane, x, with_gradient=False):
-    g, _ = plane.G(np.array([[x[0], x[0] + _DELTA, x[0]], [x[1], x[1], x[1] + _DELTA]]))
+    # the coarse (_DELTA) and the fine (_DELTA_FINE) differences from one shooting call (5 lanes; the fine ones are
+    # used only where G jumps over the coarse step, as before with a second call of their own)
+    d = _DELTA_FINE
+    g, _ = plane.G(np.array([[x[0], x[0] + _DELTA, x[0], x[0] + d, x[0]], [x[1], x[1], x[1] + _DELTA, x[1], x[1] + d]]))
     grad = np.array([(g[1] - g[0]) / _DELTA, (g[2] - g[0]) / _DELTA])
-    if np.isfinite(g[0]) and not np.all(np.abs(g[1:] - g[0]) < _FD_JUMP):  # x in a ribbon of width ≲ 1e-5
-        d = _DELTA_FINE
-        g, _ = plane.G(np.array([[x[0], x[0] + d, x[0]], [x[1], x[1], x[1] + d]]))
-        grad = np.array([(g[1] - g[0]) / d, (g[2] - g[0]) / d])
+    if np.isfinite(g[0]) and not np.all(np.abs(g[1:3] - g[0]) < _FD_JUMP):  # x in a ribbon of width ≲ 1e-5
+        grad = np.array([(g[3] - g[0]) / d, (g[4] - g[0]) / d])
     if not np.all(np.isfinite(grad)) or not np.any(grad):
         return (None, g[0], None) if with_gradient else (None, g[0])
     t = _perp(grad) / np.linalg.norm(grad)
@@ -1135,11 +1188,12 @@ def _merge_curve(raw, Y, endsY, radius=0.08):
 
 
 # ----------------------------------------------------------------------------- folds
-def _curve_points(plane, base, tvec, taus, tol, lam0=None):
-    """Points on the curve at tangent-line coordinates τ from base (2, m) along tvec (2, m)."""
+def _curve_points(plane, base, tvec, taus, tol, lam0=None, fine=False, info=None):
+    """Points on the curve at tangent-line coordinates τ from base (2, m) along tvec (2, m) (``fine``, ``info``:
+    of :func:`_newton_normal`)."""
     n = np.array([-tvec[1], tvec[0]])
     P = base + taus * tvec
-    lam, conv = _newton_normal(plane, P, n, tol, lam0=lam0)
+    lam, conv = _newton_normal(plane, P, n, tol, lam0=lam0, fine=fine, info=info)
     return P + np.where(np.isfinite(lam), lam, 0.0) * n, conv, lam
 
 
@@ -1179,9 +1233,11 @@ def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=7, n_pts=
     conv_all = np.zeros(m, bool)
     t_best = 0.5 * (lo + hi)
     grid = np.linspace(0, 1, n_pts)
+    info = {}  # the fine differences with the first call of each Newton iteration once a round has needed them
     for r in range(rounds):
         taus = lo[None, :] + (hi - lo)[None, :] * grid[:, None]  # (n_pts, m)
-        P, conv, _ = _curve_points(plane, np.tile(a, n_pts), np.tile(tvec, n_pts), taus.reshape(-1), tol)
+        P, conv, _ = _curve_points(plane, np.tile(a, n_pts), np.tile(tvec, n_pts), taus.reshape(-1), tol,
+                                   fine=bool(info.get("fine_used")), info=info)
         qs = np.empty(P.shape[1])
         for kind in set(kinds):
             sel = np.array([kinds[i % m] == kind for i in range(P.shape[1])])
@@ -1224,7 +1280,7 @@ def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=7, n_pts=
             lo[i], hi[i] = taus[j - 1, i], taus[j + 1, i]
             conv_all[i] = True
     taus = t_best
-    P, conv, _ = _curve_points(plane, a, tvec, taus, tol)
+    P, conv, _ = _curve_points(plane, a, tvec, taus, tol, fine=bool(info.get("fine_used")))
     u, k, f = plane.lanes(P)
     bsh = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt)
     folds = []
