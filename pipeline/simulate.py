@@ -34,8 +34,10 @@ message.  ``theory`` applies to w = 0 only.
 
 Theory of the truth (w = 0): ``"linear"`` uses the exact parametric (h0, f) pairs of the
 linear theory on a dense grid (interpolation error < 1e-6); ``"collocation"`` /
-``"fast"`` use :mod:`pipeline.fitting.models` with a 32-point grid (denser than
-the fits' default 12).
+``"fast"`` / ``"mesh"`` use :mod:`pipeline.fitting.models` with a 32-point grid (denser than
+the fits' default 12).  All three are the exact nonlinear theory (they agree to ~1e-9 in
+force); ``"mesh"`` (:mod:`nanodrum.meshcurve`) is the cheapest (R_pore/λ 45, 8 nm:
+0.4 s against 55 s for collocation on a loaded machine, forces equal to 4e-10).
 
 Output: ``<stem>.csv`` with columns ``height_nm, deflection_V, segment, time_s``
 and ``<stem>.json`` with the true parameters, the derived quantities and the
@@ -127,7 +129,7 @@ def membrane_force_function(p: SimulationParameters):
             out[pos] = hs[pos] * np.exp(g)
             return out
         x_hi = h_hi
-    elif p.theory in ("collocation", "fast"):
+    elif p.theory in ("collocation", "fast", "mesh"):
         from .fitting.models import theory_cache
         x_top = _max_indentation(p)
         t = theory_cache(sigma, pore, p.theory, min(1.05 * x_top / p.tip_radius_m, 0.98 * hmax), 32)
@@ -136,7 +138,7 @@ def membrane_force_function(p: SimulationParameters):
                                 f"{'; '.join(t.messages[:3])}")
         scaled, x_hi = t.force, t.h_hi
     else:
-        raise PipelineError(f"simulation theory must be linear, collocation or fast, got {p.theory!r}")
+        raise PipelineError(f"simulation theory must be linear, collocation, fast or mesh, got {p.theory!r}")
     return (lambda x: scaled(np.asarray(x, float) / p.tip_radius_m) * sc.force_unit_N), x_hi * p.tip_radius_m
 
 
@@ -321,7 +323,7 @@ def simulate_main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=1, help="number of curves (seeds seed, seed+1, ...)")
     for f in dataclasses.fields(SimulationParameters):
         if f.name in ("theory",):
-            ap.add_argument("--theory", choices=("linear", "collocation", "fast"), default=d.theory)
+            ap.add_argument("--theory", choices=("linear", "collocation", "fast", "mesh"), default=d.theory)
             continue
         typ = int if f.type in ("int",) or isinstance(getattr(d, f.name), int) and f.name != "max_force_N" else float
         ap.add_argument("--" + f.name.replace("_", "-"), type=typ, default=getattr(d, f.name))

@@ -78,7 +78,7 @@ def test_recovery_multi_pore_linear(simdir):
 
 def test_recovery_high_tension_linear_fit_of_nonlinear_truth(simdir):
     # sigma = 5 mN/m, kappa = 1e-19 J: lambda = 4.5 nm, R_pore/lambda = 45; small indentation (8 nm)
-    kw = dict(tension_N_per_m=5e-3, pore_radius_m=200e-9, theory="collocation", max_indentation_m=8e-9,
+    kw = dict(tension_N_per_m=5e-3, pore_radius_m=200e-9, theory="mesh", max_indentation_m=8e-9,
               spring_constant_N_per_m=0.02)
     errs, ses = [], []
     for seed in range(20):
@@ -198,10 +198,12 @@ def test_profile_interval_and_systematic_mc(simdir):
     assert out2["tension_N_per_m"] == out["tension_N_per_m"]
 
 
-def test_nonlinear_single_fit_collocation(simdir):
-    # the nonlinear model on nonlinear data; a short window keeps the cost down
-    d, _, _ = simulate_data(simdir, "nl", seed=11, theory="collocation", max_indentation_m=25e-9)
-    r = fit_tension(d, KAPPA, "collocation", profile="never")
+@pytest.mark.parametrize("theory", ["mesh", pytest.param("collocation", marks=pytest.mark.slow)])
+def test_nonlinear_single_fit(simdir, theory):
+    # the nonlinear model on nonlinear data; a short window keeps the cost down (collocation: ~50 s, slow)
+    d, _, _ = simulate_data(simdir, "nl", seed=11, theory="mesh", max_indentation_m=25e-9)
+    r = fit_tension(d, KAPPA, theory, profile="never")
+    assert r.model == theory, r.model
     assert r.success, r.message
     assert abs(r.tension_N_per_m - SIGMA) < 2.5 * r.tension_N_per_m_stderr
 

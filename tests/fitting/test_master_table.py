@@ -24,8 +24,10 @@ def test_table_force_between_nodes(table, sigma, pore, u_top):
     hmax = 0.5 * pore**2
     u = np.array([0.0023, 0.031, 0.17, u_top])
     h = u * hmax
-    exact = force_indentation(sigma, 0.0, pore, h, method="collocation", tol=1e-10)
-    assert exact.all_success
+    # the exact reference by the mesh solver (forces equal to collocation at tol 1e-10 within 2e-9 on these
+    # cases, measured; ~100x cheaper): a solver independent of the one that built the table's nodes
+    exact = force_indentation(sigma, 0.0, pore, h, method="mesh")
+    assert exact.all_success and set(exact.methods_used) == {"mesh"}
     lin = LinearProblem(sigma, 0.0, pore)
     flin = np.array([lin.solutions_at_h0(x)[0].f for x in h])
     approx = table.ratio(sigma, pore, u) * flin
@@ -52,20 +54,22 @@ def test_small_indentation_extension_is_quadratic(table):
 
 def test_table_theory_fit_equals_collocation_fit(tmp_path):
     """A single-curve sigma fit (kappa fixed) on nonlinear simulated data: the table theory gives the
-    collocation theory's sigma to well below its stderr (measured 1.4e-5 relative), ~45x faster."""
+    exact theory's sigma to well below its stderr (measured 1.4e-5 relative against collocation).  The exact
+    fit and the simulation use the mesh solver, whose forces equal collocation's to ~1e-10
+    (tests/core/test_mesh_curve.py): same sigma, a fraction of the cost."""
     from pipeline.fitting import models
     from pipeline.fitting.data import fit_data_from_processed
     from pipeline.fitting.strategies import fit_tension
     from pipeline.simulate import SimulationParameters, process_simulated, write_simulated
 
-    p = SimulationParameters(seed=3, theory="collocation")
+    p = SimulationParameters(seed=3, theory="mesh")
     csv, _ = write_simulated(tmp_path / "c.csv", p)
     pc, _ = process_simulated(csv)
     d = fit_data_from_processed(pc)
     models._CACHE.clear()
     a = fit_tension(d, p.bending_rigidity_J, "table")
     models._CACHE.clear()
-    b = fit_tension(d, p.bending_rigidity_J, "collocation")
+    b = fit_tension(d, p.bending_rigidity_J, "mesh")
     assert a.status == b.status == "ok"
     assert abs(a.tension_N_per_m - b.tension_N_per_m) < 0.01 * b.tension_N_per_m_stderr
     assert abs(a.tension_N_per_m - 1.1e-3) < 2.5 * a.tension_N_per_m_stderr
