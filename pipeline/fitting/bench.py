@@ -151,9 +151,10 @@ def fit_speed_error(quick: bool = False, seed: int = 0, single_theories=None, mu
 
 
 def profile_fit(theory: str = "collocation", seed: int = 0, top: int = 15) -> dict:
-    """cProfile of one single-curve σ fit (empty theory cache): the top entries by cumulative and by own time."""
+    """cProfile of one single-curve σ fit (empty theory cache): the top entries by cumulative and by own time.
+    The curve is simulated (outside the profile) with the exact theory by the mesh solver, the cheapest."""
     with tempfile.TemporaryDirectory() as tmp:
-        d, _ = _data(tmp, seed=seed, theory="collocation")
+        d, _ = _data(tmp, seed=seed, theory="mesh")
         models._CACHE.clear()
         pr = cProfile.Profile()
         t = time.perf_counter()
