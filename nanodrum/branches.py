@@ -258,8 +258,9 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False, t_d
     what it saves are the Newton iterations (sequential shooting calls) that only far candidates needed.
 
     ``prefix`` may be a function ``prefix(conv, lam, slope)`` (the current values; those of converged or failed
-    points are final) returning the index from which no point is wanted any more (or None): the continuation's
-    acceptance rule (:func:`_accepted_run`) applied to the points decided so far.
+    points are final) returning a boolean mask of the points no longer wanted (or None) — :func:`_prefix_drop`:
+    the continuation's acceptance rule (:func:`_accepted_run`) applied to the points decided so far, for one or
+    more groups of candidates side by side.
 
     ``fine``: the points Q + _DELTA_FINE n of the fine differences (used where G jumps by _FD_JUMP over _DELTA)
     are integrated in the same shooting call as Q and Q + _DELTA n, for every point — the values of the second
@@ -283,14 +284,14 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False, t_d
     info_used = False
     for it in range(maxit):
         live = ~conv & np.isfinite(lam)
-        if prefix:
+        if callable(prefix):
+            drop = prefix(conv, lam, slope)
+            if drop is not None:
+                live &= ~drop
+        elif prefix:
             failed = np.flatnonzero(~np.isfinite(lam))
             if failed.size:
                 live[failed[0] + 1:] = False
-            if callable(prefix):
-                r = prefix(conv, lam, slope)
-                if r is not None:
-                    live[r:] = False
         act = np.flatnonzero(live)
         if act.size == 0:
             break
@@ -747,6 +748,7 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
     h_max = 0.3
     use_quad = True
     fine_next = False
+    struggling, pending, retry = False, None, None
     _, _, grad = _gradient_tangent(plane, x0, with_gradient=True)
     while len(pts) < max_points:
         x = pts[-1]
@@ -774,17 +776,41 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
         # where it has the other sign lies on a neighbouring branch (a near-crossing, e.g. close to a
         # branch splitting): rejected by _accepted_run, the step shrinks and the tracer turns with its own branch
         s_ref = np.sign(np.dot(grad, n)) if grad is not None else 0.0
+        hr = h / 4.0
+        if pending is not None and pending[0] == h and pending[1] is x and not use_quad:
+            # the retry after a step without accepted points, corrected already beside that step
+            lam, conv, slope, tslope = pending[2]
+            pending, retry = None, None
+        else:
+            pending = None
+            # where the last step did not accept all K candidates, the retry this step would need if it accepts
+            # none (step h/4, tangent predictor: the candidates of the next pass through this loop) is corrected
+            # in the same shooting calls; lanes are independent, so its values are those of its own corrector
+            spec = struggling and hr >= h_min
+            if spec:
+                Pr = x[:, None] + hr * j[None, :] * t[:, None]
+                PP = np.concatenate([P, Pr], axis=1)
 
-        def decide(conv_, lam_, slope_, x=x, t=t, h=h, P=P, n=n, s_ref=s_ref):
-            # the candidates from the first one at which the accepted run is final are not iterated further
-            _, i_stop, final = _accepted_run(x, t, h, P, n, lam_, conv_, slope_, s_ref, K)
-            return i_stop if final else None
+                def decide(conv_, lam_, slope_, x=x, t=t, h=h, hr=hr, P=P, Pr=Pr, n=n, s_ref=s_ref):
+                    return np.concatenate([
+                        _prefix_drop(x, t, h, P, n, lam_[:K], conv_[:K], slope_[:K], s_ref, K),
+                        _prefix_drop(x, t, hr, Pr, n, lam_[K:], conv_[K:], slope_[K:], s_ref, K)])
+            else:
+                PP = P
 
-        lam, conv, slope, tslope = _newton_normal(plane, P, n, tol, maxit=6, return_slope=True, t_dir=t,
-                                                    prefix=decide, fine=fine_next, info=info)
-        fine_next = bool(info.get("fine_used", False))
+                def decide(conv_, lam_, slope_, x=x, t=t, h=h, P=P, n=n, s_ref=s_ref):
+                    return _prefix_drop(x, t, h, P, n, lam_, conv_, slope_, s_ref, K)
+
+            res = _newton_normal(plane, PP, n, tol, maxit=6, return_slope=True, t_dir=t, prefix=decide,
+                                 fine=fine_next, info=info)
+            fine_next = bool(info.get("fine_used", False))
+            lam, conv, slope, tslope = (v[:K] for v in res)
+            retry = tuple(v[K:] for v in res) if spec else None
         Q = P + lam * n[:, None]
         m = _accepted_run(x, t, h, P, n, lam, conv, slope, s_ref, K)[0]
+        struggling = m < K
+        if m == 0 and retry is not None and hr >= h_min:
+            pending = (hr, x, retry)
         if m == 0:
             use_quad = False  # retry with the tangent predictor, whose error is O(h²)
             h /= 4.0
@@ -872,6 +898,20 @@ def _accepted_run(x, t, h, P, n, lam, conv, slope, s_ref, K):
         prev = Q[:, i]
         m += 1
     return m, K, True
+
+
+def _prefix_drop(x, t, h, P, n, lam, conv, slope, s_ref, K):
+    """The candidates of one corrector (columns of P, in order) that can no longer change the accepted run: all
+    from the index where :func:`_accepted_run` stops finally, else all behind the first failed candidate."""
+    _, i_stop, final = _accepted_run(x, t, h, P, n, lam, conv, slope, s_ref, K)
+    drop = np.zeros(K, bool)
+    if final:
+        drop[i_stop:] = True
+    else:
+        failed = np.flatnonzero(~np.isfinite(lam))
+        if failed.size:
+            drop[failed[0] + 1:] = True
+    return drop
 
 
 def _gradient_tangent(plane, x, with_gradient=False):

@@ -1,5 +1,5 @@
 """The tracer's shortcuts change no result: the continuation corrector that stops iterating the candidates behind
-the first one at which the accepted run is final (nanodrum.branches._accepted_run) and integrates the fine
+the first one at which the accepted run is final (nanodrum.branches._prefix_drop) and integrates the fine
 differences with the first call of each iteration accepts the same run of points, bitwise, as the plain corrector
 that iterates every candidate and makes the fine differences a call of their own — checked inside a ribbon of
 reaching profiles (sigma = 4, w = 25, R_pore = 3 near u = 0.4377, f = -5.15: |grad psi_rim| ~ 2e5, where the fine
@@ -24,8 +24,7 @@ def test_pruned_corrector_accepts_the_same_run_in_a_ribbon():
         s_ref = np.sign(np.dot(grad, n))
 
         def decide(c, lam, slope, h=h, P=P, n=n, s_ref=s_ref):
-            _, i, final = B._accepted_run(x, t, h, P, n, lam, c, slope, s_ref, K)
-            return i if final else None
+            return B._prefix_drop(x, t, h, P, n, lam, c, slope, s_ref, K)
 
         calls = []
         real = plane.G
