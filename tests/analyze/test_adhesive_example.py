@@ -76,7 +76,7 @@ def test_adhesion_auto_without_adhesion_fits_the_w0_theory_and_says_why(tmp_path
     p = SimulationParameters(seed=21, tip_radius_m=20e-9, pore_radius_m=60e-9, bending_rigidity_J=kappa_from_kT(20.0),
                              tension_N_per_m=0.2e-3, adhesion_J_per_m2=0.0, spring_constant_N_per_m=0.02,
                              approach_distance_m=100e-9, max_indentation_m=40e-9, n_approach=500, n_retract=500,
-                             theory="fast")
+                             theory="mesh")
     write_simulated(cur / "flat.csv", p)
     text = cfg.read_text().replace("bending_rigidity_J: 80 zJ", f"bending_rigidity_J: {p.bending_rigidity_J!r}")
     cfg.write_text(text.replace("start_adhesion_J_per_m2: 0.25 mJ/m^2", "start_adhesion_J_per_m2: null"))
