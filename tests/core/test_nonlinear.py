@@ -53,11 +53,20 @@ def test_indentation_is_minus_energy_derivative_constant_force(paper):
     assert dEdf == pytest.approx(-sols[1].h0, rel=1e-5)
 
 
-def test_linear_and_nonlinear_agree_as_h0_to_zero(paper):
-    """Relative difference of the forces shrinks like h0^2 (order measured: 2)."""
+@pytest.mark.parametrize("method", [pytest.param("collocation", marks=pytest.mark.slow), "mesh"])
+def test_linear_and_nonlinear_agree_as_h0_to_zero(paper, method):
+    """Relative difference of the forces shrinks like h0^2 (order measured: 2).  Collocation at tol 1e-10 (three
+    matched-start solves, ~15 s: slow) and the mesh solver (default run)."""
+    from nanodrum.curve import force_indentation
     lin = LinearProblem(1.0, 0.0, 3.0)
     h = np.array([0.01, 0.02, 0.04])
-    rel = np.array([abs(paper.solve_h0(x, tol=1e-10).f / lin.solutions_at_h0(x)[0].f - 1) for x in h])
+    if method == "collocation":
+        f = np.array([paper.solve_h0(x, tol=1e-10).f for x in h])
+    else:
+        c = force_indentation(1.0, 0.0, 3.0, h, method="mesh")
+        assert c.all_success and set(c.methods_used) == {"mesh"}
+        f = c.f
+    rel = np.abs(f / np.array([lin.solutions_at_h0(x)[0].f for x in h]) - 1)
     order = np.polyfit(np.log(h), np.log(rel), 1)[0]
     assert order == pytest.approx(2.0, abs=0.05)
     assert rel[0] < 2e-5
