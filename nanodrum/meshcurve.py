@@ -38,38 +38,38 @@ residual only) while they contract 100x per step, down to an estimated remaining
 to the fully iterated discrete solution than with the 2 full steps: 4e-14 against 5e-12 at R_pore/λ 1).
 
 Curve.  The requested h̃0 are marched in increasing order; each point's Newton starts from the
-Lagrange extrapolation of the last three converged solutions (quadratic) in h̃0^(1/2) (:data:`PREDICTOR_POWER`;
-states, S, f̃ grow like h̃0 at small u, so the former extrapolation in ln h̃0 was ~7 % off in f̃ and the
-states), except ln c: the extrapolated offset ln c − ln c_lin(h̃0) from the linear theory's contact radius
-(a table per curve, :meth:`_Solvers.linear_logc`), plus ln c_lin(h̃0) — where c ~ e^{−4/f̃} the plain
-extrapolation of ln c was off by 0.2–2 in ln c.  Newton iterations (fine + coarse) measured against the
-ln h̃0 predictor: 117 → 61 on the bench's R_pore/λ = 1 curve (σ̃ = 1/9, R̃ = 3, 10 points u 0.01–0.5),
-75 → 55, 52 → 43, 44 → 39, 44 → 38 at R_pore/λ 10, 30, 100, 1000, 430 → 405 on the 100-point benchmark
-curve.  The march starts from the linear theory's profile at
+Lagrange extrapolation of the last three converged solutions (quadratic) in h̃0^(1/2)
+(:data:`PREDICTOR_POWER`; states, S, f̃ grow like h̃0 at small u, so the former extrapolation in ln h̃0
+was ~7 % off in f̃ and the states), except ln c: the extrapolated offset ln c − ln c_lin(h̃0) from the
+linear theory's contact radius (a table per curve, :meth:`_Solvers.linear_logc`), plus ln c_lin(h̃0) —
+where c ~ e^{−4/f̃} the plain extrapolation of ln c was off by 0.2–2 in ln c.  Newton iterations (fine +
+coarse) measured against the ln h̃0 predictor: 117 → 61 on the bench's R_pore/λ = 1 curve (σ̃ = 1/9,
+R̃ = 3, 10 points u 0.01–0.5), 75 → 55, 52 → 43, 44 → 39, 44 → 38 at R_pore/λ 10, 30, 100, 1000,
+430 → 405 on the 100-point benchmark curve.  The march starts from the linear theory's profile at
 the first h̃0 (:func:`_linear_start`), or — where that Newton fails (at large u the linear force is
 several times off) — from the linear theory at h̃0/2, h̃0/4, … and an internal march up to h̃0
 (:func:`_cold_start`).  The mesh is re-graded when the predicted ln c or ln S moved by more than
 :data:`REMESH_LOG` (the solutions are carried over by their cubic Hermite interpolants), and once
 more after convergence when the converged c, S are far from those the mesh was graded for.
 
-Tiny contact radii (matched start).  Where the contact radius is below :data:`C_SWITCH_FACTOR`·min(1, λ)
-= 1e-7 min(1, λ) (c ~ e^{−4/f̃} at small tension) the mesh starts at ρm = 10⁻³ min(1, λ) instead of the contact point,
-matched there — as in :func:`nanodrum.collocation.solve_collocation` with ``inner`` — to the exact
-linear solution on c ≤ ρ ≤ ρm (:meth:`nanodrum.linear.LinearProblem.inner_state`: ψ, p_ψ, z at ρm
-from (ln c, f̃); evaluated through :class:`nanodrum.linear.InnerMatch`, whose outputs are affine in f̃ at
-fixed ln c: ∂/∂f̃ analytic, ∂/∂ln c by a forward difference, one basis evaluation per Newton matrix
-where there were four inner solutions), with ln c still the unknown; its energy is added to Ẽ.  The
-march switches formulation when the predicted c crosses the threshold: from the matched start to the
-contact start by converting the last matched solution (:func:`_contact_points`: the inner linear solution
-prepended, the predictor of the first contact-start point; before, a cold start: a linear start and a
-secant point), the other way (not met on an increasing march) by a cold start.  The threshold was
-C_MIN_FACTOR = 1e-10, the floor below which a contact-start solution is not accepted: a point predicted just
-above it and converged just below fell back to the per-point collocation (σ̃ = 1/9, R̃ = 3, u = 0.02:
-c = 9.2e-11), and the contact start's Newton fails towards it (cold start at c ~ 5e-12, coarse solve at
-~3e-11); the matched start is valid up to c = 0.1 ρm, so the switch is 1000× above the floor.  In the
-overlap the two formulations agree to 3e-12 (σ̃ = 1/9, u 0.022–0.034: c ~ 1e-10 … 1e-6, estimates
-2e-10 … 2e-9; tests/core/test_mesh_curve.py).  Measured: at ln c = −47 … −4.7·10⁴ (σ̃ = 0.1, 0 and 1000,
-R̃ = 3) the forces agree with collocation / the point-force closed form to 1e-13 … 1e-8.
+Tiny contact radii (matched start). Where the contact radius is below :data:`C_SWITCH_FACTOR`·min(1, λ) =
+1e-7 min(1, λ) (c ~ e^{−4/f̃} at small tension) the mesh starts at ρm = 10⁻³ min(1, λ) instead of the
+contact point, matched there — as in :func:`nanodrum.collocation.solve_collocation` with ``inner`` — to the
+exact linear solution on c ≤ ρ ≤ ρm (:meth:`nanodrum.linear.LinearProblem.inner_state`: ψ, p_ψ, z at ρm from
+(ln c, f̃); evaluated through :class:`nanodrum.linear.InnerMatch`, whose outputs are affine in f̃ at fixed
+ln c: ∂/∂f̃ analytic, ∂/∂ln c by a forward difference, one basis evaluation per Newton matrix where there
+were four inner solutions), with ln c still the unknown; its energy is added to Ẽ. The march switches
+formulation when the predicted c crosses the threshold: from the matched start to the contact start by
+converting the last matched solution (:func:`_contact_points`: the inner linear solution prepended, the
+predictor of the first contact-start point; before, a cold start: a linear start and a secant point), the
+other way (not met on an increasing march) by a cold start. The threshold was C_MIN_FACTOR = 1e-10, the
+floor below which a contact-start solution is not accepted: a point predicted just above it and converged
+just below fell back to the per-point collocation (σ̃ = 1/9, R̃ = 3, u = 0.02: c = 9.2e-11), and the contact
+start's Newton fails towards it (cold start at c ~ 5e-12, coarse solve at ~3e-11); the matched start is
+valid up to c = 0.1 ρm, so the switch is 1000× above the floor. In the overlap the two formulations agree to
+3e-12 (σ̃ = 1/9, u 0.022–0.034: c ~ 1e-10 … 1e-6, estimates 2e-10 … 2e-9; tests/core/test_mesh_curve.py).
+Measured: at ln c = −47 … −4.7·10⁴ (σ̃ = 0.1, 0 and 1000, R̃ = 3) the forces agree with collocation / the
+point-force closed form to 1e-13 … 1e-8.
 
 Error estimate per point.  The same problem is solved on the coarse mesh made of every other node
 (one Newton step from the fine solution, repeated while the step is above :data:`COARSE_STEP_TOL`);
@@ -729,7 +729,6 @@ def _predict(hist, x, n_nodes, lam, pore, solvers):
     return p0, tm, sum(wk * q.on(tm) for wk, q in zip(wts, hist))
 
 
-
 def _linear_at(prob, x):
     """The linear solution at h̃0 = x (w̃ = 0: h̃0 increases with ln c, one solution): ln c by the
     monotone inversion of :func:`nanodrum.branchcurve._linear_logc` (vectorised, ~15x cheaper than the
@@ -751,11 +750,12 @@ def _linear_at(prob, x):
 
 
 def _contact_points(hist, solvers):
-    """The matched-start points ``hist`` as contact-start points, for the predictor of the first point after
-    the switch of formulation (in place of a cold start: no linear start, no secant point): each profile extended from ρm down to its contact
-    point by the linear inner solution it is matched to (:meth:`nanodrum.linear.InnerMatch.profile` on
-    :data:`INNER_POINTS` radii geometric in [c, ρm]: ψ = atan h', p_ψ = 2(ρψ̇ + sin ψ), z = −h̃0 + c²/2 + h − h(c),
-    p_ρ from H = 0, arclength by the trapezoidal rule); (ln c, S + inner arclength, f̃)."""
+    """The matched-start points ``hist`` as contact-start points, for the predictor of the first point
+    after the switch of formulation (in place of a cold start: no linear start, no secant point): each
+    profile extended from ρm down to its contact point by the linear inner solution it is matched to
+    (:meth:`nanodrum.linear.InnerMatch.profile` on :data:`INNER_POINTS` radii geometric in [c, ρm]:
+    ψ = atan h', p_ψ = 2(ρψ̇ + sin ψ), z = −h̃0 + c²/2 + h − h(c), p_ρ from H = 0, arclength by the
+    trapezoidal rule); parameters (ln c, S + inner arclength, f̃)."""
     inner, sigma = solvers._inner, solvers.sigma
     out = []
     for q in hist:

@@ -325,7 +325,7 @@ def test_inner_match_profile_is_the_matched_linear_solution(sigma):
     # InnerMatch.profile (the inner solution on c ≤ ρ ≤ ρm, used where matched-start points become
     # contact-start points): the contact conditions h'(c) = c, h''(c) = 1, h(c) − h(c) = 0, its values at ρm
     # equal to inner_state's, and the equation itself, (ρ h')' /ρ = h'' + h'/ρ = ∇²h, with the flux
-    # ρ[(∇²h)' − σ̃ h'] = −f̃/2 constant across the inner region (5-point differences of the profile's own ∇²h)
+    # ρ[(∇²h)' − σ̃ h'] = −f̃/2 constant across the inner region (5-point differences of its own ∇²h)
     from nanodrum.linear import LinearProblem
 
     lin = LinearProblem(sigma, 0.0, 3.0)
