@@ -53,6 +53,12 @@ Algorithm
   keeps the label "hairpin" and the BranchSet is marked ``complete = False``
   (``follow_turns=False`` restores the old behaviour: detect and stop).
 * Seeds lying on an already traced branch are skipped.
+* Shooting calls (each ~150–600 sequential RK4 steps whose cost is mostly per-step numpy overhead) are
+  saved without changing any value (lanes are independent, so a lane's numbers do not depend on what is
+  integrated beside it): traces of several seeds and both directions share one call per round
+  (:func:`_run_together`), speculative traces stop once an earlier trace covers their seed, the corrector
+  stops iterating candidates that can no longer change the accepted run (:func:`_prefix_drop`), fine
+  differences and the retry of a failed step are integrated beside the call that may need them.
 * Folds: sign changes of df̃/ds and dh̃0/ds along the branch are refined to an
   extremum of f̃ (spinodal) or h̃0 by two rounds of parabolic fits through
   points corrected onto the branch (precision of the value ~ solver precision).
@@ -1369,12 +1375,13 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
     curve turns back within less than h_min (end reason "hairpin") the set is not complete
     (``complete`` False, said in the message): h_min = 1e-7 follows those turns (σ̃ = 4, w̃ = 25:
     ~5x slower, the turning branches run into max_points).  ``together``: both directions from a seed
-    are traced at once, together with up to 6 later seeds far from it (speculatively: a trace is used
-    only where the sequential order reaches its seed), with one shooting call per round for all of
+    are traced at once, together with up to 14 later seeds far from it (speculatively: a trace is used
+    only where the sequential order reaches its seed; a speculative trace is stopped as soon as an earlier
+    trace of the batch covers its seed, :func:`_early_cancel`), with one shooting call per round for all of
     them: identical branches and folds, fewer shooting calls (σ̃ = 1, w̃ = 2/10/20: 198/613/863 →
-    92/277/291; CPU time 1.20/1.37/1.61x less in one run); the count of integrated lanes then includes
-    discarded speculative traces and varies by a few lanes with thread timing.  False: one seed and
-    one direction after the other.
+    92/277/291 with 6 speculative seeds; CPU time 1.20/1.37/1.61x less in one run); the count of integrated
+    lanes then includes discarded speculative traces and varies by a few lanes with thread timing.  False:
+    one seed and one direction after the other.
     """
     sigma, w, pore = check_problem(sigma, w, pore)
     for name, v in (("f_min", f_min), ("f_max", f_max), ("u_min", u_min)):
