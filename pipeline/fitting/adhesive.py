@@ -1396,6 +1396,10 @@ def w_direction_rotation(datas, flat: FitRecord, dt: float | None = None, fit_st
     near_bound = "tension" in free and flat.tension_N_per_m < sigma_step
     use_fit = (jac is not None and model is not None and not near_bound and
                np.shape(jac) == (np.size(res.residual), len(res.var_names)))
+    # near the bound the rotation as before this reuse (central differences on a new model): measured on a w~ 1.0
+    # seed whose w = 0 fit ends at σ = 0, the same columns on the fit's warm model moved the threshold by 0.053
+    # (9.633 -> 9.580), against <= 0.011 with the fit's Jacobian on four interior seeds
+    model = model if use_fit else None
     out["model"] = "the w = 0 fit's (warm at its solution)" if model is not None else "new (cold start)"
     model = model if model is not None else JointAdhesiveModel(datas, dt=dt)
     n_branches0 = model.n_branches
