@@ -184,3 +184,29 @@ def test_the_rotation_from_the_fits_jacobian_matches_central_differences(w0_curv
     assert thr[0] == pytest.approx(thr[1], abs=0.05)
     assert by_fit["n_evaluations"] <= by_cd["n_evaluations"] - 8     # r(0) and 4 central-difference columns × 2
     assert by_fit["n_branch_solves"] < by_cd["n_branch_solves"]
+
+
+@pytest.mark.slow
+def test_weak_adhesion_rejected_sigma_interval_covers_the_truth(tmp_path):
+    """w~ 0.5 (below the hysteresis threshold: no pull-off), seed 3 of benchmarks/adhesion_choice.py's power part:
+    ``auto`` rejects w and the w = 0 fit's σ is many stderr low (its 2-stderr interval misses the truth, as on 10 of
+    12 such seeds); σ over the w not excluded covers the truth, the true w is among the w not excluded, and the
+    record's plain fields carry the interval into its JSON."""
+    import json
+    w_true, sigma_true = 0.0515e-3, 0.2e-3
+    p = SimulationParameters(seed=3, tip_radius_m=20e-9, pore_radius_m=60e-9, bending_rigidity_J=KAPPA,
+                             tension_N_per_m=sigma_true, adhesion_J_per_m2=w_true, spring_constant_N_per_m=0.02,
+                             approach_distance_m=100e-9, max_indentation_m=80e-9, max_force_N=150e-12,
+                             n_approach=500, n_retract=500)
+    csv, _ = write_simulated(tmp_path / "c.csv", p)
+    pc, _ = process_simulated(csv)
+    rec = fit_adhesive_joint([adhesive_data_from_processed(pc)], bending_rigidity_J=KAPPA, tension_N_per_m=0.26e-3,
+                             adhesion="auto")
+    assert not rec.model_selection["include"] and rec.adhesion_J_per_m2 == 0.0
+    assert abs(rec.tension_N_per_m - sigma_true) > 3 * rec.tension_N_per_m_stderr      # the bias this is for
+    assert rec.tension_model_lower_N_per_m <= sigma_true <= rec.tension_model_upper_N_per_m
+    assert rec.adhesion_upper_J_per_m2 >= w_true
+    d = json.loads(rec.to_json())
+    assert d["tension_model_lower_N_per_m"] == pytest.approx(rec.tension_model_lower_N_per_m)
+    assert d["model_interval_message"].startswith("sigma over the w not excluded")
+    assert d["model_selection"]["tension_model_interval"]["method"] == "exact profile"
