@@ -256,18 +256,36 @@ def _write_timing(out_dir, res):
         fh.write("\n".join(lines) + "\n")
 
 
-def write_timing(out_dir="reports", ws=(2.0, 20.0)):
-    """Time trace_branches + classify for sigma = 1, R_pore = 3 at each w and write adhesion_timing.md."""
+def write_timing(out_dir="reports", ws=(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 10.0, 15.0, 20.0), sigma4=True, compare=True):
+    """Time the cases of the adhesion report's timing table and write adhesion_timing.md (only that file): for
+    sigma = 1, R_pore = 3 trace_branches and classify at each w; with ``sigma4`` the sigma = 4 hairpin case
+    (w = 25, trace) and the protocol checks (w = 5, 5.3, 10: trace + classify + detachment); with ``compare``
+    the fold-batching comparison of :func:`write_adhesion_report` (w = 2, 10, 20 in ``ws``).  The rows are those
+    of the full report (plus the shooting lanes and calls per trace) — the table without the rest of the report."""
     from nanodrum.branches import trace_branches
     from nanodrum.stability import classify
+    from nanodrum import adhesion as A
     res = {"timing_s": {}}
+    sets = {}
     for w in ws:
         t = time.perf_counter()
         bs = trace_branches(1.0, w, 3.0)
         t1 = time.perf_counter()
-        classify(bs)
+        sets[w] = classify(bs)
         res["timing_s"][f"trace sigma=1 w={w:g} ({len(bs.branches)} branches, {bs.n_lanes} lanes)"] = t1 - t
         res["timing_s"][f"classify sigma=1 w={w:g}"] = time.perf_counter() - t1
+    if sigma4:
+        t = time.perf_counter()
+        bs4 = trace_branches(4.0, 25.0, 3.0)
+        res["timing_s"][f"trace sigma=4 w=25 ({len(bs4.branches)} branches, {bs4.n_lanes} lanes)"] = (
+            time.perf_counter() - t)
+        for w in (5.0, 5.3, 10.0):
+            t = time.perf_counter()
+            bs = classify(trace_branches(4.0, w, 3.0))
+            A.detachment(4.0, w, 3.0, bs)
+            res["timing_s"][f"trace+classify sigma=4 w={w:g}"] = time.perf_counter() - t
+    cw = tuple(w for w in (2.0, 10.0, 20.0) if w in sets)
+    res["timing_compare"] = _compare_fold_batching(trace_branches, sets, res["timing_s"], cw) if compare and cw else []
     os.makedirs(out_dir, exist_ok=True)
     _write_timing(out_dir, res)
     return res
