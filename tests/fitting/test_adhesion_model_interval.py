@@ -154,15 +154,21 @@ def test_no_sigma_column_is_an_explicit_failure():
     assert not out["success"] and "branch refused" in out["message"]
 
 
-@pytest.fixture(scope="module")
-def w0_curve(tmp_path_factory):
-    p = SimulationParameters(seed=7, tip_radius_m=20e-9, pore_radius_m=60e-9, bending_rigidity_J=KAPPA,
-                             tension_N_per_m=0.2e-3, adhesion_J_per_m2=1e-9, spring_constant_N_per_m=0.02,
-                             approach_distance_m=100e-9, max_indentation_m=80e-9, max_force_N=150e-12,
-                             n_approach=500, n_retract=500)
-    csv, _ = write_simulated(tmp_path_factory.mktemp("w0") / "c.csv", p)
+#: benchmarks/adhesion_choice.py's geometry (σ̃ 0.97, w̃ 1 = 0.103 mJ/m²)
+CHOICE_CASE = dict(tip_radius_m=20e-9, pore_radius_m=60e-9, bending_rigidity_J=KAPPA, tension_N_per_m=0.2e-3,
+                   spring_constant_N_per_m=0.02, approach_distance_m=100e-9, max_indentation_m=80e-9,
+                   max_force_N=150e-12, n_approach=500, n_retract=500)
+
+
+def _choice_curve(folder, seed, w):
+    csv, _ = write_simulated(folder / "c.csv", SimulationParameters(seed=seed, adhesion_J_per_m2=w, **CHOICE_CASE))
     pc, _ = process_simulated(csv)
     return adhesive_data_from_processed(pc)
+
+
+@pytest.fixture(scope="module")
+def w0_curve(tmp_path_factory):
+    return _choice_curve(tmp_path_factory.mktemp("w0"), 7, 1e-9)
 
 
 @pytest.mark.slow
@@ -193,14 +199,8 @@ def test_weak_adhesion_rejected_sigma_interval_covers_the_truth(tmp_path):
     12 such seeds); σ over the w not excluded covers the truth, the true w is among the w not excluded, and the
     record's plain fields carry the interval into its JSON."""
     import json
-    w_true, sigma_true = 0.0515e-3, 0.2e-3
-    p = SimulationParameters(seed=3, tip_radius_m=20e-9, pore_radius_m=60e-9, bending_rigidity_J=KAPPA,
-                             tension_N_per_m=sigma_true, adhesion_J_per_m2=w_true, spring_constant_N_per_m=0.02,
-                             approach_distance_m=100e-9, max_indentation_m=80e-9, max_force_N=150e-12,
-                             n_approach=500, n_retract=500)
-    csv, _ = write_simulated(tmp_path / "c.csv", p)
-    pc, _ = process_simulated(csv)
-    rec = fit_adhesive_joint([adhesive_data_from_processed(pc)], bending_rigidity_J=KAPPA, tension_N_per_m=0.26e-3,
+    w_true, sigma_true = 0.0515e-3, CHOICE_CASE["tension_N_per_m"]
+    rec = fit_adhesive_joint([_choice_curve(tmp_path, 3, w_true)], bending_rigidity_J=KAPPA, tension_N_per_m=0.26e-3,
                              adhesion="auto")
     assert not rec.model_selection["include"] and rec.adhesion_J_per_m2 == 0.0
     assert abs(rec.tension_N_per_m - sigma_true) > 3 * rec.tension_N_per_m_stderr      # the bias this is for
