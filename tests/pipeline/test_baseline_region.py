@@ -92,6 +92,32 @@ def test_mostly_in_contact_keeps_the_preliminary_line_off_it():
         assert rec.status == "ok", rec.message
 
 
+def test_snap_on_plateau_over_most_of_the_approach():
+    """The large-pore adhesive case of benchmarks/adhesive_fit_speed.py in miniature: free for the top 13 % of
+    the approach, then a snap-on to an attractive plateau (-220 pN, slowly deepening) and a repulsive end.  The
+    farthest 30 % (the old fixed preliminary region) straddles the jump; the grown one stops above it, and the
+    region ends above the jump with the baseline's noise (the old baseline: 61 pN against 9 pN thermal)."""
+    n, top, h_jump, noise = 1000, 1150e-9, 1004e-9, 9e-12
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        ha = np.linspace(top, 0.0, n)
+        h = np.concatenate([ha, ha[::-1]])
+        f = np.where(h < h_jump, -220e-12 - 0.2e-3 * (h_jump - h), 0.0) + np.where(h < 60e-9, 0.02 * (60e-9 - h), 0)
+        raw = {"height_m": h, "deflection_V": (f + 1e-10 + 2e-4 * h + rng.normal(0, noise, h.size)) / (0.02 * 50e-9),
+               "segment_file": np.repeat([0, 1], n), "time_s": np.arange(h.size) * 1e-3}
+        md = CurveMetadata(source_path="synthetic", spring_constant_N_per_m=0.02, sensitivity_m_per_V=50e-9,
+                           format="synthetic")
+        _, rec = _prep(Curve(raw=raw, metadata=md))
+        assert rec.region_choice["preliminary"]["stopped"]
+        assert rec.region_choice["preliminary"]["region_m"][0] > h_jump
+        # at or above the jump, within the rough contact's moving-average window (10 points of 1.15 nm)
+        assert h_jump <= rec.rough_contact_height_m < h_jump + 12e-9
+        assert rec.region_m[0] > h_jump and rec.region_choice["end"]["contact_side"]["jump"]
+        assert rec.noise_N == pytest.approx(noise, rel=0.25)
+        assert rec.slope_N_per_m == pytest.approx(2e-4, abs=5 * rec.slope_stderr_N_per_m)
+        assert rec.status == "ok", rec.message
+
+
 def test_structure_statistics_are_standard_normal_under_white_noise_and_find_curvature():
     rng = np.random.default_rng(3)
     x = np.linspace(0.0, 1.0, 300)
