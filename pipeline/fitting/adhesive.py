@@ -1309,6 +1309,8 @@ def _joint_probes(datas, model: JointAdhesiveModel, res, free, kappa0: float, ti
     return _probe_rows(res, free, kappa0, datas[_informative_index(datas)].tip_radius_m, chi2_at)
 
 
+#: w̃ below which a w-free fit counts as ended on its bound w = 0 (:func:`_auto_by_likelihood_ratio`)
+NESTED_W0_BOUND = 1e-6
 #: χ² slack of the nested comparison: a w-free fit ending above χ²(w = 0) − this is restarted from the w = 0 fit
 NESTED_CHI2_SLACK = 0.01
 #: χ² differences below this are the least-squares runs' tolerance (measured: a restarted w-free fit ends up to
@@ -1836,9 +1838,19 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
         fits.append(("w free, restarted from the w = 0 fit", again))
         if usable(again) and again.chisqr < sticky.chisqr:
             sticky = again
+    # the w-free fit ended on its bound w = 0, where it IS the w = 0 model, above the w = 0 fit: the optimizer stopped
+    # short at the bound (the bounded parameter's gradient vanishes there), not another minimum; the w-free model's
+    # minimum is then the w = 0 fit itself (Δχ² is a sup over w >= 0, w = 0 included), so Δχ² = 0
+    stalled = (usable(flat) and usable(sticky) and sticky.chisqr > flat.chisqr and sticky.adhesion_J_per_m2 is not None
+               and Scales(d0.tip_radius_m, sticky.bending_rigidity_J or kappa0).w(sticky.adhesion_J_per_m2)
+               < NESTED_W0_BOUND)
+    stalled_by = sticky.chisqr - flat.chisqr if stalled else None
+    if stalled:
+        fits.append(("w free, at its bound w = 0: the w = 0 fit", flat))
+    kept_free = flat if stalled else sticky
     tried = [{"theory": name, "status": r.status, "chisqr": r.chisqr, "aic": r.aic, "bic": r.bic, "n_free": r.n_free,
               "tension_N_per_m": r.tension_N_per_m, "adhesion_J_per_m2": r.adhesion_J_per_m2, "message": r.message,
-              "kept": r is (sticky if name.startswith("w free") else flat)}
+              "kept": r is (kept_free if name.startswith("w free") else flat)}
              for name, r in fits if r is not None]
     interval = None
     head = (f"pooled pull-off statistic Z = {decision['Z']:.3g} <= {decision['threshold']:g}: no pull-off above the "
@@ -1852,7 +1864,7 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
                f"({(flat if include else sticky).status}), so the other is kept: "
                + ("adhesion fitted" if include else "the w = 0 theory fitted (w fixed at 0)"))
     else:
-        lr = float(flat.chisqr - sticky.chisqr)
+        lr = 0.0 if stalled else float(flat.chisqr - sticky.chisqr)
         rotation = w_direction_rotation(datas, flat, dt=kw.get("dt"), fit_state=flat_state)
         if rotation["success"]:
             law = linearised_null_law(rotation)
@@ -1884,6 +1896,9 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
         why = (f"both theories fitted, likelihood ratio chi2(w = 0) - chi2(w free) = {lr:.3g} "
                f"{'>' if include else '<='} {threshold:.3g}, {how}: "
                + ("adhesion fitted" if include else "the w = 0 theory fitted (w fixed at 0)"))
+        if stalled:
+            why += (f"; the w-free fit ended on its bound w = 0 (the w = 0 model) {stalled_by:.3g} above the w = 0 "
+                    f"fit: its minimum there is the w = 0 fit, so the likelihood ratio is 0")
         if lr < -NESTED_CHI2_TOL:
             why += (f"; the w-free fit stayed {-lr:.3g} above the w = 0 minimum it contains even after a restart "
                     f"from it (a local minimum of the w-free fit)")

@@ -130,7 +130,11 @@ def test_adhesion_auto_fits_the_w0_theory_without_adhesion(tmp_path):
     # without a pull-off both theories were fitted; the adhesive one does not improve χ² by the threshold
     # (a w-free fit that ended above the w = 0 minimum is restarted from it: tests/fitting/test_adhesion_nested.py)
     names = [t["theory"] for t in sel["tried"]]
-    assert names[:2] == ["w = 0", "w free"] and names[2:] in ([], ["w free, restarted from the w = 0 fit"])
+    # (a restarted fit that ends on the bound w = 0 above the w = 0 fit stopped short there: the w = 0 fit is the
+    # w-free model's minimum, Δχ² = 0)
+    assert names[:2] == ["w = 0", "w free"] and names[2:] in (
+        [], ["w free, restarted from the w = 0 fit"],
+        ["w free, restarted from the w = 0 fit", "w free, at its bound w = 0: the w = 0 fit"])
     kept = [t for t in sel["tried"][1:] if t["kept"]]
     assert len(kept) == 1
     assert sel["likelihood_ratio"] == pytest.approx(sel["tried"][0]["chisqr"] - kept[0]["chisqr"])
