@@ -88,6 +88,7 @@ F_SCALE = 5.0
 # branch ends that are not an end of the solution set of the pore problem for a stated reason
 UNRESOLVED_ENDS = ("hairpin", "no_rim_solution", "step_underflow", "max_points", "no_gradient")
 _N_SPECULATIVE = 14  # later seeds traced speculatively with the next one (trace_branches, together=True)
+_SPEC_SEP = 0.5  # ... each farther than this from the others in the batch (scaled plane)
 _DELTA = 1e-6  # finite-difference step in the scaled plane and in k
 # Newton along the normal also stops when its step |G / G_n| is below _X_TOL (scaled-plane units, ~50 ulp of
 # |X| ~ 1) with |G| < _X_TOL_G.  Where the zero curve runs inside a thin ribbon of reaching profiles, ψ_rim
@@ -954,12 +955,13 @@ class _Batcher:
         self.active = n
         self.req, self.res = {}, {}
         self.cancelled = set()
-        self.on_round = on_round  # on_round(cancelled, cancel) before each round, every active tracer waiting
+        self.on_round = on_round  # on_round(cancelled, cancel, spawn) before each round, every tracer waiting
+        self.spawn = None  # spawn(job) -> index: a further job in the batch (set by _run_together)
 
     def _run(self):  # with the lock held
         if self.on_round is not None:
             try:
-                self.on_round(self.cancelled, self.cancelled.add)
+                self.on_round(self.cancelled, self.cancelled.add, self.spawn)
             except BaseException as exc:
                 for i in list(self.req):
                     self.res[i] = exc
@@ -1027,18 +1029,22 @@ def _run_together(plane, jobs, on_done=None, on_round=None):
     """Run jobs (functions of a plane) in threads with their G evaluations batched; their results in order.
 
     ``on_done(i, result, cancel)`` is called when job i returns; ``cancel(j)`` stops job j (its result is
-    then None).  ``on_round(cancelled, cancel)`` is called before every batched round (the lock held, every
-    active job waiting for its values): it may cancel jobs (``cancelled``: the set of those cancelled)."""
+    then None).  ``on_round(cancelled, cancel, spawn)`` is called before every batched round (the lock held, every
+    active job waiting for its values): it may cancel jobs (``cancelled``: the set of those cancelled) and start
+    further ones (``spawn(job)`` returns the new job's index; its result is appended to the returned list)."""
     import threading
+    jobs = list(jobs)
     bat = _Batcher(plane, len(jobs), on_round)
     out = [None] * len(jobs)
     errors = []
+    threads = []
 
     def runner(i):
         try:
             out[i] = jobs[i](_LanePlane(bat, i))
             if on_done is not None:
-                on_done(i, out[i], bat.cancel)
+                with bat.cv:  # not beside a round's on_round
+                    on_done(i, out[i], bat.cancel)
         except _Cancelled as exc:
             if i in bat.cancelled:
                 out[i] = None
@@ -1049,11 +1055,25 @@ def _run_together(plane, jobs, on_done=None, on_round=None):
         finally:
             bat.done(i)
 
-    threads = [threading.Thread(target=runner, args=(i,), daemon=True) for i in range(len(jobs))]
-    for th in threads:
+    def spawn(job):  # from on_round, with the batcher's lock held
+        i = len(jobs)
+        jobs.append(job)
+        out.append(None)
+        bat.active += 1
+        th = threading.Thread(target=runner, args=(i,), daemon=True)
+        threads.append(th)
         th.start()
-    for th in threads:
-        th.join()
+        return i
+
+    bat.spawn = spawn
+    for i in range(len(jobs)):
+        threads.append(threading.Thread(target=runner, args=(i,), daemon=True))
+    for th in list(threads):
+        th.start()
+    k = 0
+    while k < len(threads):  # threads spawned meanwhile are appended
+        threads[k].join()
+        k += 1
     if errors:
         raise errors[0]
     return out
@@ -1143,40 +1163,80 @@ def find_seeds(plane, dom, tol=1e-10, grid=None):
     return _refine_seeds(plane, S, tol), (u, f, G)
 
 
-def _early_cancel(seeds, progress, radius=0.08):
-    """Round hook of a batch of speculative seed traces (:func:`_run_together`): cancel trace k as soon as the
-    points traced so far from an earlier seed j < k (not cancelled) cover seed k (within ``radius`` of their
-    densified polyline, the rule by which trace_branches skips seeds).  Trace j's final curve contains those
-    points, so seed k is then skipped if trace j is used — and if it is not, seed k comes up later and is
-    traced again: a cancellation changes no result, it only stops a trace whose points would be discarded.
-    The tracers' point lists are read while every tracer waits for its round (no list is changing); only the
-    points added since the last round are tested."""
-    n = seeds.shape[1]
-    seen = {}  # (j, d) -> number of points of list d of trace j already tested
+class _Speculation:
+    """Schedule of one batch of seed traces (:func:`_run_together` hooks): the first seed (always used) and
+    speculative later ones, by seed index = the order in which trace_branches takes them up.
 
-    def on_round(cancelled, cancel):
-        for j in range(n - 1):
-            if j in cancelled:
+    Each round (every tracer waiting; the points added since the last round are read): a trace is cancelled as soon
+    as the points traced from an earlier seed (not cancelled) cover its seed (within ``radius`` of their densified
+    polyline, the rule by which trace_branches skips seeds), and while fewer than ``target`` traces are running, the
+    next seed of ``pool`` that no trace of an earlier seed in the batch (not cancelled) comes within 2 ``radius`` of
+    and that lies farther than _SPEC_SEP from the seeds of the running traces is started in the batch (e.g. a seed
+    next to a running trace's seed but on another branch, near a branch splitting, once that trace has moved on
+    without covering it: σ̃ = 1, w̃ = 15 traced in one batch instead of two).  A trace depends only on its seed
+    and is used only where the sequential order reaches its seed, so neither changes any result: a cancelled seed
+    whose covering trace is not used comes up later and is traced again."""
+
+    def __init__(self, seeds, cand, pool, make_job, target, radius=0.08):
+        self.S, self.cand, self.pool = seeds, list(cand), list(pool)
+        self.make_job, self.target, self.radius = make_job, target, radius
+        self.progress = [[] for _ in self.cand]  # per trace: the point lists of its two directions
+        self.finished = set()
+        self.covered_by = {}  # pool seed -> the traces of the batch (of earlier seeds) whose points cover it
+        self.seen = {}  # (trace, list) -> number of its points already tested
+
+    def jobs(self):
+        return [self.make_job(self.S[:, c], self.progress[k]) for k, c in enumerate(self.cand)]
+
+    def _cover(self, k, X, cancelled, cancel):
+        """Points X (2, m) of trace k: cancel the later running traces whose seed they cover; mark the pool seeds
+        they cover (not started: covered by a trace of the batch)."""
+        dense = _densify(X)
+        c = self.cand[k]
+        later = [k2 for k2, c2 in enumerate(self.cand) if c2 > c and k2 not in cancelled and k2 not in self.finished]
+        if later:
+            hit = _covered(self.S[:, [self.cand[k2] for k2 in later]], dense, self.radius)
+            for k2, h in zip(later, hit):
+                if h:
+                    cancel(k2)
+        pool = np.array([j for j in self.pool if j > c], int)  # a trace matters for the seeds after its own
+        if pool.size:
+            for j in pool[_covered(self.S[:, pool], dense, 2.0 * self.radius)]:
+                self.covered_by.setdefault(int(j), set()).add(k)
+
+    def on_done(self, k, res, cancel):
+        self.finished.add(k)
+        if res is not None and res[0] is not None:
+            self._cover(k, res[0], set(), cancel)
+
+    def on_round(self, cancelled, cancel, spawn=None):
+        for k in range(len(self.cand)):
+            if k in cancelled:
                 continue
-            later = [k for k in range(j + 1, n) if k not in cancelled]
-            if not later:
-                break
-            for d, pts in enumerate(list(progress[j])):
+            for d, pts in enumerate(list(self.progress[k])):
                 m = len(pts)
-                m0 = min(seen.get((j, d), 0), m)
-                seen[(j, d)] = m
+                m0 = min(self.seen.get((k, d), 0), m)
+                self.seen[(k, d)] = m
                 if m - m0 < 1 or m < 2:
                     continue
-                new = np.array(pts[max(m0 - 1, 0):m]).T  # with the last tested point: the segment to the new ones
-                cov = _covered(seeds[:, later], _densify(new), radius)
-                for k, c in zip(later, cov):
-                    if c:
-                        cancel(k)
-                later = [k for k in later if k not in cancelled]
-                if not later:
+                self._cover(k, np.array(pts[max(m0 - 1, 0):m]).T, cancelled, cancel)
+        if spawn is None:
+            return
+        running = [k for k in range(len(self.cand)) if k not in cancelled and k not in self.finished]
+        while len(running) < self.target and self.pool:
+            pick = None
+            for i, j in enumerate(self.pool):
+                if any(k not in cancelled for k in self.covered_by.get(j, ())):
+                    continue
+                if all(np.linalg.norm(self.S[:, j] - self.S[:, self.cand[k]]) > _SPEC_SEP for k in running):
+                    pick = i
                     break
-
-    return on_round
+            if pick is None:
+                break
+            j = self.pool.pop(pick)
+            self.cand.append(j)
+            self.progress.append([])
+            running.append(spawn(self.make_job(self.S[:, j], self.progress[-1])))
 
 
 def _covered(X, curve, radius):
@@ -1377,7 +1437,7 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
     ~5x slower, the turning branches run into max_points).  ``together``: both directions from a seed
     are traced at once, together with up to 14 later seeds far from it (speculatively: a trace is used
     only where the sequential order reaches its seed; a speculative trace is stopped as soon as an earlier
-    trace of the batch covers its seed, :func:`_early_cancel`), with one shooting call per round for all of
+    trace of the batch covers its seed, :class:`_Speculation`; while fewer are running, further seeds join the batch), with one shooting call per round for all of
     them: identical branches and folds, fewer shooting calls (σ̃ = 1, w̃ = 2/10/20: 198/613/863 →
     92/277/291 with 6 speculative seeds; CPU time 1.20/1.37/1.61x less in one run); the count of integrated
     lanes then includes discarded speculative traces and varies by a few lanes with thread timing.  False:
@@ -1427,29 +1487,16 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
             for j in rem[1:]:
                 if len(cand) > n_spec:
                     break
-                if int(j) not in cache and all(np.linalg.norm(remaining[:, j] - remaining[:, c]) > 0.5 for c in cand):
+                if int(j) not in cache and all(np.linalg.norm(remaining[:, j] - remaining[:, c]) > _SPEC_SEP
+                                               for c in cand):
                     cand.append(int(j))
-            if len(cand) == 1:
+            if len(cand) == 1 and not together:
                 cache[i0] = job(remaining[:, i0])(plane)
             else:
-                finished = set()
-
-                def on_done(k, res, cancel, cand=cand, finished=finished):
-                    # a later candidate covered by this trace is skipped if this trace is used: stop it
-                    # (if it comes up after all, it is traced again)
-                    finished.add(k)
-                    if res[0] is None:
-                        return
-                    dn = _densify(res[0])
-                    for k2 in range(k + 1, len(cand)):
-                        if k2 not in finished and _covered(remaining[:, [cand[k2]]], dn, 0.08)[0]:
-                            cancel(k2)
-
-                progress = [[] for _ in cand]  # per candidate: the point lists of its two directions
-                on_round = _early_cancel(remaining[:, cand], progress)
-                out = _run_together(plane, [job(remaining[:, c], progress[k]) for k, c in enumerate(cand)], on_done,
-                                    on_round)
-                for c, res in zip(cand, out):
+                pool = [int(j) for j in rem[1:] if int(j) not in cache and int(j) not in cand]
+                spec = _Speculation(remaining, cand, pool, lambda sd, pr: job(sd, pr), n_spec + 1)
+                out = _run_together(plane, spec.jobs(), spec.on_done, spec.on_round)
+                for c, res in zip(spec.cand, out):
                     if res is not None:
                         cache[c] = res
         X, ends = cache.pop(i0)
