@@ -212,10 +212,14 @@ def test_contact_where_force_starts_to_rise(processed, method):
         n_contact += 1
         hc, u = r.height_m, r.uncertainty_m
         if (name, idx) in WAVY_BASELINE:
-            # weaker check: the contact lies in the baseline-to-contact transition, at most
-            # 0.5 um past the first point clearly in contact (20 sigma)
-            first_clear = h[np.argmax(f > 20 * b.noise_N)]
-            assert first_clear - 0.5e-6 < hc < b.region_m[0] + 0.5e-6, (name, method, hc, first_clear)
+            # the baseline says its region is structured (Durbin-Watson 0.02) and the force rises smoothly over
+            # ~3 um without a sharp onset, so a point "clearly in contact" by a multiple of the noise moves with the
+            # noise estimate (9 nN from the region's short far end, 17 nN from a longer one); weaker check: the
+            # contact lies in the baseline-to-contact transition, below the region and before the force has
+            # reached half its maximum
+            assert b.status == "warning" and "structure" in b.message, (name, b.status, b.message)
+            half = h[np.argmax(f > 0.5 * np.max(f))]
+            assert half < hc < b.region_m[0] + 0.5e-6, (name, method, hc, half)
             continue
         band = 0.05 * np.ptp(h)
         beyond = f[(h > hc + u) & (h < hc + u + band)]
