@@ -442,7 +442,8 @@ def _render_benchmark_md(d) -> str:
               f"λ = R_tip/√σ̃ (scaled), so R_pore/λ = R̃_pore √σ̃; R̃_pore = {c['pore_scaled']:g} fixed, σ̃ = "
               f"(R_pore/λ / R̃_pore)². One curve of {c['points']} points, h̃0 = u h̃0,max with u geometric in "
               f"[{c['u_range'][0]:g}, {c['u_range'][1]:g}]; solver tolerance {c['tol']:g}; accuracy: max. relative "
-              f"force error against collocation at tol {c['ref_tol']:g} (same run, not timed).", "",
+              f"force error against collocation at tol {c['ref_tol']:g} (same run, not timed). A curve under 1 s: best "
+              f"of {c.get('repeats', 1)} timings.", "",
               "| R_pore/λ | σ̃ | method | time/curve [s] | cost vs R_pore/λ = 1 | max rel. force error | "
               "points by fast / branch path | reference: mean mesh nodes / Newton iterations | status |",
               "|---|---|---|---|---|---|---|---|---|"]

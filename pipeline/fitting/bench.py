@@ -221,13 +221,15 @@ def _solver_work(fn) -> dict:
 def cost_vs_pore_over_lambda(ratios=(1, 3, 10, 30, 100, 300, 1000), pore: float = 3.0, n_points: int = 10,
                              u_range=(0.01, 0.5), methods=("collocation", "fast", "branch", "mesh"),
                              ref_tol: float = 1e-10,
-                             tol: float = 1e-8) -> dict:
+                             tol: float = 1e-8, repeats: int = 3) -> dict:
     """Time per curve of each exact solver path for R_pore/λ = R̃_pore √σ̃ in ``ratios``.
 
     Fixed R̃_pore (= ``pore``), σ̃ = (ratio / R̃_pore)²; the curve: ``n_points``
     indentations h̃0 = u h̃0,max with u geometric in ``u_range``.  The accuracy of
     each path is its maximal relative force error against collocation at
-    ``ref_tol`` (solved in the same run, not timed).
+    ``ref_tol`` (solved in the same run, not timed).  A curve that takes under 1 s is
+    timed ``repeats`` times and the best is kept (``timings`` in the row): one timing of
+    a 20–70 ms curve on a shared machine is mostly the machine's noise.
     """
     from nanodrum.curve import force_indentation
     from nanodrum.nonlinear import NonlinearProblem
@@ -244,13 +246,17 @@ def cost_vs_pore_over_lambda(ratios=(1, 3, 10, 30, 100, 300, 1000), pore: float 
         nodes = float(np.mean([s.n_nodes for s in ref]))
         iters = float(np.mean([s.n_iterations for s in ref]))
         for m in methods:
-            t = time.perf_counter()
-            r = force_indentation(sigma, 0.0, pore, h, method=m, tol=tol)
-            dt = time.perf_counter() - t
+            timings = []
+            while not timings or (len(timings) < repeats and timings[0] < 1.0):
+                t = time.perf_counter()
+                r = force_indentation(sigma, 0.0, pore, h, method=m, tol=tol)
+                timings.append(time.perf_counter() - t)
+            dt = min(timings)
             err = np.abs(r.f / fr - 1.0)
             work = _solver_work(lambda: force_indentation(sigma, 0.0, pore, h, method=m, tol=tol))
             rows.append({"pore_over_lambda": float(x), "sigma_scaled": sigma, "pore_scaled": pore, "method": m,
                          "points": int(h.size), "time_per_curve_s": dt, "time_per_point_s": dt / h.size,
+                         "timings_s": timings,
                          "max_rel_force_error": float(np.nanmax(err)) if np.isfinite(err).any() else None,
                          "all_success": bool(r.all_success), "n_failed": int(np.count_nonzero(~r.success)),
                          "points_by_fast_path": r.methods_used.count(m) if m in ("fast", "branch", "mesh") else None,
@@ -270,7 +276,7 @@ def cost_vs_pore_over_lambda(ratios=(1, 3, 10, 30, 100, 300, 1000), pore: float 
         summary[m] = {"max_over_min_cost": max(ts) / min(ts), "within_3x": bool(max(ts) / min(ts) <= 3.0),
                       "worst_rel_force_error": max(e for e in errs if e is not None) if any(
                           e is not None for e in errs) else None}
-    return {"pore_scaled": pore, "points": int(h.size), "u_range": list(u_range), "tol": tol, "ref_tol": ref_tol,
+    return {"pore_scaled": pore, "points": int(h.size), "u_range": list(u_range), "tol": tol, "ref_tol": ref_tol, "repeats": repeats,
             "rows": rows, "summary": summary}
 
 
