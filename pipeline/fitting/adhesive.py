@@ -81,7 +81,7 @@ from ..events import detect_jumps
 from ..pulloff import PullOffEstimate, estimate_pull_off, refine_split
 from ..segments import segment_mask
 from .records import FitRecord, correlations
-from .strategies import DEGENERACY_CORRELATION, initial_tension
+from .strategies import DEGENERACY_CORRELATION, initial_tension, redchi_check
 
 __all__ = ["AdhesiveData", "adhesive_data_from_processed", "AdhesiveModel", "BranchRefused", "path_force_N",
            "soften_jumps",
@@ -798,6 +798,8 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     rec = FitRecord(strategy=strategy, model="nonlinear-origin-branch", n_curves=1, curve_ids=[data.curve_id])
     _fill_record(rec, res, data, failures, [(data, "contact", "f0", "tilt")])
     rec.nfev = nfev
+    if rec.status == "poor_fit":
+        rec.message += "; " + _tried(table, runs, rounds)
     at = _at_result(model, rec, data)
     solver = _solver_check(model, rec, data, at)
     jumps = [dict(j) for j in data.jumps]
@@ -822,6 +824,15 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
                                  "nfev_of_the_chosen_run": int(res.nfev)}}
     rec.elapsed_s = time.perf_counter() - t0
     return rec
+
+
+def _tried(table, runs, rounds) -> str:
+    """What a fit tried before it ended (the poor_fit message): start search, runs, probe rounds."""
+    ok = [r for r in table if math.isfinite(r["chi2"])]
+    srch = (f"the start search ({len(table)} grid points, {len(table) - len(ok)} refused, best χ² "
+            f"{min(r['chi2'] for r in ok):.4g})" if ok else "given start values")
+    return (f"tried: {srch}; {len(runs)} least-squares run(s) (χ² " + ", ".join(f"{r['chisqr']:.4g}" for r in runs)
+            + f"), {len(rounds)} probe round(s), none lower at the end")
 
 
 def _at_result(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData):
@@ -884,11 +895,9 @@ def _fill_record(rec, res, data, failures, curves=None):
     rec.n_points, rec.n_free, rec.nfev = int(res.ndata), int(res.nvarys), int(res.nfev)
     rec.chisqr, rec.redchi, rec.aic, rec.bic = float(res.chisqr), float(res.redchi), float(res.aic), float(res.bic)
     problems, status = [], "ok"
-    scale = 1.0
-    dof = max(res.nfree, 1)
-    if res.redchi > 1.0 + 3.0 * math.sqrt(2.0 / dof):
-        scale = math.sqrt(res.redchi)
-        problems.append(f"redchi={res.redchi:.3g} is significantly above 1; stderr scaled by sqrt(redchi)")
+    scale, redchi_msg, poor = redchi_check(res.redchi, res.nfree)  # the rule shared with strategies' records
+    if redchi_msg:
+        problems.append(redchi_msg)
     for short, name in _SI.items():
         setattr(rec, name, p[short].value * UNITS[short])
         setattr(rec, name + "_fixed", not p[short].vary)
@@ -943,6 +952,8 @@ def _fill_record(rec, res, data, failures, curves=None):
         problems.append("strongly correlated (the stderrs include it; use the correlations for combinations): "
                         + ", ".join(f"{k}={v:.4f}" for k, v in big.items()))
     rec.determined = ", ".join(_SI[n] for n in _SI if p[n].vary) if status != "degenerate" else "see message"
+    if poor and status in ("ok", "no_uncertainty", "degenerate"):
+        status = "poor_fit"
     rec.status = status
     rec.success = status == "ok"
     rec.message = "; ".join(problems) if problems else "ok"
@@ -1244,6 +1255,8 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
         _state.update(model=model, result=res, residual=resid, failures=failures)
     _fill_record(rec, res, None, run_failures, curves)
     rec.nfev = nfev
+    if rec.status == "poor_fit":
+        rec.message += "; " + _tried(table, runs, rounds)
     if "kappa" in free and n_geom < 2 and rec.status == "ok":
         rec.message = (rec.message + "; " if rec.message != "ok" else "") + (
             "κ free with one geometry (pore and tip radius): σ, κ, w are separated only by the curve's shape")
@@ -1791,7 +1804,7 @@ def _profile_point(state: dict, w_J_per_m2: float, start: dict | None) -> dict:
         if r_.chisqr >= 1e5 * max(r_.ndata, 1):
             status = "failed"
     e = r_.params["tension"].stderr
-    scale = math.sqrt(r_.redchi) if r_.redchi > 1.0 + 3.0 * math.sqrt(2.0 / max(r_.nfree, 1)) else 1.0  # as _fill_record
+    scale = redchi_check(r_.redchi, r_.nfree)[0]  # as _fill_record
     return {"chisqr": float(r_.chisqr), "tension_N_per_m": float(r_.params["tension"].value * UNITS["tension"]),
             "tension_stderr_N_per_m": float(e) * scale * UNITS["tension"] if e is not None and np.isfinite(e) else None,
             "values": r_.params.valuesdict(), "status": status, "message": msg, "nfev": int(r_.nfev),

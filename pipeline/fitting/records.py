@@ -16,7 +16,9 @@ its stderr included; ``model_interval_message`` says how they were found, or why
 
 ``status`` is one of ``"ok"``, ``"degenerate"`` (σ and κ not separately
 determined: see ``determined``), ``"at_bound"``, ``"no_uncertainty"``,
-``"not_converged"``, ``"no_contact"``, ``"failed"``; ``success`` is True only for
+``"not_converged"``, ``"no_contact"``, ``"failed"``, ``"poor_fit"`` (redchi far above 1 —
+:func:`pipeline.fitting.strategies.redchi_check` — a wrong minimum, or the model or the noise estimate
+inadequate: the numbers are not a result); ``success`` is True only for
 ``"ok"``.  ``message`` says why in words.
 """
 

@@ -37,6 +37,8 @@ Covariance.  The noise is measured, so the covariance is *not* scaled by the
 reduced chi-square (``scale_covar=False``) unless ``redchi`` is significantly
 above one (more than 3 standard deviations of a chi-square/dof), in which case
 the standard errors are multiplied by sqrt(redchi) and the message says so.
+A fit whose ``redchi`` is far above one (:func:`redchi_check`: above 1 + 10·sqrt(2/dof) and above 3) is not
+reported as a result: status ``"poor_fit"`` (success False) with the likely causes in the message.
 
 Parameters are fitted in the prefixed SI units of
 :data:`pipeline.fitting.models.FIT_UNITS` (mN/m, zJ, nm, pN) and reported in
@@ -68,7 +70,8 @@ from .models import (FIT_UNITS, NONLINEAR_THEORIES, THEORIES, apparent_spring_co
 from .records import FitRecord, correlation_matrix, correlations
 
 __all__ = ["fit_curves", "fit_processed", "fit_tension", "fit_kappa", "fit_both", "fit_slope", "fit_multi_pore",
-           "FitContext", "grid_top_m", "initial_tension", "DEFAULT_BOUNDS", "DEGENERACY_CORRELATION", "ABSCISSAE"]
+           "FitContext", "grid_top_m", "initial_tension", "DEFAULT_BOUNDS", "DEGENERACY_CORRELATION", "ABSCISSAE",
+           "redchi_check", "POOR_FIT_SD", "POOR_FIT_REDCHI_MIN", "REDCHI_SCALE_SD"]
 
 #: bounds in fit units (mN/m, zJ): σ in [0, 1000] mN/m, κ in [1, 1e5] zJ
 DEFAULT_BOUNDS = {"tension": (0.0, 1000.0), "kappa": (1.0, 1e5)}
@@ -76,8 +79,48 @@ DEFAULT_BOUNDS = {"tension": (0.0, 1000.0), "kappa": (1.0, 1e5)}
 DEGENERACY_CORRELATION = 0.98
 _PENALTY = 1e3  # residual of a point outside the theory's domain
 _SI_NAME = {"tension": "tension_N_per_m", "kappa": "bending_rigidity_J"}
+#: the standard errors are scaled by sqrt(redchi) above 1 + REDCHI_SCALE_SD·sqrt(2/dof)
+REDCHI_SCALE_SD = 3.0
+#: a fit is "poor_fit" when redchi > 1 + POOR_FIT_SD·sqrt(2/dof) and redchi > POOR_FIT_REDCHI_MIN (see redchi_check)
+POOR_FIT_SD = 10.0
+POOR_FIT_REDCHI_MIN = 3.0
 #: what the model force is a function of: the piezo push (default) or the measured indentation
 ABSCISSAE = ("push", "indentation")
+
+
+def redchi_check(redchi: float, dof: int) -> tuple:
+    """The reduced chi-square's verdict, shared by every fit's record: (stderr scale, message or None, poor).
+
+    The weights are 1/noise with the noise measured on the baseline, so redchi ≈ 1 for an adequate model at
+    its minimum; its spread is sqrt(2/dof) from the data's noise, plus the noise estimate's own error.
+    * scale: sqrt(redchi) when redchi > 1 + REDCHI_SCALE_SD·sqrt(2/dof) (the stderrs are scaled), else 1.
+    * poor: redchi > 1 + POOR_FIT_SD·sqrt(2/dof) AND redchi > POOR_FIT_REDCHI_MIN.  The first part is 10
+      standard deviations of the chi-square law (never reached by noise at the right minimum of an adequate
+      model); the second is the margin for the noise estimate's error, which no dof shrinks: the baseline's
+      noise comes from a few hundred points (relative sd of noise² ~ sqrt(2/n_baseline) ≈ 0.1) and from a
+      region that can be coloured or slightly inside the contact (measured: 7.7 pN against the true 9.1 pN
+      on the large-pore adhesive case, redchi × 1.4), so a redchi up to ~2 can be the noise estimate, not the
+      fit; above 3 the noise would have to be underestimated by more than sqrt(3) = 1.73×, which is itself a
+      failure to report.  Such a fit's numbers are not a result: a wrong local minimum, or the model or the
+      noise inadequate — the record's status says "poor_fit" and its success is False.
+    """
+    dof = max(int(dof), 1)
+    sd = math.sqrt(2.0 / dof)
+    redchi = float(redchi)
+    if not math.isfinite(redchi):  # no degrees of freedom left: nothing to judge
+        return 1.0, f"redchi={redchi} is not finite (dof={dof})", False
+    if not redchi > 1.0 + REDCHI_SCALE_SD * sd:
+        return 1.0, None, False
+    poor = redchi > 1.0 + POOR_FIT_SD * sd and redchi > POOR_FIT_REDCHI_MIN
+    if poor:
+        msg = (f"poor fit: redchi={redchi:.3g} is far above 1 (limit max(1 + {POOR_FIT_SD:g}·sqrt(2/dof), "
+               f"{POOR_FIT_REDCHI_MIN:g}) = {max(1.0 + POOR_FIT_SD * sd, POOR_FIT_REDCHI_MIN):.3g}, dof={dof}): the "
+               f"fit ended in a wrong (local) minimum, or the model or the noise estimate is inadequate; its "
+               f"numbers are not a result (stderr scaled by sqrt(redchi))")
+    else:
+        msg = (f"redchi={redchi:.3g} is significantly above 1 (model or noise inadequate); "
+               f"stderr scaled by sqrt(redchi)")
+    return math.sqrt(redchi), msg, poor
 
 
 @dataclass
@@ -360,12 +403,9 @@ def _record_from_result(ctx: FitContext, res, strategy: str, t0: float) -> FitRe
     rec.chisqr, rec.redchi = float(res.chisqr), float(res.redchi)
     rec.aic, rec.bic = float(res.aic), float(res.bic)
     # covariance quality / redchi scaling
-    scale = 1.0
-    dof = max(res.nfree, 1)
-    if res.redchi > 1.0 + 3.0 * math.sqrt(2.0 / dof):
-        scale = math.sqrt(res.redchi)
-        problems.append(f"redchi={res.redchi:.3g} is significantly above 1 (model or noise inadequate); "
-                        f"stderr scaled by sqrt(redchi)")
+    scale, redchi_msg, poor = redchi_check(res.redchi, res.nfree)
+    if redchi_msg:
+        problems.append(redchi_msg)
 
     def err(name):
         e = p[name].stderr
@@ -455,6 +495,10 @@ def _record_from_result(ctx: FitContext, res, strategy: str, t0: float) -> FitRe
             rec.apparent_spring_constant_N_per_m_stderr = sl.apparent_spring_constant_N_per_m_stderr
             problems.append(f"apparent spring constant K = {sl.apparent_spring_constant_N_per_m:.6g} N/m from the "
                             f"slope model (status {sl.status})")
+    if poor and status in ("ok", "no_uncertainty", "degenerate"):
+        status = "poor_fit"
+        problems.append("tried: one least-squares run (two with refitted weights, a third with the loose grid top "
+                        "when needed) from the start values of the data's slope; no restarts")
     rec.status = status
     rec.success = status == "ok"
     rec.message = "; ".join(problems) if problems else "ok"
