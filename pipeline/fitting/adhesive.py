@@ -35,6 +35,11 @@ Scope
   parameter and the major axis of their covariance (contact profiled); a probe lower by more than PROBE_MIN_DROP
   starts a new run, the lowest χ² is reported, every run and probe is in settings (a softened jump next to a noisy point
   makes local minima one data point deep; measured at R_pore/λ = 30).
+  Poor fits (:func:`pipeline.fitting.strategies.redchi_check`: redchi > max(1 + 10·sqrt(2/dof), 3)) are status
+  ``poor_fit``, never ``ok``.  When the fit from the start search's best grid point is poor, the loop runs again
+  from the grid's other local minima (MAX_SEARCH_STARTS): at R_pore/λ = 30 (issue 5, benchmarks/adhesive_fit_speed's
+  large-pore case) χ² changes by 10³ over the grid's σ spacing, the best grid point (σ̃ 1.2, w̃ 4.5) lies in a
+  wrong valley (redchi 78) and the grid minimum σ̃ 6.1, w̃ 11.2 leads to the truth's (redchi 1.4).
   The joint fit (:func:`fit_adhesive_joint`) runs the same loop with its probes (:func:`_joint_probes`).
 * Baseline nuisance: the subtracted baseline line has an error the fit window cannot pin (the line is fitted
   on the far approach); its offset part is the free force offset ``f0``, its slope part a tilt ``t`` of the
@@ -757,7 +762,11 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     ``restarts``: rounds of probes around the result and restarts from a lower probe (:func:`_fit_with_restarts`;
     0: one least-squares run).  settings["runs"] lists every run (start, χ², evaluations, result),
     settings["chosen_run"] the one reported (lowest χ²), settings["probe_rounds"] the probes' χ²; the record's
-    ``nfev`` counts the evaluations of all runs."""
+    ``nfev`` counts the evaluations of all runs.
+    With the start search for both σ and w: when the fit from its best grid point is poor (redchi_check), the
+    restart loop runs again from up to MAX_SEARCH_STARTS other local minima of the grid (lowest χ² first) until one
+    is not poor, and the lowest χ² is reported; settings["search_starts"] lists the starts tried (grid σ̃, w̃,
+    contact, final χ², redchi, chosen).  A fit that is not poor is exactly what it was without this."""
     t0 = time.perf_counter()
     free = tuple(free)
     bad = set(free) - {"tension", "kappa", "adhesion"}
@@ -795,11 +804,32 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     p = _start_parameters(data, free, kappa0, sigma0, w0, hc0, fit_force_offset, fit_baseline_tilt)
     res, failures, runs, rounds, chosen, nfev, n_probe = _fit_with_restarts(
         data, model, p, free, kappa0, max_nfev, "start search" if search else "given start values", restarts)
+    # a poor fit from the search's best point: the restart loop again from the grid's other local minima
+    starts = [{"sigma": best["sigma"], "w": best["w"], "contact_height_m": hc0, "chisqr": float(res.chisqr),
+               "redchi": float(res.redchi), "chosen": True}] if search else []
+    if search and tension_N_per_m is None and adhesion_J_per_m2 is None and redchi_check(res.redchi, res.nfree)[2]:
+        for row in [r for r in _grid_local_minima(table) if r is not best][:MAX_SEARCH_STARTS]:
+            p2 = _start_parameters(data, free, kappa0, sc.tension_N_per_m(row["sigma"]),
+                                   sc.adhesion_J_per_m2(row["w"]), row["contact_height_m"], fit_force_offset,
+                                   fit_baseline_tilt)
+            out = _fit_with_restarts(data, model, p2, free, kappa0, max_nfev,
+                                     f"start search, grid minimum sigma~={row['sigma']:.4g} w~={row['w']:.4g} "
+                                     "(the fit from the best grid point was poor)", restarts)
+            nfev, n_probe = nfev + out[5], n_probe + out[6]
+            starts.append({"sigma": row["sigma"], "w": row["w"], "contact_height_m": row["contact_height_m"],
+                           "chisqr": float(out[0].chisqr), "redchi": float(out[0].redchi), "chosen": False})
+            if out[0].chisqr < res.chisqr:
+                res, failures, runs, rounds, chosen = out[:5]
+                for st in starts:
+                    st["chosen"] = st is starts[-1]
+                sigma0, w0, hc0 = sc.tension_N_per_m(row["sigma"]), sc.adhesion_J_per_m2(row["w"]), row["contact_height_m"]
+            if not redchi_check(res.redchi, res.nfree)[2]:
+                break
     rec = FitRecord(strategy=strategy, model="nonlinear-origin-branch", n_curves=1, curve_ids=[data.curve_id])
     _fill_record(rec, res, data, failures, [(data, "contact", "f0", "tilt")])
     rec.nfev = nfev
     if rec.status == "poor_fit":
-        rec.message += "; " + _tried(table, runs, rounds)
+        rec.message += "; " + _tried(table, runs, rounds, starts)
     at = _at_result(model, rec, data)
     solver = _solver_check(model, rec, data, at)
     jumps = [dict(j) for j in data.jumps]
@@ -816,8 +846,8 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
                     "n_cold_starts": model.n_cold, "n_reused_branches": model.n_reused, "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0,
                                                             "adhesion_J_per_m2": w0, "contact_height_m": hc0,
                                                             "contact_from": contact_start},
-                    "start_search": table, "runs": runs, "chosen_run": chosen, "probe_rounds": rounds,
-                    "n_probe_branches": n_probe,
+                    "start_search": table, "search_starts": starts, "runs": runs, "chosen_run": chosen,
+                    "probe_rounds": rounds, "n_probe_branches": n_probe,
                     "restarts": {"max_restarts": restarts, "probe_step_stderr": PROBE_STEP_STDERR,
                                  "min_chi2_drop": PROBE_MIN_DROP,
                                  "chisqr_of_runs": [r["chisqr"] for r in runs],
@@ -826,13 +856,41 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     return rec
 
 
-def _tried(table, runs, rounds) -> str:
-    """What a fit tried before it ended (the poor_fit message): start search, runs, probe rounds."""
+def _tried(table, runs, rounds, starts=()) -> str:
+    """What a fit tried before it ended (the poor_fit message): start search, its starts, runs, probe rounds."""
     ok = [r for r in table if math.isfinite(r["chi2"])]
     srch = (f"the start search ({len(table)} grid points, {len(table) - len(ok)} refused, best χ² "
             f"{min(r['chi2'] for r in ok):.4g})" if ok else "given start values")
-    return (f"tried: {srch}; {len(runs)} least-squares run(s) (χ² " + ", ".join(f"{r['chisqr']:.4g}" for r in runs)
+    if len(starts) > 1:
+        srch += ", the restart loop from " + str(len(starts)) + " of its local minima (final χ² " + ", ".join(
+            f"{st['chisqr']:.4g} from sigma~={st['sigma']:.3g} w~={st['w']:.3g}" for st in starts) + ")"
+    return (f"tried: {srch}; reported start: {len(runs)} least-squares run(s) (χ² "
+            + ", ".join(f"{r['chisqr']:.4g}" for r in runs)
             + f"), {len(rounds)} probe round(s), none lower at the end")
+
+
+#: when the fit from the start search's best grid point is poor (:func:`redchi_check`), the restart loop runs
+#: again from the grid's other local minima (:func:`_grid_local_minima`, lowest χ² first), at most this many, until
+#: one is not poor; the lowest χ² is reported (settings["search_starts"]).  Fits that are not poor are unchanged.
+MAX_SEARCH_STARTS = 3
+
+
+def _grid_local_minima(table) -> list:
+    """The start search's rows whose finite χ² is not above any grid neighbour's (σ̃ and w̃ neighbours; a refused
+    neighbour counts as higher), lowest χ² first."""
+    sig = sorted({r["sigma"] for r in table})
+    ws = sorted({r["w"] for r in table})
+    at = {(r["sigma"], r["w"]): r for r in table}
+    out = []
+    for r in table:
+        if not math.isfinite(r["chi2"]):
+            continue
+        i, j = sig.index(r["sigma"]), ws.index(r["w"])
+        nb = [at.get((sig[a], ws[b])) for a, b in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1))
+              if 0 <= a < len(sig) and 0 <= b < len(ws)]
+        if all(q is None or not q["chi2"] < r["chi2"] for q in nb):
+            out.append(r)
+    return sorted(out, key=lambda r: r["chi2"])
 
 
 def _at_result(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData):

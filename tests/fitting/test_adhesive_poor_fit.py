@@ -89,10 +89,11 @@ def test_adhesive_record_of_a_synthetic_result(target, status):
 
 
 @pytest.mark.slow
-def test_large_pore_adhesive_case_is_not_reported_ok_unless_it_fits(tmp_path):
-    """The large-pore case of benchmarks/adhesive_fit_speed.py (σ 1.8 mN/m, w 2 mJ/m², R_pore 200 nm, R_pore/λ 30)
-    with the start search: either the fit reaches the valley of the truth (σ within 3 stderr, redchi < 3, status
-    ok) or it says poor_fit / at_bound — never "ok" at a wrong minimum (issue 5; several minutes)."""
+def test_large_pore_adhesive_case_reaches_the_truth_or_says_poor_fit(tmp_path):
+    """The large-pore case of benchmarks/adhesive_fit_speed.py (σ 1.8 mN/m, w 2 mJ/m², R_pore 200 nm, R_pore/λ 30;
+    issue 5).  With the start search the fit reaches the truth's valley (σ, w within 3 stderr, redchi < 3, ok:
+    the fit from the best grid point is poor, another local minimum of the grid leads there); from the
+    benchmark's start values (1.3 σ, 0.7 w) it ends in a wrong minimum and must not say ok (several minutes)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
     import pipeline.fitting.adhesive as A
     from adhesive_fit_speed import BASE, CASES, KT20
@@ -106,11 +107,14 @@ def test_large_pore_adhesive_case_is_not_reported_ok_unless_it_fits(tmp_path):
     A.MAX_FIT_PORE_OVER_LAMBDA = MAX_PORE_OVER_LAMBDA
     try:
         rec = A.fit_adhesive(data, bending_rigidity_J=KT20)
+        given = A.fit_adhesive(data, bending_rigidity_J=KT20, tension_N_per_m=1.3 * truth["tension_N_per_m"],
+                               adhesion_J_per_m2=0.7 * truth["adhesion_J_per_m2"])
     finally:
         A.MAX_FIT_PORE_OVER_LAMBDA = old
-    if rec.status == "ok":
-        assert rec.redchi < 3
-        assert abs(rec.tension_N_per_m - truth["tension_N_per_m"]) < 3 * rec.tension_N_per_m_stderr
-    else:
-        assert not rec.success and rec.status in ("poor_fit", "at_bound"), rec.message
-        assert rec.redchi > 3
+    assert rec.status == "ok" and rec.success, rec.message
+    assert rec.redchi < 3
+    for name in ("tension_N_per_m", "adhesion_J_per_m2"):
+        assert abs(getattr(rec, name) - truth[name]) < 3 * getattr(rec, name + "_stderr"), name
+    assert given.chisqr > rec.chisqr
+    if given.redchi > 3:
+        assert not given.success and given.status in ("poor_fit", "at_bound", "not_converged"), given.message
