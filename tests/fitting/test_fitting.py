@@ -244,7 +244,9 @@ def test_baseline_error_reaches_the_stderr_through_its_nuisances():
         dd = dataclasses.replace(d, force_N=d.force_N + a - b * d.piezo_push_m)
         for key, data in (("with", dataclasses.replace(dd, baseline_covariance=(va, cab, vb))), ("without", dd)):
             r = fit_tension(data, KAPPA, "linear", profile="never")
-            assert r.success, r.message
+            # without the nuisances the baseline error is left in the residuals: some of those fits are flagged
+            # poor_fit (redchi far above 1, strategies.redchi_check), which is the point of this test
+            assert r.success if key == "with" else r.status in ("ok", "poor_fit"), r.message
             pulls[key].append((r.tension_N_per_m - SIGMA) / r.tension_N_per_m_stderr)
         if seed == 0:
             assert r.settings["baseline_error"].startswith("not carried")
