@@ -89,7 +89,7 @@ def test_adhesive_record_of_a_synthetic_result(target, status):
 
 
 @pytest.mark.slow
-def test_large_pore_adhesive_case_reaches_the_truth_or_says_poor_fit(tmp_path):
+def test_large_pore_adhesive_search_reaches_the_truth_and_a_wrong_minimum_is_not_ok(tmp_path):
     """The large-pore case of benchmarks/adhesive_fit_speed.py (σ 1.8 mN/m, w 2 mJ/m², R_pore 200 nm, R_pore/λ 30;
     issue 5).  With the start search the fit reaches the truth's valley (σ, w within 3 stderr, redchi < 3, ok:
     the fit from the best grid point is poor, another local minimum of the grid leads there); from the
