@@ -87,16 +87,16 @@ def test_ctrl_c_during_the_run(tmp_path, to_group, delay):
     import subprocess
     import sys
     import time
-    # exact nonlinear fits (collocation, seconds per curve), so that the run is still going when the signal comes:
-    # with the linear theory the 8 fits can end within the delay, and then there is nothing to interrupt
-    slow_fits = FITS.replace("model: linear", "model: nonlinear, nonlinear_method: collocation")
     cfg = small_session(tmp_path, {90: ["sim_0000", "sim_0001", "sim_0002", "sim_0003"],
-                                   150: ["sim_0000", "sim_0001", "sim_0002", "sim_0003"]}, slow_fits)
+                                   150: ["sim_0000", "sim_0001", "sim_0002", "sim_0003"]}, FITS)
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     proc = subprocess.Popen([sys.executable, "-c", "import sys; from pipeline.analyze import analyze_main; "
                              f"sys.exit(analyze_main([{str(cfg)!r}, '--workers', '2']))"],
                             cwd=root, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True,
+                            # a test run started in the background (`pytest &` in a script) has SIGINT ignored, which
+                            # the child would inherit (Python then installs no KeyboardInterrupt handler): restore it
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     line = proc.stderr.readline()            # "nanodrum analyze: N file(s) ..." -- the run has started
     assert "file(s)" in line, line
     time.sleep(delay)
