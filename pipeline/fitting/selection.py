@@ -86,7 +86,8 @@ def choose_model(datas, free=("tension",), nonlinear: str = "collocation", thres
               f"linear best fit at {dd['n_missing']} point(s), so the distance there is unknown")
     nl = fit_curves(datas, nonlinear, free, **fit_kw)
     sel["tried"][nonlinear] = {"aic": nl.aic, "bic": nl.bic, "chisqr": nl.chisqr, "status": nl.status}
-    ok_nl = nl.aic is not None and nl.status in ("ok", "degenerate")
+    # a poor fit (redchi far above 1) still competes by AIC: the chosen record keeps its poor_fit status
+    ok_nl = nl.aic is not None and nl.status in ("ok", "degenerate", "poor_fit")
     if ok_nl and (lin.aic is None or nl.aic <= lin.aic):
         chosen, why = nl, f"nonlinear corrections significant ({why_nl}); lower AIC " \
                           f"({nl.aic:.4g} vs linear {lin.aic:.4g})"
