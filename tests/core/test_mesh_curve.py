@@ -96,6 +96,15 @@ def test_jacobian_of_the_five_state_system():
     assert np.allclose(dF, fdF.T, atol=1e-8)
 
 
+def _dense(ab, dim):
+    """The dense matrix of LAPACK band storage ``ab`` (bandwidths KL/KU, with the KL extra rows of dgbtrf)."""
+    A = np.zeros((dim, dim))
+    for j in range(dim):
+        for i in range(max(0, j - KU), min(dim, j + KL + 1)):
+            A[i, j] = ab[KL + KU + i - j, j]
+    return A
+
+
 def test_newton_matrix_is_the_jacobian_of_the_discrete_residual():
     # the banded Newton matrix (analytic, only the non-zero pattern stored with bandwidths KL/KU) against
     # central differences of the Hermite–Simpson residual in all 8n unknowns, at a smooth non-solution
@@ -107,10 +116,7 @@ def test_newton_matrix_is_the_jacobian_of_the_discrete_residual():
     p = np.array([math.log(c), S, 1.3])
     res, ab, _ = sol.residual(Y, p, h0)
     dim = sol.dim
-    A = np.zeros((dim, dim))
-    for j in range(dim):
-        for i in range(max(0, j - KU), min(dim, j + KL + 1)):
-            A[i, j] = ab[KL + KU + i - j, j]
+    A = _dense(ab, dim)
     eps = 1e-6
     fd = np.zeros((dim, dim))
     for j in range(dim):
@@ -272,10 +278,7 @@ def test_matched_start_newton_matrix_is_the_jacobian_of_the_discrete_residual():
     p = np.array([lc, S, 0.09])
     res, ab, _ = sol.residual(Y, p, h0)
     dim = sol.dim
-    A = np.zeros((dim, dim))
-    for j in range(dim):
-        for i in range(max(0, j - KU), min(dim, j + KL + 1)):
-            A[i, j] = ab[KL + KU + i - j, j]
+    A = _dense(ab, dim)
     for q, eps, tol in ((0, 1e-4, 1e-5), (1, 1e-6, 1e-6), (2, 1e-7, 1e-7)):
         cols = 5 + q + 8 * np.arange(n)
         pe, pf = p.copy(), p.copy()
