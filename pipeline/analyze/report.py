@@ -43,7 +43,8 @@ __all__ = ["ReportExistsError", "write_report", "sha256_file", "headline", "pack
 
 CURVE_COLUMNS = ("file", "curve_index", "group", "status", "used", "reason", "contact_height_m",
                  "contact_uncertainty_m", "pull_off_force_N", "noise_N", "max_indentation_m", "n_fit_points",
-                 "n_contact_points", "n_snap_off_events", "error_type", "message", "adhesive_reason")
+                 "n_contact_points", "n_snap_off_events", "error_type", "message", "adhesive_reason",
+                 "baseline_status", "baseline_message")
 _QUANT = {"tension_N_per_m": ("σ", "mN/m", 1e3), "bending_rigidity_J": ("κ", "zJ", 1e21),
           "apparent_spring_constant_N_per_m": ("K", "mN/m", 1e3), "adhesion_J_per_m2": ("w", "mJ/m²", 1e3)}
 _STRAT_Q = {"tension": ["tension_N_per_m"], "kappa": ["bending_rigidity_J"],

@@ -91,7 +91,8 @@ def process_file_task(task: dict) -> list[dict]:
     base = {"group": task["group"], "file": task["file"], "curve_index": None, "status": "error",
             "error_type": "", "message": "", "contact_height_m": None, "contact_uncertainty_m": None,
             "pull_off_force_N": None, "noise_N": None, "n_snap_off_events": None, "max_indentation_m": None,
-            "n_fit_points": 0, "n_contact_points": 0, "used": False, "reason": "", "fit_data": None, "plot": None}
+            "n_fit_points": 0, "n_contact_points": 0, "used": False, "reason": "", "fit_data": None, "plot": None,
+            "baseline_status": "", "baseline_message": ""}
     overrides = {k: v for k, v in task["calibration"].items() if k in ("spring_constant_N_per_m",
                                                                       "sensitivity_m_per_V") and v is not None}
     try:
@@ -117,7 +118,10 @@ def process_file_task(task: dict) -> list[dict]:
                    contact_height_m=_finite(con.height_m) if con.ok else None,
                    contact_uncertainty_m=_finite(con.uncertainty_m) if con.ok else None,
                    pull_off_force_N=_finite(ev.pull_off_force_N), noise_N=_finite(bl.noise_N),
-                   n_snap_off_events=len(ev.snap_off), plot=_plot_arrays(pc))
+                   n_snap_off_events=len(ev.snap_off), plot=_plot_arrays(pc),
+                   # the baseline's own verdict on its region ("warning": structure, a capped gap, no clear contact
+                   # side; pipeline/baseline.py), so that a user sees it beside the curve
+                   baseline_status=bl.status or "", baseline_message=bl.message or "")
         if "indentation_m" in pc.curve.derived:
             row["max_indentation_m"] = _finite(np.nanmax(pc.curve.derived["indentation_m"]))
         if task.get("adhesive"):
