@@ -12,7 +12,9 @@ R = st.floats(min_value=1e-10, max_value=1e-6)
 K = st.floats(min_value=1e-21, max_value=1e-17)
 
 
-@given(R, K, st.floats(min_value=0, max_value=1.0, allow_subnormal=False))
+# σ = 0 or from 1e-30 N/m: far below ~1e-300 N/m the scaled σ R²/κ (×1e-23…1e-3 here) is a subnormal float and
+# loses digits (hypothesis found σ = 2.2e-308: relative error 4e-14), a floating-point limit, not the conversion's
+@given(R, K, st.one_of(st.just(0.0), st.floats(min_value=1e-30, max_value=1.0)))
 def test_tension_round_trip(r, k, sigma_si):
     s = Scales(r, k)
     assert s.tension_N_per_m(s.sigma(sigma_si)) == pytest.approx(sigma_si, rel=1e-14, abs=0)
