@@ -487,17 +487,18 @@ def correct_baseline(curve: Curve, prelim_fraction: float = 0.3, margin_fraction
         fit = huber_line(x[region], f[region])
         st = region_structure(x[region], f[region] - (fit[0] + fit[1] * x[region]), fit[3], fit[2], near_fraction)
         st["region_low_m"] = float(np.min(h[region]))
-        passed = bool(abs(st["quadratic_z"]) <= structure_z and abs(st["near_end_z"]) <= structure_z) \
-            if math.isfinite(st["quadratic_z"]) and math.isfinite(st["near_end_z"]) else \
-            bool(not abs(st["quadratic_z"]) > structure_z and not abs(st["near_end_z"]) > structure_z)
+        # a statistic that could not be computed (nan) does not fail the test
+        passed = bool(not abs(st["quadratic_z"]) > structure_z and not abs(st["near_end_z"]) > structure_z)
         st["passed"] = passed
         tried.append(st)
+        if kk == 0:
+            unshrunk = (fit, st)
         if passed:
-            chosen = (region, fit, kk)
+            chosen = (region, fit, kk, st)
             break
     if chosen is None:
-        region = region0
-        fit = huber_line(x[region], f[region])
+        region = region0   # = the first region tried (lo0 is region0's lowest height)
+        fit, final = unshrunk if tried else (huber_line(x[region], f[region]), None)
         status = "warning"
         t0 = tried[0] if tried else {}
         notes.append(
@@ -508,13 +509,15 @@ def correct_baseline(curve: Curve, prelim_fraction: float = 0.3, margin_fraction
             + ("" if margin_fraction is not None else " (used)"))
         shrunk = 0
     else:
-        region, fit, shrunk = chosen
+        region, fit, shrunk, final = chosen
     choice["structure_tests"] = tried
     choice["shrink_steps"] = shrunk
     choice["structure_z"] = structure_z
     a, b, noise, w, it, conv = fit
     n_region = int(np.count_nonzero(region))
-    final = region_structure(x[region], f[region] - (a + b * x[region]), w, noise, near_fraction)
+    # the chosen region's statistics were computed by its test (same fit, same residuals), without the test's keys
+    final = region_structure(x[region], f[region] - (a + b * x[region]), w, noise, near_fraction) if final is None \
+        else {k: v for k, v in final.items() if k not in ("region_low_m", "passed")}
     choice["final"] = final
     # 5. covariance of the final fit (weighted least squares at the Huber weights, the final region's noise)
     cov = _line_cov(x[region], w, noise)
