@@ -89,6 +89,10 @@ F_SCALE = 5.0
 UNRESOLVED_ENDS = ("hairpin", "no_rim_solution", "step_underflow", "max_points", "no_gradient")
 _N_SPECULATIVE = 14  # later seeds traced speculatively with the next one (trace_branches, together=True)
 _SPEC_SEP = 0.5  # ... each farther than this from the others in the batch (scaled plane)
+# ... or, for a seed that joins a running batch (_Speculation.on_round), from the seeds of the traces that started
+# fewer than this many rounds ago: by then a trace has moved on along its branch and covers the seeds within
+# _SPEC_SEP on it (they are skipped); one it has not covered lies on another branch (near a branch splitting)
+_SPEC_ROUNDS = 10
 _DELTA = 1e-6  # finite-difference step in the scaled plane and in k
 # Newton along the normal also stops when its step |G / G_n| is below _X_TOL (scaled-plane units, ~50 ulp of
 # |X| ~ 1) with |G| < _X_TOL_G.  Where the zero curve runs inside a thin ribbon of reaching profiles, ψ_rim
@@ -1171,9 +1175,13 @@ class _Speculation:
     as the points traced from an earlier seed (not cancelled) cover its seed (within ``radius`` of their densified
     polyline, the rule by which trace_branches skips seeds), and while fewer than ``target`` traces are running, the
     next seed of ``pool`` that no trace of an earlier seed in the batch (not cancelled) comes within 2 ``radius`` of
-    and that lies farther than _SPEC_SEP from the seeds of the running traces is started in the batch (e.g. a seed
-    next to a running trace's seed but on another branch, near a branch splitting, once that trace has moved on
-    without covering it: σ̃ = 1, w̃ = 15 traced in one batch instead of two).  A trace depends only on its seed
+    and that lies farther than _SPEC_SEP from the seeds of the running traces started fewer than _SPEC_ROUNDS rounds
+    ago is started in the batch (e.g. a seed next to a running trace's seed but on another branch, near a branch
+    splitting, once that trace has moved on without covering it: σ̃ = 1, w̃ = 15; until 2026-12 the distance was
+    tested against every running trace whatever its age, and such a seed waited for the whole trace beside it:
+    σ̃ = 1, w̃ = 15: 268 rounds, the sum of two traces of 143 and 124 rounds, now 136; the 17 cases of
+    reports/adhesion_timing.md and σ̃ = 1/16, 1/4 at w̃ = 2, 20 gave bitwise the same branches and folds).  A trace
+    depends only on its seed
     and is used only where the sequential order reaches its seed, so neither changes any result: a cancelled seed
     whose covering trace is not used comes up later and is traced again."""
 
@@ -1184,6 +1192,8 @@ class _Speculation:
         self.finished = set()
         self.covered_by = {}  # pool seed -> the traces of the batch (of earlier seeds) whose points cover it
         self.seen = {}  # (trace, list) -> number of its points already tested
+        self.round = 0  # rounds so far
+        self.started = [0] * len(self.cand)  # per trace: the round in which it joined
 
     def jobs(self):
         return [self.make_job(self.S[:, c], self.progress[k]) for k, c in enumerate(self.cand)]
@@ -1210,6 +1220,7 @@ class _Speculation:
             self._cover(k, res[0], set(), cancel)
 
     def on_round(self, cancelled, cancel, spawn=None):
+        self.round += 1
         for k in range(len(self.cand)):
             if k in cancelled:
                 continue
@@ -1228,7 +1239,8 @@ class _Speculation:
             for i, j in enumerate(self.pool):
                 if any(k not in cancelled for k in self.covered_by.get(j, ())):
                     continue
-                if all(np.linalg.norm(self.S[:, j] - self.S[:, self.cand[k]]) > _SPEC_SEP for k in running):
+                if all(np.linalg.norm(self.S[:, j] - self.S[:, self.cand[k]]) > _SPEC_SEP
+                       or self.round - self.started[k] >= _SPEC_ROUNDS for k in running):
                     pick = i
                     break
             if pick is None:
@@ -1236,6 +1248,7 @@ class _Speculation:
             j = self.pool.pop(pick)
             self.cand.append(j)
             self.progress.append([])
+            self.started.append(self.round)
             running.append(spawn(self.make_job(self.S[:, j], self.progress[-1])))
 
 
