@@ -71,14 +71,21 @@ valid up to c = 0.1 ρm, so the switch is 1000× above the floor. In the overlap
 Measured: at ln c = −47 … −4.7·10⁴ (σ̃ = 0.1, 0 and 1000, R̃ = 3) the forces agree with collocation / the
 point-force closed form to 1e-13 … 1e-8.
 
-Error estimate per point.  The same problem is solved on the coarse mesh made of every other node
-(one Newton step from the fine solution, repeated while the step is above :data:`COARSE_STEP_TOL`);
-for a 4th-order scheme on nested meshes the error of the fine force is ≈ |f̃_fine − f̃_coarse|/15
-(Richardson).  The returned force is the extrapolated f̃_fine + (f̃_fine − f̃_coarse)/15 and the
-reported estimate is |f̃_fine − f̃_coarse|/15 (the error of the *un*extrapolated fine value:
-conservative for the returned one in the asymptotic regime — measured against collocation at tol
-1e-11, the returned force's error was 10–1000× below the estimate, tests/core/test_mesh_curve.py).
-Where the estimate is above ``rtol`` the cells are doubled (up to :data:`N_NODES_MAX` nodes).
+Error estimate per point.  The same problem is solved on the coarse meshes made of every other node
+(f̃₂) and of every 4th node (f̃₃; one Newton step from the fine solution f̃₁, repeated while the step is
+above :data:`COARSE_STEP_TOL`); D₁ = f̃₁ − f̃₂, D₂ = f̃₂ − f̃₃.  The returned force is the Richardson-
+extrapolated f̃₁ + D₁/15; the reported estimate is max(|D₁|/15, |D₂|/240) relative.  Why the second
+term: with f̃_h = f̃ + A h⁴ + B h⁶ the returned force's error is 3.2 |B h⁶|, while
+|D₁|/15 = |A h⁴ + 4.2 B h⁶| vanishes where A h⁴ ≈ −4.2 B h⁶ — along a curve, where the leading error
+coefficient changes sign against the next one (the two-level estimate alone was 3.3× below the true
+error at R_pore/λ = 30, u = 0.21: the bench's cost curve).  |D₂|/240 = |A h⁴ + 16.8 B h⁶| cannot vanish
+there, and max(|A h⁴ + 4.2 B h⁶|, |A h⁴ + 16.8 B h⁶|) ≥ 6.3 |B h⁶| ≥ 2 × 3.2 |B h⁶| for every A: the
+estimate bounds the returned force's error in this model with a margin ≥ 2 (for a pure h⁶, h⁸ error:
+5, 17).  In the asymptotic regime (D₂/D₁ ≈ 16) the estimate is the two-level one, |D₁|/15, the error
+of the *un*extrapolated fine value: conservative for the returned one.  The third level costs a Newton
+step on n/4 nodes per point (+6–9 % shape-equation evaluations on the bench's cost curves).  Where it
+is missing (no nested mesh of every 4th node, or its Newton failed) or the estimate is above ``rtol``,
+the cells are bisected (nested: the coarser forces are re-used; up to :data:`N_NODES_MAX` nodes).
 
 Fallback (never a silent number).  A point goes to the exact per-point solver
 (:meth:`nanodrum.nonlinear.NonlinearProblem.solve_h0`: collocation, its linear and point-force
@@ -124,6 +131,7 @@ MAX_NEWTON = 12
 NEWTON_TOL = 1e-11  # converged when the estimated remaining scaled error δ_k³/δ_{k−1}² is below this
 NEWTON_STEP_MAX = 1e-5  # ... and the last scaled step is below this
 COARSE_STEP_TOL = 1e-4  # the coarse solve (one Newton step from the fine solution) repeats above this
+COARSE2_MIN_NODES = 9  # the third level of the estimate (every 4th node) needs at least this many nodes
 DAMP_ABOVE = 0.3  # Newton steps above this scaled size are damped
 CHORD_BELOW = 1e-2  # after a full step below this, chord steps (the same factorisation) ...
 CHORD_THETA = 1e-2  # ... while they contract by at least this factor ...
@@ -372,7 +380,10 @@ class MeshSolver:
                 return tg, None, None
             dF = 1e-6 * max(abs(F), 1e-300)
             return (tg, (self._targets(lc + dl, F, h0) - tg) / dl, (self._targets(lc, F + dF, h0) - tg) / dF)
-        vals = affine(lc, (lc + dl,) if matrix else ())
+        try:
+            vals = affine(lc, (lc + dl,) if matrix else ())
+        except KeyError:  # (InnerMatch.affine's FIFO cache evicted ln c itself while adding ln c + δ: one at a time)
+            vals = [affine(lc)[0]] + ([affine(lc + dl)[0]] if matrix else [])
         rm = self.rho_m
 
         def targets(v, lcv, deriv):
@@ -551,6 +562,7 @@ class _Solvers:
         self._inner = None  # the matched start's linear inner solution at rho_m_value (InnerMatch)
         self._lin_table = None  # (lowest ln c, spline ln h0 -> ln c of the linear theory): linear_logc
         self.t = None
+        self._coarse2 = None
         self.nfev = 0
 
     def linear_logc(self, h0s, lc_low):
@@ -597,22 +609,40 @@ class _Solvers:
                 inner = self._inner
             self.fine = MeshSolver(self.sigma, self.w, self.pore, t, inner, self.rho_m)
             self.coarse = MeshSolver(self.sigma, self.w, self.pore, t[::2], inner, self.rho_m)
+            self._coarse2 = None
         return self.fine, self.coarse
+
+    def coarse2(self):
+        """The third level of the current mesh (every 4th node; built on first use), or None where the
+        fine mesh has no such nested sub-mesh ((n − 1) not a multiple of 4, or fewer than
+        :data:`COARSE2_MIN_NODES` nodes)."""
+        n = self.t.size
+        if (n - 1) % 4 or (n - 1) // 4 + 1 < COARSE2_MIN_NODES:
+            return None
+        if self._coarse2 is None:
+            self._coarse2 = MeshSolver(self.sigma, self.w, self.pore, self.t[::4], self.fine.inner, self.rho_m)
+        return self._coarse2
 
     def _count(self):
         if self.t is not None:
             self.nfev += self.fine.nfev + self.coarse.nfev
             self.fine.nfev = self.coarse.nfev = 0
+            if self._coarse2 is not None:
+                self.nfev += self._coarse2.nfev
+                self._coarse2.nfev = 0
 
     def total(self):
         self._count()
         return self.nfev
 
 
-def _solve_point(solvers, pore, h0, t, Y0, p0):
-    """Fine solve on mesh t (odd number of nodes) from (Y0, p0), then the coarse solve (every other
-    node, one Newton step from the fine solution) and the Richardson estimate.  Returns
-    (result dict or None, reason, fine Newton iterations, coarse Newton iterations)."""
+def _solve_point(solvers, pore, h0, t, Y0, p0, levels=None):
+    """Fine solve on mesh t (odd number of nodes) from (Y0, p0), then the coarse solves (every other node
+    and every 4th node, each one Newton step from the fine solution, repeated while the step is above
+    COARSE_STEP_TOL) and the estimate (:func:`_richardson`).  ``levels``: the forces of the coarser nested
+    meshes are known (t bisects the mesh of the last of them: the refinement of :func:`_solve_refined`),
+    only the fine solve is done.  Returns (result dict or None, reason, fine Newton iterations, coarse
+    Newton iterations)."""
     fine, coarse = solvers.get(t)
     r = fine.newton(Y0, p0, h0)
     if not r["converged"]:
@@ -620,16 +650,44 @@ def _solve_point(solvers, pore, h0, t, Y0, p0):
     bad = _unphysical(r, pore, h0, solvers.rho_m)
     if bad:
         return None, f"Newton on {t.size} nodes converged to an unphysical profile: {bad}", r["iterations"], 0
-    rc = coarse.newton(r["Y"][:, ::2], r["p"], h0, max_iter=4, single=True, final=False)
-    if not rc["converged"]:
-        return (None, f"coarse-mesh Newton ({coarse.n} nodes) for the error estimate: {rc['message']}",
-                r["iterations"], rc["iterations"])
-    ff, fc = r["p"][2], rc["p"][2]
-    r["f"] = ff + (ff - fc) / 15.0
-    r["error"] = abs(ff - fc) / 15.0 / max(abs(ff), 1e-300)
-    r["coarse_iterations"] = rc["iterations"]
+    it_c = 0
+    if levels is None:
+        rc = coarse.newton(r["Y"][:, ::2], r["p"], h0, max_iter=4, single=True, final=False)
+        it_c = rc["iterations"]
+        if not rc["converged"]:
+            return (None, f"coarse-mesh Newton ({coarse.n} nodes) for the error estimate: {rc['message']}",
+                    r["iterations"], it_c)
+        fcc = math.nan
+        c2 = solvers.coarse2()
+        if c2 is not None:  # (a failure here leaves the third level NaN: _solve_refined bisects the mesh)
+            try:
+                rcc = c2.newton(r["Y"][:, ::4], r["p"], h0, max_iter=4, single=True, final=False)
+                it_c += rcc["iterations"]
+                if rcc["converged"]:
+                    fcc = float(rcc["p"][2])
+            except _NUM_ERRORS:
+                pass
+        levels = [fcc, float(rc["p"][2])]
+    r["levels"] = list(levels) + [float(r["p"][2])]
+    _richardson(r)
+    r["coarse_iterations"] = it_c
     r["solver"] = fine
-    return r, "", r["iterations"], rc["iterations"]
+    return r, "", r["iterations"], it_c
+
+
+def _richardson(r):
+    """The returned force and its estimate from the forces f₃ (n/4 … nodes), f₂, f₁ (n nodes) of the last
+    three nested meshes (``r["levels"]``; f₃ NaN where unknown): D₁ = f₁ − f₂, D₂ = f₂ − f₃; returned
+    f₁ + D₁/15 (Richardson), estimate max(|D₁|/15, |D₂|/240) relative (module docstring: a bound of the
+    returned force's error also where D₁ is accidentally small); ``r["three_level"]``: whether D₂ is known
+    (else :func:`_solve_refined` bisects the cells), ``r["difference_ratio"]`` = D₂/D₁ (16 asymptotically)."""
+    f3, f2, f1 = r["levels"][-3:]
+    d1, d2 = f1 - f2, f2 - f3
+    scale = max(abs(f1), 1e-300)
+    r["f"] = f1 + d1 / 15.0
+    r["three_level"] = math.isfinite(d2)
+    r["error"] = (max(abs(d1) / 15.0, abs(d2) / 240.0) if r["three_level"] else abs(d1) / 15.0) / scale
+    r["difference_ratio"] = d2 / d1 if d1 != 0.0 else (math.copysign(math.inf, d2) if d2 != 0.0 else 16.0)
 
 
 def _lagrange(xs, x):
@@ -665,9 +723,18 @@ def _linear_start(prob, lin, n, lam, rho_m=None):
 _NUM_ERRORS = (np.linalg.LinAlgError, ValueError, FloatingPointError, OverflowError, ZeroDivisionError)
 
 
+def _bisect(t):
+    """The mesh t with the midpoint of every cell added (t is every other node of it)."""
+    t2 = np.empty(2 * t.size - 1)
+    t2[::2] = t
+    t2[1::2] = 0.5 * (t[:-1] + t[1:])
+    return t2
+
+
 def _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam):
-    """:func:`_solve_point`, then with the cells doubled (up to N_NODES_MAX nodes) while the estimate
-    is above rtol.  Returns (result or None, reason, Newton iterations)."""
+    """:func:`_solve_point`, then with the cells bisected (nested: the estimate uses the forces of the
+    coarser meshes already solved; up to N_NODES_MAX nodes) while the estimate is above rtol or the third
+    level of the estimate is unknown (:func:`_richardson`).  Returns (result or None, reason, Newton iterations)."""
     r, why, it_f, it_c = _solve_point(solvers, pore, x, tm, Y0, p0)
     it_total = it_f + it_c
     for _ in range(2):
@@ -682,14 +749,17 @@ def _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam):
         tm = t2
         r, why, it_f, it_c = _solve_point(solvers, pore, x, tm, pt.on(tm), r["p"])
         it_total += it_f + it_c
-    while r is not None and not r["error"] <= rtol:
+    while r is not None and not (r["error"] <= rtol and r["three_level"]):
         n2 = 2 * r["solver"].n - 1
-        why = f"error estimate {r['error']:.2e} above {rtol:g} on {r['solver'].n} nodes"
+        why = (f"error estimate {r['error']:.2e} above {rtol:g} on {r['solver'].n} nodes" if r["three_level"]
+               else f"no third mesh level for the error estimate on {r['solver'].n} nodes (the coarse Newton on "
+                    "every 4th node failed, or there is no such nested mesh)")
         if n2 > N_NODES_MAX:
             return None, why, it_total
-        pt = _Point(x, r["solver"].t, r["Y"], r["p"], r["aux"][0])
-        t2 = mesh_nodes(n2, solvers.start(r["p"]), r["p"][1], lam, pore)
-        r, why2, it_f, it_c = _solve_point(solvers, pore, x, t2, pt.on(t2), r["p"])
+        t = r["solver"].t
+        pt = _Point(x, t, r["Y"], r["p"], r["aux"][0])
+        t2 = _bisect(t)
+        r, why2, it_f, it_c = _solve_point(solvers, pore, x, t2, pt.on(t2), r["p"], levels=r["levels"][-2:])
         it_total += it_f + it_c
         if r is None:
             return None, f"{why}; on {n2} nodes: {why2}", it_total
