@@ -275,11 +275,19 @@ def _march_u(solver, u0, f0, aux0, f_stop, u_top, tol, K=8):
     """Natural continuation in u: K candidates ahead (quadratic extrapolation of f, and of the auxiliary
     unknowns of multiple shooting) corrected together by Newton; the converged, smooth prefix is
     accepted; the step adapts.  Returns (u, f, aux, reason, lanes) with reason "f_max", "pore_edge" or
-    "turns" (steps underflow)."""
-    us, fs, auxs = [u0], [f0], [aux0]
+    "turns" (steps underflow).  ``u0``, ``f0``, ``aux0`` may be arrays of the last accepted points of a
+    branch (oldest first; the predictor starts from them); the returned arrays then begin at the last one."""
+    if np.ndim(u0):  # a history of accepted points (the last ones of a branch): the predictor starts from them
+        us, fs = [float(x) for x in u0], [float(x) for x in f0]
+        auxs = [None] * len(us) if aux0 is None else list(np.asarray(aux0, float))
+        aux0 = None if aux0 is None else auxs[0]
+    else:
+        us, fs, auxs = [u0], [f0], [aux0]
+    n_hist = len(us)
     du, du_min, du_max = 0.5, 1e-6, 1.0
     nfev = 0
-    out = lambda reason: (np.array(us), np.array(fs), None if aux0 is None else np.array(auxs), reason, nfev)
+    out = lambda reason: (np.array(us[n_hist - 1:]), np.array(fs[n_hist - 1:]),
+                          None if aux0 is None else np.array(auxs[n_hist - 1:]), reason, nfev)
     while True:
         if fs[-1] >= f_stop:
             return out("f_max")
@@ -369,8 +377,8 @@ def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True, solver=None):
     return res
 
 
-def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
-    """Newton in f̃ at the guess's grid, by homotopy from the guess's (σ̃, w̃) in 1, 4 or 16 steps
+def _warm(sigma, w, pore, f_max, tol, guess, dt, t0, homotopy=(1, 4, 16)):
+    """Newton in f̃ at the guess's grid, by homotopy from the guess's (σ̃, w̃) in 1, 4 or 16 steps (``homotopy``)
     (secant predictor between steps; multiple shooting: the guess's segments and steps, its node states
     moved by :meth:`_Multi.for_sigma`); None when it fails (the caller starts cold)."""
     u = guess.u
@@ -385,7 +393,7 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
 
     cached = getattr(guess, "_lin_pred", None)
     fl_guess = cached[1] if cached is not None and np.array_equal(cached[0], u) else lin_f(guess.sigma, guess.w)
-    for n_steps in (1, 4, 16):
+    for n_steps in homotopy:
         f_cur, ok = guess.f.copy(), True
         a_cur, s_prev = (guess._aux.copy() if multi else None), guess.sigma
         j_cur = guess._jac if multi else None
@@ -416,7 +424,10 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
             continue
         above = np.flatnonzero(np.isfinite(f_cur) & (f_cur >= f_max) & conv)
         if not above.size:
-            return None
+            # the guess's grid ends below f_max (a deeper path is asked for): continue the branch from its last
+            # points, as the cold start's march would (None: it cannot, the caller starts cold)
+            return _warm_extended(sol, sigma, w, pore, f_max, tol, u, f_cur, a_cur, b, conv, n_steps, guess, t0,
+                                  nfev)
         m = int(above[0]) + 1
         m = m + int(np.argmin(np.concatenate([conv[m:], [False]])))
         res = _result(sigma, w, pore, u[:m].copy(), f_cur[:m], _take(b, m), 0, "warm", t0, nfev,
@@ -426,6 +437,36 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0):
             res._lin_pred = (u, fl_prev)
         return res
     return None
+
+
+def _warm_extended(sol, sigma, w, pore, f_max, tol, u, f, aux, b, conv, n_steps, guess, t0, nfev):
+    """A converged warm start whose grid ends below ``f_max``, continued by :func:`_march_u` from its last three
+    points to 1.3·f_max + 1 (the cold start's end), the new points solved once more together (their shots);
+    None when a point of the guess's grid did not converge or the march does not reach f_max (the caller starts
+    cold and says why)."""
+    if not (conv.all() and u.size >= 3 and np.all(np.isfinite(b.h0))):
+        return None
+    u_top = math.log(pore) - 1e-4
+    tail = slice(u.size - 3, u.size)
+    ue, fe, ae, reason, n2 = _march_u(sol, u[tail], f[tail], None if aux is None else aux[tail],
+                                      1.3 * float(f_max) + 1.0, u_top, tol)
+    nfev += n2
+    if reason != "f_max" or ue.size < 2 or not fe[-1] >= f_max:
+        return None
+    un, fn, an = ue[1:], fe[1:], None if ae is None else ae[1:]
+    fn, bn, cn, n3, an = sol.newton(un, fn, an, tol)
+    nfev += n3
+    if not (cn.all() and np.all(np.isfinite(bn.h0))):
+        return None
+    cat = lambda a_, b_: None if a_ is None or b_ is None else np.concatenate([a_, b_])
+    shot = SimpleNamespace(h0=cat(b.h0, bn.h0), psi_rim=cat(b.psi_rim, bn.psi_rim),
+                           max_abs_psi=cat(b.max_abs_psi, bn.max_abs_psi), aux=cat(getattr(b, "aux", None), an),
+                           jac=cat(getattr(b, "jac", None), getattr(bn, "jac", None)))
+    res = _result(sigma, w, pore, np.concatenate([u, un]), np.concatenate([f, fn]), shot, 0, "warm", t0, nfev,
+                  f"warm start, {n_steps} homotopy step(s), grid continued by {un.size} point(s) to f_max",
+                  solver=sol)
+    res.interpolation_error = guess.interpolation_error
+    return res
 
 
 def _with_linear_piece(res: OriginBranch, n: int = 40) -> OriginBranch:
@@ -444,7 +485,7 @@ def _with_linear_piece(res: OriginBranch, n: int = 40) -> OriginBranch:
 
 def origin_branch(sigma: float, w: float, pore: float, f_max: float, u_min: float = -30.0, tol: float = 1e-10,
                   guess: OriginBranch | None = None, dt: float = DEFAULT_DT, refine: bool = True,
-                  method: str = "auto") -> OriginBranch:
+                  method: str = "auto", homotopy: tuple = (1, 4, 16)) -> OriginBranch:
     """The branch connected to the origin from c = e^u_min up to f̃ = ``f_max`` (see module doc).
 
     ``refine``: on a cold start, add the mid-points (where the spline error was measured) to the grid —
@@ -453,13 +494,20 @@ def origin_branch(sigma: float, w: float, pore: float, f_max: float, u_min: floa
     ≈ :data:`SINGLE_SHOOTING_MAX_PORE_OVER_LAMBDA`), "multiple" (multiple shooting, refused beyond
     :data:`MAX_PORE_OVER_LAMBDA`) or "auto" = "multiple" (also 2–3x faster than single shooting at
     moderate tension, where many short segments mean few sequential RK4 steps; single shooting is kept
-    for comparison and for the callers that pass it)."""
-    res = _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine, method)
+    for comparison and for the callers that pass it).
+    ``homotopy``: the numbers of homotopy steps a warm start tries, in turn, before it falls back to the cold start
+    (a failed attempt costs about its steps' Newton solves: at R_pore/λ 30 a 16-step homotopy took 4× a cold start,
+    and the three failed attempts before a refusal 2× the cold start that then refuses; the adhesive fit passes
+    (1, 4))."""
+    homotopy = tuple(int(n) for n in homotopy)
+    if not homotopy or min(homotopy) < 1:
+        raise InputError(f"homotopy: expected positive step counts, got {homotopy!r}")
+    res = _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine, method, homotopy)
     res.dt = float(dt)
     return _with_linear_piece(res)
 
 
-def _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine=True, method="auto"):
+def _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine=True, method="auto", homotopy=(1, 4, 16)):
     sigma, w, pore = check_problem(sigma, w, pore)
     f_max = check_positive("f_max", f_max)
     u_min = check_finite("u_min", u_min)
@@ -481,7 +529,7 @@ def _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine=True, me
                        f"R_pore/lambda = {ratio:.3g} > {limit:g} ({'multiple' if multi else 'single'} shooting)")
     solver = _Multi(sigma, w, pore, u_min, dt) if multi else _Single(sigma, w, pore, dt)
     if usable and (guess.method == solver.method) and (not multi or _Multi.fits(guess, sigma, u_min, dt)):
-        res = _warm(sigma, w, pore, f_max, tol, guess, dt, t0)
+        res = _warm(sigma, w, pore, f_max, tol, guess, dt, t0, homotopy)
         if res is not None:
             return res
     return _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine, solver)

@@ -36,10 +36,13 @@ Scope
   starts a new run, the lowest χ² is reported, every run and probe is in settings (a softened jump next to a noisy point
   makes local minima one data point deep; measured at R_pore/λ = 30).
   Poor fits (:func:`pipeline.fitting.strategies.redchi_check`: redchi > max(1 + 10·sqrt(2/dof), 3)) are status
-  ``poor_fit``, never ``ok``.  When the fit from the start search's best grid point is poor, the loop runs again
-  from the grid's other local minima (MAX_SEARCH_STARTS): at R_pore/λ = 30 (issue 5, benchmarks/adhesive_fit_speed's
-  large-pore case) χ² changes by 10³ over the grid's σ spacing, the best grid point (σ̃ 1.2, w̃ 4.5) lies in a
-  wrong valley (redchi 78) and the grid minimum σ̃ 6.1, w̃ 11.2 leads to the truth's (redchi 1.4).
+  ``poor_fit``, never ``ok``.  When the start search's grid has several local minima they are raced
+  (:func:`_raced_starts`: RACE_NFEV evaluations from each, then the restart loop from the lowest until one is not
+  poor; at most MAX_SEARCH_STARTS besides the best grid point): at R_pore/λ = 30 (issue 5,
+  benchmarks/adhesive_fit_speed's large-pore case) χ² changes by 10³ over the grid's σ spacing, the best grid point
+  (σ̃ 1.2, w̃ 4.5) lies in a wrong valley that runs into the branch splitting (redchi 78 at its end) and the grid
+  minimum σ̃ 6.1, w̃ 11.2 leads to the truth's (redchi 1.4).  Branches that turn back (the splitting) are
+  remembered (:class:`RefusalMemo`): a point with no more tension and no less adhesion is refused at once.
   The joint fit (:func:`fit_adhesive_joint`) runs the same loop with its probes (:func:`_joint_probes`).
 * Baseline nuisance: the subtracted baseline line has an error the fit window cannot pin (the line is fitted
   on the far approach); its offset part is the free force offset ``f0``, its slope part a tilt ``t`` of the
@@ -304,11 +307,53 @@ def soften_jumps(Z, F, jumps, rising: bool):
     return out
 
 
+#: homotopy steps a warm start of the fit's branches tries before the cold start (nanodrum.origin.origin_branch):
+#: measured at R_pore/λ 30, a 16-step homotopy took 4× the cold start (9.6 vs 2.2 s, loaded machine) and the failed
+#: attempts before a refusal twice the cold start that then refused
+FIT_HOMOTOPY = (1, 4, 16)
 #: a branch is solved to this factor above the force it needs, so that the Jacobian's contact-height step (a
 #: slightly deeper path, same σ, w) reuses it
 BRANCH_HEADROOM = 1.1
 #: branches kept for reuse at the same (σ̃, w̃) (a Jacobian visits the centre again after each σ, w column)
 BRANCH_CACHE_SIZE = 4
+
+
+#: status of nanodrum.origin's refusal "the branch turns back in contact radius" (strong adhesion beyond the branch
+#: splitting)
+TURNS_BACK_STATUS = 2
+
+
+class RefusalMemo:
+    """Branches refused because they turn back in contact radius (status TURNS_BACK_STATUS: w̃ beyond the branch
+    splitting), and what they imply: at the same R̃_pore a branch with σ̃ ≤ σ̃_r and w̃ ≥ w̃_r of a refused (σ̃_r,
+    w̃_r) turns back too (more adhesion or less tension only deepens the fold: the splitting w̃ grows with σ̃; checked
+    on cold branches by tests/fitting/test_adhesive_speedpath.py and on every refusal of the large-pore fit,
+    benchmarks/adhesive_fit_speed.py), at any f_max above the force where it turned (the turns lie at negative
+    force, f_max ≥ 2).  A fit evaluates the boundary of the solver's range again and again (a wrong valley that
+    runs into the splitting: ~45 refused evaluations of 2–5 s each, measured at R_pore/λ 30); with the memo each
+    dominated one is refused at once, with the message of the refusal that implies it."""
+
+    def __init__(self):
+        self._refused: dict = {}  # R̃_pore -> [(σ̃, w̃, f̃ at the turn, message)]
+        self.n_hits = 0
+
+    def add(self, br, pore):
+        if br.status == TURNS_BACK_STATUS and br.f.size:
+            self._refused.setdefault(pore, []).append((br.sigma, br.w, float(np.max(br.f)), br.message))
+
+    def implied(self, sigma, w, pore, f_max):
+        """The refusal (σ̃_r, w̃_r, message) that implies (σ̃, w̃) turns back, or None."""
+        for s_r, w_r, f_r, msg in self._refused.get(pore, ()):
+            if sigma <= s_r and w >= w_r and f_max >= f_r:
+                self.n_hits += 1
+                return s_r, w_r, msg
+        return None
+
+    @staticmethod
+    def message(sigma, w, pore, hit):
+        s_r, w_r, msg = hit
+        return (f"branch solver (sigma~={sigma:.4g}, w~={w:.4g}, pore~={pore:.4g}): {msg} — implied by the refused "
+                f"sigma~={s_r:.4g}, w~={w_r:.4g} (no more tension, no less adhesion: not solved again)")
 
 
 class AdhesiveModel:
@@ -323,6 +368,7 @@ class AdhesiveModel:
         self.n_reused = 0
         self.last_message = ""
         self._cache = {}  # (σ̃, w̃, R̃_pore) -> (f̃_max, branch): the last BRANCH_CACHE_SIZE solved
+        self.refusals = RefusalMemo()
 
     def branch(self, tension_N_per_m, kappa_J, adhesion_J_per_m2, depth_m):
         """The branch at (σ, κ, w) reaching the force the deepest base position ``depth_m`` below the contact can
@@ -342,11 +388,16 @@ class AdhesiveModel:
             return hit[1]
         g = self.guess if (self.guess is not None and self.guess.pore == pore) else None
         f_max *= BRANCH_HEADROOM
-        br = origin_branch(sigma, w, pore, f_max, guess=g, refine=False, dt=self.dt)
+        hit = self.refusals.implied(sigma, w, pore, f_max)
+        if hit is not None:
+            self.last_message = RefusalMemo.message(sigma, w, pore, hit)
+            raise BranchRefused(self.last_message)
+        br = origin_branch(sigma, w, pore, f_max, guess=g, refine=False, dt=self.dt, homotopy=FIT_HOMOTOPY)
         self.n_branches += 1
         self.n_cold += br.start == "cold"
         self.last_message = br.message
         if not br.success:
+            self.refusals.add(br, pore)
             raise BranchRefused(f"branch solver (sigma~={sigma:.4g}, w~={w:.4g}, pore~={pore:.4g}): {br.message}")
         self.guess = br
         self._remember(sigma, w, pore, f_max, br)
@@ -368,10 +419,11 @@ class AdhesiveModel:
             # deeper than f_max: one retry with a branch to twice the force
             self.guess = None
             key, f_max = (br.sigma, br.w, br.pore), 2.0 * float(br.f[-1]) + 5.0
-            br = origin_branch(br.sigma, br.w, br.pore, f_max, refine=False, dt=self.dt)
+            br = origin_branch(br.sigma, br.w, br.pore, f_max, refine=False, dt=self.dt, homotopy=FIT_HOMOTOPY)
             self.n_branches += 1
             self.n_cold += br.start == "cold"
             if not br.success:
+                self.refusals.add(br, key[2])
                 raise BranchRefused(br.message)
             self.guess = br
             self._remember(*key, f_max, br)
@@ -476,9 +528,11 @@ def _chi2_profile_contact(model, br, kappa_J, n_grid=41, force_offset_N=0.0, til
 
 
 def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=None, refine=False, dt=None):
-    """Coarse search for start values: χ² (contact height profiled out) on a (σ̃, w̃) grid at fixed κ,
-    visited in a snake so that every branch is a warm start from its neighbour.  Returns the table
-    (list of dicts) and the best entry.
+    """Coarse search for start values: χ² (contact height profiled out) on a (σ̃, w̃) grid at fixed κ.
+    Rows of increasing σ̃, each visited in increasing w̃: every branch is a warm start from its w̃ neighbour, a row's
+    first from the previous row's first; a w̃ above one whose branch turned back (the branch splitting) is refused
+    at once (:class:`RefusalMemo`: measured at R_pore/λ 30, 12 of the default grid's 15 refusals, 2–5 s each).
+    Returns the table (list of dicts), the best entry and the model.
 
     Default grids: σ̃ from 0.05 to 30 (5 points) and w̃ 0.5–6, each extended upwards when the curve's own
     rough estimates lie beyond — σ̃ from the approach's stiffness (:func:`_initial_tension`, w = 0 linear
@@ -504,12 +558,16 @@ def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=Non
     model = AdhesiveModel(data, dt=dt)
     table = []
     depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
-    for i, st in enumerate(sigma_grid):
-        ws = w_grid if i % 2 == 0 else w_grid[::-1]
-        for wt in ws:
+    row_start = None  # the branch at the first solved w̃ of the previous σ̃ row
+    for st in np.sort(np.asarray(sigma_grid, float)):
+        if row_start is not None:
+            model.guess = row_start
+        row_start = None
+        for wt in np.sort(np.asarray(w_grid, float)):
             row = {"sigma": float(st), "w": float(wt), "chi2": math.inf, "contact_height_m": None, "message": ""}
             try:
                 br = model.branch(sc.tension_N_per_m(st), kappa_J, sc.adhesion_J_per_m2(wt), 1.3 * depth)
+                row_start = br if row_start is None else row_start
                 row["chi2"], row["contact_height_m"] = _chi2_profile_contact(model, br, kappa_J)
             except BranchRefused as exc:
                 row["message"] = str(exc)
@@ -559,8 +617,11 @@ def _start_parameters(data: AdhesiveData, free, kappa0, sigma0, w0, hc0, fit_for
 
 
 def _least_squares(data: AdhesiveData, model: AdhesiveModel, params: lmfit.Parameters, max_nfev: int,
-                   jac: str = "2-point"):
-    """One weighted least-squares run of the path model from ``params``: (lmfit result, refusal messages)."""
+                   jac: str = "2-point", keep_lowest: bool = False):
+    """One weighted least-squares run of the path model from ``params``: (lmfit result, refusal messages).
+    ``keep_lowest`` (a run cut short by ``max_nfev``: the race of :func:`_raced_starts`): the result's params and
+    chisqr are those of the lowest evaluation of the run (an aborted run ends at its last evaluation: a trial step,
+    a Jacobian column or a refused branch)."""
     ma, mr = data.jump_masks()
     tilt = params["tilt"].vary
     n_res = int(ma.sum() + mr.sum()) + len(data.jumps) + int(tilt)
@@ -575,11 +636,24 @@ def _least_squares(data: AdhesiveData, model: AdhesiveModel, params: lmfit.Param
         except BranchRefused as exc:
             failures.append(str(exc))
             return np.full(n_res, 1e3)
-        return residual(data, Fa, Fr, path, hc, v["kappa"] * UNITS["kappa"], v["f0"] * 1e-12,
-                        v["tilt"] * TILT_UNIT if tilt else None)
+        r = residual(data, Fa, Fr, path, hc, v["kappa"] * UNITS["kappa"], v["f0"] * 1e-12,
+                     v["tilt"] * TILT_UNIT if tilt else None)
+        if keep_lowest:
+            c2 = float(np.sum(r * r))
+            if c2 < lowest[0]:
+                lowest[:] = [c2, dict(v)]
+        return r
 
+    lowest = [math.inf, None]
     mini = lmfit.Minimizer(resid, params)
     res = mini.minimize(method="least_squares", max_nfev=max_nfev, diff_step=1e-5, x_scale="jac", jac=jac)
+    if keep_lowest and lowest[1] is not None and lowest[0] < res.chisqr:
+        p = res.params.copy()
+        for n, x in lowest[1].items():
+            if p[n].vary:
+                p[n].set(value=x)
+        res.params, res.chisqr = p, lowest[0]
+        res.message = f"{res.message} (its lowest evaluation kept: chi-square {lowest[0]:.6g})"
     return res, failures
 
 
@@ -607,7 +681,11 @@ def _probes(data: AdhesiveData, model: AdhesiveModel, res, free, kappa0: float) 
     tilt = p["tilt"].value * TILT_UNIT if p["tilt"].vary else None
     depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
 
+    centre = model.guess  # the branch at (or a Jacobian step from) the result
+
     def chi2_at(v):
+        # every probe warm from the result's branch (3 stderr away), not from the previous probe (6 stderr)
+        model.guess = centre if centre is not None else model.guess
         br = model.branch(v["tension"] * UNITS["tension"], v["kappa"] * UNITS["kappa"],
                           v["adhesion"] * UNITS["adhesion"], 1.3 * depth)
         return _chi2_profile_contact(model, br, v["kappa"] * UNITS["kappa"], force_offset_N=f0, tilt_N_per_m=tilt)
@@ -763,10 +841,11 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     0: one least-squares run).  settings["runs"] lists every run (start, χ², evaluations, result),
     settings["chosen_run"] the one reported (lowest χ²), settings["probe_rounds"] the probes' χ²; the record's
     ``nfev`` counts the evaluations of all runs.
-    With the start search for both σ and w: when the fit from its best grid point is poor (redchi_check), the
-    restart loop runs again from up to MAX_SEARCH_STARTS other local minima of the grid (lowest χ² first) until one
-    is not poor, and the lowest χ² is reported; settings["search_starts"] lists the starts tried (grid σ̃, w̃,
-    contact, final χ², redchi, chosen).  A fit that is not poor is exactly what it was without this."""
+    With the start search for both σ and w and more than one local minimum on its grid: the best grid point and up
+    to MAX_SEARCH_STARTS other local minima are raced (:func:`_raced_starts`: RACE_NFEV evaluations each, then the
+    restart loop from the lowest until one is not poor (redchi_check)), the lowest χ² is reported;
+    settings["search_starts"] lists the starts (grid σ̃, w̃, contact, race χ² and evaluations, final χ², redchi,
+    continued, chosen).  With one local minimum the fit runs from it as without the race."""
     t0 = time.perf_counter()
     free = tuple(free)
     bad = set(free) - {"tension", "kappa", "adhesion"}
@@ -802,29 +881,25 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
         except BranchRefused as exc:  # said in the record's settings; the fit starts from the first deviation
             contact_start = f"first deviation of the approach (the start branch was refused: {exc})"
     p = _start_parameters(data, free, kappa0, sigma0, w0, hc0, fit_force_offset, fit_baseline_tilt)
-    res, failures, runs, rounds, chosen, nfev, n_probe = _fit_with_restarts(
-        data, model, p, free, kappa0, max_nfev, "start search" if search else "given start values", restarts)
-    # a poor fit from the search's best point: the restart loop again from the grid's other local minima
-    starts = [{"sigma": best["sigma"], "w": best["w"], "contact_height_m": hc0, "chisqr": float(res.chisqr),
-               "redchi": float(res.redchi), "chosen": True}] if search else []
-    if search and tension_N_per_m is None and adhesion_J_per_m2 is None and redchi_check(res.redchi, res.nfree)[2]:
-        for row in [r for r in _grid_local_minima(table) if r is not best][:MAX_SEARCH_STARTS]:
-            p2 = _start_parameters(data, free, kappa0, sc.tension_N_per_m(row["sigma"]),
-                                   sc.adhesion_J_per_m2(row["w"]), row["contact_height_m"], fit_force_offset,
-                                   fit_baseline_tilt)
-            out = _fit_with_restarts(data, model, p2, free, kappa0, max_nfev,
-                                     f"start search, grid minimum sigma~={row['sigma']:.4g} w~={row['w']:.4g} "
-                                     "(the fit from the best grid point was poor)", restarts)
-            nfev, n_probe = nfev + out[5], n_probe + out[6]
-            starts.append({"sigma": row["sigma"], "w": row["w"], "contact_height_m": row["contact_height_m"],
-                           "chisqr": float(out[0].chisqr), "redchi": float(out[0].redchi), "chosen": False})
-            if out[0].chisqr < res.chisqr:
-                res, failures, runs, rounds, chosen = out[:5]
-                for st in starts:
-                    st["chosen"] = st is starts[-1]
-                sigma0, w0, hc0 = sc.tension_N_per_m(row["sigma"]), sc.adhesion_J_per_m2(row["w"]), row["contact_height_m"]
-            if not redchi_check(res.redchi, res.nfree)[2]:
-                break
+    others = ([r for r in _grid_local_minima(table) if r is not best][:MAX_SEARCH_STARTS]
+              if search and tension_N_per_m is None and adhesion_J_per_m2 is None else [])
+    if not others:
+        res, failures, runs, rounds, chosen, nfev, n_probe = _fit_with_restarts(
+            data, model, p, free, kappa0, max_nfev, "start search" if search else "given start values", restarts)
+        starts = [{"sigma": best["sigma"], "w": best["w"], "contact_height_m": hc0, "race_chisqr": None,
+                   "race_nfev": None, "chisqr": float(res.chisqr), "redchi": float(res.redchi),
+                   "continued": True, "chosen": True}] if search else []
+    else:
+        cands = [(best, hc0, p)] + [(r, r["contact_height_m"], _start_parameters(
+            data, free, kappa0, sc.tension_N_per_m(r["sigma"]), sc.adhesion_J_per_m2(r["w"]), r["contact_height_m"],
+            fit_force_offset, fit_baseline_tilt)) for r in others]
+        out, starts, nfev, n_probe = _raced_starts(
+            cands, lambda p_, n_: _least_squares(data, model, p_, n_, keep_lowest=True),
+            lambda p_, origin: _fit_with_restarts(data, model, p_, free, kappa0, max_nfev, origin, restarts),
+            lambda o, r_: _run_row(o, r_, data))
+        res, failures, runs, rounds, chosen = out
+        row = next(st for st in starts if st["chosen"])
+        sigma0, w0, hc0 = sc.tension_N_per_m(row["sigma"]), sc.adhesion_J_per_m2(row["w"]), row["contact_height_m"]
     rec = FitRecord(strategy=strategy, model="nonlinear-origin-branch", n_curves=1, curve_ids=[data.curve_id])
     _fill_record(rec, res, data, failures, [(data, "contact", "f0", "tilt")])
     rec.nfev = nfev
@@ -862,17 +937,61 @@ def _tried(table, runs, rounds, starts=()) -> str:
     srch = (f"the start search ({len(table)} grid points, {len(table) - len(ok)} refused, best χ² "
             f"{min(r['chi2'] for r in ok):.4g})" if ok else "given start values")
     if len(starts) > 1:
-        srch += ", the restart loop from " + str(len(starts)) + " of its local minima (final χ² " + ", ".join(
-            f"{st['chisqr']:.4g} from sigma~={st['sigma']:.3g} w~={st['w']:.3g}" for st in starts) + ")"
+        srch += ", a race of " + str(len(starts)) + " of its local minima (" + ", ".join(
+            f"sigma~={st['sigma']:.3g} w~={st['w']:.3g}: χ² {st['race_chisqr']:.4g} after {st['race_nfev']} "
+            "evaluations" + (f", final {st['chisqr']:.4g}" if st["continued"] else "") for st in starts) + ")"
     return (f"tried: {srch}; reported start: {len(runs)} least-squares run(s) (χ² "
             + ", ".join(f"{r['chisqr']:.4g}" for r in runs)
             + f"), {len(rounds)} probe round(s), none lower at the end")
 
 
-#: when the fit from the start search's best grid point is poor (:func:`redchi_check`), the restart loop runs
-#: again from the grid's other local minima (:func:`_grid_local_minima`, lowest χ² first), at most this many, until
-#: one is not poor; the lowest χ² is reported (settings["search_starts"]).  Fits that are not poor are unchanged.
+#: further starts of the start search: besides its best grid point, at most this many other local minima of the grid
+#: (:func:`_grid_local_minima`, lowest χ² first) take part in the race of :func:`_raced_starts`
 MAX_SEARCH_STARTS = 3
+#: least-squares evaluations of each start in the race (:func:`_raced_starts`): about six Gauss–Newton iterations
+#: with five free parameters — the large-pore case's right start (grid σ̃ 6.06, w̃ 11.2) is within 1 % of its minimum
+#: in σ̃ after ten evaluations, where the best grid point's (σ̃ 1.22, w̃ 4.5) ends 55× higher in χ² after 200
+RACE_NFEV = 36
+
+
+def _raced_starts(cands, short_run, full_run, run_row):
+    """The start search's local minima as starts, raced: from every start (``cands``: [(grid row, contact height,
+    lmfit parameters)], the best grid point first) a least-squares run of at most RACE_NFEV evaluations
+    (``short_run(params, max_nfev)`` -> (result, refusals)); then, lowest χ² first, the full restart loop
+    (``full_run(params, origin)`` -> the 7-tuple of :func:`_restart_loop`) continued from where its race ended,
+    until one is not poor (:func:`redchi_check`).  The grid's χ² ranks its minima badly where χ² changes by 10³
+    between grid neighbours (R_pore/λ 30: the best grid point lies in a valley that runs into the branch splitting,
+    redchi 78 at its end, the third in the truth's); a few iterations rank them by the valleys they lead to, at a
+    fraction of a full fit each.  Returns ((result, refusals, runs, probe rounds, chosen run), starts, evaluations,
+    probe branches); starts: per start the grid σ̃, w̃, contact height, the race's χ² and evaluations, the final χ²
+    and redchi (None when it was not continued), continued, and chosen — the lowest final χ² (the one reported).
+    The chosen start's runs begin with its race run."""
+    starts, races, nfev, n_probe = [], [], 0, 0
+    for row, hc, params in cands:
+        r_, f_ = short_run(params, RACE_NFEV)
+        nfev += int(r_.nfev)
+        races.append((r_, f_))
+        starts.append({"sigma": row["sigma"], "w": row["w"], "contact_height_m": hc, "race_chisqr": float(r_.chisqr),
+                       "race_nfev": int(r_.nfev), "chisqr": None, "redchi": None, "continued": False,
+                       "chosen": False})
+    best_out = None
+    for k in sorted(range(len(cands)), key=lambda i: starts[i]["race_chisqr"]):
+        st, (r0, _) = starts[k], races[k]
+        origin = (f"start search, grid point sigma~={st['sigma']:.4g} w~={st['w']:.4g} ("
+                  + ("its best" if k == 0 else "a local minimum") + f"; continued after {st['race_nfev']} "
+                  f"evaluations of the race of {len(cands)} starts)")
+        out = full_run(_continued(r0), origin)
+        nfev, n_probe = nfev + out[5], n_probe + out[6]
+        st.update(chisqr=float(out[0].chisqr), redchi=float(out[0].redchi), continued=True)
+        runs = [run_row(f"start search, race from grid point sigma~={st['sigma']:.4g} w~={st['w']:.4g}", r0)] + out[2]
+        out = (out[0], out[1], runs, out[3], out[4] + 1)
+        if best_out is None or out[0].chisqr < best_out[0].chisqr:
+            best_out = out
+        if not redchi_check(out[0].redchi, out[0].nfree)[2]:
+            break
+    low = min((st for st in starts if st["continued"]), key=lambda st: st["chisqr"])
+    low["chosen"] = True
+    return best_out, starts, nfev, n_probe
 
 
 def _grid_local_minima(table) -> list:
@@ -1078,6 +1197,7 @@ class JointAdhesiveModel:
         self.n_cold = 0
         self.n_reused = 0
         self._cache: dict = {}  # (geometry, σ̃, w̃) -> (f̃_max, branch), as AdhesiveModel's
+        self.refusals = RefusalMemo()  # keyed by R̃_pore (the tip radius and κ are in the scaled values)
 
     def _f_max(self, key, kappa_J, contacts):
         tip = key[0]
@@ -1103,10 +1223,14 @@ class JointAdhesiveModel:
         g = self.guess.get(key) if warm else None
         g = g if (g is not None and g.pore == pore) else None
         f_max = f_max * BRANCH_HEADROOM if warm else f_max
-        br = origin_branch(sigma, w, pore, f_max, guess=g, refine=False, dt=self.dt)
+        hit = self.refusals.implied(sigma, w, pore, f_max)
+        if hit is not None:
+            raise BranchRefused(RefusalMemo.message(sigma, w, pore, hit))
+        br = origin_branch(sigma, w, pore, f_max, guess=g, refine=False, dt=self.dt, homotopy=FIT_HOMOTOPY)
         self.n_branches += 1
         self.n_cold += br.start == "cold"
         if not br.success:
+            self.refusals.add(br, pore)
             raise BranchRefused(f"branch solver (sigma~={sigma:.4g}, w~={w:.4g}, pore~={pore:.4g}): {br.message}")
         self.guess[key] = br
         self._cache[(key, sigma, w)] = (f_max, br)
