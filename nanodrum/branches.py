@@ -60,8 +60,9 @@ Algorithm
   stops iterating candidates that can no longer change the accepted run (:func:`_prefix_drop`), fine
   differences and the retry of a failed step are integrated beside the call that may need them.
 * Folds: sign changes of df̃/ds and dh̃0/ds along the branch are refined to an
-  extremum of f̃ (spinodal) or h̃0 by two rounds of parabolic fits through
-  points corrected onto the branch (precision of the value ~ solver precision).
+  extremum of f̃ (spinodal) or h̃0 by bracketing rounds of samples corrected onto the branch
+  (:func:`refine_extrema`: 17 samples, 5 rounds, each warm-started from the last; precision of the value ~ solver
+  precision, tests/adhesion/test_fold_refinement.py against a dense bisection scan).
 
 Every point carries ψ_rim (its residual), h̃0, Ẽ^h, Ẽ^F, the overhang flag
 (max |ψ| > π/2), admissibility (no penetration of the tip; self-intersection is
@@ -259,7 +260,7 @@ def _perp(t):
 
 
 def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False, t_dir=None, prefix=False, fine=False,
-                   info=None):
+                   info=None, h0_out=None, min_steps=0):
     """Correct points P (2, m) onto G = 0 along the (common or per-point) normal n.
 
     ``prefix``: only the converged run P[:, :i] before the first point i that fails is wanted (the continuation
@@ -283,7 +284,18 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False, t_d
     ``return_slope``: also return dG/dn at the last iterate of every point (NaN if never evaluated).
     ``t_dir`` (a common unit 2-vector, with ``return_slope``): also evaluate G at Q + _DELTA t_dir in every
     iteration and return dG/dt there as a fourth value — with dG/dn the gradient at the last iterate, from the
-    same shooting calls (the continuation's next tangent, :func:`_fused_tangent`, without a call of its own)."""
+    same shooting calls (the continuation's next tangent, :func:`_fused_tangent`, without a call of its own).
+
+    ``h0_out`` (an array of m, filled in place): h̃0 of the shooting at the final point P + λ n of every converged point
+    where that point was itself integrated (converged by |G| < tol or by the position test), NaN elsewhere (not
+    converged, or converged by the quadratic-convergence rule after its last step, whose end point was not
+    integrated) — the values :func:`_quantity` would give there (lanes are independent), without a call of its own;
+    needs a plane whose G returns the BatchShot (not a batched :class:`_LanePlane`).
+
+    ``min_steps``: every point takes at least this many Newton steps before it can converge (after them, |G| < tol
+    converges without the contraction test): for starts that may already lie below tol (the warm starts of
+    :func:`refine_extrema`, whose points would otherwise keep |G| up to tol instead of the ~1e-15 that one more
+    quadratically convergent step gives; h̃0 at an h̃0-fold moved by up to ~1e-5 in f̃ with them)."""
     m = P.shape[1]
     nn = n.reshape(2, 1) if n.ndim == 1 else n
     lam = np.zeros(m) if lam0 is None else lam0.copy()
@@ -315,6 +327,8 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False, t_d
         if spec:
             parts.append(Q + _DELTA_FINE * nq)
         g, b = plane.G(np.concatenate(parts, axis=1))
+        if h0_out is not None:
+            h0_out[act] = b.h0[:na_] if b is not None else np.nan
         if t_dir is not None:
             tslope[act] = (g[2 * na_:3 * na_] - g[:na_]) / _DELTA
         g0, g1 = g[:na_], g[na_:2 * na_]
@@ -340,17 +354,28 @@ def _newton_normal(plane, P, n, tol, maxit=8, lam0=None, return_slope=False, t_d
         # the last step contracted |G| quadratically (not on the first iterate, whose history is unknown)
         quad = (np.abs(g0) < 0.01 * gprev[act]) if it > 0 else np.zeros(act.size, bool)
         gprev[act] = np.abs(g0)
-        conv[act[(ok & (np.abs(g0) < tol)) | near]] = True
+        small = np.abs(g0) < tol
+        if it < min_steps:  # every point takes a Newton step from here, however small |G| already is
+            small = np.zeros(act.size, bool)
+            near = small
+        elif min_steps:  # below tol after a step: converged, whether or not |G| contracted (its rounding noise)
+            ok |= np.isfinite(g0) & np.isfinite(d) & (np.abs(d) > 0) & small
+        conv[act[(ok & small) | near]] = True
         ok |= near
         step = np.where(ok, -g0 / np.where(ok, d, 1.0), np.nan)
         step = np.clip(step, -0.5, 0.5)
-        upd = ok & ~(np.abs(g0) < tol) & ~near
+        upd = ok & ~small & ~near
         lam[act[upd]] += step[upd]
         # quadratic convergence: a Newton step from |G| < sqrt(tol)/10 lands below tol — where the
         # previous step contracted quadratically; else (a first iterate already small, e.g. after a tiny
         # continuation step, or a steep residual whose finite-difference slope is off) one more check
-        conv[act[upd & quad & (np.abs(g0) < 0.1 * math.sqrt(tol))]] = True
+        jumped = act[upd & quad & (np.abs(g0) < 0.1 * math.sqrt(tol))]
+        conv[jumped] = True
+        if h0_out is not None:
+            h0_out[jumped] = np.nan  # converged by a step whose end point is not integrated
         lam[act[~ok]] = np.nan
+    if h0_out is not None:
+        h0_out[~conv] = np.nan
     if return_slope:
         return (lam, conv, slope) if t_dir is None else (lam, conv, slope, tslope)
     return lam, conv
@@ -1307,13 +1332,38 @@ def _merge_curve(raw, Y, endsY, radius=0.08):
 
 
 # ----------------------------------------------------------------------------- folds
-def _curve_points(plane, base, tvec, taus, tol, lam0=None, fine=False, info=None):
-    """Points on the curve at tangent-line coordinates τ from base (2, m) along tvec (2, m) (``fine``, ``info``:
-    of :func:`_newton_normal`)."""
+def _curve_points(plane, base, tvec, taus, tol, lam0=None, fine=False, info=None, h0_out=None, min_steps=0):
+    """Points on the curve at tangent-line coordinates τ from base (2, m) along tvec (2, m) (``fine``, ``info``,
+    ``h0_out``, ``min_steps``: of :func:`_newton_normal`)."""
     n = np.array([-tvec[1], tvec[0]])
     P = base + taus * tvec
-    lam, conv = _newton_normal(plane, P, n, tol, lam0=lam0, fine=fine, info=info)
+    lam, conv = _newton_normal(plane, P, n, tol, lam0=lam0, fine=fine, info=info, h0_out=h0_out, min_steps=min_steps)
     return P + np.where(np.isfinite(lam), lam, 0.0) * n, conv, lam
+
+
+def _warm_offsets(taus_old, lam_old, taus):
+    """Start offsets λ along the normal for new samples τ (n_new, m) of :func:`refine_extrema` from the converged
+    offsets of the previous round (n_old, m; NaN where not converged): per fold the quadratic through the three old
+    samples nearest to each new τ (the new window lies between three old samples), linear or constant with fewer;
+    0 where no old sample converged.  A start, not a value: Newton corrects it onto the curve as from 0."""
+    out = np.zeros(taus.shape)
+    for i in range(taus.shape[1]):
+        good = np.isfinite(lam_old[:, i])
+        tp, lp = taus_old[good, i], lam_old[good, i]
+        if tp.size == 0:
+            continue
+        for j, t in enumerate(taus[:, i]):
+            near = np.argsort(np.abs(tp - t), kind="stable")[:3]
+            a, b = tp[near], lp[near]
+            if a.size == 3:
+                out[j, i] = (b[0] * (t - a[1]) * (t - a[2]) / ((a[0] - a[1]) * (a[0] - a[2]))
+                             + b[1] * (t - a[0]) * (t - a[2]) / ((a[1] - a[0]) * (a[1] - a[2]))
+                             + b[2] * (t - a[0]) * (t - a[1]) / ((a[2] - a[0]) * (a[2] - a[1])))
+            elif a.size == 2:
+                out[j, i] = b[0] + (b[1] - b[0]) * (t - a[0]) / (a[1] - a[0])
+            else:
+                out[j, i] = b[0]
+    return out
 
 
 def _quantity(plane, X, kind):
@@ -1325,7 +1375,8 @@ def _quantity(plane, X, kind):
     return b.h0, b
 
 
-def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=7, n_pts=9, report_idx=None):
+def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=5, n_pts=17, report_idx=None, warm=True,
+                   extra_rounds=2):
     """Refine extrema of f̃ or h̃0 along the curve X near segments idx (between points i, i+1).
 
     ``signs[i]`` = +1 for a maximum, −1 for a minimum (default: from the samples of the first round).
@@ -1337,6 +1388,20 @@ def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=7, n_pts=
     vertex of a parabola fitted over the whole window — lost the extremum where the quantity is not
     parabolic over the window, i.e. at tight folds: for σ̃ = 0.97, w̃ = 3.89 it returned a point
     0.008 in u = ln c away from the fold.)
+
+    Cost (sequential shooting calls): each round corrects its samples by Newton; with ``warm`` the offsets along
+    the normal start from the previous round's converged offsets (:func:`_warm_offsets`; the new samples lie between
+    old ones, so the start is off by ~the curve's third derivative × step³ and Newton needs 1–2 iterations instead
+    of 3–6 from the chord; each takes at least one Newton step, ``min_steps``), and h̃0 is taken from the corrector's own shooting at the converged points
+    (``h0_out`` of :func:`_newton_normal`) instead of a call of its own.  With the default 17 samples a round keeps
+    2 of 16 intervals (8× narrower per round, 5 rounds: 8⁵ = 32768, the old 9 samples × 7 rounds gave 4⁷ = 16384):
+    σ̃ = 1, w̃ = 15: 33 calls → ~12 (``warm=False, rounds=7, n_pts=9``: the earlier schedule).  The samples differ
+    from the earlier schedule's, so the refined folds agree with it to the corrector's precision, not bitwise
+    (tests/adhesion/test_fold_refinement.py checks them against a dense independent scan).  With ``warm``, folds
+    whose last round still had its best sample at an end of the window (``converged`` False) get up to
+    ``extra_rounds`` more rounds (the others stay as they are): where the quantity's rounding noise is reached
+    before the window is that narrow the best sample can land at an end of it (σ̃ = 4, w̃ = 25, the h̃0-fold at
+    f̃ ≈ 8.3725, whose f̃ moves by ~2e-5 from round to round in either schedule while h̃0 stays within 5e-11).
     """
     if len(idx) == 0:
         return []
@@ -1353,15 +1418,31 @@ def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=7, n_pts=
     t_best = 0.5 * (lo + hi)
     grid = np.linspace(0, 1, n_pts)
     info = {}  # the fine differences with the first call of each Newton iteration once a round has needed them
-    for r in range(rounds):
+    prev = None  # (taus, converged offsets) of the last round: the warm start
+    frozen = np.zeros(m, bool)  # folds converged after the nominal rounds (unchanged in the extra rounds)
+    r = 0
+    while r < rounds or (warm and r < rounds + extra_rounds and not conv_all.all()):
+        if r >= rounds:
+            frozen = frozen | conv_all
+        r += 1
         taus = lo[None, :] + (hi - lo)[None, :] * grid[:, None]  # (n_pts, m)
-        P, conv, _ = _curve_points(plane, np.tile(a, n_pts), np.tile(tvec, n_pts), taus.reshape(-1), tol,
-                                   fine=bool(info.get("fine_used")), info=info)
+        lam0 = None if prev is None else _warm_offsets(prev[0], prev[1], taus).reshape(-1)
+        h0v = np.full(n_pts * m, np.nan) if warm else None
+        P, conv, lam = _curve_points(plane, np.tile(a, n_pts), np.tile(tvec, n_pts), taus.reshape(-1), tol,
+                                     lam0=lam0, fine=bool(info.get("fine_used")), info=info, h0_out=h0v,
+                                     min_steps=int(lam0 is not None))
+        if warm:
+            prev = (taus, np.where(conv, lam, np.nan).reshape(n_pts, m))
         qs = np.empty(P.shape[1])
         for kind in set(kinds):
             sel = np.array([kinds[i % m] == kind for i in range(P.shape[1])])
             if kind == "f":  # f̃ is a coordinate of the plane: no shooting (the values _quantity returns)
                 qs[sel] = plane.lanes(P[:, sel])[2]
+            elif warm:  # h̃0 from the corrector's shooting; a call only for points it did not integrate
+                qs[sel] = h0v[sel]
+                miss = np.flatnonzero(sel & conv & ~np.isfinite(h0v))
+                if miss.size:
+                    qs[miss] = _quantity(plane, P[:, miss], kind)[0]
             else:
                 q, _ = _quantity(plane, P[:, sel], kind)
                 qs[sel] = q
@@ -1375,6 +1456,8 @@ def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=7, n_pts=
                     lin = np.interp(taus[:, i], taus[good, i][[0, -1]], qi[good][[0, -1]])
                     sg[i] = 1.0 if np.nanmean(qi[good] - lin[good]) >= 0 else -1.0
         for i in range(m):
+            if frozen[i]:
+                continue
             qi = sg[i] * qs[:, i]
             if np.isfinite(qi).sum() < 3:
                 conv_all[i] = False
@@ -1399,7 +1482,9 @@ def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=7, n_pts=
             lo[i], hi[i] = taus[j - 1, i], taus[j + 1, i]
             conv_all[i] = True
     taus = t_best
-    P, conv, _ = _curve_points(plane, a, tvec, taus, tol, fine=bool(info.get("fine_used")))
+    lam0 = None if prev is None else _warm_offsets(prev[0], prev[1], taus[None, :])[0]
+    P, conv, _ = _curve_points(plane, a, tvec, taus, tol, lam0=lam0, fine=bool(info.get("fine_used")),
+                               min_steps=int(lam0 is not None))
     u, k, f = plane.lanes(P)
     bsh = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt)
     folds = []
@@ -1421,10 +1506,39 @@ def default_domain(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0):
     return {"u_min": float(u_min), "u_max": math.log(pore) - 1e-4, "f_min": float(f_min), "f_max": float(f_max)}
 
 
-def _make_branch(plane, X, ends, tol):
-    u, k, f = plane.lanes(X)
+def _make_branches(plane, raw, tol):
+    """The Branch of every traced curve (X, ends) of ``raw``, all integrated in one shooting call (lanes are
+    independent: the values of one call per branch, one sequential call instead of one per branch)."""
+    if not raw:
+        return []
+    sizes = [X.shape[1] for X, _ in raw]
+    u, k, f = plane.lanes(np.concatenate([X for X, _ in raw], axis=1))
     b = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt)
     plane.nfev += u.size
+    out, i0 = [], 0
+    for (X, ends), n in zip(raw, sizes):
+        sl = slice(i0, i0 + n)
+        i0 += n
+        bb = _ShotSlice(b, sl)
+        out.append(_make_branch(plane, X, ends, tol, shot=bb))
+    return out
+
+
+class _ShotSlice:
+    """The lanes ``sl`` of a BatchShot (the arrays _make_branch reads)."""
+
+    def __init__(self, b, sl):
+        for name in ("psi_rim", "h0", "energy_free", "max_abs_psi", "tip_penetration", "hamiltonian_residual"):
+            setattr(self, name, getattr(b, name)[sl].copy())
+
+
+def _make_branch(plane, X, ends, tol, shot=None):
+    u, k, f = plane.lanes(X)
+    if shot is None:
+        b = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt)
+        plane.nfev += u.size
+    else:
+        b = shot
     c = np.exp(u)
     E = b.energy_free + np.array([bound_energy(ci, plane.sigma, plane.w) for ci in c]) - plane.sigma * c * c
     res = np.abs(b.psi_rim)
@@ -1523,7 +1637,7 @@ def trace_branches(sigma, w, pore, f_min=None, f_max=None, u_min=-30.0, tol=1e-1
             continue
         raw, merged = _merge_curve(raw, X, ends)
         n_merged += merged
-    branches = [_make_branch(plane, X, ends, tol) for X, ends in raw]
+    branches = _make_branches(plane, raw, tol)
     if refine_folds:
         jobs = []  # per branch: (X, idx, kinds, signs)
         for br in branches:
