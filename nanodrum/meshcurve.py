@@ -73,19 +73,31 @@ point-force closed form to 1e-13 … 1e-8.
 
 Error estimate per point.  The same problem is solved on the coarse meshes made of every other node
 (f̃₂) and of every 4th node (f̃₃; one Newton step from the fine solution f̃₁, repeated while the step is
-above :data:`COARSE_STEP_TOL`); D₁ = f̃₁ − f̃₂, D₂ = f̃₂ − f̃₃.  The returned force is the Richardson-
-extrapolated f̃₁ + D₁/15; the reported estimate is max(|D₁|/15, |D₂|/240) relative.  Why the second
-term: with f̃_h = f̃ + A h⁴ + B h⁶ the returned force's error is 3.2 |B h⁶|, while
-|D₁|/15 = |A h⁴ + 4.2 B h⁶| vanishes where A h⁴ ≈ −4.2 B h⁶ — along a curve, where the leading error
-coefficient changes sign against the next one (the two-level estimate alone was 3.3× below the true
-error at R_pore/λ = 30, u = 0.21: the bench's cost curve).  |D₂|/240 = |A h⁴ + 16.8 B h⁶| cannot vanish
-there, and max(|A h⁴ + 4.2 B h⁶|, |A h⁴ + 16.8 B h⁶|) ≥ 6.3 |B h⁶| ≥ 2 × 3.2 |B h⁶| for every A: the
-estimate bounds the returned force's error in this model with a margin ≥ 2 (for a pure h⁶, h⁸ error:
-5, 17).  In the asymptotic regime (D₂/D₁ ≈ 16) the estimate is the two-level one, |D₁|/15, the error
-of the *un*extrapolated fine value: conservative for the returned one.  The third level costs a Newton
-step on n/4 nodes per point (+6–9 % shape-equation evaluations on the bench's cost curves).  Where it
-is missing (no nested mesh of every 4th node, or its Newton failed) or the estimate is above ``rtol``,
-the cells are bisected (nested: the coarser forces are re-used; up to :data:`N_NODES_MAX` nodes).
+above :data:`COARSE_STEP_TOL`); D₁ = f̃₁ − f̃₂, D₂ = f̃₂ − f̃₃, q = D₂/D₁ (16 asymptotically).  The
+returned force is the Richardson-extrapolated f̃₁ + D₁/15; the reported estimate is
+max(|D₁|/15, |D₂|/240) relative, times :data:`NONASYMPTOTIC_SAFETY` = 4 where q is outside
+[:data:`RATIO_LOW`, :data:`RATIO_HIGH`] = [8, 32].  Why the second term: with f̃_h = f̃ + A h⁴ + B h⁶ the
+returned force's error is 3.2 |B h⁶|, while |D₁|/15 = |A h⁴ + 4.2 B h⁶| vanishes where A h⁴ ≈ −4.2 B h⁶ —
+along a curve, where the leading error coefficient changes sign against the next one (the two-level
+estimate |D₁|/15 alone was 3.3× below the true error at R_pore/λ = 30, u = 0.21, the bench's cost curve;
+up to 3.3× on 15 of 1004 points of the sweep below).  |D₂|/240 = |A h⁴ + 16.8 B h⁶| cannot vanish there,
+and max(|A h⁴ + 4.2 B h⁶|, |A h⁴ + 16.8 B h⁶|) ≥ 6.3 |B h⁶| for every A: a bound of the returned force's
+error in this model with a margin ≥ 2 (5 and 17 for a pure h⁶, h⁸ error).  Outside the model (q far
+from 16: the coarse levels are not asymptotic, measured error ratios per level 6–45) the margin is
+smaller, hence the factor 4.  Measured (sweep: R̃_pore 1.5, 3, 10, 40; R_pore/λ 0–1000, σ̃ up to 4.4e4;
+u from 1e-3 to U_MAX on 40 points; reference: this scheme on 641 nodes, itself checked against
+collocation at tol 1e-11 to 1e-14): with q in [8, 32] (983 points) the returned force's error is at most
+0.13 of max(|D₁|/15, |D₂|/240); outside (21 points) at most 0.98 of it, 0.25 with the factor 4; on a
+second, held-out sweep (17 more curves: other R_pore/λ, 60 points each, tiny forces u 1e-7–1e-3,
+near-maximal indentation u 0.8–U_MAX) at most 0.18 of the estimate.  With q in [8, 32] the estimate is
+the two-level one within 2× (|D₂|/240 ≈ |D₁|/15): the error of the *un*extrapolated fine value,
+conservative for the returned one (median 0.004 of it).  Bisecting the cells where q is far from 16
+(tried) did not help: the finer levels of such a point were not asymptotic either (error ratios 8, 12,
+5.9 at R̃ 1.5, R_pore/λ 10, u 0.02), and their estimate was 2× under the error.  The third level costs a
+Newton step on n/4 nodes per point (+6–9 % shape-equation evaluations on the bench's cost curves); the
+returned forces are unchanged.  Where it is missing (no nested mesh of every 4th node, or its Newton
+failed) or the estimate is above ``rtol``, the cells are bisected (nested: the coarser forces are
+re-used; up to :data:`N_NODES_MAX` nodes).
 
 Fallback (never a silent number).  A point goes to the exact per-point solver
 (:meth:`nanodrum.nonlinear.NonlinearProblem.solve_h0`: collocation, its linear and point-force
@@ -132,6 +144,8 @@ NEWTON_TOL = 1e-11  # converged when the estimated remaining scaled error δ_k³
 NEWTON_STEP_MAX = 1e-5  # ... and the last scaled step is below this
 COARSE_STEP_TOL = 1e-4  # the coarse solve (one Newton step from the fine solution) repeats above this
 COARSE2_MIN_NODES = 9  # the third level of the estimate (every 4th node) needs at least this many nodes
+RATIO_LOW, RATIO_HIGH = 8.0, 32.0  # D2/D1 (3 nested meshes) in this band: the asymptotic regime, else ...
+NONASYMPTOTIC_SAFETY = 4.0  # ... the estimate times this (module docstring: measured margins)
 DAMP_ABOVE = 0.3  # Newton steps above this scaled size are damped
 CHORD_BELOW = 1e-2  # after a full step below this, chord steps (the same factorisation) ...
 CHORD_THETA = 1e-2  # ... while they contract by at least this factor ...
@@ -678,16 +692,22 @@ def _solve_point(solvers, pore, h0, t, Y0, p0, levels=None):
 def _richardson(r):
     """The returned force and its estimate from the forces f₃ (n/4 … nodes), f₂, f₁ (n nodes) of the last
     three nested meshes (``r["levels"]``; f₃ NaN where unknown): D₁ = f₁ − f₂, D₂ = f₂ − f₃; returned
-    f₁ + D₁/15 (Richardson), estimate max(|D₁|/15, |D₂|/240) relative (module docstring: a bound of the
-    returned force's error also where D₁ is accidentally small); ``r["three_level"]``: whether D₂ is known
-    (else :func:`_solve_refined` bisects the cells), ``r["difference_ratio"]`` = D₂/D₁ (16 asymptotically)."""
+    f₁ + D₁/15 (Richardson), estimate max(|D₁|/15, |D₂|/240) relative, times :data:`NONASYMPTOTIC_SAFETY`
+    where q = D₂/D₁ is outside [RATIO_LOW, RATIO_HIGH] (16 asymptotically; module docstring).
+    ``r["three_level"]``: whether D₂ is known (else :func:`_solve_refined` bisects the cells),
+    ``r["difference_ratio"]`` = q."""
     f3, f2, f1 = r["levels"][-3:]
     d1, d2 = f1 - f2, f2 - f3
     scale = max(abs(f1), 1e-300)
     r["f"] = f1 + d1 / 15.0
     r["three_level"] = math.isfinite(d2)
-    r["error"] = (max(abs(d1) / 15.0, abs(d2) / 240.0) if r["three_level"] else abs(d1) / 15.0) / scale
-    r["difference_ratio"] = d2 / d1 if d1 != 0.0 else (math.copysign(math.inf, d2) if d2 != 0.0 else 16.0)
+    q = d2 / d1 if d1 != 0.0 else (math.copysign(math.inf, d2) if d2 != 0.0 else 16.0)
+    r["difference_ratio"] = q
+    if not r["three_level"]:
+        r["error"] = abs(d1) / 15.0 / scale
+        return
+    est = max(abs(d1) / 15.0, abs(d2) / 240.0) / scale
+    r["error"] = est if RATIO_LOW <= q <= RATIO_HIGH else NONASYMPTOTIC_SAFETY * est
 
 
 def _lagrange(xs, x):
@@ -759,7 +779,7 @@ def _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam):
         t = r["solver"].t
         pt = _Point(x, t, r["Y"], r["p"], r["aux"][0])
         t2 = _bisect(t)
-        r, why2, it_f, it_c = _solve_point(solvers, pore, x, t2, pt.on(t2), r["p"], levels=r["levels"][-2:])
+        r, why2, it_f, it_c = _solve_point(solvers, pore, x, t2, pt.on(t2), r["p"], levels=r["levels"])
         it_total += it_f + it_c
         if r is None:
             return None, f"{why}; on {n2} nodes: {why2}", it_total
