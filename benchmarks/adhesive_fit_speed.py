@@ -83,7 +83,11 @@ def _worker(spec_path: str, out_path: str):
                          "status": rec.status, "message": rec.message, "tension": rec.tension_N_per_m,
                          "tension_stderr": rec.tension_N_per_m_stderr, "adhesion": rec.adhesion_J_per_m2,
                          "adhesion_stderr": rec.adhesion_J_per_m2_stderr,
-                         "n_branches": rec.settings.get("n_branches"), "solver": rec.settings.get("solver"),
+                         "n_branches": rec.settings.get("n_branches"), "n_cold": rec.settings.get("n_cold_starts"),
+                         "search_starts": [{k: st.get(k) for k in ("sigma", "w", "race_chisqr", "race_nfev", "chisqr",
+                                                                    "continued", "chosen")}
+                                           for st in rec.settings.get("search_starts", [])],
+                         "solver": rec.settings.get("solver"),
                          "nfev": rec.nfev, "fit_bound_pore_over_lambda": A.MAX_FIT_PORE_OVER_LAMBDA})
         A.MAX_FIT_PORE_OVER_LAMBDA = bound
     Path(out_path).write_text(json.dumps({"nanodrum": nanodrum.__file__, "rows": rows}, default=str))
@@ -178,9 +182,10 @@ def main(argv=None):
          "baseline time / new time, same run. Δ = |new − baseline| / stderr; path error = the fit's own measured "
          "error at its result against REFERENCE_DT (noise units). CPU = process time of the same fit (the machine "
          "is shared: wall time carries the other processes' load, CPU time much less of it); evaluations = "
-         "least-squares evaluations of all runs (restarts included).", "",
+         "least-squares evaluations of all runs (restarts and the race of the search's starts included); branches = "
+         "branch solves (in brackets the cold starts among them).", "",
          "| case | start | baseline | new | ratio | CPU baseline → new | CPU ratio | status (baseline → new) | "
-         "Δσ/stderr | Δw/stderr | path error (new) | branches (baseline → new) | evaluations (baseline → new) |",
+         "Δσ/stderr | Δw/stderr | path error (new) | branches (cold) (baseline → new) | evaluations (baseline → new) |",
          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in new:
         o = old.get((r["case"], r["start"]))
@@ -192,8 +197,8 @@ def main(argv=None):
             L.append(f"| {r['case']} | {r['start']} | {o['time_s']:.1f} s | {r['time_s']:.1f} s | "
                      f"{o['time_s'] / r['time_s']:.2f} | {o['cpu_s']:.1f} → {r['cpu_s']:.1f} s | "
                      f"{o['cpu_s'] / r['cpu_s']:.2f} | {o['status']} → {r['status']} | {ds:.1e} | {dw:.1e} | "
-                     f"{'–' if pe is None else format(pe, '.1e')} | {o['n_branches']} → {r['n_branches']} | "
-                     f"{o['nfev']} → {r['nfev']} |")
+                     f"{'–' if pe is None else format(pe, '.1e')} | {o['n_branches']} ({o.get('n_cold')}) → "
+                     f"{r['n_branches']} ({r.get('n_cold')}) | {o['nfev']} → {r['nfev']} |")
         else:
             L.append(f"| {r['case']} | {r['start']} | – | {r['time_s']:.1f} s | – | – → {r['cpu_s']:.1f} s | – | "
                      f"{r['status']} | – | – | {'–' if pe is None else format(pe, '.1e')} | {r['n_branches']} | "

@@ -617,11 +617,13 @@ def _start_parameters(data: AdhesiveData, free, kappa0, sigma0, w0, hc0, fit_for
 
 
 def _least_squares(data: AdhesiveData, model: AdhesiveModel, params: lmfit.Parameters, max_nfev: int,
-                   jac: str = "2-point", keep_lowest: bool = False):
+                   jac: str = "2-point", keep_lowest: bool = False, gate=None):
     """One weighted least-squares run of the path model from ``params``: (lmfit result, refusal messages).
     ``keep_lowest`` (a run cut short by ``max_nfev``: the race of :func:`_raced_starts`): the result's params and
     chisqr are those of the lowest evaluation of the run (an aborted run ends at its last evaluation: a trial step,
-    a Jacobian column or a refused branch)."""
+    a Jacobian column or a refused branch).  ``gate`` = (n, redchi): the run stops after n evaluations when its lowest
+    χ²/dof is still above redchi (:func:`_race_gate`; the result then has ``gated`` True and its lowest evaluation
+    kept); a run the gate lets pass is the same as without it."""
     ma, mr = data.jump_masks()
     tilt = params["tilt"].vary
     n_res = int(ma.sum() + mr.sum()) + len(data.jumps) + int(tilt)
@@ -638,16 +640,25 @@ def _least_squares(data: AdhesiveData, model: AdhesiveModel, params: lmfit.Param
             return np.full(n_res, 1e3)
         r = residual(data, Fa, Fr, path, hc, v["kappa"] * UNITS["kappa"], v["f0"] * 1e-12,
                      v["tilt"] * TILT_UNIT if tilt else None)
-        if keep_lowest:
+        if keep_lowest or gate is not None:
             c2 = float(np.sum(r * r))
             if c2 < lowest[0]:
                 lowest[:] = [c2, dict(v)]
         return r
 
     lowest = [math.inf, None]
-    mini = lmfit.Minimizer(resid, params)
+    n_vary = sum(1 for n in params if params[n].vary)
+    gated = [False]
+
+    def cb(pp, nfev, out, *a, **k):
+        if gate is not None and not gated[0] and nfev >= gate[0] and lowest[0] > gate[1] * max(np.size(out) - n_vary, 1):
+            gated[0] = True
+        return gated[0]
+
+    mini = lmfit.Minimizer(resid, params, iter_cb=cb if gate is not None else None)
     res = mini.minimize(method="least_squares", max_nfev=max_nfev, diff_step=1e-5, x_scale="jac", jac=jac)
-    if keep_lowest and lowest[1] is not None and lowest[0] < res.chisqr:
+    res.gated = gated[0]
+    if (keep_lowest or gated[0]) and lowest[1] is not None and lowest[0] < res.chisqr:
         p = res.params.copy()
         for n, x in lowest[1].items():
             if p[n].vary:
@@ -763,16 +774,17 @@ def _continued(res) -> lmfit.Parameters:
     return p
 
 
-def _restart_loop(run, run_row, probes, set_contacts, params, origin, max_nfev, restarts=MAX_RESTARTS):
+def _restart_loop(run, run_row, probes, set_contacts, params, origin, max_nfev, restarts=MAX_RESTARTS, first=None):
     """The restart loop of :func:`fit_adhesive` and :func:`fit_adhesive_joint`: a least-squares run from ``params``
     (continued once from its end when it stopped at ``max_nfev``: :func:`_exhausted`), then up to ``restarts``
     rounds of probes and a new run from the lowest probe when it is below the current χ² by more than
     PROBE_MIN_DROP; the lowest-χ² run wins.  ``run(params)`` -> (lmfit result, refusal messages);
     ``run_row(origin, result)`` -> the run's row; ``probes(result)`` -> probe rows (:func:`_probe_rows`);
     ``set_contacts(params, contact_height_m)`` puts a probe's profiled contact height(s) into ``params``.
+    ``first``: the (result, refusals) of the first run from ``params`` when it was already done.
     Returns (lmfit result, its refusals, runs, probe rounds, index of the chosen run, total least-squares
     evaluations, probe branches)."""
-    res, failures = run(params)
+    res, failures = run(params) if first is None else first
     runs, rounds, chosen, nfev, n_probe = [run_row(origin, res)], [], 0, int(res.nfev), 0
     if _exhausted(res, max_nfev):   # once more from where it stopped (see _exhausted)
         res2, f2 = run(_continued(res))
@@ -806,7 +818,7 @@ def _restart_loop(run, run_row, probes, set_contacts, params, origin, max_nfev, 
 
 
 def _fit_with_restarts(data: AdhesiveData, model: AdhesiveModel, params, free, kappa0, max_nfev, origin,
-                       restarts=MAX_RESTARTS):
+                       restarts=MAX_RESTARTS, first=None):
     """:func:`_restart_loop` of one curve: runs of :func:`_least_squares`, probes of :func:`_probes`."""
     def set_contact(p2, hc):
         c = (hc - data.contact_height_m) / 1e-9
@@ -814,7 +826,7 @@ def _fit_with_restarts(data: AdhesiveData, model: AdhesiveModel, params, free, k
     return _restart_loop(lambda p_: _least_squares(data, model, p_, max_nfev),
                          lambda o, r_: _run_row(o, r_, data),
                          lambda r_: _probes(data, model, r_, free, kappa0), set_contact, params, origin, max_nfev,
-                         restarts)
+                         restarts, first)
 
 
 def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, tension_N_per_m: float | None = None,
@@ -893,10 +905,13 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
         cands = [(best, hc0, p)] + [(r, r["contact_height_m"], _start_parameters(
             data, free, kappa0, sc.tension_N_per_m(r["sigma"]), sc.adhesion_J_per_m2(r["w"]), r["contact_height_m"],
             fit_force_offset, fit_baseline_tilt)) for r in others]
-        out, starts, nfev, n_probe = _raced_starts(
+        n_data = int(sum(m.sum() for m in data.jump_masks())) + len(data.jumps)
+        out, starts, nfev, n_probe = _searched_fit(
             cands, lambda p_, n_: _least_squares(data, model, p_, n_, keep_lowest=True),
-            lambda p_, origin: _fit_with_restarts(data, model, p_, free, kappa0, max_nfev, origin, restarts),
-            lambda o, r_: _run_row(o, r_, data))
+            lambda p_, origin, first: _fit_with_restarts(data, model, p_, free, kappa0, max_nfev, origin, restarts,
+                                                         first),
+            lambda o, r_: _run_row(o, r_, data),
+            lambda p_: _least_squares(data, model, p_, max_nfev, gate=(RACE_FIRST_NFEV, _race_gate(n_data))))
         res, failures, runs, rounds, chosen = out
         row = next(st for st in starts if st["chosen"])
         sigma0, w0, hc0 = sc.tension_N_per_m(row["sigma"]), sc.adhesion_J_per_m2(row["w"]), row["contact_height_m"]
@@ -937,9 +952,11 @@ def _tried(table, runs, rounds, starts=()) -> str:
     srch = (f"the start search ({len(table)} grid points, {len(table) - len(ok)} refused, best χ² "
             f"{min(r['chi2'] for r in ok):.4g})" if ok else "given start values")
     if len(starts) > 1:
-        srch += ", a race of " + str(len(starts)) + " of its local minima (" + ", ".join(
-            f"sigma~={st['sigma']:.3g} w~={st['w']:.3g}: χ² {st['race_chisqr']:.4g} after {st['race_nfev']} "
-            "evaluations" + (f", final {st['chisqr']:.4g}" if st["continued"] else "") for st in starts) + ")"
+        srch += ", " + str(len(starts)) + " of its local minima as starts (" + ", ".join(
+            f"sigma~={st['sigma']:.3g} w~={st['w']:.3g}: "
+            + (f"race χ² {st['race_chisqr']:.4g} after {st['race_nfev']} evaluations" if st.get("race_nfev") else
+               "not raced")
+            + (f", final χ² {st['chisqr']:.4g}" if st["continued"] else ", not continued") for st in starts) + ")"
     return (f"tried: {srch}; reported start: {len(runs)} least-squares run(s) (χ² "
             + ", ".join(f"{r['chisqr']:.4g}" for r in runs)
             + f"), {len(rounds)} probe round(s), none lower at the end")
@@ -952,45 +969,111 @@ MAX_SEARCH_STARTS = 3
 #: with five free parameters — the large-pore case's right start (grid σ̃ 6.06, w̃ 11.2) is within 1 % of its minimum
 #: in σ̃ after ten evaluations, where the best grid point's (σ̃ 1.22, w̃ 4.5) ends 55× higher in χ² after 200
 RACE_NFEV = 36
+#: the race's first round: RACE_FIRST_NFEV evaluations from every start; only those whose χ² is then within
+#: RACE_KEEP_FACTOR of the lowest run on to RACE_NFEV, the others are continued only when every kept one ends poor
+#: (a start in a valley that runs into the branch splitting spends most of its evaluations on refused branches:
+#: measured at R_pore/λ 30, ten refusals of ~2 s in 36 evaluations)
+RACE_FIRST_NFEV = 12
+RACE_KEEP_FACTOR = 10.0
+#: the race's gate (:func:`_race_gate`): a fit from the best grid point still this many times above the poor-fit
+#: limit after RACE_FIRST_NFEV evaluations races the other local minima at once (measured at R_pore/λ 30: redchi ~90
+#: there, in the wrong valley); below it the fit runs on undisturbed, the others only raced if it ends poor
+RACE_GATE_FACTOR = 10.0
 
 
-def _raced_starts(cands, short_run, full_run, run_row):
-    """The start search's local minima as starts, raced: from every start (``cands``: [(grid row, contact height,
-    lmfit parameters)], the best grid point first) a least-squares run of at most RACE_NFEV evaluations
-    (``short_run(params, max_nfev)`` -> (result, refusals)); then, lowest χ² first, the full restart loop
-    (``full_run(params, origin)`` -> the 7-tuple of :func:`_restart_loop`) continued from where its race ended,
-    until one is not poor (:func:`redchi_check`).  The grid's χ² ranks its minima badly where χ² changes by 10³
-    between grid neighbours (R_pore/λ 30: the best grid point lies in a valley that runs into the branch splitting,
-    redchi 78 at its end, the third in the truth's); a few iterations rank them by the valleys they lead to, at a
-    fraction of a full fit each.  Returns ((result, refusals, runs, probe rounds, chosen run), starts, evaluations,
-    probe branches); starts: per start the grid σ̃, w̃, contact height, the race's χ² and evaluations, the final χ²
-    and redchi (None when it was not continued), continued, and chosen — the lowest final χ² (the one reported).
-    The chosen start's runs begin with its race run."""
+def _race_gate(data_size: int) -> float:
+    """redchi above which the fit from the start search's best grid point, after RACE_FIRST_NFEV evaluations, makes
+    the grid's other local minima race (:func:`_searched_fit`): RACE_GATE_FACTOR times the poor-fit limit."""
+    return RACE_GATE_FACTOR * max(1.0 + 10.0 * math.sqrt(2.0 / max(data_size, 1)), 3.0)
+
+
+def _searched_fit(cands, short_run, full_run, run_row, gated_run):
+    """The fit from the start search (one helper for :func:`fit_adhesive` and :func:`fit_adhesive_joint`).
+    ``cands``: [(grid row, contact height(s), lmfit parameters)], the best grid point first, then up to
+    MAX_SEARCH_STARTS other local minima of the grid.  The best grid point's first least-squares run goes through
+    the gate (``gated_run(params)`` -> (result, refusals); its ``gated``: still above :func:`_race_gate` after
+    RACE_FIRST_NFEV evaluations, so stopped there):
+    * passed: the restart loop from it (``full_run(params, origin, first)``), as without the other minima; when it
+      ends poor (:func:`redchi_check`) the others are raced (:func:`_raced_starts`), the lowest χ² is reported;
+    * stopped: every start is raced, its stopped run being the best grid point's first round.
+    Returns ((result, refusals, runs, probe rounds, chosen run), starts, evaluations, probe branches); starts as
+    :func:`_raced_starts`' (chosen: the lowest final χ², derived at the end, not carried along)."""
+    row, hc, params = cands[0]
+    first = gated_run(params)
+    if first[0].gated:
+        return _raced_starts(cands, short_run, lambda p_, origin: full_run(p_, origin, None), run_row, first=first)
+    out = full_run(params, "start search", first)
+    starts = [{"sigma": row["sigma"], "w": row["w"], "contact_height_m": hc, "race_chisqr": None, "race_nfev": None,
+               "race_rounds": 0, "kept": True, "chisqr": float(out[0].chisqr), "redchi": float(out[0].redchi),
+               "continued": True, "chosen": False}]
+    result, nfev, n_probe = out[:5], out[5], out[6]
+    if len(cands) > 1 and redchi_check(out[0].redchi, out[0].nfree)[2]:
+        raced, rest, n2, p2 = _raced_starts(cands[1:], short_run, lambda p_, origin: full_run(p_, origin, None),
+                                            run_row)
+        nfev, n_probe = nfev + n2, n_probe + p2
+        starts += rest
+        if raced[0].chisqr < result[0].chisqr:
+            result = raced
+    for st in starts:
+        st["chosen"] = False
+    min((st for st in starts if st["continued"]), key=lambda st: st["chisqr"])["chosen"] = True
+    return result, starts, nfev, n_probe
+
+
+def _raced_starts(cands, short_run, full_run, run_row, first=None):
+    """The start search's local minima as starts, raced: from every start (``cands``: [(grid row, contact height(s),
+    lmfit parameters)], the best grid point first) a least-squares run of RACE_FIRST_NFEV evaluations
+    (``short_run(params, max_nfev)`` -> (result, refusals), its lowest evaluation kept), those within
+    RACE_KEEP_FACTOR of the lowest χ² on to RACE_NFEV in all; then, lowest χ² first (the kept ones before the
+    others), the full restart loop (``full_run(params, origin)`` -> the 7-tuple of :func:`_restart_loop`) continued
+    from where its race ended, until one is not poor (:func:`redchi_check`).  The grid's χ² ranks its minima badly
+    where χ² changes by 10³ between grid neighbours (R_pore/λ 30: the best grid point lies in a valley that runs
+    into the branch splitting, redchi 78 at its end, the third in the truth's); a few iterations rank them by the
+    valleys they lead to, at a fraction of a full fit each.  Returns ((result, refusals, runs, probe rounds, chosen
+    run), starts, evaluations, probe branches); starts: per start the grid σ̃, w̃, contact height(s), the race's χ²,
+    evaluations and rounds, the final χ² and redchi (None when it was not continued), continued, and chosen — the
+    lowest final χ² (the one reported).  The chosen start's runs begin with its race runs.  ``first``: the (result,
+    refusals) of the first start's first round when it was already run.  A start's parameters may be a function
+    returning (contact height(s), parameters), called when the start is raced."""
     starts, races, nfev, n_probe = [], [], 0, 0
-    for row, hc, params in cands:
-        r_, f_ = short_run(params, RACE_NFEV)
+    for k, (row, hc, params) in enumerate(cands):
+        if callable(params):   # made when needed (the joint fit profiles every curve's contact for it)
+            hc, params = params()
+        r_, _ = short_run(params, RACE_FIRST_NFEV) if (k or first is None) else first
         nfev += int(r_.nfev)
-        races.append((r_, f_))
+        races.append([run_row(f"start search, race from grid point sigma~={row['sigma']:.4g} w~={row['w']:.4g}", r_),
+                      r_])
         starts.append({"sigma": row["sigma"], "w": row["w"], "contact_height_m": hc, "race_chisqr": float(r_.chisqr),
-                       "race_nfev": int(r_.nfev), "chisqr": None, "redchi": None, "continued": False,
-                       "chosen": False})
+                       "race_nfev": int(r_.nfev), "race_rounds": 1, "kept": False, "chisqr": None, "redchi": None,
+                       "continued": False, "chosen": False})
+    low = min(st["race_chisqr"] for st in starts)
+    for st, race in zip(starts, races):
+        st["kept"] = bool(st["race_chisqr"] <= RACE_KEEP_FACTOR * low)
+        if st["kept"] and not race[-1].success and RACE_NFEV > st["race_nfev"]:
+            r_, _ = short_run(_continued(race[-1]), RACE_NFEV - st["race_nfev"])
+            nfev += int(r_.nfev)
+            race.insert(-1, run_row("start search, race continued", r_))
+            st.update(race_nfev=st["race_nfev"] + int(r_.nfev), race_rounds=2)
+            if r_.chisqr <= race[-1].chisqr:
+                race[-1] = r_
+                st["race_chisqr"] = float(r_.chisqr)
     best_out = None
-    for k in sorted(range(len(cands)), key=lambda i: starts[i]["race_chisqr"]):
-        st, (r0, _) = starts[k], races[k]
+    for k in sorted(range(len(cands)), key=lambda i: (not starts[i]["kept"], starts[i]["race_chisqr"])):
+        st, r0 = starts[k], races[k][-1]
         origin = (f"start search, grid point sigma~={st['sigma']:.4g} w~={st['w']:.4g} ("
                   + ("its best" if k == 0 else "a local minimum") + f"; continued after {st['race_nfev']} "
                   f"evaluations of the race of {len(cands)} starts)")
         out = full_run(_continued(r0), origin)
         nfev, n_probe = nfev + out[5], n_probe + out[6]
         st.update(chisqr=float(out[0].chisqr), redchi=float(out[0].redchi), continued=True)
-        runs = [run_row(f"start search, race from grid point sigma~={st['sigma']:.4g} w~={st['w']:.4g}", r0)] + out[2]
-        out = (out[0], out[1], runs, out[3], out[4] + 1)
+        runs = races[k][:-1] + out[2]
+        out = (out[0], out[1], runs, out[3], out[4] + len(races[k]) - 1)
         if best_out is None or out[0].chisqr < best_out[0].chisqr:
             best_out = out
         if not redchi_check(out[0].redchi, out[0].nfree)[2]:
             break
-    low = min((st for st in starts if st["continued"]), key=lambda st: st["chisqr"])
-    low["chosen"] = True
+    low_final = min((st for st in starts if st["continued"]), key=lambda st: st["chisqr"])
+    low_final["chosen"] = True
     return best_out, starts, nfev, n_probe
 
 
@@ -1351,37 +1434,44 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
         w0 = adhesion_J_per_m2 if adhesion_J_per_m2 is not None else sc.adhesion_J_per_m2(best["w"])
     else:
         sigma0, w0 = tension_N_per_m, adhesion_J_per_m2
-    # every curve's contact height profiled at the start values (one branch per geometry)
-    contact_from = []
-    for key, idx in model.groups.items():
-        try:
-            br = model.branch(key, sigma0, kappa0, w0, 1.3 * model._f_max(key, kappa0, contacts0))
-        except BranchRefused as exc:
-            contact_from += [(i, f"first deviation of the approach (the start branch was refused: {exc})")
-                             for i in idx]
-            continue
-        for i in idx:
-            chi, hc = _chi2_profile_contact(AdhesiveModel(datas[i]), br, kappa0)
-            if math.isfinite(chi):
-                contacts0[i] = hc
-                contact_from.append((i, "profiled at the start values"))
-            else:
-                contact_from.append((i, "first deviation of the approach (no finite chi2 in the profile)"))
-    contact_from = [m for _, m in sorted(contact_from)]
-    p = lmfit.Parameters()
+    def profile_contacts(sigma, w):
+        """Every curve's contact height profiled at (σ, w) (one branch per geometry): (heights, where from)."""
+        heights, why = [d.contact_height_m for d in datas], []
+        for key, idx in model.groups.items():
+            try:
+                br = model.branch(key, sigma, kappa0, w, 1.3 * model._f_max(key, kappa0, heights))
+            except BranchRefused as exc:
+                why += [(i, f"first deviation of the approach (the start branch was refused: {exc})") for i in idx]
+                continue
+            for i in idx:
+                chi, hc = _chi2_profile_contact(AdhesiveModel(datas[i]), br, kappa0)
+                if math.isfinite(chi):
+                    heights[i] = hc
+                    why.append((i, "profiled at the start values"))
+                else:
+                    why.append((i, "first deviation of the approach (no finite chi2 in the profile)"))
+        return heights, [m for _, m in sorted(why)]
+
     # σ bounded by the branch solver's range R_pore/λ <= MAX_FIT_PORE_OVER_LAMBDA at the largest pore
     s_max = MAX_FIT_PORE_OVER_LAMBDA ** 2 * kappa0 / max(d.pore_radius_m for d in datas) ** 2
-    p.add("tension", min(sigma0, 0.9 * s_max) / UNITS["tension"], min=0.0, max=s_max / UNITS["tension"],
-          vary="tension" in free)
-    p.add("kappa", kappa0 / UNITS["kappa"], min=1.0, max=1e4, vary="kappa" in free)
-    p.add("adhesion", w0 / UNITS["adhesion"], min=0.0, max=1e3, vary="adhesion" in free)
-    curves = []
-    for i, d in enumerate(datas):
-        off0 = (contacts0[i] - d.contact_height_m) / 1e-9
-        p.add(f"contact_{i}", off0, min=off0 - 200.0, max=off0 + 200.0)
-        p.add(f"f0_{i}", 0.0, vary=fit_force_offset)
-        p.add(f"tilt_{i}", 0.0, vary=_uses_tilt(d, fit_force_offset, fit_baseline_tilt))
-        curves.append((d, f"contact_{i}", f"f0_{i}", f"tilt_{i}"))
+
+    def make_params(sigma, w, heights):
+        q = lmfit.Parameters()
+        q.add("tension", min(sigma, 0.9 * s_max) / UNITS["tension"], min=0.0, max=s_max / UNITS["tension"],
+              vary="tension" in free)
+        q.add("kappa", kappa0 / UNITS["kappa"], min=1.0, max=1e4, vary="kappa" in free)
+        q.add("adhesion", w / UNITS["adhesion"], min=0.0, max=1e3, vary="adhesion" in free)
+        for i, d in enumerate(datas):
+            off0 = (heights[i] - d.contact_height_m) / 1e-9
+            q.add(f"contact_{i}", off0, min=off0 - 200.0, max=off0 + 200.0)
+            q.add(f"f0_{i}", 0.0, vary=fit_force_offset)
+            q.add(f"tilt_{i}", 0.0, vary=_uses_tilt(d, fit_force_offset, fit_baseline_tilt))
+        return q
+
+    # every curve's contact height profiled at the start values (one branch per geometry)
+    contacts0, contact_from = profile_contacts(sigma0, w0)
+    p = make_params(sigma0, w0, contacts0)
+    curves = [(d, f"contact_{i}", f"f0_{i}", f"tilt_{i}") for i, d in enumerate(datas)]
     masks = [d.jump_masks() for d in datas]
     tilts = [p[f"tilt_{i}"].vary for i in range(len(datas))]
     sizes = [int(ma.sum() + mr.sum()) + len(d.jumps) + int(t) for d, (ma, mr), t in zip(datas, masks, tilts)]
@@ -1394,6 +1484,8 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     def hcs(v):
         return [d.contact_height_m + v[f"contact_{i}"] * 1e-9 for i, d in enumerate(datas)]
 
+    lowest = [math.inf, None, False]  # (χ², values, tracking) of the race's short runs (_least_squares' keep_lowest)
+
     def resid(pp):
         v = pp.valuesdict()
         hc = hcs(v)
@@ -1403,13 +1495,38 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
         except BranchRefused as exc:
             failures.append(str(exc))
             return np.full(n_res, 1e3)
-        return np.concatenate([residual(d, Fa, Fr, path, hc[i], kappa, v[f"f0_{i}"] * 1e-12, tilt_of(v, i))
-                               for i, (d, (Fa, Fr, path)) in enumerate(zip(datas, outs))])
+        r_ = np.concatenate([residual(d, Fa, Fr, path, hc[i], kappa, v[f"f0_{i}"] * 1e-12, tilt_of(v, i))
+                             for i, (d, (Fa, Fr, path)) in enumerate(zip(datas, outs))])
+        if lowest[2]:
+            c2 = float(np.sum(r_ * r_))
+            if c2 < lowest[0]:
+                lowest[:2] = [c2, dict(v)]
+        return r_
 
-    def run(params):
+    def run(params, n_max=None, keep_lowest=False, gate=None):
+        """A least-squares run; ``keep_lowest`` and ``gate`` as in :func:`_least_squares`."""
         failures.clear()
-        r_ = lmfit.Minimizer(resid, params).minimize(method="least_squares", max_nfev=max_nfev, diff_step=1e-5,
-                                                     x_scale="jac")
+        lowest[:] = [math.inf, None, keep_lowest or gate is not None]
+        n_vary = sum(1 for n in params if params[n].vary)
+        gated = [False]
+
+        def cb(pp, nfev, out, *a, **k):
+            if not gated[0] and nfev >= gate[0] and lowest[0] > gate[1] * max(np.size(out) - n_vary, 1):
+                gated[0] = True
+            return gated[0]
+        try:
+            r_ = lmfit.Minimizer(resid, params, iter_cb=cb if gate is not None else None).minimize(
+                method="least_squares", max_nfev=n_max or max_nfev, diff_step=1e-5, x_scale="jac")
+        finally:
+            lowest[2] = False
+        r_.gated = gated[0]
+        if (keep_lowest or gated[0]) and lowest[1] is not None and lowest[0] < r_.chisqr:
+            q = r_.params.copy()
+            for n, x in lowest[1].items():
+                if q[n].vary:
+                    q[n].set(value=x)
+            r_.params, r_.chisqr = q, lowest[0]
+            r_.message = f"{r_.message} (its lowest evaluation kept: chi-square {lowest[0]:.6g})"
         return r_, list(failures)
 
     def joint_run_row(origin, r_):
@@ -1430,15 +1547,41 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
             c.set(value=float(np.clip((h - d.contact_height_m) / 1e-9, c.min, c.max)))
 
     rec = FitRecord(**rec0)
-    res, run_failures, runs, rounds, chosen, nfev, n_probe = _restart_loop(
-        run, joint_run_row, lambda r_: _joint_probes(datas, model, r_, free, kappa0, tilts), set_contacts, p,
-        "start", max_nfev, restarts)
+    probes = lambda r_: _joint_probes(datas, model, r_, free, kappa0, tilts)
+    # the start search's other local minima (on the informative curve's grid) raced with its best point, as in
+    # fit_adhesive (:func:`_raced_starts`); with one local minimum the fit runs from it
+    others = ([r for r in _grid_local_minima(table) if r is not best][:MAX_SEARCH_STARTS]
+              if search and tension_N_per_m is None and adhesion_J_per_m2 is None else [])
+    starts = []
+    if not others:
+        res, run_failures, runs, rounds, chosen, nfev, n_probe = _restart_loop(
+            run, joint_run_row, probes, set_contacts, p, "start", max_nfev, restarts)
+        starts = [{"sigma": best["sigma"], "w": best["w"], "contact_height_m": contacts0, "race_chisqr": None,
+                   "race_nfev": None, "chisqr": float(res.chisqr), "redchi": float(res.redchi), "continued": True,
+                   "chosen": True}] if search else []
+    else:
+        def start_of(r):
+            def make():
+                s_r, w_r = sc.tension_N_per_m(r["sigma"]), sc.adhesion_J_per_m2(r["w"])
+                h_r, _ = profile_contacts(s_r, w_r)
+                return h_r, make_params(s_r, w_r, h_r)
+            return make
+        cands = [(best, contacts0, p)] + [(r, None, start_of(r)) for r in others]
+        n_data = sum(int(ma.sum() + mr.sum()) + len(d.jumps) for d, (ma, mr) in zip(datas, masks))
+        out, starts, nfev, n_probe = _searched_fit(
+            cands, lambda p_, n_: run(p_, n_, keep_lowest=True),
+            lambda p_, origin, first: _restart_loop(run, joint_run_row, probes, set_contacts, p_, origin, max_nfev,
+                                                    restarts, first), joint_run_row,
+            lambda p_: run(p_, gate=(RACE_FIRST_NFEV, _race_gate(n_data))))
+        res, run_failures, runs, rounds, chosen = out
+        row = next(st for st in starts if st["chosen"])
+        sigma0, w0, contacts0 = sc.tension_N_per_m(row["sigma"]), sc.adhesion_J_per_m2(row["w"]), row["contact_height_m"]
     if _state is not None:
         _state.update(model=model, result=res, residual=resid, failures=failures)
     _fill_record(rec, res, None, run_failures, curves)
     rec.nfev = nfev
     if rec.status == "poor_fit":
-        rec.message += "; " + _tried(table, runs, rounds)
+        rec.message += "; " + _tried(table, runs, rounds, starts)
     if "kappa" in free and n_geom < 2 and rec.status == "ok":
         rec.message = (rec.message + "; " if rec.message != "ok" else "") + (
             "κ free with one geometry (pore and tip radius): σ, κ, w are separated only by the curve's shape")
@@ -1474,8 +1617,8 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
                                    for k, idx in model.groups.items()],
                     "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0, "adhesion_J_per_m2": w0,
                               "contact_height_m": contacts0, "search_curve": ids[i0] if search else None},
-                    "start_search": table, "runs": runs, "chosen_run": chosen, "probe_rounds": rounds,
-                    "n_probe_branches": n_probe,
+                    "start_search": table, "search_starts": starts, "runs": runs, "chosen_run": chosen,
+                    "probe_rounds": rounds, "n_probe_branches": n_probe,
                     "restarts": {"max_restarts": restarts, "probe_step_stderr": PROBE_STEP_STDERR,
                                  "min_chi2_drop": PROBE_MIN_DROP, "chisqr_of_runs": [r_["chisqr"] for r_ in runs],
                                  "nfev_of_the_chosen_run": int(res.nfev)}}

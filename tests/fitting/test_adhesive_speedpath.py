@@ -57,41 +57,50 @@ def test_branch_splitting_is_monotone_and_the_memo_uses_only_that():
     assert "implied by the refused" in A.RefusalMemo.message(0.6, 24.0, 3.0, memo.implied(0.6, 24.0, 3.0, 10.0))
 
 
-def _fake(chisqr, nfree=100, nfev=10):
-    return SimpleNamespace(chisqr=chisqr, redchi=chisqr / nfree, nfree=nfree, nfev=nfev, params="p%g" % chisqr)
+def _fake(name, chisqr, nfree=100, nfev=10):
+    return SimpleNamespace(name=name, chisqr=chisqr, redchi=chisqr / nfree, nfree=nfree, nfev=nfev, success=False,
+                           params=name)
 
 
-def test_race_continues_the_lowest_first_and_stops_at_a_good_fit(monkeypatch):
-    """Bookkeeping of :func:`_raced_starts` on stand-in runs: the start with the lowest χ² after the race is continued
-    first; a fit that is not poor ends the loop; ``chosen`` marks the lowest final χ²; evaluations add up."""
+def test_race_keeps_the_close_starts_continues_the_lowest_and_stops_at_a_good_fit(monkeypatch):
+    """Bookkeeping of :func:`_raced_starts` on stand-in runs: a first round of RACE_FIRST_NFEV evaluations from every
+    start; the starts within RACE_KEEP_FACTOR of the lowest run on to RACE_NFEV; the lowest is continued first, a fit
+    that is not poor ends the loop; ``chosen`` marks the lowest final χ²; evaluations add up."""
     monkeypatch.setattr(A, "_continued", lambda r: r)
-    race = {"a": 5e4, "b": 300.0, "c": 900.0}       # after RACE_NFEV evaluations
-    final = {"a": 4e4, "b": 120.0, "c": 110.0}       # redchi 1.2 (b) and 1.1 (c): neither is poor
-    cands = [({"sigma": 1.0, "w": 2.0, "name": "a"}, 0.0, "a"), ({"sigma": 5.0, "w": 9.0, "name": "b"}, 0.0, "b"),
-             ({"sigma": 0.1, "w": 1.0, "name": "c"}, 0.0, "c")]
-    calls = []
+    first = {"a": 5e4, "b": 300.0, "c": 900.0}   # a: more than RACE_KEEP_FACTOR above b
+    second = {"a": 4.5e4, "b": 200.0, "c": 800.0}
+    final = {"a": 4e4, "b": 120.0, "c": 110.0}   # redchi 1.2 (b) and 1.1 (c): neither is poor
+    cands = [({"sigma": 1.0, "w": 2.0}, 0.0, "a"), ({"sigma": 5.0, "w": 9.0}, 0.0, "b"),
+             ({"sigma": 0.1, "w": 1.0}, 0.0, "c")]
+    calls, budgets = [], []
 
     def short(params, n):
-        assert n == A.RACE_NFEV
-        return _fake(race[params], nfev=n), []
+        budgets.append(n)
+        if isinstance(params, str):
+            return _fake(params, first[params], nfev=n), []
+        return _fake(params.name, second[params.name], nfev=n), []
 
     def full(res, origin):
-        name = next(k for k, v in race.items() if res.chisqr == v)
-        calls.append(name)
-        return _fake(final[name], nfev=7), [], [{"chisqr": final[name]}], [], 0, 7, 2
+        calls.append(res.name)
+        return _fake(res.name, final[res.name], nfev=7), [], [{"chisqr": final[res.name]}], [], 0, 7, 2
 
-    out, starts, nfev, n_probe = A._raced_starts(cands, short, full, lambda o, r: {"from": o, "chisqr": r.chisqr})
-    assert calls == ["b"]                                   # the lowest race χ² first, and it is good: done
-    assert out[0].chisqr == 120.0 and out[4] == 1 and out[2][0]["chisqr"] == 300.0  # race run leads the runs
+    row = lambda o, r: {"from": o, "chisqr": r.chisqr}
+    out, starts, nfev, n_probe = A._raced_starts(cands, short, full, row)
+    n2 = A.RACE_NFEV - A.RACE_FIRST_NFEV
+    assert budgets == [A.RACE_FIRST_NFEV] * 3 + [n2, n2]     # a is not kept: no second round
+    assert [st["kept"] for st in starts] == [False, True, True]
+    assert calls == ["b"]                                    # the lowest race χ² first, and it is good: done
+    assert out[0].chisqr == 120.0 and [r["chisqr"] for r in out[2]] == [300.0, 200.0, 120.0] and out[4] == 2
     assert [st["chosen"] for st in starts] == [False, True, False]
-    assert nfev == 3 * A.RACE_NFEV + 7 and n_probe == 2
-    # all poor: every start is continued, in race order, and the lowest final χ² is chosen
+    assert [st["race_chisqr"] for st in starts] == [5e4, 200.0, 800.0]
+    assert nfev == 3 * A.RACE_FIRST_NFEV + 2 * n2 + 7 and n_probe == 2
+    # all poor: the kept starts first (in race order), then the dropped one; the lowest final χ² is chosen
     final.update(b=600.0, c=350.0)
     calls.clear()
-    out, starts, nfev, _ = A._raced_starts(cands, short, full, lambda o, r: {"from": o, "chisqr": r.chisqr})
+    out, starts, nfev, _ = A._raced_starts(cands, short, full, row)
     assert calls == ["b", "c", "a"]
     assert out[0].chisqr == 350.0 and [st["chosen"] for st in starts] == [False, False, True]
-    assert all(st["continued"] for st in starts) and nfev == 3 * A.RACE_NFEV + 3 * 7
+    assert all(st["continued"] for st in starts) and nfev == 3 * A.RACE_FIRST_NFEV + 2 * n2 + 3 * 7
 
 
 @pytest.mark.slow
@@ -115,3 +124,27 @@ def test_large_pore_search_finds_the_truth_and_is_raced(tmp_path):
     chosen = next(st for st in starts if st["chosen"])
     assert chosen["chisqr"] == min(st["chisqr"] for st in starts if st["continued"])
     assert math.isclose(chosen["chisqr"], rec.chisqr, rel_tol=1e-12)
+
+
+@pytest.mark.slow
+def test_joint_fit_of_one_curve_races_like_the_single_curve_fit(tmp_path):
+    """fit_adhesive_joint on one curve runs the same race of the search's local minima (_raced_starts) as fit_adhesive:
+    the same starts, the same chosen start and the same minimum (large-pore case, where the grid's best point is in
+    a wrong valley; before the race the joint fit had no further starts and ended there, poor)."""
+    from pipeline.simulate import SimulationParameters, process_simulated, write_simulated
+    kT20 = 20 * 1.380649e-23 * 298.15
+    p = SimulationParameters(tip_radius_m=20e-9, pore_radius_m=200e-9, bending_rigidity_J=kT20,
+                             spring_constant_N_per_m=0.02, approach_distance_m=150e-9, max_indentation_m=80e-9,
+                             max_force_N=400e-12, n_approach=1000, n_retract=1000, seed=1, tension_N_per_m=1.8e-3,
+                             adhesion_J_per_m2=2.0e-3)
+    csv, _ = write_simulated(tmp_path / "c.csv", p)
+    pc, _ = process_simulated(csv)
+    data = A.adhesive_data_from_processed(pc)
+    one = A.fit_adhesive(data, bending_rigidity_J=kT20)
+    joint = A.fit_adhesive_joint([data], bending_rigidity_J=kT20)
+    assert joint.status == "ok", joint.message
+    s1, sj = one.settings["search_starts"], joint.settings["search_starts"]
+    assert [(st["sigma"], st["w"]) for st in s1] == [(st["sigma"], st["w"]) for st in sj] and len(sj) >= 2
+    assert [st["chosen"] for st in s1] == [st["chosen"] for st in sj]
+    assert joint.chisqr == pytest.approx(one.chisqr, abs=0.5)
+    assert abs(joint.tension_N_per_m - one.tension_N_per_m) < 0.1 * one.tension_N_per_m_stderr
