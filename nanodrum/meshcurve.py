@@ -96,8 +96,9 @@ conservative for the returned one (median 0.004 of it).  Bisecting the cells whe
 5.9 at R̃ 1.5, R_pore/λ 10, u 0.02), and their estimate was 2× under the error.  The third level costs a
 Newton step on n/4 nodes per point (+6–9 % shape-equation evaluations on the bench's cost curves); the
 returned forces are unchanged.  Where it is missing (no nested mesh of every 4th node, or its Newton
-failed) or the estimate is above ``rtol``, the cells are bisected (nested: the coarser forces are
-re-used; up to :data:`N_NODES_MAX` nodes).
+failed) or the estimate is above ``rtol``, the cells are doubled (a mesh of 2n − 1 nodes graded for the
+converged solution, up to :data:`N_NODES_MAX` nodes; its three levels solved anew — nested bisection of
+the old mesh, tried, made the refined forces at R_pore/λ = 1000, u ≤ 0.006 up to 6.8× worse).
 
 Fallback (never a silent number).  A point goes to the exact per-point solver
 (:meth:`nanodrum.nonlinear.NonlinearProblem.solve_h0`: collocation, its linear and point-force
@@ -650,13 +651,11 @@ class _Solvers:
         return self.nfev
 
 
-def _solve_point(solvers, pore, h0, t, Y0, p0, levels=None):
+def _solve_point(solvers, pore, h0, t, Y0, p0):
     """Fine solve on mesh t (odd number of nodes) from (Y0, p0), then the coarse solves (every other node
     and every 4th node, each one Newton step from the fine solution, repeated while the step is above
-    COARSE_STEP_TOL) and the estimate (:func:`_richardson`).  ``levels``: the forces of the coarser nested
-    meshes are known (t bisects the mesh of the last of them: the refinement of :func:`_solve_refined`),
-    only the fine solve is done.  Returns (result dict or None, reason, fine Newton iterations, coarse
-    Newton iterations)."""
+    COARSE_STEP_TOL) and the estimate (:func:`_richardson`).  Returns (result dict or None, reason, fine
+    Newton iterations, coarse Newton iterations)."""
     fine, coarse = solvers.get(t)
     r = fine.newton(Y0, p0, h0)
     if not r["converged"]:
@@ -664,25 +663,22 @@ def _solve_point(solvers, pore, h0, t, Y0, p0, levels=None):
     bad = _unphysical(r, pore, h0, solvers.rho_m)
     if bad:
         return None, f"Newton on {t.size} nodes converged to an unphysical profile: {bad}", r["iterations"], 0
-    it_c = 0
-    if levels is None:
-        rc = coarse.newton(r["Y"][:, ::2], r["p"], h0, max_iter=4, single=True, final=False)
-        it_c = rc["iterations"]
-        if not rc["converged"]:
-            return (None, f"coarse-mesh Newton ({coarse.n} nodes) for the error estimate: {rc['message']}",
-                    r["iterations"], it_c)
-        fcc = math.nan
-        c2 = solvers.coarse2()
-        if c2 is not None:  # (a failure here leaves the third level NaN: _solve_refined bisects the mesh)
-            try:
-                rcc = c2.newton(r["Y"][:, ::4], r["p"], h0, max_iter=4, single=True, final=False)
-                it_c += rcc["iterations"]
-                if rcc["converged"]:
-                    fcc = float(rcc["p"][2])
-            except _NUM_ERRORS:
-                pass
-        levels = [fcc, float(rc["p"][2])]
-    r["levels"] = list(levels) + [float(r["p"][2])]
+    rc = coarse.newton(r["Y"][:, ::2], r["p"], h0, max_iter=4, single=True, final=False)
+    it_c = rc["iterations"]
+    if not rc["converged"]:
+        return (None, f"coarse-mesh Newton ({coarse.n} nodes) for the error estimate: {rc['message']}",
+                r["iterations"], it_c)
+    fcc = math.nan
+    c2 = solvers.coarse2()
+    if c2 is not None:  # (a failure here leaves the third level NaN: _solve_refined doubles the cells)
+        try:
+            rcc = c2.newton(r["Y"][:, ::4], r["p"], h0, max_iter=4, single=True, final=False)
+            it_c += rcc["iterations"]
+            if rcc["converged"]:
+                fcc = float(rcc["p"][2])
+        except _NUM_ERRORS:
+            pass
+    r["levels"] = [fcc, float(rc["p"][2]), float(r["p"][2])]
     _richardson(r)
     r["coarse_iterations"] = it_c
     r["solver"] = fine
@@ -694,7 +690,7 @@ def _richardson(r):
     three nested meshes (``r["levels"]``; f₃ NaN where unknown): D₁ = f₁ − f₂, D₂ = f₂ − f₃; returned
     f₁ + D₁/15 (Richardson), estimate max(|D₁|/15, |D₂|/240) relative, times :data:`NONASYMPTOTIC_SAFETY`
     where q = D₂/D₁ is outside [RATIO_LOW, RATIO_HIGH] (16 asymptotically; module docstring).
-    ``r["three_level"]``: whether D₂ is known (else :func:`_solve_refined` bisects the cells),
+    ``r["three_level"]``: whether D₂ is known (else :func:`_solve_refined` doubles the cells),
     ``r["difference_ratio"]`` = q."""
     f3, f2, f1 = r["levels"][-3:]
     d1, d2 = f1 - f2, f2 - f3
@@ -743,18 +739,10 @@ def _linear_start(prob, lin, n, lam, rho_m=None):
 _NUM_ERRORS = (np.linalg.LinAlgError, ValueError, FloatingPointError, OverflowError, ZeroDivisionError)
 
 
-def _bisect(t):
-    """The mesh t with the midpoint of every cell added (t is every other node of it)."""
-    t2 = np.empty(2 * t.size - 1)
-    t2[::2] = t
-    t2[1::2] = 0.5 * (t[:-1] + t[1:])
-    return t2
-
-
 def _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam):
-    """:func:`_solve_point`, then with the cells bisected (nested: the estimate uses the forces of the
-    coarser meshes already solved; up to N_NODES_MAX nodes) while the estimate is above rtol or the third
-    level of the estimate is unknown (:func:`_richardson`).  Returns (result or None, reason, Newton iterations)."""
+    """:func:`_solve_point`, then with the cells doubled (a mesh of 2n − 1 nodes graded for the converged
+    contact radius and arclength; up to N_NODES_MAX nodes) while the estimate is above rtol or its third
+    level is unknown (:func:`_richardson`).  Returns (result or None, reason, Newton iterations)."""
     r, why, it_f, it_c = _solve_point(solvers, pore, x, tm, Y0, p0)
     it_total = it_f + it_c
     for _ in range(2):
@@ -776,10 +764,9 @@ def _solve_refined(solvers, pore, x, tm, Y0, p0, rtol, lam):
                     "every 4th node failed, or there is no such nested mesh)")
         if n2 > N_NODES_MAX:
             return None, why, it_total
-        t = r["solver"].t
-        pt = _Point(x, t, r["Y"], r["p"], r["aux"][0])
-        t2 = _bisect(t)
-        r, why2, it_f, it_c = _solve_point(solvers, pore, x, t2, pt.on(t2), r["p"], levels=r["levels"])
+        pt = _Point(x, r["solver"].t, r["Y"], r["p"], r["aux"][0])
+        t2 = mesh_nodes(n2, solvers.start(r["p"]), r["p"][1], lam, pore)
+        r, why2, it_f, it_c = _solve_point(solvers, pore, x, t2, pt.on(t2), r["p"])
         it_total += it_f + it_c
         if r is None:
             return None, f"{why}; on {n2} nodes: {why2}", it_total
