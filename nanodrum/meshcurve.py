@@ -76,29 +76,35 @@ Error estimate per point.  The same problem is solved on the coarse meshes made 
 above :data:`COARSE_STEP_TOL`); D₁ = f̃₁ − f̃₂, D₂ = f̃₂ − f̃₃, q = D₂/D₁ (16 asymptotically).  The
 returned force is the Richardson-extrapolated f̃₁ + D₁/15; the reported estimate is
 max(|D₁|/15, |D₂|/240) relative, times :data:`NONASYMPTOTIC_SAFETY` = 4 where q is outside
-[:data:`RATIO_LOW`, :data:`RATIO_HIGH`] = [8, 32].  Why the second term: with f̃_h = f̃ + A h⁴ + B h⁶ the
-returned force's error is 3.2 |B h⁶|, while |D₁|/15 = |A h⁴ + 4.2 B h⁶| vanishes where A h⁴ ≈ −4.2 B h⁶ —
-along a curve, where the leading error coefficient changes sign against the next one (the two-level
-estimate |D₁|/15 alone was 3.3× below the true error at R_pore/λ = 30, u = 0.21, the bench's cost curve;
-up to 3.3× on 15 of 1004 points of the sweep below).  |D₂|/240 = |A h⁴ + 16.8 B h⁶| cannot vanish there,
-and max(|A h⁴ + 4.2 B h⁶|, |A h⁴ + 16.8 B h⁶|) ≥ 6.3 |B h⁶| for every A: a bound of the returned force's
-error in this model with a margin ≥ 2 (5 and 17 for a pure h⁶, h⁸ error).  Outside the model (q far
-from 16: the coarse levels are not asymptotic, measured error ratios per level 6–45) the margin is
-smaller, hence the factor 4.  Measured (sweep: R̃_pore 1.5, 3, 10, 40; R_pore/λ 0–1000, σ̃ up to 4.4e4;
-u from 1e-3 to U_MAX on 40 points; reference: this scheme on 641 nodes, itself checked against
-collocation at tol 1e-11 to 1e-14): with q in [8, 32] (983 points) the returned force's error is at most
-0.13 of max(|D₁|/15, |D₂|/240); outside (21 points) at most 0.98 of it, 0.25 with the factor 4; on a
-second, held-out sweep (17 more curves: other R_pore/λ, 60 points each, tiny forces u 1e-7–1e-3,
-near-maximal indentation u 0.8–U_MAX) at most 0.18 of the estimate.  With q in [8, 32] the estimate is
-the two-level one within 2× (|D₂|/240 ≈ |D₁|/15): the error of the *un*extrapolated fine value,
-conservative for the returned one (median 0.004 of it).  Bisecting the cells where q is far from 16
-(tried) did not help: the finer levels of such a point were not asymptotic either (error ratios 8, 12,
-5.9 at R̃ 1.5, R_pore/λ 10, u 0.02), and their estimate was 2× under the error.  The third level costs a
-Newton step on n/4 nodes per point (+6–9 % shape-equation evaluations on the bench's cost curves); the
-returned forces are unchanged.  Where it is missing (no nested mesh of every 4th node, or its Newton
+[:data:`RATIO_LOW`, :data:`RATIO_HIGH`] = [12, 20].
+
+Why the second term: with f̃_h = f̃ + A h⁴ + B h⁶ the returned force's error is 3.2 |B h⁶|, while
+|D₁|/15 = |A h⁴ + 4.2 B h⁶| vanishes where A h⁴ ≈ −4.2 B h⁶ — along a curve, where the leading error
+coefficient changes sign against the next one.  |D₂|/240 = |A h⁴ + 16.8 B h⁶| does not vanish there, and
+max(|A h⁴ + 4.2 B h⁶|, |A h⁴ + 16.8 B h⁶|) ≥ 6.3 |B h⁶| for every A: in this model the estimate bounds
+the returned force's error with a margin ≥ 2 (5 and 17 for a pure h⁶, h⁸ error).  Why the factor: where
+the coarse levels are not asymptotic the model does not hold — towards U_MAX at R_pore/λ = 1000 the error
+on 81 nodes changes sign against the one on 41 (per-level ratios −2.6 … −17) and the extrapolation goes
+the wrong way; there q drifts away from 16 (21–51), and the estimate without the factor was up to 1.6×
+under the error.  q in [12, 20] is |B h⁶| ≤ 0.02 |A h⁴| in the model.
+
+Measured, against this scheme on 641 nodes (itself within 1e-14 of collocation at tol 1e-10, 1e-11 where
+checked): 2057 points of 54 curves — R̃_pore 1.5, 3, 10, 40, R_pore/λ 0–1000 (σ̃ to 4.4e4), u 1e-3–U_MAX on
+40 or 60 points, tiny forces u 1e-7–1e-3 (f̃ down to 1e-4), u 0.7–U_MAX at R_pore/λ 100–1000.  The
+previous two-level estimate |D₁|/15 was below the returned force's error on 20 of them (by up to 6.6×:
+near U_MAX at R_pore/λ = 1000; 3.3× at R_pore/λ = 30, u = 0.21 on the bench's cost curve); this estimate
+on none: at most 0.44 of it (R̃ 10, R_pore/λ 1000, u 0.73, q = 16.3; 0.40 on the 162 points outside
+[12, 20]; 0.25 away from u > 0.7 at R_pore/λ ≥ 1000; median 0.005).  In the asymptotic regime the
+estimate is the two-level one within 2× (|D₂|/240 ≈ |D₁|/15: the error of the *un*extrapolated fine value,
+conservative for the returned one).  Tried and not kept: bisecting the cells where q is far from
+16 (the finer levels of such a point were not asymptotic either — per-level error ratios 8, 12, 5.9 at
+R̃ 1.5, R_pore/λ 10, u 0.02 — and their estimate was 2× under the error).  Cost: one Newton step on n/4
+nodes per point (+6–9 % shape-equation evaluations, +14–26 % CPU time on the bench's cost curves); the
+returned forces are unchanged where the estimate stays below ``rtol`` (bitwise, on the sweep's
+high-tension curves).  Where the third level is missing (no nested mesh of every 4th node, or its Newton
 failed) or the estimate is above ``rtol``, the cells are doubled (a mesh of 2n − 1 nodes graded for the
-converged solution, up to :data:`N_NODES_MAX` nodes; its three levels solved anew — nested bisection of
-the old mesh, tried, made the refined forces at R_pore/λ = 1000, u ≤ 0.006 up to 6.8× worse).
+converged solution, its three levels solved anew; up to :data:`N_NODES_MAX` nodes; nested bisection of
+the old mesh instead made the refined forces at R_pore/λ = 1000, u ≤ 0.006 up to 6.8× worse).
 
 Fallback (never a silent number).  A point goes to the exact per-point solver
 (:meth:`nanodrum.nonlinear.NonlinearProblem.solve_h0`: collocation, its linear and point-force
@@ -145,7 +151,7 @@ NEWTON_TOL = 1e-11  # converged when the estimated remaining scaled error δ_k³
 NEWTON_STEP_MAX = 1e-5  # ... and the last scaled step is below this
 COARSE_STEP_TOL = 1e-4  # the coarse solve (one Newton step from the fine solution) repeats above this
 COARSE2_MIN_NODES = 9  # the third level of the estimate (every 4th node) needs at least this many nodes
-RATIO_LOW, RATIO_HIGH = 8.0, 32.0  # D2/D1 (3 nested meshes) in this band: the asymptotic regime, else ...
+RATIO_LOW, RATIO_HIGH = 12.0, 20.0  # D2/D1 (3 nested meshes) in this band: the asymptotic regime, else ...
 NONASYMPTOTIC_SAFETY = 4.0  # ... the estimate times this (module docstring: measured margins)
 DAMP_ABOVE = 0.3  # Newton steps above this scaled size are damped
 CHORD_BELOW = 1e-2  # after a full step below this, chord steps (the same factorisation) ...

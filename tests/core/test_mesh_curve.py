@@ -348,3 +348,92 @@ def test_inner_match_profile_is_the_matched_linear_solution(sigma):
         dlap = (lap[0] - 8 * lap[1] + 8 * lap[3] - lap[4]) / (12 * dr)
         flux = r0 * (dlap - sigma * g1[2])
         assert flux == pytest.approx(-0.5 * f, rel=1e-6), (r0, flux)
+
+
+# ---- the error estimate bounds the true error on hard cases (issue 7). The two-level Richardson estimate
+# |f_fine - f_coarse|/15 is accidentally small where the leading error coefficient changes sign against the
+# next one along a curve; the estimate from three nested meshes, max(|D1|/15, |D2|/240), is not.
+
+def _bench_curve_h(n=10):
+    # the bench's cost curve (pipeline/fitting/bench.py::cost_vs_pore_over_lambda): R̃ = 3, u geometric in [0.01, 0.5]
+    return np.geomspace(0.01, 0.5, n) * 4.5
+
+
+def test_estimate_bounds_the_error_where_the_richardson_difference_changes_sign():
+    # R_pore/λ = 30 (σ̃ = 100): f_fine − f_coarse changes sign between u = 0.136 and 0.32; at u = 0.21 the two-level
+    # estimate was 2.1e-11 against a true error of 7.0e-11 (collocation at tol 1e-11).  Reference: collocation at
+    # tol 1e-10 at that point (its own error: 0.1 tol allowed), and the same scheme on 8x finer cells (641 nodes,
+    # its own estimate added) at every point of the curve
+    h = _bench_curve_h()
+    prob = NonlinearProblem(100.0, 0.0, 3.0)
+    r = mesh_curve(prob, h)
+    assert all(m == "mesh" for m in r.methods_used), r.messages
+    fine = mesh_curve(NonlinearProblem(100.0, 0.0, 3.0), h, n_nodes=641)
+    assert all(m == "mesh" for m in fine.methods_used), fine.messages
+    err = np.abs(r.f / fine.f - 1.0)
+    assert np.all(err <= r.error_estimate + fine.error_estimate), (err, r.error_estimate)
+    assert np.all(fine.error_estimate <= 0.1 * r.error_estimate)  # the reference is the much finer one
+    k = 7
+    ref = force_indentation(100.0, 0.0, 3.0, h[k:k + 1], method="collocation", tol=1e-10)
+    assert ref.all_success
+    e = abs(r.f[k] / ref.f[0] - 1.0)
+    assert e <= r.error_estimate[k] + 1e-11, (e, r.error_estimate[k])
+
+
+def _estimate_bounds_the_error(sigma, pore, u_curve, u_check, ref_tol=1e-11):
+    """The mesh curve through u_curve (h̃0 = u h̃0max): at every point its force against the same scheme on 8x
+    finer cells (641 nodes, its own estimate added), and at the points nearest u_check against collocation at
+    ref_tol, whose own error is taken as its difference from collocation at 10 ref_tol (at least 0.1 ref_tol)."""
+    hmax = 0.5 * pore * pore
+    h = np.asarray(u_curve, float) * hmax
+    r = mesh_curve(NonlinearProblem(sigma, 0.0, pore), h)
+    fine = mesh_curve(NonlinearProblem(sigma, 0.0, pore), h, n_nodes=641)
+    both = np.array([a == "mesh" and b == "mesh" for a, b in zip(r.methods_used, fine.methods_used)])
+    assert both.sum() >= 0.7 * h.size, r.messages
+    err = np.abs(r.f / fine.f - 1.0)
+    bad = both & ~(err <= r.error_estimate + fine.error_estimate)
+    assert not bad.any(), [(u_curve[i], err[i], r.error_estimate[i]) for i in np.flatnonzero(bad)]
+    idx = sorted({int(np.argmin(np.abs(np.log(np.asarray(u_curve) / u)))) for u in u_check})
+    assert all(r.methods_used[i] == "mesh" for i in idx), [r.messages[i] for i in idx]
+    ref = force_indentation(sigma, 0.0, pore, h[idx], method="collocation", tol=ref_tol)
+    ref2 = force_indentation(sigma, 0.0, pore, h[idx], method="collocation", tol=10 * ref_tol)
+    assert ref.all_success and ref2.all_success
+    own = np.maximum(np.abs(ref.f / ref2.f - 1.0), 0.1 * ref_tol)
+    e = np.abs(r.f[idx] / ref.f - 1.0)
+    assert np.all(e <= r.error_estimate[idx] + own), (sigma, pore, np.asarray(u_curve)[idx], e, r.error_estimate[idx], own)
+    return r
+
+
+_U40 = np.geomspace(1e-3, U_MAX * (1 - 1e-9), 40)  # the sweep's grid (up to the largest u the mesh solves)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ratio,pore,u_check,ref_tol", [
+    (30.0, 3.0, [0.237, 0.282], 1e-11),  # the two-level estimate 1.3x under the error at u = 0.282 (sign change)
+    (30.0, 10.0, [0.139], 1e-11),  # 1.2x under at u = 0.139
+    (100.0, 3.0, [1e-3, 0.97], 1e-11),  # R_pore/λ = 100: the ends of the curve
+    (1000.0, 10.0, [1e-3, 0.166, 0.97], 1e-10),  # R_pore/λ = 1000 (collocation fails at tol 1e-11 here)
+    (300.0, 40.0, [0.0484], 1e-10),  # R_pore/λ = 300, R̃ = 40: 2.4x under (collocation there: ~1 min per point)
+])
+def test_estimate_bounds_the_error_on_hard_cases_high_tension(ratio, pore, u_check, ref_tol):
+    # σ̃ = (R_pore/λ / R̃)², the curve on 40 points u geometric in [1e-3, U_MAX]
+    _estimate_bounds_the_error((ratio / pore) ** 2, pore, _U40, u_check, ref_tol)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sigma,u_lo,u_check", [(100.0, 3e-7, [3e-7, 1.4e-6]), (0.0, 1e-5, [1e-5])])
+def test_estimate_bounds_the_error_on_hard_cases_tiny_forces(sigma, u_lo, u_check):
+    # the smallest forces the mesh itself solves (R̃ = 3): f̃ ~ 1e-4 (σ̃ = 100 from u = 3e-7, σ̃ = 0 from 1e-5; below,
+    # ln c < LOG_C_MIN: the fallback's linear / point-force limit, tested in test_fallback_is_reported_with_its_reason)
+    u = np.geomspace(u_lo, 1e-3, 12)
+    r = _estimate_bounds_the_error(sigma, 3.0, u, u_check)
+    assert r.methods_used[0] == "mesh" and r.f[0] < 1.5e-4, (r.f[0], r.messages[0])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sigma,pore", [(1.0, 3.0), (100.0, 3.0), (1e4, 10.0)])
+def test_estimate_bounds_the_error_on_hard_cases_near_maximal_indentation(sigma, pore):
+    # at R_pore/λ = 1000 (σ̃ = 1e4, R̃ = 10) the levels of the estimate are not asymptotic towards U_MAX (the error on
+    # 81 nodes changes sign against the one on 41): with D2/D1 in [12, 20] alone the estimate was up to 1.6x under
+    u = np.linspace(0.8, U_MAX * (1 - 1e-9), 15)
+    _estimate_bounds_the_error(sigma, pore, u, [0.93, U_MAX], ref_tol=1e-11 if sigma * pore**2 <= 1e5 else 1e-10)
