@@ -76,7 +76,8 @@ Error estimate per point.  The same problem is solved on the coarse meshes made 
 above :data:`COARSE_STEP_TOL`); D₁ = f̃₁ − f̃₂, D₂ = f̃₂ − f̃₃, q = D₂/D₁ (16 asymptotically).  The
 returned force is the Richardson-extrapolated f̃₁ + D₁/15; the reported estimate is
 max(|D₁|/15, |D₂|/240) relative, times :data:`NONASYMPTOTIC_SAFETY` = 4 where q is outside
-[:data:`RATIO_LOW`, :data:`RATIO_HIGH`] = [12, 20].
+[:data:`RATIO_LOW`, :data:`RATIO_HIGH`] = [12, 20], and not below :data:`ERROR_FLOOR` = 1e-14 (rounding: at
+σ̃ = 0, u = 1e-5 the levels agreed to a few ulps, estimate 5e-17, against an error of 1e-16).
 
 Why the second term: with f̃_h = f̃ + A h⁴ + B h⁶ the returned force's error is 3.2 |B h⁶|, while
 |D₁|/15 = |A h⁴ + 4.2 B h⁶| vanishes where A h⁴ ≈ −4.2 B h⁶ — along a curve, where the leading error
@@ -153,6 +154,7 @@ COARSE_STEP_TOL = 1e-4  # the coarse solve (one Newton step from the fine soluti
 COARSE2_MIN_NODES = 9  # the third level of the estimate (every 4th node) needs at least this many nodes
 RATIO_LOW, RATIO_HIGH = 12.0, 20.0  # D2/D1 (3 nested meshes) in this band: the asymptotic regime, else ...
 NONASYMPTOTIC_SAFETY = 4.0  # ... the estimate times this (module docstring: measured margins)
+ERROR_FLOOR = 1e-14  # no estimate below this: differences of a few ulps (σ̃ = 0, u = 1e-5: estimate 5e-17, error 1e-16)
 DAMP_ABOVE = 0.3  # Newton steps above this scaled size are damped
 CHORD_BELOW = 1e-2  # after a full step below this, chord steps (the same factorisation) ...
 CHORD_THETA = 1e-2  # ... while they contract by at least this factor ...
@@ -706,10 +708,10 @@ def _richardson(r):
     q = d2 / d1 if d1 != 0.0 else (math.copysign(math.inf, d2) if d2 != 0.0 else 16.0)
     r["difference_ratio"] = q
     if not r["three_level"]:
-        r["error"] = abs(d1) / 15.0 / scale
+        r["error"] = max(abs(d1) / 15.0 / scale, ERROR_FLOOR)
         return
     est = max(abs(d1) / 15.0, abs(d2) / 240.0) / scale
-    r["error"] = est if RATIO_LOW <= q <= RATIO_HIGH else NONASYMPTOTIC_SAFETY * est
+    r["error"] = max(est if RATIO_LOW <= q <= RATIO_HIGH else NONASYMPTOTIC_SAFETY * est, ERROR_FLOOR)
 
 
 def _lagrange(xs, x):

@@ -380,7 +380,7 @@ def test_estimate_bounds_the_error_where_the_richardson_difference_changes_sign(
     assert e <= r.error_estimate[k] + 1e-11, (e, r.error_estimate[k])
 
 
-def _estimate_bounds_the_error(sigma, pore, u_curve, u_check, ref_tol=1e-11):
+def _estimate_bounds_the_error(sigma, pore, u_curve, u_check, ref_tol=1e-11, min_mesh=0.7):
     """The mesh curve through u_curve (h̃0 = u h̃0max): at every point its force against the same scheme on 8x
     finer cells (641 nodes, its own estimate added), and at the points nearest u_check against collocation at
     ref_tol, whose own error is taken as its difference from collocation at 10 ref_tol (at least 0.1 ref_tol)."""
@@ -389,7 +389,7 @@ def _estimate_bounds_the_error(sigma, pore, u_curve, u_check, ref_tol=1e-11):
     r = mesh_curve(NonlinearProblem(sigma, 0.0, pore), h)
     fine = mesh_curve(NonlinearProblem(sigma, 0.0, pore), h, n_nodes=641)
     both = np.array([a == "mesh" and b == "mesh" for a, b in zip(r.methods_used, fine.methods_used)])
-    assert both.sum() >= 0.7 * h.size, r.messages
+    assert both.sum() >= min_mesh * h.size, r.messages
     err = np.abs(r.f / fine.f - 1.0)
     bad = both & ~(err <= r.error_estimate + fine.error_estimate)
     assert not bad.any(), [(u_curve[i], err[i], r.error_estimate[i]) for i in np.flatnonzero(bad)]
@@ -421,13 +421,13 @@ def test_estimate_bounds_the_error_on_hard_cases_high_tension(ratio, pore, u_che
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sigma,u_lo,u_check", [(100.0, 3e-7, [3e-7, 1.4e-6]), (0.0, 1e-5, [1e-5])])
-def test_estimate_bounds_the_error_on_hard_cases_tiny_forces(sigma, u_lo, u_check):
-    # the smallest forces the mesh itself solves (R̃ = 3): f̃ ~ 1e-4 (σ̃ = 100 from u = 3e-7, σ̃ = 0 from 1e-5; below,
+@pytest.mark.parametrize("sigma,u_check", [(100.0, [3.7e-7, 1.4e-6]), (0.0, [1e-5])])
+def test_estimate_bounds_the_error_on_hard_cases_tiny_forces(sigma, u_check):
+    # the smallest forces the mesh itself solves (R̃ = 3): f̃ ~ 1e-4 (σ̃ = 100 from u ~ 2e-7, σ̃ = 0 from 1e-5; below,
     # ln c < LOG_C_MIN: the fallback's linear / point-force limit, tested in test_fallback_is_reported_with_its_reason)
-    u = np.geomspace(u_lo, 1e-3, 12)
-    r = _estimate_bounds_the_error(sigma, 3.0, u, u_check)
-    assert r.methods_used[0] == "mesh" and r.f[0] < 1.5e-4, (r.f[0], r.messages[0])
+    u = np.geomspace(1e-7, 1e-3, 15)
+    r = _estimate_bounds_the_error(sigma, 3.0, u, u_check, min_mesh=0.5)
+    assert np.min(r.f[[m == "mesh" for m in r.methods_used]]) < 1.5e-4
 
 
 @pytest.mark.slow
