@@ -1432,7 +1432,10 @@ def refine_extrema(plane, X, idx, kinds, signs=None, tol=1e-11, rounds=5, n_pts=
                                      lam0=lam0, fine=bool(info.get("fine_used")), info=info, h0_out=h0v,
                                      min_steps=int(lam0 is not None))
         if warm:
-            prev = (taus, np.where(conv, lam, np.nan).reshape(n_pts, m))
+            tau_r, lam_r = taus.copy(), np.where(conv, lam, np.nan).reshape(n_pts, m)
+            if frozen.any():  # a frozen fold keeps the samples it froze with (its final point as without the extra rounds)
+                tau_r[:, frozen], lam_r[:, frozen] = prev[0][:, frozen], prev[1][:, frozen]
+            prev = (tau_r, lam_r)
         qs = np.empty(P.shape[1])
         for kind in set(kinds):
             sel = np.array([kinds[i % m] == kind for i in range(P.shape[1])])
