@@ -435,9 +435,12 @@ class InnerMatch:
                     ev = b.eval(np.array([l, self._lrm]))
                     self._cache[k] = self._solve(l, {q: v[0] for q, v in ev.items()},
                                                  {q: v[1] for q, v in ev.items()})
-            while len(self._cache) > self._CACHE:
-                self._cache.pop(next(iter(self._cache)))
-        return [self._cache[k][0] for k in keys]
+        out = [self._cache[k][0] for k in keys]
+        # FIFO eviction of the oldest entries that this call did not ask for (an asked-for ln c may be the
+        # oldest entry: evicting it before the return raised KeyError — found by helper-33's three-level mesh)
+        for k in [k for k in self._cache if k not in keys][:max(0, len(self._cache) - self._CACHE)]:
+            del self._cache[k]
+        return out
 
     def profile(self, log_c: float, f: float, rho):
         """(h', h'', h − h(c)) of the same inner solution at the radii ``rho`` (c ≤ ρ ≤ ρm)."""

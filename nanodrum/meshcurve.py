@@ -403,10 +403,7 @@ class MeshSolver:
                 return tg, None, None
             dF = 1e-6 * max(abs(F), 1e-300)
             return (tg, (self._targets(lc + dl, F, h0) - tg) / dl, (self._targets(lc, F + dF, h0) - tg) / dF)
-        try:
-            vals = affine(lc, (lc + dl,) if matrix else ())
-        except KeyError:  # (InnerMatch.affine's FIFO cache evicted ln c itself while adding ln c + δ: one at a time)
-            vals = [affine(lc)[0]] + ([affine(lc + dl)[0]] if matrix else [])
+        vals = affine(lc, (lc + dl,) if matrix else ())
         rm = self.rho_m
 
         def targets(v, lcv, deriv):

@@ -265,6 +265,24 @@ def test_inner_match_is_the_linear_inner_state(sigma):
             assert np.all(np.abs(b[2:] - a[2:]) <= 1e-8 * np.abs(a[2:])), (lc, f, a, b)
 
 
+def test_inner_match_cache_keeps_what_a_call_asks_for():
+    # InnerMatch.affine keeps its last results in a small FIFO cache; a call that asks for the oldest cached
+    # ln c together with a new one (ln c and ln c + δ of a Newton matrix) must get both, equal to fresh values
+    # (the eviction once dropped the oldest, asked-for entry and raised KeyError)
+    from nanodrum.linear import LinearProblem
+
+    lin = LinearProblem(1.0 / 9.0, 0.0, 3.0)
+    im = lin.inner_match(1e-3)
+    lcs = [-30.0 - k for k in range(im._CACHE)]
+    for lc in lcs:
+        im.affine(lc)
+    got = im.affine(lcs[0], (lcs[0] - 0.5,))
+    fresh = lin.inner_match(1e-3)
+    for lc, v in zip((lcs[0], lcs[0] - 0.5), got):
+        assert np.array_equal(v, fresh.affine(lc)[0])
+    assert len(im._cache) <= im._CACHE
+
+
 def test_matched_start_newton_matrix_is_the_jacobian_of_the_discrete_residual():
     # the matched start's Newton matrix (its start rows carry the inner solution's derivatives: ∂/∂f̃
     # analytic, ∂/∂ln c by a forward difference) against central differences of the residual
