@@ -647,11 +647,17 @@ def _least_squares(data: AdhesiveData, model: AdhesiveModel, params: lmfit.Param
         return r
 
     lowest = [math.inf, None]
+    return _tracked_minimize(resid, params, lowest, max_nfev, keep_lowest, gate, jac), failures
+
+
+def _tracked_minimize(resid, params, lowest, max_nfev, keep_lowest, gate, jac="2-point"):
+    """lmfit least squares of ``resid`` from ``params`` with the race's gate and lowest-evaluation bookkeeping of
+    :func:`_least_squares` (``lowest`` = [χ², values, ...], filled by ``resid``); the result has ``gated``."""
     n_vary = sum(1 for n in params if params[n].vary)
     gated = [False]
 
     def cb(pp, nfev, out, *a, **k):
-        if gate is not None and not gated[0] and nfev >= gate[0] and lowest[0] > gate[1] * max(np.size(out) - n_vary, 1):
+        if not gated[0] and nfev >= gate[0] and lowest[0] > gate[1] * max(np.size(out) - n_vary, 1):
             gated[0] = True
         return gated[0]
 
@@ -665,7 +671,7 @@ def _least_squares(data: AdhesiveData, model: AdhesiveModel, params: lmfit.Param
                 p[n].set(value=x)
         res.params, res.chisqr = p, lowest[0]
         res.message = f"{res.message} (its lowest evaluation kept: chi-square {lowest[0]:.6g})"
-    return res, failures
+    return res
 
 
 #: restarts after a least-squares run (:func:`_probes`): from its result each free physical parameter is moved by
@@ -1507,26 +1513,10 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
         """A least-squares run; ``keep_lowest`` and ``gate`` as in :func:`_least_squares`."""
         failures.clear()
         lowest[:] = [math.inf, None, keep_lowest or gate is not None]
-        n_vary = sum(1 for n in params if params[n].vary)
-        gated = [False]
-
-        def cb(pp, nfev, out, *a, **k):
-            if not gated[0] and nfev >= gate[0] and lowest[0] > gate[1] * max(np.size(out) - n_vary, 1):
-                gated[0] = True
-            return gated[0]
         try:
-            r_ = lmfit.Minimizer(resid, params, iter_cb=cb if gate is not None else None).minimize(
-                method="least_squares", max_nfev=n_max or max_nfev, diff_step=1e-5, x_scale="jac")
+            r_ = _tracked_minimize(resid, params, lowest, n_max or max_nfev, keep_lowest, gate)
         finally:
             lowest[2] = False
-        r_.gated = gated[0]
-        if (keep_lowest or gated[0]) and lowest[1] is not None and lowest[0] < r_.chisqr:
-            q = r_.params.copy()
-            for n, x in lowest[1].items():
-                if q[n].vary:
-                    q[n].set(value=x)
-            r_.params, r_.chisqr = q, lowest[0]
-            r_.message = f"{r_.message} (its lowest evaluation kept: chi-square {lowest[0]:.6g})"
         return r_, list(failures)
 
     def joint_run_row(origin, r_):
