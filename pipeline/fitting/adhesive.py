@@ -89,7 +89,7 @@ from ..events import detect_jumps
 from ..pulloff import PullOffEstimate, estimate_pull_off, refine_split
 from ..segments import segment_mask
 from .records import FitRecord, correlations
-from .strategies import DEGENERACY_CORRELATION, initial_tension, redchi_check
+from .strategies import DEGENERACY_CORRELATION, initial_tension, poor_fit_redchi, redchi_check
 
 __all__ = ["AdhesiveData", "adhesive_data_from_processed", "AdhesiveModel", "BranchRefused", "path_force_N",
            "soften_jumps",
@@ -904,9 +904,7 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     if not others:
         res, failures, runs, rounds, chosen, nfev, n_probe = _fit_with_restarts(
             data, model, p, free, kappa0, max_nfev, "start search" if search else "given start values", restarts)
-        starts = [{"sigma": best["sigma"], "w": best["w"], "contact_height_m": hc0, "race_chisqr": None,
-                   "race_nfev": None, "chisqr": float(res.chisqr), "redchi": float(res.redchi),
-                   "continued": True, "chosen": True}] if search else []
+        starts = [_start_entry(best, hc0, res, chosen=True)] if search else []
     else:
         cands = [(best, hc0, p)] + [(r, r["contact_height_m"], _start_parameters(
             data, free, kappa0, sc.tension_N_per_m(r["sigma"]), sc.adhesion_J_per_m2(r["w"]), r["contact_height_m"],
@@ -990,7 +988,7 @@ RACE_GATE_FACTOR = 10.0
 def _race_gate(data_size: int) -> float:
     """redchi above which the fit from the start search's best grid point, after RACE_FIRST_NFEV evaluations, makes
     the grid's other local minima race (:func:`_searched_fit`): RACE_GATE_FACTOR times the poor-fit limit."""
-    return RACE_GATE_FACTOR * max(1.0 + 10.0 * math.sqrt(2.0 / max(data_size, 1)), 3.0)
+    return RACE_GATE_FACTOR * poor_fit_redchi(data_size)
 
 
 def _searched_fit(cands, short_run, full_run, run_row, gated_run):
@@ -1009,9 +1007,7 @@ def _searched_fit(cands, short_run, full_run, run_row, gated_run):
     if first[0].gated:
         return _raced_starts(cands, short_run, lambda p_, origin: full_run(p_, origin, None), run_row, first=first)
     out = full_run(params, "start search", first)
-    starts = [{"sigma": row["sigma"], "w": row["w"], "contact_height_m": hc, "race_chisqr": None, "race_nfev": None,
-               "race_rounds": 0, "kept": True, "chisqr": float(out[0].chisqr), "redchi": float(out[0].redchi),
-               "continued": True, "chosen": False}]
+    starts = [_start_entry(row, hc, out[0])]
     result, nfev, n_probe = out[:5], out[5], out[6]
     if len(cands) > 1 and redchi_check(out[0].redchi, out[0].nfree)[2]:
         raced, rest, n2, p2 = _raced_starts(cands[1:], short_run, lambda p_, origin: full_run(p_, origin, None),
@@ -1020,10 +1016,27 @@ def _searched_fit(cands, short_run, full_run, run_row, gated_run):
         starts += rest
         if raced[0].chisqr < result[0].chisqr:
             result = raced
-    for st in starts:
-        st["chosen"] = False
-    min((st for st in starts if st["continued"]), key=lambda st: st["chisqr"])["chosen"] = True
+    _mark_chosen(starts)
     return result, starts, nfev, n_probe
+
+
+def _start_entry(row, hc, final=None, race=None, chosen=False) -> dict:
+    """One entry of settings["search_starts"]: the grid row's σ̃, w̃, the contact height(s), the race's χ² and
+    evaluations (``race``: its least-squares result; None: not raced), the final χ² and redchi (``final``: the
+    result of the continued fit; None: not continued), and whether it is the reported one."""
+    return {"sigma": row["sigma"], "w": row["w"], "contact_height_m": hc,
+            "race_chisqr": None if race is None else float(race.chisqr),
+            "race_nfev": None if race is None else int(race.nfev), "race_rounds": 0 if race is None else 1,
+            "kept": race is None, "chisqr": None if final is None else float(final.chisqr),
+            "redchi": None if final is None else float(final.redchi), "continued": final is not None,
+            "chosen": chosen}
+
+
+def _mark_chosen(starts) -> None:
+    """chosen = the continued start with the lowest final χ² (the one whose fit is reported)."""
+    low = min((st for st in starts if st["continued"]), key=lambda st: st["chisqr"])
+    for st in starts:
+        st["chosen"] = st is low
 
 
 def _raced_starts(cands, short_run, full_run, run_row, first=None):
@@ -1049,9 +1062,7 @@ def _raced_starts(cands, short_run, full_run, run_row, first=None):
         nfev += int(r_.nfev)
         races.append([run_row(f"start search, race from grid point sigma~={row['sigma']:.4g} w~={row['w']:.4g}", r_),
                       r_])
-        starts.append({"sigma": row["sigma"], "w": row["w"], "contact_height_m": hc, "race_chisqr": float(r_.chisqr),
-                       "race_nfev": int(r_.nfev), "race_rounds": 1, "kept": False, "chisqr": None, "redchi": None,
-                       "continued": False, "chosen": False})
+        starts.append(_start_entry(row, hc, race=r_))
     low = min(st["race_chisqr"] for st in starts)
     for st, race in zip(starts, races):
         st["kept"] = bool(st["race_chisqr"] <= RACE_KEEP_FACTOR * low)
@@ -1078,8 +1089,7 @@ def _raced_starts(cands, short_run, full_run, run_row, first=None):
             best_out = out
         if not redchi_check(out[0].redchi, out[0].nfree)[2]:
             break
-    low_final = min((st for st in starts if st["continued"]), key=lambda st: st["chisqr"])
-    low_final["chosen"] = True
+    _mark_chosen(starts)
     return best_out, starts, nfev, n_probe
 
 
@@ -1546,9 +1556,7 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     if not others:
         res, run_failures, runs, rounds, chosen, nfev, n_probe = _restart_loop(
             run, joint_run_row, probes, set_contacts, p, "start", max_nfev, restarts)
-        starts = [{"sigma": best["sigma"], "w": best["w"], "contact_height_m": contacts0, "race_chisqr": None,
-                   "race_nfev": None, "chisqr": float(res.chisqr), "redchi": float(res.redchi), "continued": True,
-                   "chosen": True}] if search else []
+        starts = [_start_entry(best, contacts0, res, chosen=True)] if search else []
     else:
         def start_of(r):
             def make():

@@ -71,7 +71,7 @@ from .records import FitRecord, correlation_matrix, correlations
 
 __all__ = ["fit_curves", "fit_processed", "fit_tension", "fit_kappa", "fit_both", "fit_slope", "fit_multi_pore",
            "FitContext", "grid_top_m", "initial_tension", "DEFAULT_BOUNDS", "DEGENERACY_CORRELATION", "ABSCISSAE",
-           "redchi_check", "POOR_FIT_SD", "POOR_FIT_REDCHI_MIN", "REDCHI_SCALE_SD"]
+           "redchi_check", "poor_fit_redchi", "POOR_FIT_SD", "POOR_FIT_REDCHI_MIN", "REDCHI_SCALE_SD"]
 
 #: bounds in fit units (mN/m, zJ): σ in [0, 1000] mN/m, κ in [1, 1e5] zJ
 DEFAULT_BOUNDS = {"tension": (0.0, 1000.0), "kappa": (1.0, 1e5)}
@@ -86,6 +86,12 @@ POOR_FIT_SD = 10.0
 POOR_FIT_REDCHI_MIN = 3.0
 #: what the model force is a function of: the piezo push (default) or the measured indentation
 ABSCISSAE = ("push", "indentation")
+
+
+def poor_fit_redchi(dof: int) -> float:
+    """The redchi above which a fit is "poor_fit" (:func:`redchi_check`): max(1 + POOR_FIT_SD·sqrt(2/dof),
+    POOR_FIT_REDCHI_MIN)."""
+    return max(1.0 + POOR_FIT_SD * math.sqrt(2.0 / max(int(dof), 1)), POOR_FIT_REDCHI_MIN)
 
 
 def redchi_check(redchi: float, dof: int) -> tuple:
@@ -111,10 +117,11 @@ def redchi_check(redchi: float, dof: int) -> tuple:
         return 1.0, f"redchi={redchi} is not finite (dof={dof})", False
     if not redchi > 1.0 + REDCHI_SCALE_SD * sd:
         return 1.0, None, False
-    poor = redchi > 1.0 + POOR_FIT_SD * sd and redchi > POOR_FIT_REDCHI_MIN
+    limit = poor_fit_redchi(dof)
+    poor = redchi > limit
     if poor:
         msg = (f"poor fit: redchi={redchi:.3g} is far above 1 (limit max(1 + {POOR_FIT_SD:g}·sqrt(2/dof), "
-               f"{POOR_FIT_REDCHI_MIN:g}) = {max(1.0 + POOR_FIT_SD * sd, POOR_FIT_REDCHI_MIN):.3g}, dof={dof}): the "
+               f"{POOR_FIT_REDCHI_MIN:g}) = {limit:.3g}, dof={dof}): the "
                f"fit ended in a wrong (local) minimum, or the model or the noise estimate is inadequate; its "
                f"numbers are not a result (stderr scaled by sqrt(redchi))")
     else:
