@@ -84,7 +84,7 @@ def _simulate(folder, seed, w):
 def choice_one(args):
     """One seed of parts 1/2: the ``auto`` fit and its statistics."""
     case, seed, w = args
-    from pipeline.fitting.adhesive import adhesive_data_from_processed, fit_adhesive_joint
+    from pipeline.fitting.adhesive import adhesive_data_from_processed
     out = {"case": case, "seed": seed, "adhesion_J_per_m2": w}
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as d:
@@ -94,6 +94,13 @@ def choice_one(args):
         except Exception as exc:   # recorded, counted as an error
             out.update(error=f"{type(exc).__name__}: {exc}")
             return out
+    out["time_sim_s"] = time.perf_counter() - t0
+    return auto_row(out, data)
+
+
+def auto_row(out: dict, data) -> dict:
+    """``out`` updated with the ``auto`` fit of ``data`` (an AdhesiveData) and its statistics (or an error)."""
+    from pipeline.fitting.adhesive import fit_adhesive_joint
     t1 = time.perf_counter()
     try:
         rec = fit_adhesive_joint([data], bending_rigidity_J=KT20, tension_N_per_m=START_TENSION, adhesion="auto")
@@ -114,7 +121,7 @@ def choice_one(args):
                adhesion=rec.adhesion_J_per_m2, adhesion_stderr=rec.adhesion_J_per_m2_stderr,
                tried={k: {"status": v["status"], "chisqr": v["chisqr"], "tension_N_per_m": v["tension_N_per_m"],
                           "adhesion_J_per_m2": v["adhesion_J_per_m2"]} for k, v in tried.items()},
-               time_sim_s=t1 - t0, time_fit_s=time.perf_counter() - t1)
+               time_fit_s=time.perf_counter() - t1)
     return out
 
 

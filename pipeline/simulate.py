@@ -264,12 +264,14 @@ def _reader_config(p: SimulationParameters) -> dict:
             "pore_radius_m": p.pore_radius_m, "tip_radius_m": p.tip_radius_m, "delimiter": ","}
 
 
-def write_simulated(path, p: SimulationParameters) -> tuple[Path, Path]:
-    """Write ``path`` (.csv) and the JSON sidecar (same stem); return both paths."""
+def write_simulated(path, p: SimulationParameters, sim: dict | None = None) -> tuple[Path, Path]:
+    """Write ``path`` (.csv) and the JSON sidecar (same stem); return both paths.  ``sim``: the
+    :func:`simulate_curve` result of ``p`` to write (computed when None; a caller may pass one whose
+    ``deflection_V`` it changed, e.g. the importance-sampling benchmark's shifted noise)."""
     path = Path(path)
     if path.suffix.lower() != ".csv":
         path = path.with_suffix(".csv")
-    sim = simulate_curve(p)
+    sim = simulate_curve(p) if sim is None else sim
     lines = ["# nanodrum simulated force-distance curve; true parameters in " + path.with_suffix(".json").name,
              "height_nm,deflection_V,segment,time_s"]
     lines += [f"{h * 1e9:.6f},{v:.9e},{s},{t:.6f}" for h, v, s, t in
