@@ -960,7 +960,7 @@ def mesh_curve(prob, h0, tol: float = 1e-8, rtol: float = 1e-6, n_nodes: int = N
         if w != 0.0:
             fallback[i] = f"w = {w!r} > 0: the mesh method supports w = 0 only"
             continue
-        if x / hmax > U_MAX:
+        if x > U_MAX * hmax:   # not x / hmax > U_MAX: u = U_MAX given as U_MAX * hmax must not round beyond it
             fallback[i] = f"u = h0/h0max = {x / hmax:.4g} > {U_MAX:g} (annulus layer near the maximal indentation)"
             continue
         if hist:  # the formulation (contact / matched start) for the predicted contact radius

@@ -230,6 +230,15 @@ def test_curve_ends_agree_with_collocation():
     _check_against_collocation(0.0, 3.0, np.geomspace(0.03, 0.5, 8), [0.03, 0.5])
 
 
+def test_u_max_itself_is_solved_by_the_mesh():
+    """h0 = U_MAX·h0max is inside the mesh's range (u / h0max rounds to 0.9700000000000001 at R̃_pore 1.5 and 3:
+    it used to fall back); the point agrees with collocation within its estimate."""
+    for pore in (1.5, 3.0):
+        assert (U_MAX * 0.5 * pore * pore) / (0.5 * pore * pore) > U_MAX   # the rounding this test is about
+        res = _check_against_collocation(1.0, pore, np.linspace(0.5, 1.0, 8) * U_MAX, [U_MAX])
+        assert res.methods_used[-1] == "mesh", res.messages[-1]
+
+
 @pytest.mark.slow
 def test_near_maximal_indentation_agrees_with_collocation():
     u = np.linspace(0.5, 0.95, 10)
