@@ -69,26 +69,34 @@ class _Kernel:
     what it saves is the allocation of ~40 temporaries and the stacking copy per right-hand side — the
     per-step numpy overhead that dominates at the ~100 lanes of a branch solve."""
 
-    def __init__(self, L):
-        self.L = L
-        self.k = np.empty((4, 6, L))
-        self.yt = np.empty((6, L))
-        self.acc = np.empty((6, L))
+    def __init__(self, L, rows=6):
+        self.L, self.rows = L, rows
+        self.k = np.empty((4, rows, L))
+        self.yt = np.empty((rows, L))
+        self.acc = np.empty((rows, L))
         self.t = np.empty((8, L))
+        # row views of the work arrays, made once (a view costs about a quarter of a small array operation, and
+        # a right-hand side took 15 of them)
+        self._tv = tuple(self.t[:6])
+        self._kv = [tuple(kk) for kk in self.k]
+        self._ytv = _rows(self.yt)
 
     def rhs(self, y, F, sigma, beta, ell, out):
-        return self._rhs(y, F, _consts(sigma, beta, ell), out)
+        return self._rhs(_rows(y), F, _consts(sigma, beta, ell), out, tuple(out))
 
-    def _rhs(self, y, F, cs, out):
+    def _rhs(self, yv, F, cs, out, ov):
+        # yv: the rows (ψ, ρ, p_ψ, p_ρ) of the state; out (rows, L) and ov its row views.
         # the six rows are formed unscaled and multiplied by J in one operation at the end (out *= J): each
         # element is the same product as J·(row) of the plain expressions (IEEE multiplication commutes), with
         # five array operations less; cos ψ and sin ψ are computed straight into out[1], out[2] (J cosψ, J sinψ).
         # The scalar operands are 0-d float64 arrays (cs, _HALF, ...): the same values and operations as with
         # Python floats, with less conversion overhead per numpy call.
+        # A kernel of 5 rows (``rows=5``) leaves out the energy quadrature (row 5, read by no other row): rows
+        # 0–4 are computed by the same operations as with 6 rows (bitwise equal), 8 array operations less.
         beta, iell, two_s, four_s = cs
-        psi, rho, pp, pr = y[0], y[1], y[3], y[4]
-        o0, c_, s_, o3, o4, o5 = out
-        ir, a, J, sh, si, t2 = self.t[:6]
+        psi, rho, pp, pr = yv
+        o0, c_, s_, o3, o4 = ov[:5]
+        ir, a, J, sh, si, t2 = self._tv
         np.sin(psi, out=s_)
         np.cos(psi, out=c_)
         np.divide(_ONE, rho, out=ir)
@@ -96,8 +104,6 @@ class _Kernel:
         np.divide(ir, beta, out=J)
         np.add(J, iell, out=J)
         np.divide(_ONE, J, out=J)
-        np.multiply(_HALF, psi, out=sh)
-        np.sin(sh, out=sh)
         np.multiply(s_, ir, out=si)
         np.multiply(_HALF, a, out=o0)  # J (a/2 − sinψ/ρ)
         o0 -= si
@@ -109,35 +115,41 @@ class _Kernel:
         o4 -= si
         o4 *= a
         np.add(o4, two_s, out=o4)
-        np.multiply(_QUARTER, pp, out=o5)  # J (p_ψ a/4 + 4σρ sin²(ψ/2))
-        o5 *= a
-        np.multiply(four_s, rho, out=t2)
-        t2 *= sh
-        t2 *= sh
-        o5 += t2
+        if self.rows == 6:
+            o5 = ov[5]
+            np.multiply(_HALF, psi, out=sh)
+            np.sin(sh, out=sh)
+            np.multiply(_QUARTER, pp, out=o5)  # J (p_ψ a/4 + 4σρ sin²(ψ/2))
+            o5 *= a
+            np.multiply(four_s, rho, out=t2)
+            t2 *= sh
+            t2 *= sh
+            o5 += t2
         out *= J
         return out
 
     def rk4(self, y, h, F, sigma, beta, ell, out=None):
         """One RK4 step of length h (a float or per-lane array); the new state in ``out`` (a fresh array by
         default; never one of the kernel's work arrays)."""
+        return self.step(y, _step_consts(h), F, _consts(sigma, beta, ell), out)
+
+    def step(self, y, hs, F, cs, out=None):
+        """:meth:`rk4` with the step constants ``hs`` (:func:`_step_consts`) and the right-hand side's ``cs``
+        (:func:`_consts`) made once by the caller (a loop of steps with one h)."""
         k1, k2, k3, k4 = self.k
+        kv, ytv = self._kv, self._ytv
         yt, acc = self.yt, self.acc
-        cs = _consts(sigma, beta, ell)
-        if type(h) is float:
-            hh, hc, h6 = np.array(0.5 * h), np.array(h), np.array(h / 6.0)
-        else:
-            hh, hc, h6 = 0.5 * h, h, h / 6.0
-        self._rhs(y, F, cs, k1)
+        hh, hc, h6 = hs
+        self._rhs(_rows(y), F, cs, k1, kv[0])
         np.multiply(hh, k1, out=yt)
         yt += y
-        self._rhs(yt, F, cs, k2)
+        self._rhs(ytv, F, cs, k2, kv[1])
         np.multiply(hh, k2, out=yt)
         yt += y
-        self._rhs(yt, F, cs, k3)
+        self._rhs(ytv, F, cs, k3, kv[2])
         np.multiply(hc, k3, out=yt)
         yt += y
-        self._rhs(yt, F, cs, k4)
+        self._rhs(ytv, F, cs, k4, kv[3])
         np.multiply(_TWO, k2, out=acc)  # k1 + 2 k2 + 2 k3 + k4, summed left to right
         acc += k1
         np.multiply(_TWO, k3, out=yt)
@@ -148,6 +160,18 @@ class _Kernel:
         return out
 
 
+def _rows(y):
+    """The rows (ψ, ρ, p_ψ, p_ρ) of a state array that the right-hand side reads."""
+    return y[0], y[1], y[3], y[4]
+
+
+def _step_consts(h):
+    """(h/2, h, h/6) of one RK4 step: 0-d arrays for a float h (values as computed in Python floats), else arrays."""
+    if type(h) is float:
+        return np.array(0.5 * h), np.array(h), np.array(h / 6.0)
+    return 0.5 * h, h, h / 6.0
+
+
 def _const(x):
     a = np.array(float(x))
     a.flags.writeable = False
@@ -155,6 +179,7 @@ def _const(x):
 
 
 _ONE, _HALF, _QUARTER, _TWO = _const(1.0), _const(0.5), _const(0.25), _const(2.0)
+_PSI_MAX, _PPSI_MAX = _const(1.5 * math.pi), _const(1e8)  # largest |ψ| and |p_ψ| of a lane still integrated
 
 
 def _consts(sigma, beta, ell):
@@ -171,26 +196,26 @@ def _consts(sigma, beta, ell):
 _TLS = threading.local()
 
 
-def _kernel(L):
+def _kernel(L, rows=6):
     kernels = getattr(_TLS, "kernels", None)
     if kernels is None:
         kernels = _TLS.kernels = {}
-    k = kernels.get(L)
+    k = kernels.get((L, rows))
     if k is None:
         if len(kernels) > 64:
             kernels.clear()
-        k = kernels[L] = _Kernel(L)
+        k = kernels[(L, rows)] = _Kernel(L, rows)
     return k
 
 
 def _rhs(y, F, sigma, beta, ell):
     y = np.asarray(y, float)
-    return _kernel(y.shape[1]).rhs(y, F, sigma, beta, ell, np.empty_like(y))
+    return _kernel(y.shape[1], y.shape[0]).rhs(y, F, sigma, beta, ell, np.empty_like(y))
 
 
 def _rk4(y, h, F, sigma, beta, ell):
     y = np.asarray(y, float)
-    return _kernel(y.shape[1]).rk4(y, h, F, sigma, beta, ell)
+    return _kernel(y.shape[1], y.shape[0]).rk4(y, h, F, sigma, beta, ell)
 
 
 def start_state(u, k, f, sigma):
@@ -206,8 +231,14 @@ def start_state(u, k, f, sigma):
     return np.array([alpha, c, z, ppsi, prho, z])
 
 
-def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profiles=False):
-    """Integrate every lane (u, k, f broadcast to a common shape, flattened) to the rim."""
+def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profiles=False, full=True):
+    """Integrate every lane (u, k, f broadcast to a common shape, flattened) to the rim.
+
+    ``full`` False: only what the rim condition needs — reached, ψ_rim, h̃0 and the Hamiltonian residual, with the
+    same values as the full call (lanes and rows 0–4 are integrated by the same operations); the energy quadrature
+    and the per-step maxima (max |ψ|, tip penetration) are not computed (``energy_free``, ``max_abs_psi``,
+    ``tip_penetration`` are None): about a quarter of the array operations per step less, for the continuation's
+    corrector calls, whose cost is the per-step numpy overhead."""
     u, k, f = np.broadcast_arrays(np.asarray(u, float), np.asarray(k, float), np.asarray(f, float))
     u, k, f = u.ravel().copy(), k.ravel().copy(), f.ravel().copy()
     L = u.size
@@ -219,8 +250,9 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
         t_lane = np.minimum(t_lane, t_max)
     n_lane = np.ceil(t_lane / dt).astype(int)
     n_max = int(n_lane.max(initial=0))
-    y = start_state(u, k, f, sigma)
-    out_prev = np.full((6, L), np.nan)
+    rows = 6 if full or profiles else 5
+    y = start_state(u, k, f, sigma)[:rows]
+    out_prev = np.full((rows, L), np.nan)
     reached = np.zeros(L, bool)
     maxpsi = np.abs(y[0]).copy()
     pen = np.full(L, -np.inf)
@@ -236,49 +268,50 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
     # per-step checks written into work arrays sized to the active lanes (remade when lanes finish); the RK4
     # output alternates between two buffers (ya is read while yn is written); na_min: no lane reaches its step
     # limit before it (the test step >= na is only made from there on)
-    pi15 = 1.5 * math.pi
-
     def work(n):
-        return (_kernel(n), [np.empty((6, n)), np.empty((6, n))], np.empty(n), np.empty(n), np.empty(n, bool),
-                np.empty(n, bool), np.empty(n, bool), np.empty((6, n), bool))
+        # per lane: rows finite | |ψ| ≤ 3π/2, |p_ψ| ≤ 1e8 | ρ ≥ 1e-3 c | step < n_lane (the last row set from na_min)
+        okm = np.empty((rows + 4, n), bool)
+        okm[rows + 3] = True
+        return (_kernel(n, rows), [np.empty((rows, n)), np.empty((rows, n))], np.empty(n), np.empty(n),
+                np.empty(n, bool), np.empty(n, bool), np.empty(n, bool), okm)
 
-    ker, obuf, apsi, tpen, crossed, bad, tb, fin6 = work(act.size)
+    ker, obuf, apsi, tpen, crossed, good, done, okm = work(act.size)
+    # the constants of every step as 0-d arrays (a Python float operand costs a conversion per numpy call)
+    cs, hs = _consts(sigma, beta, ell), _step_consts(dt)
+    pore0, half0 = np.array(float(pore)), _HALF
     na_min = int(na.min(initial=0))
     ib = 0
     with np.errstate(all="ignore"):
         while act.size and step < n_max:
-            yn = ker.rk4(ya, dt, Fa, sigma, beta, ell, out=obuf[ib])
+            yn = ker.step(ya, hs, Fa, cs, out=obuf[ib])
             ib ^= 1
             step += 1
             np.abs(yn[0], out=apsi)
-            np.maximum(mp, apsi, out=mp)
-            if step > 2:  # yn[2] − 0.5 (yn[1]² − c²), the same operations in place
+            if full:
+                np.maximum(mp, apsi, out=mp)
+            if full and step > 2:  # yn[2] − 0.5 (yn[1]² − c²), the same operations in place
                 np.multiply(yn[1], yn[1], out=tpen)
                 tpen -= ca2
-                np.multiply(0.5, tpen, out=tpen)
+                np.multiply(half0, tpen, out=tpen)
                 np.subtract(yn[2], tpen, out=tpen)
                 np.maximum(pa, tpen, out=pa)
-            np.greater_equal(yn[1], pore, out=crossed)
-            # bad = ~finite(all rows) | (ρ < 1e-3 c) | (|p_ψ| > 1e8) | (|ψ| > 3π/2) | (step >= n_lane)
-            np.isfinite(yn, out=fin6)
-            np.logical_and.reduce(fin6, axis=0, out=bad)
-            np.logical_not(bad, out=bad)
-            np.less(yn[1], rmin, out=tb)
-            bad |= tb
+            np.greater_equal(yn[1], pore0, out=crossed)
+            # good = finite(all rows) & (|ψ| ≤ 3π/2) & (|p_ψ| ≤ 1e8) & (ρ ≥ 1e-3 c) & (step < n_lane): the negation
+            # of bad = ~finite | (|ψ| > 3π/2) | (|p_ψ| > 1e8) | (ρ < 1e-3 c) | (step ≥ n_lane) (a non-finite value
+            # fails the first rows whatever the comparisons give), one reduction over the rows of okm
+            np.isfinite(yn, out=okm[:rows])
+            np.less_equal(apsi, _PSI_MAX, out=okm[rows])
             np.abs(yn[3], out=tpen)
-            np.greater(tpen, 1e8, out=tb)
-            bad |= tb
-            np.greater(apsi, pi15, out=tb)
-            bad |= tb
+            np.less_equal(tpen, _PPSI_MAX, out=okm[rows + 1])
+            np.greater_equal(yn[1], rmin, out=okm[rows + 2])
             if step >= na_min:
-                np.greater_equal(step, na, out=tb)
-                bad |= tb
-            np.logical_or(crossed, bad, out=tb)
-            done = tb
+                np.less(step, na, out=okm[rows + 3])
+            np.logical_and.reduce(okm, axis=0, out=good)
+            np.greater_equal(crossed, good, out=done)  # crossed | ~good (booleans: x ≥ y is x | ~y)
             if profiles:
                 hist.append((act.copy(), yn[1].copy(), yn[2].copy(), yn[0].copy()))
-            if done.any():
-                cb = crossed & ~bad
+            if np.count_nonzero(done):
+                cb = crossed & good
                 idx = act[cb]
                 out_prev[:, idx] = ya[:, cb]
                 reached[idx] = True
@@ -288,7 +321,7 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
                 act, ya, Fa, ca2, na = act[keep], yn[:, keep], Fa[keep], ca2[keep], na[keep]
                 mp, pa, rmin = mp[keep], pa[keep], rmin[keep]
                 if act.size:
-                    ker, obuf, apsi, tpen, crossed, bad, tb, fin6 = work(act.size)
+                    ker, obuf, apsi, tpen, crossed, good, done, okm = work(act.size)
                     na_min = int(na.min())
                     ib = 0
             else:
@@ -296,7 +329,7 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
         maxpsi[act], pen[act] = mp, pa  # lanes still active at n_max
     # refine the crossing: Newton on the length h of one RK4 step from the last state before it
     idx = np.flatnonzero(reached)
-    yr = np.full((6, L), np.nan)
+    yr = np.full((rows, L), np.nan)
     H = np.full(L, np.nan)
     if idx.size:
         y0 = out_prev[:, idx]
@@ -319,22 +352,24 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
     psi_rim = np.where(ok, yr[0], np.nan)
     zc = np.where(ok, -yr[2], np.nan)  # contact z relative to the rim
     h0 = 0.5 * c * c - zc
-    E = np.where(ok, yr[5], np.nan)
+    E = np.where(ok, yr[5], np.nan) if full else None
     prof = None
     if profiles:
         prof = []
-        rows = {i: ([], [], []) for i in range(L)}
+        lanes = {i: ([], [], []) for i in range(L)}
         for a_, r_, z_, p_ in hist:
             for j, lane in enumerate(a_):
-                rr = rows[lane]
+                rr = lanes[lane]
                 rr[0].append(r_[j]); rr[1].append(z_[j]); rr[2].append(p_[j])
         for i in range(L):
-            r_, z_, p_ = (np.array(v) for v in rows[i])
+            r_, z_, p_ = (np.array(v) for v in lanes[i])
             if ok[i]:
                 # replace the overshooting last sample by the refined rim state
                 r_[-1], z_[-1], p_[-1] = yr[1, i], yr[2, i], yr[0, i]
                 z_ = z_ - yr[2, i]
             prof.append((r_, z_, p_))
+    if not full:
+        maxpsi = pen = None
     return BatchShot(u, k, f, ok, psi_rim, np.where(ok, h0, np.nan), E, maxpsi, pen, H, step, prof)
 
 

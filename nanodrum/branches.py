@@ -130,7 +130,7 @@ class Plane:
     def G(self, X):
         u, k, f = self.lanes(X)
         self.nfev += u.size
-        b = shoot_batch(u, k, f, self.sigma, self.pore, dt=self.dt)
+        b = shoot_batch(u, k, f, self.sigma, self.pore, dt=self.dt, full=False)  # ψ_rim, h̃0 (what G's callers read)
         return b.psi_rim, b
 
 
