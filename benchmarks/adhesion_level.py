@@ -3,31 +3,36 @@
 ``benchmarks/adhesion_choice.py`` fits plain null seeds (w = 0 curves); 0 of 120 kept w, which bounds the level
 by 3 % (95 %) and cannot test the claimed 0.135 % (½·P(χ²₁ > 9)): that needs ~10⁴ seeds.  Here the same
 end-to-end procedure (the same geometry, noise and fit as its null part: raw file -> pipeline ->
-``fit_adhesive_joint(adhesion="auto")``) runs on curves whose thermal noise is drawn with its mean shifted by a
-fixed vector δ in deflection space, and every seed is weighted by the likelihood ratio of the two noise laws.
+``fit_adhesive_joint(adhesion="auto")``) runs on curves whose thermal noise is drawn with its mean shifted, and
+every seed is weighted by the likelihood ratio of the noise laws (multiple importance sampling).
 
 The simulator's deflection noise is white Gaussian with a known sd n (``pipeline.simulate._raw_signal``), drawn as
-ε₀ = rng(seed).normal(0, n, N).  A shifted seed has noise ε₀ + δ; its weight p₀/p_δ at that noise is
+ε₀ = rng(seed).normal(0, n, N).  Component k of the sampling mixture shifts it by a fixed δ_k (a seed of
+component k has the noise ε = ε₀ + δ_k); with n_k seeds per component (N in all; δ = 0 is the null itself, a
+defensive component that bounds every weight by N/n_0), a seed's weight is the balance-heuristic ratio
 
-    W = exp(−ε₀·δ / n² − |δ|² / (2 n²)),
+    W(ε) = p₀(ε) / Σ_k (n_k/N) p_k(ε) = 1 / Σ_k (n_k/N) exp(ε·δ_k / n² − |δ_k|² / (2 n²)),
 
-so that E_δ[1{kept}·W] = P₀(kept) exactly, for any fixed δ (unbiased; δ only sets the variance).  δ is chosen
-where the kept seeds of the null are: the effect on the noiseless deflection of a weak adhesion (w̃ 0.5, below
-the hysteresis threshold: no pull-off) made orthogonal, by least squares, to the effects of the fit's other
-parameters (σ, the contact height, a force offset and a baseline tilt: finite differences of the simulator), and
-scaled to |δ| / n = ``--shift`` (default 3.2 ≈ √10.3, the choice's median threshold: the "dominant point" of the
-event under the linearised law).  The estimate is mean(1{kept}·W) with its standard error sd(1{kept}·W)/√N.
+and mean(1{kept}·W) is an unbiased estimate of P₀(kept) for any fixed δ_k (they set only the variance; the
+standard error is the stratified one, Σ_k n_k Var_k(1·W) / N²).  The shifts sit where the null's kept seeds are:
+in the linearised model the fit's Δχ² is max over w of 2 ε·e(w)/n² − |e(w)|²/n² (the fixed-amplitude law of
+``linearised_null_law``), e(w) the effect of w on the noiseless deflection made orthogonal (least squares) to the
+effects of the other parameters (σ, the contact height, a force offset, a baseline tilt; finite differences of
+the simulator), and the nearest noise that reaches Δχ² = c along e(w) has the size a(w) = (c + |e|²/n²)/(2|e|/n)
+(c = 10.3, the choice's median threshold; smallest, √c, where |e| = √c n, at w̃ ≈ 1.2).  The direction of e(w)
+turns as w grows (cos 0.67 between w̃ 0.5 and 1.2), so one shift covers only part of the event: the mixture has
+shifts along e(w̃) for w̃ 0.5 (|δ| = 3.2 n, the first run's), 0.8, 1.2, 1.6 (|δ| = a(w) ≈ 3.2–3.3 n;
+beyond w̃ ≈ 1.6 the snap-on makes |e| grow fast and a(w) with it).
 
-Known-answer check on the same seeds and weights: the linear one-sided statistic L = max(0, (ε₀ + δ)·δ̂ / n)²
-(the Δχ² of a regular bounded parameter along δ̂) has P₀(L > c) = ½·P(χ²₁ > c) exactly; its importance-sampled
-estimate must agree within its standard error (it tests the weights, the noise reconstruction and the estimator).
-The same weights give P₀(Δχ² > c) of the fits' likelihood ratio for c = 1, 2.71, 5.41, 9 (the thresholds of
-adhesion_choice's exceedance table; the large-probability ones are estimated less precisely, by construction).
+Known-answer checks on the same seeds and weights:
+* the half-space statistic along each component's direction, max(0, ε·δ̂_k/n)² > c: exact ½·P(χ²₁ > c);
+* the linearised statistic L = max(0, max_w 2 ε·e(w)/n² − |e(w)|²/n²) on a w̃ grid 0.02–4: its P₀(L > c) by
+  plain Monte Carlo in the span of the e(w) (2·10⁶ draws; cheap, no fits) against its importance-sampled estimate.
+The fits' own Δχ² is then compared with L on the same seeds (a paired estimate of P₀(Δχ² > c) − P₀(L > c)).
 
-    python benchmarks/adhesion_level.py [--seeds 200] [--shift 3.2] [--workers 1] [--out reports]
-                                        [--resume rows.jsonl]
+    python benchmarks/adhesion_level.py [--scale 1] [--workers 1] [--out reports] [--resume rows.jsonl]
 
-writes reports/adhesion_level.json and reports/adhesion_level.md.
+(``--scale`` multiplies every component's seed count); writes reports/adhesion_level.json and .md.
 """
 
 from __future__ import annotations
@@ -44,13 +49,24 @@ from pathlib import Path
 
 import numpy as np
 from scipy import stats
+from scipy.special import logsumexp
+
+from nanodrum.scaling import Scales
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from adhesion_choice import (BASE, CLAIM, POWER_W, W_NULL, _map, auto_row, clopper_pearson)  # noqa: E402
+from adhesion_choice import BASE, CLAIM, POWER_W, W_NULL, _map, auto_row  # noqa: E402
 
-#: the adhesion whose (nuisance-orthogonal) effect is the shift's direction: w~ 0.5, below the threshold
-W_DIRECTION = POWER_W["w~ 0.5"]
 THRESHOLDS = (1.0, 2.71, 5.41, 9.0)
+#: the Δχ² at which the shifts' sizes a(w) are set: the choice's median threshold on the null seeds
+LEVEL_C = 10.3
+#: adhesion_choice's power case "w~ 0.5" (0.0515 mJ/m², w~ 0.50044) in scaled units: the first component's direction
+W_05 = Scales(BASE["tip_radius_m"], BASE["bending_rigidity_J"]).w(POWER_W["w~ 0.5"])
+#: the sampling mixture: (name, w~ of the shift's direction (None: no shift), |δ|/n (None: a(w)), seeds, first seed)
+COMPONENTS = (("null", None, 0.0, 30, 20000), ("w~0.5", W_05, 3.2, 160, 0), ("w~0.8", 0.8, None, 50, 1000),
+              ("w~1.2", 1.2, None, 60, 2000), ("w~1.6", 1.6, None, 60, 3000))
+#: the w~ grid of the linearised statistic L (the components' w~ are added)
+W_GRID = tuple(float(x) for x in np.geomspace(0.02, 4.0, 18))
+MC_DRAWS = 2_000_000
 
 
 def _noiseless(**change):
@@ -76,108 +92,178 @@ def _on_grid(h_to, h, d, n_approach):
     return out
 
 
-def shift_direction() -> dict:
-    """The unit shift direction δ̂ (deflection space, on the null curve's heights) and its ingredients: the w effect
-    minus its least-squares projection on the nuisance effects (σ, contact height, offset, tilt)."""
-    na = BASE["n_approach"]
-    h0, d0 = _noiseless()
-    cols = {}
-    for name, change in (("w", {"adhesion_J_per_m2": W_DIRECTION}),
-                         ("tension", {"tension_N_per_m": 1.02 * BASE["tension_N_per_m"]}),
-                         ("contact", {"contact_height_m": 1.0e-6 + 1e-9})):
-        h, d = _noiseless(**change)
-        cols[name] = _on_grid(h0, h, d, na) - d0
-    X = np.column_stack([cols["tension"], cols["contact"], np.ones_like(h0), h0 - h0.mean()])
-    coef, *_ = np.linalg.lstsq(X, cols["w"], rcond=None)
-    r = cols["w"] - X @ coef
-    norm = float(np.linalg.norm(r))
-    return {"height_m": h0, "direction": r / norm, "w_effect_norm_m": float(np.linalg.norm(cols["w"])),
-            "orthogonal_norm_m": norm}
-
-
 def _noise_sd():
     from pipeline.simulate import SimulationParameters, simulate_curve
-    p = SimulationParameters(seed=0, adhesion_J_per_m2=W_NULL, **BASE)
-    return float(simulate_curve(p)["truth"]["deflection_noise_m"])
+    return float(simulate_curve(SimulationParameters(**{**BASE, "seed": 0, "adhesion_J_per_m2": W_NULL}))
+                 ["truth"]["deflection_noise_m"])
 
 
-def importance_weight(eps0, delta, noise):
-    """p₀/p_δ at the noise ε₀ + δ (white Gaussian, sd ``noise``): exp(−ε₀·δ/n² − |δ|²/(2n²)), as its log."""
-    return float(-np.dot(eps0, delta) / noise**2 - np.dot(delta, delta) / (2.0 * noise**2))
+def w_effects(w_tildes) -> dict:
+    """{w~: e(w) / n}: the effect of w on the null curve's noiseless deflection minus its least-squares projection
+    on the nuisance effects (σ, contact height, offset, tilt), in noise units, on the null curve's heights."""
+    na = BASE["n_approach"]
+    n = _noise_sd()
+    h0, d0 = _noiseless()
+    cols = []
+    for change in ({"tension_N_per_m": 1.02 * BASE["tension_N_per_m"]}, {"contact_height_m": 1.0e-6 + 1e-9}):
+        h, d = _noiseless(**change)
+        cols.append(_on_grid(h0, h, d, na) - d0)
+    X = np.column_stack(cols + [np.ones_like(h0), h0 - h0.mean()])
+    sc = Scales(BASE["tip_radius_m"], BASE["bending_rigidity_J"])
+    out = {}
+    for wt in sorted(set(w_tildes)):
+        h, d = _noiseless(adhesion_J_per_m2=sc.adhesion_J_per_m2(wt))
+        e = _on_grid(h0, h, d, na) - d0
+        coef, *_ = np.linalg.lstsq(X, e, rcond=None)
+        out[wt] = (e - X @ coef) / n
+    return out
+
+
+def shifts(effects: dict, scale: float = 1.0) -> list:
+    """The mixture's components: dicts name, w_tilde, amplitude (|δ|/n), seeds (list), direction (unit, or None)."""
+    out = []
+    for name, wt, amp, count, first in COMPONENTS:
+        u, a = None, 0.0
+        if wt is not None:
+            e = effects[wt]
+            E = float(np.linalg.norm(e))
+            u, a = e / E, (amp if amp is not None else (LEVEL_C + E * E) / (2.0 * E))
+        out.append({"name": name, "w_tilde": wt, "amplitude": float(a),
+                    "seeds": list(range(first, first + max(1, round(count * scale)))), "direction": u})
+    return out
+
+
+def sample_noise(seed: int, size: int, comp: dict) -> np.ndarray:
+    """The noise of a seed of component ``comp`` in noise units: the simulator's own draw plus the shift."""
+    z = np.random.default_rng(seed).normal(0.0, 1.0, size)
+    return z if comp["direction"] is None else z + comp["amplitude"] * comp["direction"]
+
+
+def log_weights(noises: np.ndarray, comps: list, counts: list) -> np.ndarray:
+    """log W for noises (rows, in noise units) under the balance heuristic of the mixture (module doc)."""
+    N = float(sum(counts))
+    terms = []
+    for c, nk in zip(comps, counts):
+        if nk == 0:
+            continue
+        d = np.zeros(noises.shape[1]) if c["direction"] is None else c["amplitude"] * c["direction"]
+        terms.append(math.log(nk / N) + noises @ d - 0.5 * float(d @ d))
+    return -logsumexp(np.array(terms), axis=0)
+
+
+def linear_statistic(noises: np.ndarray, effects: dict) -> np.ndarray:
+    """L = max(0, max_w 2 ε·e(w) − |e(w)|²) (noise units): the linearised fixed-amplitude Δχ²."""
+    E = np.array(list(effects.values()))
+    return np.maximum(0.0, np.max(2.0 * noises @ E.T - np.sum(E * E, axis=1), axis=1))
+
+
+def linear_tail_exact(effects: dict, thresholds, draws: int = MC_DRAWS, seed: int = 7) -> dict:
+    """P₀(L > c) by plain Monte Carlo in the span of the e(w) (white noise projects to N(0, I) there)."""
+    E = np.array(list(effects.values()))
+    U, S, _ = np.linalg.svd(E.T, full_matrices=False)
+    B = U[:, S > 1e-10 * S[0]]
+    Ec = E @ B                                # coordinates of every e(w) in the basis
+    ee = np.sum(E * E, axis=1)
+    rng = np.random.default_rng(seed)
+    hits = np.zeros(len(thresholds))
+    for a in range(0, draws, 200_000):
+        m = min(200_000, draws - a)
+        L = np.maximum(0.0, np.max(2.0 * rng.normal(size=(m, B.shape[1])) @ Ec.T - ee, axis=1))
+        hits += [np.count_nonzero(L > c) for c in thresholds]
+    p = hits / draws
+    return {f"{c:g}": {"p": float(pc), "stderr": float(math.sqrt(pc * (1 - pc) / draws))}
+            for c, pc in zip(thresholds, p)}
 
 
 def level_one(args):
-    """One shifted seed: simulate the null curve, add δ to its deflection noise, run the auto fit; the row has
-    the log weight and the linear known-answer statistic."""
-    seed, shift, direction = args
+    """One seed of a component: simulate the null curve with the shifted noise, run the auto fit."""
+    comp_name, seed, amplitude, direction = args
     from pipeline.fitting.adhesive import adhesive_data_from_processed
     from pipeline.simulate import SimulationParameters, process_simulated, simulate_curve, write_simulated
-    p = SimulationParameters(seed=seed, adhesion_J_per_m2=W_NULL, **BASE)
+    p = SimulationParameters(**{**BASE, "seed": seed, "adhesion_J_per_m2": W_NULL})
     t0 = time.perf_counter()
     sim = simulate_curve(p)
     noise = float(sim["truth"]["deflection_noise_m"])
     eps0 = np.random.default_rng(seed).normal(0.0, noise, len(sim["height_m"]))   # the simulator's own draw
-    u = np.asarray(direction, float)
-    delta = shift * noise * u
-    out = {"case": "shifted null", "seed": seed, "adhesion_J_per_m2": W_NULL, "shift": shift,
-           "log_weight": importance_weight(eps0, delta, noise),
-           "linear_statistic": float(max(0.0, np.dot(eps0 + delta, u) / noise)) ** 2,
-           # the reconstruction check: the written signal minus the noiseless one is the simulator's noise
+    out = {"case": "shifted null", "component": comp_name, "seed": seed, "amplitude": amplitude,
+           # the written signal minus the noiseless one is the simulator's noise (what the weights assume)
            "noise_reconstruction_error": float(np.max(np.abs(
                (np.asarray(sim["deflection_V"]) - p.baseline_offset_V - p.baseline_tilt_V_per_m
                 * np.asarray(sim["height_m"])) * p.sensitivity_m_per_V - sim["truth"]["deflection_m"] - eps0)) / noise)}
-    sim = {**sim, "deflection_V": np.asarray(sim["deflection_V"]) + delta / p.sensitivity_m_per_V}
+    if direction is not None:
+        delta = amplitude * noise * np.asarray(direction, float)
+        sim = {**sim, "deflection_V": np.asarray(sim["deflection_V"]) + delta / p.sensitivity_m_per_V}
     with tempfile.TemporaryDirectory() as d:
         try:
             csv, _ = write_simulated(Path(d) / f"s{seed}.csv", p, sim)
             pc, _ = process_simulated(csv)
             data = adhesive_data_from_processed(pc)
-        except Exception as exc:   # recorded, counted as an error
+        except Exception as exc:   # recorded; counts as not kept
             out.update(error=f"{type(exc).__name__}: {exc}")
             return out
     out["time_sim_s"] = time.perf_counter() - t0
     return auto_row(out, data)
 
 
-def is_estimate(indicator, log_w) -> dict:
-    """mean(1·W) and its standard error; the effective sample size of the weights on the event."""
-    x = np.asarray(indicator, float) * np.exp(np.asarray(log_w, float))
-    n = x.size
-    est = float(x.mean())
-    se = float(x.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan
-    on = x[x > 0]
-    ess = float(on.sum() ** 2 / np.sum(on**2)) if on.size else 0.0
-    return {"estimate": est, "stderr": se, "n_event": int(np.count_nonzero(indicator)), "n": n,
-            "ess_on_event": ess}
+def is_estimate(x, comp_index, counts) -> dict:
+    """mean of x (= indicator·W, per seed) with the stratified standard error; ESS of the non-zero terms."""
+    x = np.asarray(x, float)
+    ci = np.asarray(comp_index)
+    N = float(sum(counts))
+    var = sum(nk * float(np.var(x[ci == k], ddof=1)) for k, nk in enumerate(counts) if nk > 1) / N**2
+    on = np.abs(x[x != 0])
+    return {"estimate": float(x.sum() / N), "stderr": math.sqrt(var), "n_event": int(on.size),
+            "ess_on_event": float(on.sum() ** 2 / np.sum(on**2)) if on.size else 0.0}
 
 
-def summarise(rows, shift) -> dict:
-    done = [r for r in rows if "include" in r]
-    lw = np.array([r["log_weight"] for r in done], float)
-    inc = np.array([r["include"] for r in done], bool)
-    out = {"n_seeds": len(rows), "n_fitted": len(done), "n_errors": len(rows) - len(done),
-           "errors": [(r["seed"], r["error"]) for r in rows if "error" in r],
-           "statuses": {s: sum(1 for r in done if r["status"] == s) for s in sorted({r["status"] for r in done})},
-           "shift": shift, "claim": CLAIM,
+def summarise(rows, comps, effects) -> dict:
+    names = [c["name"] for c in comps]
+    by = {c["name"]: c for c in comps}
+    counts = [sum(1 for r in rows if r["component"] == nm) for nm in names]
+    size = 2 * BASE["n_approach"] if BASE["n_approach"] == BASE["n_retract"] else BASE["n_approach"] + BASE["n_retract"]
+    noises = np.array([sample_noise(r["seed"], size, by[r["component"]]) for r in rows])
+    lw = log_weights(noises, comps, counts)
+    W = np.exp(lw)
+    ci = np.array([names.index(r["component"]) for r in rows])
+    done = [("include" in r) for r in rows]
+    kept = np.array([bool(r.get("include")) for r in rows])
+    lr = np.array([r["likelihood_ratio"] if r.get("likelihood_ratio") is not None else -math.inf for r in rows])
+    L = linear_statistic(noises, effects)
+    out = {"n_seeds": len(rows), "n_fitted": int(sum(done)), "counts": dict(zip(names, counts)),
+           "errors": [(r["component"], r["seed"], r["error"]) for r in rows if "error" in r],
+           "statuses": {s: sum(1 for r in rows if r.get("status") == s) for s in sorted({r.get("status", "error")
+                                                                                       for r in rows})},
+           "claim": CLAIM, "max_weight": float(W.max()),
            "max_noise_reconstruction_error": float(max(r["noise_reconstruction_error"] for r in rows)),
-           "level": is_estimate(inc, lw),
-           "level_by_Z": is_estimate([r["include"] and r["by"] == "Z" for r in done], lw),
-           "known_answer": [], "likelihood_ratio_exceedance": [],
-           "median_fit_s": float(np.median([r["time_fit_s"] for r in done])) if done else None}
+           "level": is_estimate(kept * W, ci, counts),
+           "level_by_Z": is_estimate(np.array([bool(r.get("include")) and r.get("by") == "Z" for r in rows]) * W,
+                                     ci, counts),
+           "kept_per_component": {nm: int(np.sum(kept[ci == k])) for k, nm in enumerate(names)},
+           "median_fit_s": float(np.median([r["time_fit_s"] for r in rows if "time_fit_s" in r]))}
     lv = out["level"]
-    out["level"]["z_vs_claim"] = (lv["estimate"] - CLAIM) / lv["stderr"] if lv["stderr"] > 0 else None
-    L = np.array([r["linear_statistic"] for r in done], float)
+    lv["z_vs_claim"] = (lv["estimate"] - CLAIM) / lv["stderr"] if lv["stderr"] > 0 else None
+    exact_L = linear_tail_exact(effects, THRESHOLDS)
+    out["known_half_space"], out["known_linear"], out["exceedance"] = [], [], []
     for c in THRESHOLDS:
         exact = 0.5 * float(stats.chi2.sf(c, 1))
-        e = is_estimate(L > c, lw)
-        out["known_answer"].append({"threshold": c, "exact": exact, **e,
-                                    "z": (e["estimate"] - exact) / e["stderr"] if e["stderr"] > 0 else None})
-        lr = np.array([r["likelihood_ratio"] if r.get("likelihood_ratio") is not None else -math.inf
-                       for r in done], float)
-        out["likelihood_ratio_exceedance"].append({"threshold": c, "regular_law": exact, **is_estimate(lr > c, lw)})
-    thr = [r["likelihood_ratio_threshold"] for r in done if r.get("likelihood_ratio_threshold") is not None]
+        for k, comp in enumerate(comps):
+            if comp["direction"] is None:
+                continue
+            e = is_estimate((noises @ comp["direction"] > math.sqrt(c)) * W, ci, counts)
+            out["known_half_space"].append({"threshold": c, "direction": comp["name"], "exact": exact, **e,
+                                            "z": (e["estimate"] - exact) / e["stderr"] if e["stderr"] > 0 else None})
+        ex = exact_L[f"{c:g}"]
+        e = is_estimate((L > c) * W, ci, counts)
+        out["known_linear"].append({"threshold": c, "exact": ex["p"], "exact_stderr": ex["stderr"], **e,
+                                    "z": (e["estimate"] - ex["p"]) / math.hypot(e["stderr"], ex["stderr"])})
+        e = is_estimate((lr > c) * W, ci, counts)
+        dpair = is_estimate(((lr > c).astype(float) - (L > c)) * W, ci, counts)
+        out["exceedance"].append({"threshold": c, "regular_law": exact, "linear_exact": ex["p"], **e,
+                                  "paired_minus_linear": dpair["estimate"], "paired_stderr": dpair["stderr"]})
+    thr = [r["likelihood_ratio_threshold"] for r in rows if r.get("likelihood_ratio_threshold") is not None]
     out["threshold_quantiles"] = {q: float(np.quantile(thr, q)) for q in (0.0, 0.5, 1.0)} if thr else {}
-    out["raw_inclusion"] = {"k": int(inc.sum()), "n": int(inc.size)}
+    # the level of the fitted rule at its thresholds, in the linearised model: P₀(L > each seed's threshold) ≈
+    out["linear_level_at_median_threshold"] = linear_tail_exact(effects, [out["threshold_quantiles"][0.5]])
     return out
 
 
@@ -188,55 +274,76 @@ def _p(x, d=3):
 def render(doc) -> str:
     s = doc["summary"]
     lv = s["level"]
+    comps = ", ".join(f"{c['name']} ({len(c['seeds'])} seeds, |δ|/n {c['amplitude']:.2f})" for c in doc["components"])
     L = ["# The false-inclusion level of `adhesion: auto`, by importance sampling", "",
-         f"Generated by `{doc['command']}` (wall {doc['wall_s']:.0f} s; rows resumed {doc['n_rows_resumed']}; load "
-         f"average at the end {doc['load_average_at_end'][0]:.1f} on 2 shared cores). Method and estimator: the "
-         "module docstring of `benchmarks/adhesion_level.py`.", "",
-         f"Curves and fit: those of `adhesion_choice`'s null part (σ̃ 0.97, R_pore 60 nm, w = 0, 500 + 500 points, "
-         f"κ fixed, `fit_adhesive_joint(adhesion='auto')`), each seed's thermal noise drawn with its mean shifted by "
-         f"δ, |δ|/n = {s['shift']:g}, along the w̃ 0.5 effect made orthogonal to σ, contact, offset and tilt "
-         f"(its norm {doc['direction']['orthogonal_norm_m'] / doc['noise_m']:.2f} n of the unprojected "
-         f"{doc['direction']['w_effect_norm_m'] / doc['noise_m']:.2f} n). Seeds fitted {s['n_fitted']} / "
-         f"{s['n_seeds']}; statuses {s['statuses']}; median fit {s['median_fit_s']:.1f} s; noise reconstruction "
-         f"error ≤ {s['max_noise_reconstruction_error']:.1e} n.", "",
+         f"Generated by `{doc['command']}` (wall {doc['wall_s']:.0f} s of this invocation; rows resumed "
+         f"{doc['n_rows_resumed']}; load average at the end {doc['load_average_at_end'][0]:.1f} on 2 shared cores). "
+         "Method, weights and checks: the module docstring of `benchmarks/adhesion_level.py`.", "",
+         "Curves and fit: those of `adhesion_choice`'s null part (σ̃ 0.97, R_pore 60 nm, w = 0, 500 + 500 points, "
+         "κ fixed, `fit_adhesive_joint(adhesion='auto')`), the thermal noise of each seed drawn with its mean shifted "
+         f"by a component of the mixture: {comps}. Seeds {s['n_seeds']} (fitted {s['n_fitted']}); statuses "
+         f"{s['statuses']}; median fit {s['median_fit_s']:.1f} s; largest weight {s['max_weight']:.3g}; noise "
+         f"reconstruction error ≤ {s['max_noise_reconstruction_error']:.1e} n. Kept seeds per component: "
+         f"{s['kept_per_component']}.", "",
          "## The level", "",
-         "| quantity | estimate | stderr | kept seeds (shifted) | effective sample size on the event | claim |",
+         "| quantity | estimate | stderr | seeds on the event | effective sample size | claim |",
          "|---|---|---|---|---|---|",
-         f"| P(w kept, w = 0) | **{_p(lv['estimate'])}** | {_p(lv['stderr'])} | {lv['n_event']} / {lv['n']} | "
+         f"| P(w kept, w = 0) | **{_p(lv['estimate'])}** | {_p(lv['stderr'])} | {lv['n_event']} | "
          f"{lv['ess_on_event']:.1f} | {_p(s['claim'])} (z = {lv['z_vs_claim']:+.2f}) |",
          f"| of it kept by the pull-off Z | {_p(s['level_by_Z']['estimate'])} | {_p(s['level_by_Z']['stderr'])} | "
-         f"{s['level_by_Z']['n_event']} | {s['level_by_Z']['ess_on_event']:.1f} | |", "",
-         "## Known-answer check (same seeds and weights): the linear one-sided statistic along δ̂", "",
-         "| c | exact ½·P(χ²₁ > c) | importance-sampled | stderr | z |", "|---|---|---|---|---|"]
-    for k in s["known_answer"]:
-        L.append(f"| {k['threshold']:g} | {_p(k['exact'])} | {_p(k['estimate'])} | {_p(k['stderr'])} | "
-                 f"{k['z']:+.2f} |")
-    L += ["", "## P(Δχ² > c) of the fits' likelihood ratio under w = 0 (same weights)", "",
-          "| c | regular law ½·P(χ²₁ > c) | importance-sampled | stderr | shifted seeds above c | effective sample size |",
-          "|---|---|---|---|---|---|"]
-    for k in s["likelihood_ratio_exceedance"]:
-        L.append(f"| {k['threshold']:g} | {_p(k['regular_law'])} | {_p(k['estimate'])} | {_p(k['stderr'])} | "
-                 f"{k['n_event']} | {k['ess_on_event']:.1f} |")
+         f"{s['level_by_Z']['n_event']} | {s['level_by_Z']['ess_on_event']:.1f} | |"]
+    lin = s["linear_level_at_median_threshold"]
+    (c_med, v), = lin.items()
+    L += ["", f"The linearised statistic L (known exactly) at the median threshold {c_med}: P₀(L > c) = "
+          f"{_p(v['p'])} ± {_p(v['stderr'])}.", "",
+          "## P(Δχ² > c) of the fits' likelihood ratio under w = 0 (same weights)", "",
+          "| c | regular law ½·P(χ²₁ > c) | linearised L, exact | fits' Δχ², importance-sampled | stderr | "
+          "paired Δχ² − L | stderr | seeds above c | effective sample size |", "|---|---|---|---|---|---|---|---|---|"]
+    for k in s["exceedance"]:
+        L.append(f"| {k['threshold']:g} | {_p(k['regular_law'])} | {_p(k['linear_exact'])} | {_p(k['estimate'])} | "
+                 f"{_p(k['stderr'])} | {_p(k['paired_minus_linear'])} | {_p(k['paired_stderr'])} | {k['n_event']} | "
+                 f"{k['ess_on_event']:.1f} |")
+    L += ["", "## Known-answer checks (same seeds and weights)", "",
+          "The linearised statistic L: exact by plain Monte Carlo (2·10⁶ draws in the span of the e(w)) against its "
+          "importance-sampled estimate:", "",
+          "| c | exact | importance-sampled | stderr | z |", "|---|---|---|---|---|"]
+    for k in s["known_linear"]:
+        L.append(f"| {k['threshold']:g} | {_p(k['exact'])} | {_p(k['estimate'])} | {_p(k['stderr'])} | {k['z']:+.2f} |")
+    L += ["", "The half-space along each component's direction, max(0, ε·δ̂/n)² > c, exact ½·P(χ²₁ > c):", "",
+          "| c | direction | exact | importance-sampled | stderr | z |", "|---|---|---|---|---|---|"]
+    for k in s["known_half_space"]:
+        L.append(f"| {k['threshold']:g} | {k['direction']} | {_p(k['exact'])} | {_p(k['estimate'])} | "
+                 f"{_p(k['stderr'])} | {k['z']:+.2f} |")
     tq = s["threshold_quantiles"]
     if tq:
-        L += ["", f"Thresholds used by the choice on the shifted seeds (min / median / max): {tq[0.0]:.2f} / "
+        L += ["", f"Thresholds used by the choice on these seeds (min / median / max): {tq[0.0]:.2f} / "
               f"{tq[0.5]:.2f} / {tq[1.0]:.2f}."]
     if s["errors"]:
-        L += ["", "Errors: " + "; ".join(f"seed {a}: {b}" for a, b in s["errors"])]
+        L += ["", "Errors (counted as not kept): " + "; ".join(f"{a} seed {b}: {c}" for a, b, c in s["errors"])]
     return "\n".join(L) + "\n"
+
+
+@dataclasses.dataclass(frozen=True)
+class _Job:
+    """level_one with each component's shift bound (picklable for the process pool)."""
+    shift: dict   # name -> (amplitude, direction list or None)
+
+    def __call__(self, job):
+        name, seed = job
+        a, u = self.shift[name]
+        return level_one((name, seed, a, u))
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seeds", type=int, default=200)
-    ap.add_argument("--shift", type=float, default=3.2)
+    ap.add_argument("--scale", type=float, default=1.0, help="multiplies every component's number of seeds")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", default="reports")
     ap.add_argument("--resume", default=None, help="a JSON-lines file of finished rows: read and appended to")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
-    sd = shift_direction()
-    noise = _noise_sd()
+    effects = w_effects(list(W_GRID) + [c[1] for c in COMPONENTS if c[1] is not None])
+    comps = shifts(effects, a.scale)
     done, log = {}, None
     if a.resume:
         rp = Path(a.resume)
@@ -247,29 +354,33 @@ def main(argv=None):
                     done[json.dumps(e["key"])] = e["row"]
         log = rp.open("a")
     n_resumed = len(done)
-    # the job key holds the seed and the shift only (the direction is recomputed: deterministic)
-    jobs = [(s, a.shift) for s in range(a.seeds)]
-    rows = _map(_Job([float(x) for x in sd["direction"]]), jobs, a.workers, done, log, "level")
-    doc = {"command": f"python benchmarks/adhesion_level.py --seeds {a.seeds} --shift {a.shift:g} --workers "
-                      f"{a.workers}", "base": BASE, "noise_m": noise,
-           "direction": {k: v for k, v in sd.items() if k.endswith("_m")}, "wall_s": time.perf_counter() - t0,
-           "n_rows_resumed": n_resumed, "load_average_at_end": os.getloadavg(),
-           "summary": summarise(rows, a.shift), "rows": rows}
+    # a job is (component, seed); its shift is recomputed (deterministic) and checked against the row's
+    job = _Job({c["name"]: (c["amplitude"], None if c["direction"] is None else [float(x) for x in c["direction"]])
+                for c in comps})
+    jobs = [(c["name"], s) for c in comps for s in c["seeds"]]
+    rows = _map(job, jobs, a.workers, done, log, "level")
+    for r in rows:
+        want = job.shift[r["component"]][0]
+        if not math.isclose(r["amplitude"], want, rel_tol=1e-9, abs_tol=1e-12):
+            raise SystemExit(f"resumed row {r['component']} seed {r['seed']} has |delta|/n {r['amplitude']}, "
+                             f"this run {want}: not the same mixture")
+    doc = {"command": f"python benchmarks/adhesion_level.py --scale {a.scale:g} --workers {a.workers}",
+           "base": BASE, "level_c": LEVEL_C, "w_grid": list(W_GRID),
+           "components": [{k: v for k, v in c.items() if k != "direction"} for c in comps],
+           "effect_norms": {f"{k:g}": float(np.linalg.norm(v)) for k, v in effects.items()},
+           "wall_s": time.perf_counter() - t0, "n_rows_resumed": n_resumed, "load_average_at_end": os.getloadavg(),
+           "summary": summarise(rows, comps, effects), "rows": rows}
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "adhesion_level.json").write_text(json.dumps(doc, indent=1, default=str))
-    (out / "adhesion_level.md").write_text(render(doc))
+    tmp = {}
+    for name, text in (("adhesion_level.json", json.dumps(doc, indent=1, default=str)),
+                       ("adhesion_level.md", render(doc))):
+        tmp[name] = out / (name + ".tmp")
+        tmp[name].write_text(text)
+    for name, t in tmp.items():
+        t.replace(out / name)
     print(render(doc))
     return 0
-
-
-@dataclasses.dataclass(frozen=True)
-class _Job:
-    """level_one with the direction bound (picklable for the process pool)."""
-    direction: list
-
-    def __call__(self, job):
-        return level_one((job[0], job[1], self.direction))
 
 
 if __name__ == "__main__":
