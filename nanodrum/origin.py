@@ -11,7 +11,10 @@ Scope (scaled units of the paper; R_tip = 1, f̃ = F R_tip/(πκ)):
   - Warm start (``guess``, a previous :class:`OriginBranch` on the same R̃_pore): Newton in f̃ at the
     guess's u grid, all points in one batched integration per iteration — the path used inside fits,
     where parameters move a little between evaluations.  Points that do not converge, or a grid that no
-    longer reaches ``f_max``, fall back to the cold start.
+    longer reaches ``f_max``, fall back to the cold start, and so does an answer with points of another branch
+    (Newton at a fixed u converges to the nearest solution, which near a fold can lie on a branch the cold
+    start's continuation never reaches: every point the continuation would not have accepted as the next step
+    is checked by that continuation, :func:`_off_branch`).
   - The parameterisation by u needs u to increase along the branch.  Below the branch splitting it
     does (checked: dU/ds > 0 at every traced point); beyond it (strong adhesion, e.g. w̃ ≳ 15 at
     σ̃ = 1, R̃_pore = 3) the branch turns back in c and the result is refused (status 2), as are
@@ -380,7 +383,11 @@ def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True, solver=None):
 def _warm(sigma, w, pore, f_max, tol, guess, dt, t0, homotopy=(1, 4, 16)):
     """Newton in f̃ at the guess's grid, by homotopy from the guess's (σ̃, w̃) in 1, 4 or 16 steps (``homotopy``)
     (secant predictor between steps; multiple shooting: the guess's segments and steps, its node states
-    moved by :meth:`_Multi.for_sigma`); None when it fails (the caller starts cold)."""
+    moved by :meth:`_Multi.for_sigma`); None when it fails (the caller starts cold).
+    An attempt resumes from the furthest homotopy node an earlier, coarser attempt converged at when that node
+    lies on its own lattice (t = j/n: the 4-step node 1/4 is the 16-step node 4/16): the nodes before it are the
+    same problems already solved (Newton converged to ``tol``), so the attempt's answer is the same; only the
+    solves are saved (measured at R_pore/λ 30: a 16-step attempt after a 4-step one that reached t = 1/2)."""
     u = guess.u
     nfev = 0
     multi = guess.method == _Multi.method
@@ -393,12 +400,20 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0, homotopy=(1, 4, 16)):
 
     cached = getattr(guess, "_lin_pred", None)
     fl_guess = cached[1] if cached is not None and np.array_equal(cached[0], u) else lin_f(guess.sigma, guess.w)
+    # the state at the guess (homotopy node t = 0), then at the furthest node an attempt converged at:
+    # (t as (j, n), f, aux, σ̃ there, Jacobians, linear-theory f̃ there, solver, shot, converged lanes)
+    start = ((0, 1), guess.f.copy(), guess._aux.copy() if multi else None, guess.sigma,
+             guess._jac if multi else None, fl_guess, None, None, None)
+    reached = start
     for n_steps in homotopy:
-        f_cur, ok = guess.f.copy(), True
-        a_cur, s_prev = (guess._aux.copy() if multi else None), guess.sigma
-        j_cur = guess._jac if multi else None
-        fl_prev = fl_guess
-        for j in range(1, n_steps + 1):
+        (j_r, n_r) = reached[0]
+        from_ = reached if (j_r * n_steps) % n_r == 0 else start
+        j0 = from_[0][0] * n_steps // from_[0][1]
+        _, f_cur, a_cur, s_prev, j_cur, fl_prev, sol, b, conv = from_
+        f_cur = f_cur.copy()
+        a_cur = None if a_cur is None else a_cur.copy()
+        ok = True
+        for j in range(j0 + 1, n_steps + 1):
             t = j / n_steps
             s_j, w_j = guess.sigma + t * (sigma - guess.sigma), guess.w + t * (w - guess.w)
             # predictor: the previous branch moved by the change of the linear theory at the same c
@@ -420,6 +435,9 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0, homotopy=(1, 4, 16)):
             if multi:
                 a_cur = np.where(conv[:, None], a_new, sol.for_sigma(a_cur, s_prev))
                 s_prev, j_cur = s_j, b.jac
+            if j < n_steps and j * reached[0][1] > reached[0][0] * n_steps:  # further than any attempt before
+                reached = ((j, n_steps), f_cur.copy(), None if a_cur is None else a_cur.copy(), s_prev, j_cur,
+                           fl_prev, sol, b, conv)
         if not ok:
             continue
         above = np.flatnonzero(np.isfinite(f_cur) & (f_cur >= f_max) & conv)
@@ -430,6 +448,10 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0, homotopy=(1, 4, 16)):
                                   nfev)
         m = int(above[0]) + 1
         m = m + int(np.argmin(np.concatenate([conv[m:], [False]])))
+        off, n_ = _off_branch(sol, u[:m], f_cur[:m], None if a_cur is None else a_cur[:m], tol)
+        nfev += n_
+        if off:  # a solution of another branch at some u: not the one the cold start traces (it decides)
+            return None
         res = _result(sigma, w, pore, u[:m].copy(), f_cur[:m], _take(b, m), 0, "warm", t0, nfev,
                       f"warm start, {n_steps} homotopy step(s)", solver=sol)
         res.interpolation_error = guess.interpolation_error
@@ -439,12 +461,53 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0, homotopy=(1, 4, 16)):
     return None
 
 
+#: a warm start's point whose f̃ is farther than this (relative, 1 + |f̃|) from the point the cold start's continuation
+#: reaches from the three before it is a solution of another branch (measured: the same branch agrees to 3e-7 at
+#: f̃ ~ 280; the other branch at σ̃ 0.05, w̃ 1.0, R̃_pore 10 was 0.33 away)
+SAME_BRANCH_TOL = 1e-5
+
+
+def _off_branch(sol, u, f, aux, tol):
+    """Does a warm start's answer (points u, f̃, aux on the guess's grid, all converged) leave the branch the cold
+    start traces?  Newton at a fixed u converges to whichever solution its predictor is nearest; near a fold (close
+    to the branch splitting, or beyond it) that can be a solution of another branch, which the cold start's
+    continuation would never reach (measured at σ̃ 0.05, R̃_pore 10: warm from w̃ 0.5 to 1.0, f̃ off by 0.33 to 2.9
+    from u = 1.52 on, where the cold start's branch runs on; to 1.0043 beyond the splitting, where the cold start
+    refuses).  Every point the cold start's march would not have accepted as the next step after the three before
+    it (its predictor test: quadratic extrapolation within ``sol.pred_tol``, else 3e-2, relative) is checked by that
+    march itself from those three points to its u (:func:`_march_u`, adaptive steps): when it turns back, or reaches
+    u at a f̃ farther than SAME_BRANCH_TOL, the answer is not the cold start's.  Points that pass the test (the
+    march would have accepted them) are not re-solved.  Returns (message or "", lanes integrated)."""
+    pt = sol.pred_tol if sol.pred_tol is not None else 3e-2
+    nfev = 0
+    if u.size < 4:
+        return "", nfev
+    # the march's predictor for every point at once: the parabola through the three points before it (Lagrange form)
+    x0, x1, x2, x = u[:-3], u[1:-2], u[2:-1], u[3:]
+    pred = (f[:-3] * (x - x1) * (x - x2) / ((x0 - x1) * (x0 - x2)) + f[1:-2] * (x - x0) * (x - x2) / ((x1 - x0) * (x1 - x2))
+            + f[2:-1] * (x - x0) * (x - x1) / ((x2 - x0) * (x2 - x1)))
+    for i in 3 + np.flatnonzero(~(np.abs(f[3:] - pred) <= pt * (1.0 + np.abs(f[3:])))):
+        ue, fe, _, reason, n = _march_u(sol, u[i - 3:i], f[i - 3:i], None if aux is None else aux[i - 3:i],
+                                        math.inf, float(u[i]), tol)
+        nfev += n
+        if reason == "turns":
+            return f"the cold start's continuation turns back before u = {u[i]:.4f}", nfev
+        if not (abs(ue[-1] - u[i]) < 1e-9 and abs(fe[-1] - f[i]) <= SAME_BRANCH_TOL * (1.0 + abs(f[i]))):
+            return (f"at u = {u[i]:.4f} the warm start's f = {f[i]:.6g} is another branch's (the cold start's "
+                    f"continuation reaches f = {fe[-1]:.6g})"), nfev
+    return "", nfev
+
+
 def _warm_extended(sol, sigma, w, pore, f_max, tol, u, f, aux, b, conv, n_steps, guess, t0, nfev):
     """A converged warm start whose grid ends below ``f_max``, continued by :func:`_march_u` from its last three
     points to 1.3·f_max + 1 (the cold start's end), the new points solved once more together (their shots);
     None when a point of the guess's grid did not converge or the march does not reach f_max (the caller starts
     cold and says why)."""
     if not (conv.all() and u.size >= 3 and np.all(np.isfinite(b.h0))):
+        return None
+    off, nfev_off = _off_branch(sol, u, f, aux, tol)
+    nfev += nfev_off
+    if off:
         return None
     u_top = math.log(pore) - 1e-4
     tail = slice(u.size - 3, u.size)

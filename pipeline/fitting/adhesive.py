@@ -42,7 +42,10 @@ Scope
   benchmarks/adhesive_fit_speed's large-pore case) χ² changes by 10³ over the grid's σ spacing, the best grid point
   (σ̃ 1.2, w̃ 4.5) lies in a wrong valley that runs into the branch splitting (redchi 78 at its end) and the grid
   minimum σ̃ 6.1, w̃ 11.2 leads to the truth's (redchi 1.4).  Branches that turn back (the splitting) are
-  remembered (:class:`RefusalMemo`): a point with no more tension and no less adhesion is refused at once.
+  remembered (:class:`RefusalMemo`): a point with no more tension and no less adhesion is refused at once; a race
+  start's first round also ends after RACE_MAX_REFUSED refused evaluations (a valley that runs into the splitting),
+  every raced start but the gated best one begins cold at its grid point and each start's later rounds continue from
+  its own last branch (so its fit does not depend on the race order; settings["race"]).
   The joint fit (:func:`fit_adhesive_joint`) runs the same loop with its probes (:func:`_joint_probes`).
 * Baseline nuisance: the subtracted baseline line has an error the fit window cannot pin (the line is fitted
   on the far approach); its offset part is the free force offset ``f0``, its slope part a tilt ``t`` of the
@@ -403,6 +406,15 @@ class AdhesiveModel:
         self._remember(sigma, w, pore, f_max, br)
         return br
 
+    def warm_state(self):
+        """What the next evaluation starts from: the warm-start branch and the reusable branches (a race keeps one
+        per start, :func:`_raced_starts`)."""
+        return self.guess, dict(self._cache)
+
+    def set_warm_state(self, state):
+        """``state`` from :meth:`warm_state`; None: the next evaluation starts cold."""
+        self.guess, self._cache = (None, {}) if state is None else (state[0], dict(state[1]))
+
     def _remember(self, sigma, w, pore, f_max, br):
         self._cache[(sigma, w, pore)] = (f_max, br)
         while len(self._cache) > BRANCH_CACHE_SIZE:
@@ -617,13 +629,15 @@ def _start_parameters(data: AdhesiveData, free, kappa0, sigma0, w0, hc0, fit_for
 
 
 def _least_squares(data: AdhesiveData, model: AdhesiveModel, params: lmfit.Parameters, max_nfev: int,
-                   jac: str = "2-point", keep_lowest: bool = False, gate=None):
+                   jac: str = "2-point", keep_lowest: bool = False, gate=None, max_refused: int | None = None):
     """One weighted least-squares run of the path model from ``params``: (lmfit result, refusal messages).
     ``keep_lowest`` (a run cut short by ``max_nfev``: the race of :func:`_raced_starts`): the result's params and
     chisqr are those of the lowest evaluation of the run (an aborted run ends at its last evaluation: a trial step,
     a Jacobian column or a refused branch).  ``gate`` = (n, redchi): the run stops after n evaluations when its lowest
     χ²/dof is still above redchi (:func:`_race_gate`; the result then has ``gated`` True and its lowest evaluation
-    kept); a run the gate lets pass is the same as without it."""
+    kept); a run the gate lets pass is the same as without it.  ``max_refused`` (the race's first round): the run also
+    ends after that many refused evaluations (:func:`_tracked_minimize`; with ``gate`` only when the gate would stop
+    it)."""
     ma, mr = data.jump_masks()
     tilt = params["tilt"].vary
     n_res = int(ma.sum() + mr.sum()) + len(data.jumps) + int(tilt)
@@ -647,24 +661,38 @@ def _least_squares(data: AdhesiveData, model: AdhesiveModel, params: lmfit.Param
         return r
 
     lowest = [math.inf, None]
-    return _tracked_minimize(resid, params, lowest, max_nfev, keep_lowest, gate, jac), failures
+    return _tracked_minimize(resid, params, lowest, max_nfev, keep_lowest, gate, jac, failures, max_refused), failures
 
 
-def _tracked_minimize(resid, params, lowest, max_nfev, keep_lowest, gate, jac="2-point"):
+def _tracked_minimize(resid, params, lowest, max_nfev, keep_lowest, gate, jac="2-point", refused=None,
+                      max_refused=None):
     """lmfit least squares of ``resid`` from ``params`` with the race's gate and lowest-evaluation bookkeeping of
-    :func:`_least_squares` (``lowest`` = [χ², values, ...], filled by ``resid``); the result has ``gated``."""
+    :func:`_least_squares` (``lowest`` = [χ², values, ...], filled by ``resid``); the result has ``gated`` and
+    ``stopped_by`` ("gate", "refusals" or None: ended by lmfit itself).  ``refused``: the list ``resid`` appends
+    a refused evaluation's message to; with ``max_refused`` the run stops once it holds that many (its lowest
+    evaluation kept) — with ``gate``, only when the run is above the gate then (a start below it runs on)."""
     n_vary = sum(1 for n in params if params[n].vary)
-    gated = [False]
+    gated, stop = [False], [None]
 
     def cb(pp, nfev, out, *a, **k):
-        if not gated[0] and nfev >= gate[0] and lowest[0] > gate[1] * max(np.size(out) - n_vary, 1):
-            gated[0] = True
-        return gated[0]
+        if stop[0] is None:
+            capped = max_refused is not None and refused is not None and len(refused) >= max_refused
+            above = gate is not None and lowest[0] > gate[1] * max(np.size(out) - n_vary, 1)
+            if gate is not None and above and (nfev >= gate[0] or capped):
+                gated[0], stop[0] = True, ("gate" if nfev >= gate[0] else "refusals")
+            elif gate is None and capped:
+                stop[0] = "refusals"
+            if stop[0] is not None:
+                # lmfit re-evaluates an aborted run's last point when it stopped within 5 evaluations of max_nfev, and
+                # that evaluation aborts again (raising): as for a run stopped far from its budget, no re-evaluation
+                mini.max_nfev = max(int(mini.max_nfev or 0), nfev + 10)
+        return stop[0] is not None
 
-    mini = lmfit.Minimizer(resid, params, iter_cb=cb if gate is not None else None)
+    use_cb = gate is not None or max_refused is not None
+    mini = lmfit.Minimizer(resid, params, iter_cb=cb if use_cb else None)
     res = mini.minimize(method="least_squares", max_nfev=max_nfev, diff_step=1e-5, x_scale="jac", jac=jac)
-    res.gated = gated[0]
-    if (keep_lowest or gated[0]) and lowest[1] is not None and lowest[0] < res.chisqr:
+    res.gated, res.stopped_by = gated[0], stop[0]
+    if (keep_lowest or stop[0] is not None) and lowest[1] is not None and lowest[0] < res.chisqr:
         p = res.params.copy()
         for n, x in lowest[1].items():
             if p[n].vary:
@@ -911,11 +939,13 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
             fit_force_offset, fit_baseline_tilt)) for r in others]
         n_data = int(sum(m.sum() for m in data.jump_masks())) + len(data.jumps)
         out, starts, nfev, n_probe = _searched_fit(
-            cands, lambda p_, n_: _least_squares(data, model, p_, n_, keep_lowest=True),
+            cands, lambda p_, n_, cap=None: _least_squares(data, model, p_, n_, keep_lowest=True, max_refused=cap),
             lambda p_, origin, first: _fit_with_restarts(data, model, p_, free, kappa0, max_nfev, origin, restarts,
                                                          first),
             lambda o, r_: _run_row(o, r_, data),
-            lambda p_: _least_squares(data, model, p_, max_nfev, gate=(RACE_FIRST_NFEV, _race_gate(n_data))))
+            lambda p_: _least_squares(data, model, p_, max_nfev, gate=(RACE_FIRST_NFEV, _race_gate(n_data)),
+                                      max_refused=RACE_MAX_REFUSED),
+            state=(model.warm_state, model.set_warm_state))
         res, failures, runs, rounds, chosen = out
         row = next(st for st in starts if st["chosen"])
         sigma0, w0, hc0 = sc.tension_N_per_m(row["sigma"]), sc.adhesion_J_per_m2(row["w"]), row["contact_height_m"]
@@ -940,7 +970,8 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
                     "n_cold_starts": model.n_cold, "n_reused_branches": model.n_reused, "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0,
                                                             "adhesion_J_per_m2": w0, "contact_height_m": hc0,
                                                             "contact_from": contact_start},
-                    "start_search": table, "search_starts": starts, "runs": runs, "chosen_run": chosen,
+                    "start_search": table, "search_starts": starts, "race": _race_settings(), "runs": runs,
+                    "chosen_run": chosen,
                     "probe_rounds": rounds, "n_probe_branches": n_probe,
                     "restarts": {"max_restarts": restarts, "probe_step_stderr": PROBE_STEP_STDERR,
                                  "min_chi2_drop": PROBE_MIN_DROP,
@@ -979,10 +1010,25 @@ RACE_NFEV = 36
 #: measured at R_pore/λ 30, ten refusals of ~2 s in 36 evaluations)
 RACE_FIRST_NFEV = 12
 RACE_KEEP_FACTOR = 10.0
+#: the race's first round (and the best grid point's gated run, when above the gate) also ends after this many refused
+#: evaluations: a refused branch (the branch splitting) costs 5–10 converged evaluations at R_pore/λ 30 (failed
+#: homotopies, then the cold trace up to the turn), and a start whose first steps run into the splitting twice is in a
+#: valley that runs into it (measured at R_pore/λ 30, benchmarks/adhesive_fit_speed: the two wrong starts' first rounds
+#: had 3 and 4 refusals, the right start's none).  It is ranked by its lowest χ² so far and, like every start not
+#: kept, continued when every kept one ends poor (settings["search_starts"]: race_stopped_by)
+RACE_MAX_REFUSED = 2
 #: the race's gate (:func:`_race_gate`): a fit from the best grid point still this many times above the poor-fit
 #: limit after RACE_FIRST_NFEV evaluations races the other local minima at once (measured at R_pore/λ 30: redchi ~90
 #: there, in the wrong valley); below it the fit runs on undisturbed, the others only raced if it ends poor
 RACE_GATE_FACTOR = 10.0
+
+
+def _race_settings() -> dict:
+    """The race's rules, as recorded in a fit's settings (its starts' rounds and stops are in "search_starts")."""
+    return {"first_round_nfev": RACE_FIRST_NFEV, "nfev": RACE_NFEV, "keep_factor": RACE_KEEP_FACTOR,
+            "gate_factor": RACE_GATE_FACTOR, "first_round_max_refused": RACE_MAX_REFUSED,
+            "starts": "every start but a gated best grid point begins cold at its grid point; a start's later rounds "
+                      "begin from its own last branch"}
 
 
 def _race_gate(data_size: int) -> float:
@@ -991,12 +1037,12 @@ def _race_gate(data_size: int) -> float:
     return RACE_GATE_FACTOR * poor_fit_redchi(data_size)
 
 
-def _searched_fit(cands, short_run, full_run, run_row, gated_run):
+def _searched_fit(cands, short_run, full_run, run_row, gated_run, state=None):
     """The fit from the start search (one helper for :func:`fit_adhesive` and :func:`fit_adhesive_joint`).
     ``cands``: [(grid row, contact height(s), lmfit parameters)], the best grid point first, then up to
     MAX_SEARCH_STARTS other local minima of the grid.  The best grid point's first least-squares run goes through
     the gate (``gated_run(params)`` -> (result, refusals); its ``gated``: still above :func:`_race_gate` after
-    RACE_FIRST_NFEV evaluations, so stopped there):
+    RACE_FIRST_NFEV evaluations or RACE_MAX_REFUSED refused ones, so stopped there):
     * passed: the restart loop from it (``full_run(params, origin, first)``), as without the other minima; when it
       ends poor (:func:`redchi_check`) the others are raced (:func:`_raced_starts`), the lowest χ² is reported;
     * stopped: every start is raced, its stopped run being the best grid point's first round.
@@ -1005,13 +1051,14 @@ def _searched_fit(cands, short_run, full_run, run_row, gated_run):
     row, hc, params = cands[0]
     first = gated_run(params)
     if first[0].gated:
-        return _raced_starts(cands, short_run, lambda p_, origin: full_run(p_, origin, None), run_row, first=first)
+        return _raced_starts(cands, short_run, lambda p_, origin: full_run(p_, origin, None), run_row, first=first,
+                             state=state)
     out = full_run(params, "start search", first)
     starts = [_start_entry(row, hc, out[0])]
     result, nfev, n_probe = out[:5], out[5], out[6]
     if len(cands) > 1 and redchi_check(out[0].redchi, out[0].nfree)[2]:
         raced, rest, n2, p2 = _raced_starts(cands[1:], short_run, lambda p_, origin: full_run(p_, origin, None),
-                                            run_row)
+                                            run_row, state=state)
         nfev, n_probe = nfev + n2, n_probe + p2
         starts += rest
         if raced[0].chisqr < result[0].chisqr:
@@ -1027,6 +1074,7 @@ def _start_entry(row, hc, final=None, race=None, chosen=False) -> dict:
     return {"sigma": row["sigma"], "w": row["w"], "contact_height_m": hc,
             "race_chisqr": None if race is None else float(race.chisqr),
             "race_nfev": None if race is None else int(race.nfev), "race_rounds": 0 if race is None else 1,
+            "race_stopped_by": None if race is None else getattr(race, "stopped_by", None),
             "kept": race is None, "chisqr": None if final is None else float(final.chisqr),
             "redchi": None if final is None else float(final.redchi), "continued": final is not None,
             "chosen": chosen}
@@ -1039,10 +1087,11 @@ def _mark_chosen(starts) -> None:
         st["chosen"] = st is low
 
 
-def _raced_starts(cands, short_run, full_run, run_row, first=None):
+def _raced_starts(cands, short_run, full_run, run_row, first=None, state=None):
     """The start search's local minima as starts, raced: from every start (``cands``: [(grid row, contact height(s),
     lmfit parameters)], the best grid point first) a least-squares run of RACE_FIRST_NFEV evaluations
-    (``short_run(params, max_nfev)`` -> (result, refusals), its lowest evaluation kept), those within
+    (``short_run(params, max_nfev, max_refused)`` -> (result, refusals), its lowest evaluation kept; it also ends
+    after RACE_MAX_REFUSED refused evaluations), those within
     RACE_KEEP_FACTOR of the lowest χ² on to RACE_NFEV in all; then, lowest χ² first (the kept ones before the
     others), the full restart loop (``full_run(params, origin)`` -> the 7-tuple of :func:`_restart_loop`) continued
     from where its race ended, until one is not poor (:func:`redchi_check`).  The grid's χ² ranks its minima badly
@@ -1053,21 +1102,32 @@ def _raced_starts(cands, short_run, full_run, run_row, first=None):
     evaluations and rounds, the final χ² and redchi (None when it was not continued), continued, and chosen — the
     lowest final χ² (the one reported).  The chosen start's runs begin with its race runs.  ``first``: the (result,
     refusals) of the first start's first round when it was already run.  A start's parameters may be a function
-    returning (contact height(s), parameters), called when the start is raced."""
-    starts, races, nfev, n_probe = [], [], 0, 0
+    returning (contact height(s), parameters), called when the start is raced.  ``state`` = (get, put): the model's
+    warm-start branch(es); every round after a start's first (its continuation, its full run) begins from the branch
+    that start's previous round ended on, not from another start's, and the first round of every start but the
+    first when ``first`` is given (its gated run) begins with a cold start at its grid point — warm from another start's branch,
+    several grid steps away in σ̃ and w̃, the homotopies mostly fail and cost up to the cold start once more before it
+    (measured at R_pore/λ 30) — so a start's fit does not depend on which starts were raced before it."""
+    get, put = state if state is not None else (lambda: None, lambda g: None)
+    starts, races, saved, nfev, n_probe = [], [], [], 0, 0
     for k, (row, hc, params) in enumerate(cands):
+        if k or first is None:
+            put(None)   # cold at its grid point (see above)
         if callable(params):   # made when needed (the joint fit profiles every curve's contact for it)
             hc, params = params()
-        r_, _ = short_run(params, RACE_FIRST_NFEV) if (k or first is None) else first
+        r_ = short_run(params, RACE_FIRST_NFEV, RACE_MAX_REFUSED)[0] if (k or first is None) else first[0]
         nfev += int(r_.nfev)
         races.append([run_row(f"start search, race from grid point sigma~={row['sigma']:.4g} w~={row['w']:.4g}", r_),
                       r_])
         starts.append(_start_entry(row, hc, race=r_))
+        saved.append(get())
     low = min(st["race_chisqr"] for st in starts)
-    for st, race in zip(starts, races):
+    for i, (st, race) in enumerate(zip(starts, races)):
         st["kept"] = bool(st["race_chisqr"] <= RACE_KEEP_FACTOR * low)
         if st["kept"] and not race[-1].success and RACE_NFEV > st["race_nfev"]:
+            put(saved[i])
             r_, _ = short_run(_continued(race[-1]), RACE_NFEV - st["race_nfev"])
+            saved[i] = get()
             nfev += int(r_.nfev)
             race.insert(-1, run_row("start search, race continued", r_))
             st.update(race_nfev=st["race_nfev"] + int(r_.nfev), race_rounds=2)
@@ -1080,6 +1140,7 @@ def _raced_starts(cands, short_run, full_run, run_row, first=None):
         origin = (f"start search, grid point sigma~={st['sigma']:.4g} w~={st['w']:.4g} ("
                   + ("its best" if k == 0 else "a local minimum") + f"; continued after {st['race_nfev']} "
                   f"evaluations of the race of {len(cands)} starts)")
+        put(saved[k])
         out = full_run(_continued(r0), origin)
         nfev, n_probe = nfev + out[5], n_probe + out[6]
         st.update(chisqr=float(out[0].chisqr), redchi=float(out[0].redchi), continued=True)
@@ -1337,6 +1398,13 @@ class JointAdhesiveModel:
             self._cache.pop(next(iter(self._cache)))
         return br
 
+    def warm_state(self):
+        """As :meth:`AdhesiveModel.warm_state`: the per-geometry warm-start branches and the reusable branches."""
+        return dict(self.guess), dict(self._cache)
+
+    def set_warm_state(self, state):
+        self.guess, self._cache = ({}, {}) if state is None else (dict(state[0]), dict(state[1]))
+
     def forces(self, tension_N_per_m, kappa_J, adhesion_J_per_m2, contacts):
         """[(F_approach, F_retract, path)] per curve (contacts: contact heights in m, one per curve)."""
         out = [None] * len(self.datas)
@@ -1519,12 +1587,13 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
                 lowest[:2] = [c2, dict(v)]
         return r_
 
-    def run(params, n_max=None, keep_lowest=False, gate=None):
-        """A least-squares run; ``keep_lowest`` and ``gate`` as in :func:`_least_squares`."""
+    def run(params, n_max=None, keep_lowest=False, gate=None, max_refused=None):
+        """A least-squares run; ``keep_lowest``, ``gate`` and ``max_refused`` as in :func:`_least_squares`."""
         failures.clear()
         lowest[:] = [math.inf, None, keep_lowest or gate is not None]
         try:
-            r_ = _tracked_minimize(resid, params, lowest, n_max or max_nfev, keep_lowest, gate)
+            r_ = _tracked_minimize(resid, params, lowest, n_max or max_nfev, keep_lowest, gate, refused=failures,
+                                   max_refused=max_refused)
         finally:
             lowest[2] = False
         return r_, list(failures)
@@ -1567,10 +1636,11 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
         cands = [(best, contacts0, p)] + [(r, None, start_of(r)) for r in others]
         n_data = sum(int(ma.sum() + mr.sum()) + len(d.jumps) for d, (ma, mr) in zip(datas, masks))
         out, starts, nfev, n_probe = _searched_fit(
-            cands, lambda p_, n_: run(p_, n_, keep_lowest=True),
+            cands, lambda p_, n_, cap=None: run(p_, n_, keep_lowest=True, max_refused=cap),
             lambda p_, origin, first: _restart_loop(run, joint_run_row, probes, set_contacts, p_, origin, max_nfev,
                                                     restarts, first), joint_run_row,
-            lambda p_: run(p_, gate=(RACE_FIRST_NFEV, _race_gate(n_data))))
+            lambda p_: run(p_, gate=(RACE_FIRST_NFEV, _race_gate(n_data)), max_refused=RACE_MAX_REFUSED),
+            state=(model.warm_state, model.set_warm_state))
         res, run_failures, runs, rounds, chosen = out
         row = next(st for st in starts if st["chosen"])
         sigma0, w0, contacts0 = sc.tension_N_per_m(row["sigma"]), sc.adhesion_J_per_m2(row["w"]), row["contact_height_m"]
@@ -1615,7 +1685,8 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
                                    for k, idx in model.groups.items()],
                     "start": {"tension_N_per_m": sigma0, "bending_rigidity_J": kappa0, "adhesion_J_per_m2": w0,
                               "contact_height_m": contacts0, "search_curve": ids[i0] if search else None},
-                    "start_search": table, "search_starts": starts, "runs": runs, "chosen_run": chosen,
+                    "start_search": table, "search_starts": starts, "race": _race_settings(), "runs": runs,
+                    "chosen_run": chosen,
                     "probe_rounds": rounds, "n_probe_branches": n_probe,
                     "restarts": {"max_restarts": restarts, "probe_step_stderr": PROBE_STEP_STDERR,
                                  "min_chi2_drop": PROBE_MIN_DROP, "chisqr_of_runs": [r_["chisqr"] for r_ in runs],

@@ -74,7 +74,7 @@ def test_race_keeps_the_close_starts_continues_the_lowest_and_stops_at_a_good_fi
              ({"sigma": 0.1, "w": 1.0}, 0.0, "c")]
     calls, budgets = [], []
 
-    def short(params, n):
+    def short(params, n, max_refused=None):
         budgets.append(n)
         if isinstance(params, str):
             return _fake(params, first[params], nfev=n), []
