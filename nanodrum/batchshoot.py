@@ -188,34 +188,48 @@ def _consts(sigma, beta, ell):
     return (np.array(beta, float), np.array(1.0 / ell), np.array(2.0 * sigma), np.array(4.0 * sigma))
 
 
-# work arrays per thread and lane count: a kernel's buffers hold the intermediate stages of one RK4 step, so two
-# threads integrating at once with one shared kernel overwrite each other's stages (the branch tracer's end
-# diagnostics run in tracer threads beside a batched round: with one module-level dict a label came out
-# differently between runs at identical inputs).  Each thread has its own dict; a kernel is used by one step at a
-# time within a thread, and every result (rk4's output, _rhs's) is a fresh array, never a buffer.
-_TLS = threading.local()
+# work arrays by lane count, lent to one caller at a time: a kernel's buffers hold the intermediate stages of one RK4
+# step, so two threads integrating at once with one shared kernel overwrite each other's stages (the branch tracer's
+# end diagnostics run in tracer threads beside a batched round: with one module-level dict a label came out
+# differently between runs at identical inputs).  A caller takes a kernel (_take_kernel) and gives it back when done
+# (_give_kernel); every result (rk4's output, _rhs's) is a fresh array or the caller's own, never a buffer.  The free
+# kernels are shared by all threads (until 2026-12 each thread had its own cache, and every tracer thread — one per
+# trace direction — rebuilt its kernels for every lane count it met: ~4 % of a trace).
+_FREE = {}  # (L, rows) -> free kernels
+_FREE_LOCK = threading.Lock()
 
 
-def _kernel(L, rows=6):
-    kernels = getattr(_TLS, "kernels", None)
-    if kernels is None:
-        kernels = _TLS.kernels = {}
-    k = kernels.get((L, rows))
-    if k is None:
-        if len(kernels) > 64:
-            kernels.clear()
-        k = kernels[(L, rows)] = _Kernel(L, rows)
-    return k
+def _take_kernel(L, rows=6):
+    with _FREE_LOCK:
+        free = _FREE.get((L, rows))
+        if free:
+            return free.pop()
+    return _Kernel(L, rows)
+
+
+def _give_kernel(k):
+    with _FREE_LOCK:
+        if len(_FREE) > 512:  # bound the memory kept: ~(6 rows + 8) L floats per kernel
+            _FREE.clear()
+        free = _FREE.setdefault((k.L, k.rows), [])
+        if len(free) < 4:
+            free.append(k)
 
 
 def _rhs(y, F, sigma, beta, ell):
     y = np.asarray(y, float)
-    return _kernel(y.shape[1], y.shape[0]).rhs(y, F, sigma, beta, ell, np.empty_like(y))
+    k = _take_kernel(y.shape[1], y.shape[0])
+    out = k.rhs(y, F, sigma, beta, ell, np.empty_like(y))
+    _give_kernel(k)
+    return out
 
 
 def _rk4(y, h, F, sigma, beta, ell):
     y = np.asarray(y, float)
-    return _kernel(y.shape[1], y.shape[0]).rk4(y, h, F, sigma, beta, ell)
+    k = _take_kernel(y.shape[1], y.shape[0])
+    out = k.rk4(y, h, F, sigma, beta, ell)
+    _give_kernel(k)
+    return out
 
 
 def start_state(u, k, f, sigma):
@@ -268,11 +282,13 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
     # per-step checks written into work arrays sized to the active lanes (remade when lanes finish); the RK4
     # output alternates between two buffers (ya is read while yn is written); na_min: no lane reaches its step
     # limit before it (the test step >= na is only made from there on)
-    def work(n):
+    def work(n, old=None):
         # per lane: rows finite | |ψ| ≤ 3π/2, |p_ψ| ≤ 1e8 | ρ ≥ 1e-3 c | step < n_lane (the last row set from na_min)
+        if old is not None:
+            _give_kernel(old)
         okm = np.empty((rows + 4, n), bool)
         okm[rows + 3] = True
-        return (_kernel(n, rows), [np.empty((rows, n)), np.empty((rows, n))], np.empty(n), np.empty(n),
+        return (_take_kernel(n, rows), [np.empty((rows, n)), np.empty((rows, n))], np.empty(n), np.empty(n),
                 np.empty(n, bool), np.empty(n, bool), np.empty(n, bool), okm)
 
     ker, obuf, apsi, tpen, crossed, good, done, okm = work(act.size)
@@ -321,12 +337,13 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
                 act, ya, Fa, ca2, na = act[keep], yn[:, keep], Fa[keep], ca2[keep], na[keep]
                 mp, pa, rmin = mp[keep], pa[keep], rmin[keep]
                 if act.size:
-                    ker, obuf, apsi, tpen, crossed, good, done, okm = work(act.size)
+                    ker, obuf, apsi, tpen, crossed, good, done, okm = work(act.size, ker)
                     na_min = int(na.min())
                     ib = 0
             else:
                 ya = yn
         maxpsi[act], pen[act] = mp, pa  # lanes still active at n_max
+    _give_kernel(ker)
     # refine the crossing: Newton on the length h of one RK4 step from the last state before it
     idx = np.flatnonzero(reached)
     yr = np.full((rows, L), np.nan)
@@ -356,13 +373,14 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
     prof = None
     if profiles:
         prof = []
-        lanes = {i: ([], [], []) for i in range(L)}
-        for a_, r_, z_, p_ in hist:
-            for j, lane in enumerate(a_):
-                rr = lanes[lane]
-                rr[0].append(r_[j]); rr[1].append(z_[j]); rr[2].append(p_[j])
+        # the samples of every step, grouped by lane in step order (a stable sort of the lane indices): per lane the
+        # values it had at each step while active
+        ids = np.concatenate([h_[0] for h_ in hist])
+        order = np.argsort(ids, kind="stable")
+        cuts = np.cumsum(np.bincount(ids, minlength=L))[:-1]
+        cols = [np.split(np.concatenate([h_[j] for h_ in hist])[order], cuts) for j in (1, 2, 3)]
         for i in range(L):
-            r_, z_, p_ = (np.array(v) for v in lanes[i])
+            r_, z_, p_ = cols[0][i].copy(), cols[1][i].copy(), cols[2][i].copy()
             if ok[i]:
                 # replace the overshooting last sample by the refined rim state
                 r_[-1], z_[-1], p_[-1] = yr[1, i], yr[2, i], yr[0, i]

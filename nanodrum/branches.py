@@ -723,11 +723,11 @@ def _follow_turn(plane, x, t, geo, dom, tol, K, in_domain, end_reason, max_point
 
     tY = np.linalg.solve(A, t_curve)
     tY /= np.linalg.norm(tY)
-    tg, _ = _gradient_tangent(zp, np.zeros(2))
+    tg, _, gY = _gradient_tangent(zp, np.zeros(2), with_gradient=True)
     if tg is not None:
         tY = tg if np.dot(tg, tY) >= 0 else -tg
     Y, r = _trace_dir(zp, np.zeros(2), tY, dom, 0.05, tol, K, max_points, in_domain=in_box,
-                      end_reason=box_reason, h_min=1e-3, follow_turns=False)
+                      end_reason=box_reason, h_min=1e-3, follow_turns=False, grad0=gY)
     Xs = zp.to_plane(Y)
     if Y.shape[1] < 3:
         return Xs, ("hairpin" if r == "turn_exit" else r), None
@@ -768,12 +768,14 @@ def _turn_from_behind(plane, pts, h_min, dom, tol, K, in_domain, end_reason, max
 
 
 def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_domain=_in_domain,
-               end_reason=_end_reason, h_min=1e-4, follow_turns=True, max_turns=8, progress=None):
+               end_reason=_end_reason, h_min=1e-4, follow_turns=True, max_turns=8, progress=None, grad0=False):
     """Continuation in one direction from x0 (tangent t0).  ``follow_turns``: a step underflow at a
     hairpin is followed through the turn in stretched coordinates (:func:`_follow_turn`, at most
     ``max_turns`` times), then the ordinary continuation resumes on the returning arm.  ``progress``: a list
     to which the (growing) list of traced points is appended, for a reader in another thread (the early
-    cancellation of speculative traces in :func:`trace_branches`)."""
+    cancellation of speculative traces in :func:`trace_branches`).  ``grad0``: the gradient of G at x0 as
+    :func:`_gradient_tangent` gives it (None where it has none), where the caller has just computed it (the
+    values of the call made here otherwise: one sequential shooting call less per trace); False: computed here."""
     pts = [x0]
     if progress is not None:
         progress.append(pts)
@@ -785,7 +787,7 @@ def _trace_dir(plane, x0, t0, dom, h0, tol, K, max_points, stop_near=None, in_do
     use_quad = True
     fine_next = False
     struggling, pending, retry = False, None, None
-    _, _, grad = _gradient_tangent(plane, x0, with_gradient=True)
+    grad = _gradient_tangent(plane, x0, with_gradient=True)[2] if grad0 is False else grad0
     while len(pts) < max_points:
         x = pts[-1]
         j = np.arange(1, K + 1)
@@ -1114,17 +1116,18 @@ def trace_curve(plane, seed, dom, tol=1e-10, K=12, h0=0.02, max_points=600, in_d
 
     ``together``: the two directions are traced at once with their shooting batched
     (:func:`_run_together`; identical result, about half the shooting calls); else one after the other."""
-    t, _ = _gradient_tangent(plane, seed)
+    t, _, grad = _gradient_tangent(plane, seed, with_gradient=True)
     if t is None:
         return None, ("no_gradient", "no_gradient")
 
     def fwd(pl):
         return _trace_dir(pl, seed, t, dom, h0, tol, K, max_points, stop_near=seed, in_domain=in_domain,
-                          end_reason=end_reason, h_min=h_min, follow_turns=follow_turns, progress=progress)
+                          end_reason=end_reason, h_min=h_min, follow_turns=follow_turns, progress=progress,
+                          grad0=grad)
 
     def bwd(pl):
         return _trace_dir(pl, seed, -t, dom, h0, tol, K, max_points, in_domain=in_domain, end_reason=end_reason,
-                          h_min=h_min, follow_turns=follow_turns, progress=progress)
+                          h_min=h_min, follow_turns=follow_turns, progress=progress, grad0=grad)
 
     if together:
         def on_done(i, res, cancel):
