@@ -237,14 +237,18 @@ def _load():
 
 
 def _write_timing(out_dir, res):
+    cpu = res.get("cpu_s", {})
     lines = ["# Adhesion: timing of tracing all branches", "",
              "Wall time of `trace_branches` (all branches, folds refined) and of `classify`, R_pore = 3,",
              "default domain (sigma = 4 rows: trace + classify + detachment); measured by the run that",
              f"wrote this file on this machine (2 cores shared with other jobs; load at the end:",
-             f"{_load()}).", "",
-             "| case | seconds |", "|---|---|"]
+             f"{_load()}" + (f"; at the start: {res['load_start']}" if res.get("load_start") else "") + ")."]
+    if cpu:
+        lines += ["CPU: the process time of the same call (all threads; the tracer's threads take turns, so",
+                  "on an idle machine wall ≈ CPU, and on a loaded one CPU is the better measure of the code)."]
+    lines += ["", "| case | seconds |" + (" CPU s |" if cpu else ""), "|---|---|" + ("---|" if cpu else "")]
     for k, v in res["timing_s"].items():
-        lines.append(f"| {k} | {v:.1f} |")
+        lines.append(f"| {k} | {v:.1f} |" + (f" {cpu[k]:.1f} |" if k in cpu else (" |" if cpu else "")))
     if res.get("timing_compare"):
         lines += ["", "Same run, sigma = 1: folds of all branches refined in one batch (default) against one",
                   "refinement per branch (`trace_branches(..., batch_folds=False)`, the earlier code path).", "",
@@ -265,25 +269,31 @@ def write_timing(out_dir="reports", ws=(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 10.0, 15.0
     from nanodrum.branches import trace_branches
     from nanodrum.stability import classify
     from nanodrum import adhesion as A
-    res = {"timing_s": {}}
+    res = {"timing_s": {}, "cpu_s": {}, "load_start": _load()}
     sets = {}
+
+    def timed(fn):  # (result, wall s, CPU s)
+        t, c = time.perf_counter(), time.process_time()
+        out = fn()
+        return out, time.perf_counter() - t, time.process_time() - c
+
+    def record(key, wall, cpu):
+        res["timing_s"][key], res["cpu_s"][key] = wall, cpu
+
     for w in ws:
-        t = time.perf_counter()
-        bs = trace_branches(1.0, w, 3.0)
-        t1 = time.perf_counter()
-        sets[w] = classify(bs)
-        res["timing_s"][f"trace sigma=1 w={w:g} ({len(bs.branches)} branches, {bs.n_lanes} lanes)"] = t1 - t
-        res["timing_s"][f"classify sigma=1 w={w:g}"] = time.perf_counter() - t1
+        bs, tw, tc = timed(lambda: trace_branches(1.0, w, 3.0))
+        record(f"trace sigma=1 w={w:g} ({len(bs.branches)} branches, {bs.n_lanes} lanes)", tw, tc)
+        sets[w], tw, tc = timed(lambda: classify(bs))
+        record(f"classify sigma=1 w={w:g}", tw, tc)
     if sigma4:
-        t = time.perf_counter()
-        bs4 = trace_branches(4.0, 25.0, 3.0)
-        res["timing_s"][f"trace sigma=4 w=25 ({len(bs4.branches)} branches, {bs4.n_lanes} lanes)"] = (
-            time.perf_counter() - t)
+        bs4, tw, tc = timed(lambda: trace_branches(4.0, 25.0, 3.0))
+        record(f"trace sigma=4 w=25 ({len(bs4.branches)} branches, {bs4.n_lanes} lanes)", tw, tc)
         for w in (5.0, 5.3, 10.0):
-            t = time.perf_counter()
-            bs = classify(trace_branches(4.0, w, 3.0))
-            A.detachment(4.0, w, 3.0, bs)
-            res["timing_s"][f"trace+classify sigma=4 w={w:g}"] = time.perf_counter() - t
+            def run(w=w):
+                bs = classify(trace_branches(4.0, w, 3.0))
+                A.detachment(4.0, w, 3.0, bs)
+            _, tw, tc = timed(run)
+            record(f"trace+classify sigma=4 w={w:g}", tw, tc)
     cw = tuple(w for w in (2.0, 10.0, 20.0) if w in sets)
     res["timing_compare"] = _compare_fold_batching(trace_branches, sets, res["timing_s"], cw) if compare and cw else []
     os.makedirs(out_dir, exist_ok=True)
