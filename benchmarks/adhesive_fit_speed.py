@@ -84,8 +84,8 @@ def _worker(spec_path: str, out_path: str):
                          "tension_stderr": rec.tension_N_per_m_stderr, "adhesion": rec.adhesion_J_per_m2,
                          "adhesion_stderr": rec.adhesion_J_per_m2_stderr,
                          "n_branches": rec.settings.get("n_branches"), "n_cold": rec.settings.get("n_cold_starts"),
-                         "search_starts": [{k: st.get(k) for k in ("sigma", "w", "race_chisqr", "race_nfev", "chisqr",
-                                                                    "continued", "chosen")}
+                         "search_starts": [{k: st.get(k) for k in ("sigma", "w", "race_chisqr", "race_nfev",
+                                                                    "race_stopped_by", "chisqr", "continued", "chosen")}
                                            for st in rec.settings.get("search_starts", [])],
                          "solver": rec.settings.get("solver"),
                          "nfev": rec.nfev, "fit_bound_pore_over_lambda": A.MAX_FIT_PORE_OVER_LAMBDA})
