@@ -264,7 +264,7 @@ def shoot_batch(u, k, f, sigma, pore, dt=DEFAULT_DT, beta=3.0, t_max=None, profi
         t_lane = np.minimum(t_lane, t_max)
     n_lane = np.ceil(t_lane / dt).astype(int)
     n_max = int(n_lane.max(initial=0))
-    rows = 6 if full or profiles else 5
+    rows = 6 if full else 5
     y = start_state(u, k, f, sigma)[:rows]
     out_prev = np.full((rows, L), np.nan)
     reached = np.zeros(L, bool)

@@ -519,8 +519,9 @@ def unreached_modes(sigma, pore, u, k, f, dt=DEFAULT_DT):
     """Why each lane (u, k, f̃) does or does not reach the rim in :func:`shoot_batch`: per lane one of
     "reached", "axis" (ρ fell below 1e-3 c: the profile runs into the symmetry axis), "curl"
     (|ψ| ≥ 3π/2), "arclength" (longer than the shooting's limit 3 R̃_pore + 3), "other" (runaway
-    p_ψ, non-finite state, or the rim crossing not refined); and the number of RK4 steps per lane."""
-    b = shoot_batch(u, k, f, sigma, pore, dt=dt, profiles=True)
+    p_ψ, non-finite state, or the rim crossing not refined); the number of RK4 steps per lane, the step limit per
+    lane and the BatchShot with the profiles (a rim-only shot, ``full=False``: no energies or per-step maxima)."""
+    b = shoot_batch(u, k, f, sigma, pore, dt=dt, profiles=True, full=False)
     c = np.exp(b.u)
     t_lane = np.log(pore / np.minimum(c, pore)) / 3.0 + (3.0 * pore + 3.0) / step_scale(sigma)
     n_lane = np.ceil(t_lane / dt).astype(int)
@@ -596,7 +597,7 @@ def tether_measures(sigma, w, pore, u, f, dt=DEFAULT_DT, delta=_DELTA_FINE):
     rt = 1.0 / math.sqrt(2.0 * sigma)
     U = np.concatenate([u, u + delta, u])
     Fv = np.concatenate([f, f, f + delta * F_SCALE])
-    b = shoot_batch(U, contact_curvature(U, w), Fv, sigma, pore, dt=dt, profiles=True)
+    b = shoot_batch(U, contact_curvature(U, w), Fv, sigma, pore, dt=dt, profiles=True, full=False)
     g = b.psi_rim.reshape(3, n)
     grad = np.hypot((g[1] - g[0]) / delta, (g[2] - g[0]) / delta)
     lengths = np.full(n, np.nan)
@@ -645,7 +646,7 @@ def _touches_wall(plane, x, t, h_min):
         u, k, f = plane.lanes(x[:, None])
     except AttributeError:
         return False
-    r = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt, profiles=True).profiles[0][0]
+    r = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt, profiles=True, full=False).profiles[0][0]
     return bool(r.size > 4 and np.max(r[:-3]) > plane.pore - 1e-2)
 
 

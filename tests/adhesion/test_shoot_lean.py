@@ -20,3 +20,18 @@ def test_lean_shot_equals_full_bitwise():
                 assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
             assert a.n_steps == b.n_steps
             assert b.energy_free is None and b.max_abs_psi is None and b.tip_penetration is None
+
+
+def test_lean_profiles_equal_full_bitwise():
+    """The sampled profiles (the tracer's end diagnostics read them from rim-only shots) are the full call's."""
+    rng = np.random.default_rng(5)
+    u = rng.uniform(-2.0, 1.09, 60)
+    f = rng.uniform(-40.0, 30.0, 60)
+    k = contact_curvature(u, 20.0)
+    a = shoot_batch(u, k, f, 1.0, 3.0, profiles=True)
+    b = shoot_batch(u, k, f, 1.0, 3.0, profiles=True, full=False)
+    assert a.reached.any() and not a.reached.all()
+    assert np.array_equal(a.reached, b.reached)
+    for pa, pb in zip(a.profiles, b.profiles):
+        for x, y in zip(pa, pb):
+            assert np.array_equal(x, y, equal_nan=True)
