@@ -1282,11 +1282,43 @@ class _Speculation:
 
 
 def _covered(X, curve, radius):
-    if curve is None or curve.shape[1] == 0:
-        return np.zeros(X.shape[1], bool)
-    d = np.min(np.linalg.norm(X[:, :, None] - curve[:, None, :], axis=0), axis=1)
-    # also the segments between points
-    return d < radius
+    """Whether each point of X (2, m) lies within ``radius`` of a point of ``curve`` (2, n): the smallest distance
+    sqrt(dx² + dy²), with dx, dy of X − curve (the operations of np.linalg.norm), below ``radius``.
+
+    Only the pairs with |dx| ≤ radius and |dy| ≤ radius are formed (from the curve sorted by the coordinate along
+    which it extends farther): in floating point sqrt(fl(dx²) + fl(dy²)) ≥ sqrt(fl(dx²)) = |dx| (and so for dy), so
+    no pair left out is nearer than ``radius``, and the distances of the pairs kept are computed as before — the
+    same booleans as the all-pairs minimum (which built (2, m, n) arrays: merging two traced branches of ~700
+    points, densified ×10, cost ~0.1 s a call)."""
+    m = X.shape[1]
+    if curve is None or curve.shape[1] == 0 or m == 0:
+        return np.zeros(m, bool)
+    a = int(np.ptp(curve[1]) > np.ptp(curve[0]))  # the sorted axis; b the other
+    b = 1 - a
+    order = np.argsort(curve[a], kind="stable")
+    ca, cb = curve[a, order], curve[b, order]
+    r = 1.01 * radius  # a superset of the pairs with |d| ≤ radius on the sorted axis (rounding of the window ends)
+    lo = np.searchsorted(ca, X[a] - r, side="left")
+    hi = np.searchsorted(ca, X[a] + r, side="right")
+    cnt = hi - lo
+    total = int(cnt.sum())
+    out = np.zeros(m, bool)
+    if total == 0:
+        return out
+    qi = np.repeat(np.arange(m), cnt)
+    pj = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(lo, cnt)
+    db = X[b, qi] - cb[pj]
+    near = np.abs(db) <= r
+    qi, pj, db = qi[near], pj[near], db[near]
+    if qi.size == 0:
+        return out
+    da = X[a, qi] - ca[pj]
+    dx, dy = (da, db) if a == 0 else (db, da)
+    d2 = dx * dx + dy * dy
+    starts = np.flatnonzero(np.r_[True, qi[1:] != qi[:-1]])  # qi is grouped by query
+    dmin = np.sqrt(np.minimum.reduceat(d2, starts))
+    out[qi[starts]] = dmin < radius
+    return out
 
 
 def _densify(curve):
