@@ -20,7 +20,10 @@ Returned per lane: reached (crossed the rim within an arclength 3 R̃_pore + 3 a
 |ψ| < 3π/2 all along), ψ_rim, h̃0 = c²/2 − z_contact
 (z_rim = 0), the excess free energy, max |ψ| (overhang if > π/2), the largest
 penetration of the tip surface (admissibility), |H̃| at the rim and, on request,
-the sampled profiles.  Non-reaching lanes carry ``reached = False`` and NaNs.
+the sampled profiles.  Non-reaching lanes carry ``reached = False`` and NaNs.  ``full=False`` (the branch
+tracer's corrector calls) integrates only what the rim condition needs (reached, ψ_rim, h̃0, |H̃|), with the same
+values: no energy quadrature and no per-step maxima, ~35 % less time per step where the per-step numpy overhead
+dominates (36 lanes: 57.7 → 36.1 µs per step CPU against the start of 2026-12-24, with the leaner per-step checks).
 """
 
 from __future__ import annotations

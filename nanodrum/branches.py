@@ -58,7 +58,9 @@ Algorithm
   integrated beside it): traces of several seeds and both directions share one call per round
   (:func:`_run_together`), speculative traces stop once an earlier trace covers their seed, the corrector
   stops iterating candidates that can no longer change the accepted run (:func:`_prefix_drop`), fine
-  differences and the retry of a failed step are integrated beside the call that may need them.
+  differences and the retry of a failed step are integrated beside the call that may need them; the corrector's
+  calls are rim-only shots (``shoot_batch(..., full=False)``: ψ_rim and h̃0 with the values of the full call,
+  without the energy quadrature), the full shot is made once per branch (:func:`_make_branches`) and per fold.
 * Folds: sign changes of df̃/ds and dh̃0/ds along the branch are refined to an
   extremum of f̃ (spinodal) or h̃0 by bracketing rounds of samples corrected onto the branch
   (:func:`refine_extrema`: 17 samples, 5 rounds, each warm-started from the last; precision of the value ~ solver
@@ -1404,7 +1406,7 @@ def _warm_offsets(taus_old, lam_old, taus):
 
 def _quantity(plane, X, kind):
     u, k, f = plane.lanes(X)
-    b = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt)
+    b = shoot_batch(u, k, f, plane.sigma, plane.pore, dt=plane.dt, full=False)  # h̃0 (and ψ_rim) only
     plane.nfev += u.size
     if kind == "f":
         return f, b
