@@ -211,21 +211,25 @@ def _sigma4_markdown(s4, dc):
     return md
 
 
-def _compare_fold_batching(trace_branches, sets, timing, ws=(2.0, 10.0, 20.0)):
+def _compare_fold_batching(trace_branches, sets, timing, ws=(2.0, 10.0, 20.0), cpu=None):
     """Same run: trace_branches with the folds refined per branch (batch_folds=False, the earlier code
-    path) against the batched default already timed in ``timing``; folds compared value by value."""
+    path) against the batched default already timed in ``timing`` (and, if given, ``cpu``: CPU times of the
+    same keys); folds compared value by value."""
     out = []
     for w in ws:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         old = trace_branches(1.0, w, 3.0, batch_folds=False)
-        t_old = time.perf_counter() - t
+        t_old, c_old = time.perf_counter() - t, time.process_time() - c
         key = next(k for k in timing if k.startswith(f"trace sigma=1 w={w:g} "))
         fa = [fo for b in old.branches for fo in b.folds]
         fb = [fo for b in sets[w].branches for fo in b.folds]
         diff = (max([max(abs(x.f - y.f), abs(x.h0 - y.h0), abs(x.u - y.u), abs(x.index - y.index))
                      for x, y in zip(fa, fb)] + [0.0]) if len(fa) == len(fb) else math.inf)
-        out.append({"w": w, "per_branch_s": t_old, "batched_s": timing[key], "ratio": t_old / timing[key],
-                    "n_folds": len(fb), "max_fold_difference": diff})
+        row = {"w": w, "per_branch_s": t_old, "batched_s": timing[key], "ratio": t_old / timing[key],
+               "n_folds": len(fb), "max_fold_difference": diff}
+        if cpu and key in cpu:
+            row.update(per_branch_cpu_s=c_old, batched_cpu_s=cpu[key])
+        out.append(row)
     return out
 
 
@@ -252,9 +256,11 @@ def _write_timing(out_dir, res):
     if res.get("timing_compare"):
         lines += ["", "Same run, sigma = 1: folds of all branches refined in one batch (default) against one",
                   "refinement per branch (`trace_branches(..., batch_folds=False)`, the earlier code path).", "",
-                  "| w | per branch (s) | batched (s) | ratio | folds | max fold difference |", "|---|---|---|---|---|---|"]
+                  "| w | per branch (s) | batched (s) | ratio | CPU per branch / batched (s) | folds | "
+                  "max fold difference |", "|---|---|---|---|---|---|---|"]
         for c in res["timing_compare"]:
-            lines.append(f"| {c['w']:g} | {c['per_branch_s']:.1f} | {c['batched_s']:.1f} | {c['ratio']:.2f} | "
+            cc = (f"{c['per_branch_cpu_s']:.1f} / {c['batched_cpu_s']:.1f}" if "batched_cpu_s" in c else "")
+            lines.append(f"| {c['w']:g} | {c['per_branch_s']:.1f} | {c['batched_s']:.1f} | {c['ratio']:.2f} | {cc} | "
                          f"{c['n_folds']} | {c['max_fold_difference']:.1e} |")
     with open(os.path.join(out_dir, "adhesion_timing.md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
@@ -295,7 +301,8 @@ def write_timing(out_dir="reports", ws=(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 10.0, 15.0
             _, tw, tc = timed(run)
             record(f"trace+classify sigma=4 w={w:g}", tw, tc)
     cw = tuple(w for w in (2.0, 10.0, 20.0) if w in sets)
-    res["timing_compare"] = _compare_fold_batching(trace_branches, sets, res["timing_s"], cw) if compare and cw else []
+    res["timing_compare"] = (_compare_fold_batching(trace_branches, sets, res["timing_s"], cw, res["cpu_s"])
+                             if compare and cw else [])
     os.makedirs(out_dir, exist_ok=True)
     _write_timing(out_dir, res)
     return res
