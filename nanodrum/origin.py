@@ -383,7 +383,8 @@ def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True, solver=None):
 def _warm(sigma, w, pore, f_max, tol, guess, dt, t0, homotopy=(1, 4, 16)):
     """Newton in f̃ at the guess's grid, by homotopy from the guess's (σ̃, w̃) in 1, 4 or 16 steps (``homotopy``)
     (secant predictor between steps; multiple shooting: the guess's segments and steps, its node states
-    moved by :meth:`_Multi.for_sigma`); None when it fails (the caller starts cold).
+    moved by :meth:`_Multi.for_sigma`); None when it fails, the reason (str) when its answer has points of another
+    branch (:func:`_off_branch`; the caller starts cold either way and says the reason in its message).
     An attempt resumes from the furthest homotopy node an earlier, coarser attempt converged at when that node
     lies on its own lattice (t = j/n: the 4-step node 1/4 is the 16-step node 4/16): the nodes before it are the
     same problems already solved (Newton converged to ``tol``), so the attempt's answer is the same; only the
@@ -451,7 +452,7 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0, homotopy=(1, 4, 16)):
         off, n_ = _off_branch(sol, u[:m], f_cur[:m], None if a_cur is None else a_cur[:m], tol)
         nfev += n_
         if off:  # a solution of another branch at some u: not the one the cold start traces (it decides)
-            return None
+            return f"warm start ({n_steps} homotopy step(s)) dropped: {off}"
         res = _result(sigma, w, pore, u[:m].copy(), f_cur[:m], _take(b, m), 0, "warm", t0, nfev,
                       f"warm start, {n_steps} homotopy step(s)", solver=sol)
         res.interpolation_error = guess.interpolation_error
@@ -500,7 +501,8 @@ def _off_branch(sol, u, f, aux, tol):
 
 def _warm_extended(sol, sigma, w, pore, f_max, tol, u, f, aux, b, conv, n_steps, guess, t0, nfev):
     """A converged warm start whose grid ends below ``f_max``, continued by :func:`_march_u` from its last three
-    points to 1.3·f_max + 1 (the cold start's end), the new points solved once more together (their shots);
+    points to 1.3·f_max + 1 (the cold start's end), the new points solved once more together (their shots); the
+    reason (str) when the guess's grid holds points of another branch (:func:`_off_branch`);
     None when a point of the guess's grid did not converge or the march does not reach f_max (the caller starts
     cold and says why)."""
     if not (conv.all() and u.size >= 3 and np.all(np.isfinite(b.h0))):
@@ -508,7 +510,7 @@ def _warm_extended(sol, sigma, w, pore, f_max, tol, u, f, aux, b, conv, n_steps,
     off, nfev_off = _off_branch(sol, u, f, aux, tol)
     nfev += nfev_off
     if off:
-        return None
+        return f"warm start ({n_steps} homotopy step(s)) dropped: {off}"
     u_top = math.log(pore) - 1e-4
     tail = slice(u.size - 3, u.size)
     ue, fe, ae, reason, n2 = _march_u(sol, u[tail], f[tail], None if aux is None else aux[tail],
@@ -593,8 +595,12 @@ def _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine=True, me
     solver = _Multi(sigma, w, pore, u_min, dt) if multi else _Single(sigma, w, pore, dt)
     if usable and (guess.method == solver.method) and (not multi or _Multi.fits(guess, sigma, u_min, dt)):
         res = _warm(sigma, w, pore, f_max, tol, guess, dt, t0, homotopy)
-        if res is not None:
+        if isinstance(res, OriginBranch):
             return res
+        if isinstance(res, str):  # the warm answer was another branch's: the cold start decides, and says so
+            cold = _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine, solver)
+            cold.message += f" ({res})"
+            return cold
     return _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine, solver)
 
 

@@ -23,6 +23,7 @@ def test_warm_start_near_the_splitting_is_the_cold_branch_or_refused():
     guess = origin_branch(0.05, 0.5, 10.0, 20.0, **KW)
     beyond = origin_branch(0.05, 1.0043, 10.0, 20.0, guess=guess, **KW)
     assert not beyond.success and beyond.status == 2, beyond.message
+    assert "warm start" in beyond.message and "dropped" in beyond.message, beyond.message   # it says why
     below = origin_branch(0.05, 1.0, 10.0, 20.0, guess=guess, **KW)
     cold = origin_branch(0.05, 1.0, 10.0, 20.0, **KW)
     assert below.success and cold.success
