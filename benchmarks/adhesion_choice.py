@@ -210,6 +210,21 @@ def _pulls(rows, key, ekey, truth):
             "sd_pull": float(z.std(ddof=1)) if len(z) > 1 else None, "coverage_2se": float(np.mean(np.abs(z) <= 2))}
 
 
+def open_resume(path):
+    """({job key: row} of the JSON-lines file ``path`` (empty when None or missing), the file opened for
+    appending (None when ``path`` is None)): what --resume reads and where :func:`_map` logs new rows."""
+    done = {}
+    if not path:
+        return done, None
+    rp = Path(path)
+    if rp.exists():
+        for line in rp.read_text().splitlines():
+            if line.strip():
+                e = json.loads(line)
+                done[json.dumps(e["key"])] = e["row"]
+    return done, rp.open("a")
+
+
 def _map(fn, jobs, workers, done=None, log=None, kind=""):
     """fn over jobs (in order); ``done``: {job key: row} already computed (resumed), ``log``: an open file that
     gets every new row as one JSON line (so that an interrupted run can be resumed with --resume)."""
@@ -301,15 +316,7 @@ def main(argv=None):
                     "not recomputed) and appended to")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
-    done, log = {}, None
-    if a.resume:
-        rp = Path(a.resume)
-        if rp.exists():
-            for line in rp.read_text().splitlines():
-                if line.strip():
-                    e = json.loads(line)
-                    done[json.dumps(e["key"])] = e["row"]
-        log = rp.open("a")
+    done, log = open_resume(a.resume)
     jobs = [("null (w = 0)", s, W_NULL) for s in range(a.null_seeds)]
     jobs += [(f"power ({name})", s, w) for name, w in POWER_W.items() for s in range(a.power_seeds)]
     n_resumed = len(done)

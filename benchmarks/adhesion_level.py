@@ -54,7 +54,7 @@ from scipy.special import logsumexp
 from nanodrum.scaling import Scales
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from adhesion_choice import BASE, CLAIM, POWER_W, W_NULL, _map, auto_row  # noqa: E402
+from adhesion_choice import BASE, CLAIM, POWER_W, W_NULL, _map, auto_row, open_resume  # noqa: E402
 
 THRESHOLDS = (1.0, 2.71, 5.41, 9.0)
 #: the Δχ² at which the shifts' sizes a(w) are set: the choice's median threshold on the null seeds
@@ -391,15 +391,7 @@ def main(argv=None):
     t0 = time.perf_counter()
     effects = w_effects(list(W_GRID) + [c[1] for c in COMPONENTS if c[1] is not None])
     comps = shifts(effects, a.scale)
-    done, log = {}, None
-    if a.resume:
-        rp = Path(a.resume)
-        if rp.exists():
-            for line in rp.read_text().splitlines():
-                if line.strip():
-                    e = json.loads(line)
-                    done[json.dumps(e["key"])] = e["row"]
-        log = rp.open("a")
+    done, log = open_resume(a.resume)
     n_resumed = len(done)
     # a job is (component, seed); its shift is recomputed (deterministic) and checked against the row's
     job = _Job({c["name"]: (c["amplitude"], None if c["direction"] is None else [float(x) for x in c["direction"]])
