@@ -112,7 +112,8 @@ def auto_row(out: dict, data) -> dict:
     rot = ms.get("w_direction_rotation") or {}
     out.update(status=rec.status, message=rec.message, include=bool(ms["include"]), Z=ms["Z"],
                by=("Z" if ms["Z"] > ms["threshold"] else "likelihood ratio"),
-               likelihood_ratio=ms.get("likelihood_ratio"),
+               likelihood_ratio=ms.get("likelihood_ratio"), likelihood_ratio_scaled=ms.get("likelihood_ratio_scaled"),
+               residual_variance_ratio=ms.get("residual_variance_ratio"),
                likelihood_ratio_threshold=ms.get("likelihood_ratio_threshold"),
                likelihood_ratio_p_value=ms.get("likelihood_ratio_p_value"),
                rotation_rad=rot.get("rotation_rad"), rotation_success=rot.get("success"),

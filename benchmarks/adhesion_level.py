@@ -258,6 +258,9 @@ def summarise(rows, comps, effects) -> dict:
     done = [("include" in r) for r in rows]
     kept = np.array([bool(r.get("include")) for r in rows])
     lr = np.array([r["likelihood_ratio"] if r.get("likelihood_ratio") is not None else -math.inf for r in rows])
+    # the compared statistic Δχ²/s² (the F form; rows of a checkout before it have none: then Δχ²)
+    lr_s = np.array([r["likelihood_ratio_scaled"] if r.get("likelihood_ratio_scaled") is not None else lv_
+                     for r, lv_ in zip(rows, lr)])
     L = linear_statistic(noises, effects)
     out = {"n_seeds": len(rows), "n_fitted": int(sum(done)), "counts": dict(zip(names, counts)),
            "errors": [(r["component"], r["seed"], r["error"]) for r in rows if "error" in r],
@@ -289,8 +292,10 @@ def summarise(rows, comps, effects) -> dict:
                                     "z": (e["estimate"] - ex["p"]) / math.hypot(e["stderr"], ex["stderr"])})
         e = is_estimate((lr > c) * W, ci, counts)
         dpair = is_estimate(((lr > c).astype(float) - (L > c)) * W, ci, counts)
+        es = is_estimate((lr_s > c) * W, ci, counts)
         out["exceedance"].append({"threshold": c, "regular_law": exact, "linear_exact": ex["p"], **e,
-                                  "paired_minus_linear": dpair["estimate"], "paired_stderr": dpair["stderr"]})
+                                  "paired_minus_linear": dpair["estimate"], "paired_stderr": dpair["stderr"],
+                                  "scaled_estimate": es["estimate"], "scaled_stderr": es["stderr"]})
     thr = [r["likelihood_ratio_threshold"] for r in rows if r.get("likelihood_ratio_threshold") is not None]
     out["threshold_quantiles"] = {q: float(np.quantile(thr, q)) for q in (0.0, 0.5, 1.0)} if thr else {}
     # the level of the fitted rule at its thresholds, in the linearised model: P₀(L > each seed's threshold) ≈
@@ -339,11 +344,12 @@ def render(doc) -> str:
           f"{_p(v['p'])} ± {_p(v['stderr'])}.", "",
           "## P(Δχ² > c) of the fits' likelihood ratio under w = 0 (same weights)", "",
           "| c | regular law ½·P(χ²₁ > c) | linearised L, exact | fits' Δχ², importance-sampled | stderr | "
-          "paired Δχ² − L | stderr | seeds above c | effective sample size |", "|---|---|---|---|---|---|---|---|---|"]
+          "paired Δχ² − L | stderr | seeds above c | effective sample size | fits' Δχ²/s² (compared) | stderr |",
+          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for k in s["exceedance"]:
         L.append(f"| {k['threshold']:g} | {_p(k['regular_law'])} | {_p(k['linear_exact'])} | {_p(k['estimate'])} | "
                  f"{_p(k['stderr'])} | {_p(k['paired_minus_linear'])} | {_p(k['paired_stderr'])} | {k['n_event']} | "
-                 f"{k['ess_on_event']:.1f} |")
+                 f"{k['ess_on_event']:.1f} | {_p(k['scaled_estimate'])} | {_p(k['scaled_stderr'])} |")
     L += ["", "## Known-answer checks (same seeds and weights)", "",
           "The linearised statistic L: exact by plain Monte Carlo (2·10⁶ draws in the span of the e(w)) against its "
           "importance-sampled estimate:", "",

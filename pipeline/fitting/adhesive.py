@@ -53,7 +53,8 @@ Scope
   (``fit_baseline_tilt``), so σ, κ, w stderrs include it (measured without: σ coverage 75 % with the fitted
   baseline vs 100 % with the true one on 20 w = 0 seeds).
 * Adhesion choice (``adhesion="auto"`` of the joint fit): w fitted when the pooled pull-off statistic exceeds
-  ADHESION_Z_MIN; else both theories are fitted and w kept when Δχ² = χ²(w = 0) − χ²(w free) exceeds the
+  ADHESION_Z_MIN; else both theories are fitted and w kept when Δχ²/s² (Δχ² = χ²(w = 0) − χ²(w free), s² the
+  w-free fit's residual variance in units of the baseline noise: :func:`residual_variance_ratio`) exceeds the
   1 − ADHESION_ALPHA quantile of the linearised null law of this fit (:func:`w_direction_rotation`,
   :func:`linearised_null_law`): w sits on its bound and the direction of its effect on the data (orthogonal to
   σ, contact, offset, tilt) turns by ~3 rad before the effect reaches 8 noise, so Δχ² is a sup over a curve of
@@ -2212,13 +2213,33 @@ def _set_model_interval(rec: FitRecord, interval: dict) -> None:
     rec.model_interval_message = interval["message"]
 
 
+def residual_variance_ratio(flat: FitRecord, sticky: FitRecord) -> float:
+    """s² of the adhesion choice's F form: the w-free model's residual variance in units of the baseline noise,
+    min(χ²(w = 0), χ²(w free)) / (dof of the w-free fit) (the w-free model contains the w = 0 one, so its minimum
+    is at most χ²(w = 0); dof = χ²/redchi of the w-free fit).  Why: the baseline's robust noise estimate (MAD of its
+    points) scatters by ~8 % in sd from curve to curve, so Δχ² in its units has a fatter tail than the null law of
+    Δχ² in true-noise units; measured by importance sampling on w = 0 curves (reports/adhesion_level.md): s² has
+    sd 0.17 over curves where white noise alone gives √(2/dof) = 0.06, and Δχ² compared unscaled kept w on
+    0.23 ± 0.05 % of them at the 0.135 % threshold, Δχ²/s² on 0.13 ± 0.03 %.  1.0 where either χ² is missing."""
+    vals = [flat.chisqr, sticky.chisqr, sticky.redchi]
+    if not all(v is not None and math.isfinite(v) for v in vals) or not sticky.redchi > 0 or not sticky.chisqr > 0:
+        return 1.0
+    dof = sticky.chisqr / sticky.redchi
+    s2 = min(flat.chisqr, sticky.chisqr) / dof
+    return float(s2) if s2 > 0 else 1.0
+
+
 def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_per_m, adhesion_J_per_m2, free,
                               t0, **kw) -> FitRecord:
     """``adhesion="auto"`` without a significant pull-off: fit the w = 0 theory and the adhesive one (w free,
     started at the given w or at w̃ = 1, below where the branch first reaches negative force), keep w when
-    the likelihood ratio Δχ² = χ²(w = 0) − χ²(w free) exceeds the 1 − ADHESION_ALPHA quantile of the fit's
+    the likelihood ratio Δχ² = χ²(w = 0) − χ²(w free), divided by the w-free fit's residual variance s²
+    (:func:`residual_variance_ratio`: the F form, so that the baseline noise estimate's scatter does not fatten its
+    tail), exceeds the 1 − ADHESION_ALPHA quantile of the fit's
     linearised null law (:func:`w_direction_rotation`, :func:`linearised_null_law`; at least 9, the regular
     parameter's; the Davies bound :func:`likelihood_ratio_threshold` when the rotation cannot be measured).
+    ``model_selection``: ``likelihood_ratio`` (Δχ²), ``residual_variance_ratio`` (s²), ``likelihood_ratio_scaled``
+    (Δχ²/s², the compared statistic), its threshold and p-value; σ's model interval uses threshold·s² in χ².
     Why: on w = 0 simulations Δχ² exceeded the regular law ½χ²₀ + ½χ²₁ about twice (13 of 40 above 1, 6 above
     2.71); the noise scale is right (the projection z on the w direction at w̃ 0.02 has sd 0.98 over 40 seeds;
     Δχ²/redchi exceeds as often as Δχ²; model + white noise data without the pipeline exceed too: 6 / 3 of 20);
@@ -2272,13 +2293,15 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
                + ("adhesion fitted" if include else "the w = 0 theory fitted (w fixed at 0)"))
     else:
         lr = 0.0 if stalled else float(flat.chisqr - sticky.chisqr)
+        s2 = residual_variance_ratio(flat, sticky)
+        lr_s = lr / s2   # the statistic compared with the null law (the F form: noise from the fit's residuals)
         rotation = w_direction_rotation(datas, flat, dt=kw.get("dt"), fit_state=flat_state)
         if rotation["success"]:
             law = linearised_null_law(rotation)
             # at least the regular law's 9: a continuous w reaches every amplitude along a fixed direction, which the
             # w grid's discrete amplitudes can miss by a few per cent
             threshold = max(float(np.quantile(law, 1.0 - ADHESION_ALPHA)), ADHESION_LR_MIN)
-            p_value = float((1 + np.count_nonzero(law >= lr)) / (law.size + 1))
+            p_value = float((1 + np.count_nonzero(law >= lr_s)) / (law.size + 1))
             rotation["null_law"] = (f"linearised, {law.size} seeded draws (linearised_null_law); Davies bound at the "
                                     f"same rotation: threshold {likelihood_ratio_threshold(rotation['rotation_rad']):.3g}")
             # P(Δχ² > c) of this law and of the free-amplitude one (c: the regular law's 15.9, 5, 1, 0.135 % points),
@@ -2293,15 +2316,16 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
                    f"null law; {ADHESION_LR_MIN:g} for a regular parameter), p = {p_value:.3g}")
         else:
             threshold = likelihood_ratio_threshold(ROTATION_FALLBACK_RAD)
-            p_value = likelihood_ratio_p_value(lr, ROTATION_FALLBACK_RAD)
+            p_value = likelihood_ratio_p_value(lr_s, ROTATION_FALLBACK_RAD)
             rotation["null_law"] = f"Davies bound at the assumed rotation {ROTATION_FALLBACK_RAD:.3g} rad"
             how = (f"the level-{100 * ADHESION_ALPHA:.3g} % threshold of the Davies bound at an assumed rotation "
                    f"{ROTATION_FALLBACK_RAD:.2f} rad (the rotation of the w effect was not measured: "
                    f"{rotation['message']}), p <= {p_value:.3g}")
         rotation.pop("gram_factor", None)
-        include = lr > threshold
-        why = (f"both theories fitted, likelihood ratio chi2(w = 0) - chi2(w free) = {lr:.3g} "
-               f"{'>' if include else '<='} {threshold:.3g}, {how}: "
+        include = lr_s > threshold
+        why = (f"both theories fitted, likelihood ratio [chi2(w = 0) - chi2(w free)] / s2 = {lr:.3g} / {s2:.3g} = "
+               f"{lr_s:.3g} {'>' if include else '<='} {threshold:.3g} (s2: the w-free fit's residual variance in "
+               f"units of the baseline noise), {how}: "
                + ("adhesion fitted" if include else "the w = 0 theory fitted (w fixed at 0)"))
         if stalled:
             why += (f"; the w-free fit ended on its bound w = 0 (the w = 0 model) {stalled_by:.3g} above the w = 0 "
@@ -2316,7 +2340,8 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
                 why += (f"; caution: the w-free fit's sigma differs from this one by {shift:+.1f} stderr (weak "
                         f"adhesion below the likelihood-ratio threshold can bias sigma of the w = 0 theory)")
         if not include:   # σ over the w the data do not exclude (the w = 0 fit's σ alone is biased by a small w)
-            interval = tension_model_interval(rotation, flat, threshold, lr, sticky,
+            # χ²(w) within threshold·s2 of the minimum: the same rule as the choice's, in χ² units
+            interval = tension_model_interval(rotation, flat, threshold * s2, lr, sticky,
                                               profile=functools.partial(_profile_point, flat_state)
                                               if flat_state.get("result") is not None else None)
             _set_model_interval(flat, interval)
@@ -2324,11 +2349,12 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
         rotation.pop("_linear", None)
     rec = sticky if include else flat
     if lr is None:
-        rotation, threshold, p_value = None, None, None
+        rotation, threshold, p_value, s2, lr_s = None, None, None, None, None
     if interval is None:
         rec.model_interval_message = ("not computed: " + ("w is fitted (its uncertainty is in sigma's stderr)"
                                                           if include else "no likelihood ratio (" + why + ")"))
     rec.model_selection = {**decision, "include": bool(include), "likelihood_ratio": lr,
+                           "residual_variance_ratio": s2, "likelihood_ratio_scaled": lr_s,
                            "likelihood_ratio_threshold": threshold, "likelihood_ratio_p_value": p_value,
                            "level": ADHESION_ALPHA, "w_direction_rotation": rotation, "tried": tried,
                            "tension_model_interval": interval, "reason": head + why}

@@ -139,8 +139,22 @@ def test_adhesion_auto_fits_the_w0_theory_without_adhesion(tmp_path):
     assert len(kept) == 1
     assert sel["likelihood_ratio"] == pytest.approx(sel["tried"][0]["chisqr"] - kept[0]["chisqr"])
     assert -NESTED_CHI2_TOL < sel["likelihood_ratio"] <= ADHESION_LR_MIN     # nested: not below 0 beyond tolerance
+    _check_f_form(sel)
     _within(rec, {"tension_N_per_m": SIGMA})
     assert rec.settings["free"] == ["tension"]
+
+
+def _check_f_form(sel, free_rec=None):
+    """The compared statistic is Δχ²/s², s² = min(χ²(w = 0), χ²(w free)) over the w-free fit's dof (the F form:
+    pipeline.fitting.adhesive.residual_variance_ratio), and the decision is that statistic against the threshold."""
+    chi = [t["chisqr"] for t in sel["tried"] if t["kept"]]
+    s2 = sel["residual_variance_ratio"]
+    assert 0.5 < s2 < 2.0
+    if free_rec is not None:   # the kept w-free fit: its dof from its own redchi
+        assert s2 == pytest.approx(min(chi) / (free_rec.chisqr / free_rec.redchi), rel=1e-12)
+    assert sel["likelihood_ratio_scaled"] == pytest.approx(sel["likelihood_ratio"] / s2, rel=1e-12)
+    assert sel["include"] == (sel["likelihood_ratio_scaled"] > sel["likelihood_ratio_threshold"])
+    assert f"/ {s2:.3g}" in sel["reason"]
 
 
 def test_adhesion_auto_keeps_weak_adhesion_without_pull_off(tmp_path):
@@ -152,6 +166,7 @@ def test_adhesion_auto_keeps_weak_adhesion_without_pull_off(tmp_path):
     rec = fit_adhesive_joint([d], bending_rigidity_J=KAPPA, tension_N_per_m=0.26e-3, adhesion="auto")
     sel = rec.model_selection
     assert sel["Z"] == 0.0 and sel["include"] and sel["likelihood_ratio"] > ADHESION_LR_MIN, sel["reason"]
+    _check_f_form(sel, rec)
     assert not rec.adhesion_J_per_m2_fixed and rec.status == "ok", rec.message
     _within(rec, {"tension_N_per_m": SIGMA, "adhesion_J_per_m2": 0.1e-3})
     flat = sel["tried"][0]
