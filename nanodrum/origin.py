@@ -41,6 +41,7 @@ Scope (scaled units of the paper; R_tip = 1, f̃ = F R_tip/(πκ)):
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 import math
 import time
@@ -54,7 +55,7 @@ from .batchshoot import shoot_batch, shoot_segments, start_state, step_scale, co
 from .errors import InputError, check_finite, check_positive, check_problem
 from .linear import LinearProblem
 
-__all__ = ["OriginBranch", "origin_branch", "InstrumentPath", "instrument_path", "MAX_PORE_OVER_LAMBDA",
+__all__ = ["OriginBranch", "origin_branch", "refine_grid", "InstrumentPath", "instrument_path", "MAX_PORE_OVER_LAMBDA",
            "SINGLE_SHOOTING_MAX_PORE_OVER_LAMBDA", "STATUS_MESSAGES"]
 
 SINGLE_SHOOTING_MAX_PORE_OVER_LAMBDA = 8.0  # single shooting keeps its digits up to here
@@ -326,7 +327,75 @@ def _march_u(solver, u0, f0, aux0, f_stop, u_top, tol, K=8):
         du = min(du * 1.5, du_max) if m == cand.size else max(du * 0.7, du_min)
 
 
-def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True, solver=None):
+#: rounds of :func:`refine_grid` (each halves the intervals still above the tolerance: the cubic spline's error
+#: falls ~16x per halving, so one or two rounds suffice where the march's spacing was too coarse)
+INTERP_MAX_ROUNDS = 6
+
+
+def _mid_solve(br, solver, um, tol):
+    """Exact points at ``um`` (inside br's grid) from br's splines as predictor: (f̃, shot, converged, lanes, aux)."""
+    sf = br.splines()[1]
+    am = None if br._aux is None else solver.decode(um, CubicSpline(br.u, solver.encode(br.u, br._aux), axis=0)(um))
+    return solver.newton(um, sf(um), am, tol)
+
+
+def refine_grid(br: OriginBranch, interp_tol: float, tol: float = 1e-10,
+                max_rounds: int = INTERP_MAX_ROUNDS) -> OriginBranch:
+    """``br`` with exact points added where its cubic splines miss the branch by more than ``interp_tol`` in f̃.
+
+    Why: the march spaces the nodes by its predictor's error relative to 1 + |f̃| (``pred_tol``), not by the
+    spline's absolute error; at a flat force minimum (the adhesive plateau, f̃ ≈ −35 at R_pore/λ 30) the spline
+    between those nodes was 0.4 in f̃ off (0.67 of the data noise), and a fit's χ² then depended on where the grid
+    it inherited came from (measured: χ² 2835.05 on a fine grid, 2883.45 on the cold grid at the same parameters).
+    Every interval's mid-point is solved (Newton at fixed u from the splines); where the spline misses it by more
+    than ``interp_tol`` the solved mid-point joins the grid and the two halves are measured in the next round
+    (up to ``max_rounds``).  ``interpolation_error`` of the result is the largest measured mid-point error of its
+    final intervals (a measurement, not an asymptotic estimate; NaN when a mid-point did not converge or the
+    rounds ran out above the tolerance — then the grid is returned as refined so far).  Lanes are added to
+    ``nfev``; a warm start from the result keeps its grid (and reports this error, measured where it was made)."""
+    if not br.success or br.u.size < 2:
+        return br
+    sol = br.solver()
+    u, f, h0, psi, mx = br.u.copy(), br.f.copy(), br.h0.copy(), br.psi_rim.copy(), br.max_abs_psi.copy()
+    aux = None if br._aux is None else br._aux.copy()
+    jac = br._jac  # per-point Newton Jacobians (a warm start's chord steps begin with them)
+    nfev = br.nfev
+    cur = dataclasses.replace(br, _splines=None, _lin_pred=None)
+    left = u[:-1].copy()  # the intervals to measure, by their left node
+    worst = 0.0
+    for _ in range(max_rounds):
+        right = u[np.searchsorted(u, left, side="right")]
+        um = 0.5 * (left + right)
+        fm, bm, cm, n, am = _mid_solve(cur, sol, um, tol)
+        nfev += n
+        if not cm.all():
+            worst = math.nan
+            break
+        e = np.abs(fm - cur.splines()[1](um))
+        bad = e > interp_tol
+        worst = max(worst, float(np.max(e[~bad], initial=0.0)))
+        if not bad.any():
+            left = left[:0]
+            break
+        order = np.argsort(np.concatenate([u, um[bad]]))
+        cat = lambda a, b: np.concatenate([a, b])[order]
+        u, f, h0, psi, mx = cat(u, um[bad]), cat(f, fm[bad]), cat(h0, bm.h0[bad]), cat(psi, bm.psi_rim[bad]), \
+            cat(mx, bm.max_abs_psi[bad])
+        aux = None if aux is None else cat(aux, am[bad])
+        jm = getattr(bm, "jac", None)
+        jac = None if jac is None or jm is None else cat(jac, jm[bad])
+        cur = dataclasses.replace(cur, u=u, f=f, h0=h0, psi_rim=psi, max_abs_psi=mx, _aux=aux, _jac=jac, _splines=None)
+        left = np.sort(np.concatenate([left[bad], um[bad]]))
+    if left.size:  # rounds ran out with intervals above the tolerance
+        worst = math.nan
+    cur.interpolation_error = worst
+    cur.nfev = nfev
+    if cur.u.size != br.u.size:
+        cur.message = br.message + f" (grid refined by {cur.u.size - br.u.size} point(s) to spline error {interp_tol:.3g})"
+    return cur
+
+
+def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True, solver=None, interp_tol=None):
     solver = _Single(sigma, w, pore, dt) if solver is None else solver
     u_top = math.log(pore) - 1e-4
     lin = LinearProblem(sigma, w, pore)
@@ -354,6 +423,10 @@ def _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine=True, solver=None):
     nfev += n2
     status = 0 if conv.all() else 1
     res = R(sigma, w, pore, u, f, b, status, "cold", t0, nfev)
+    if interp_tol is not None and status == 0:  # nodes added where the spline misses the branch (measured)
+        res = refine_grid(res, interp_tol, tol)
+        res.time_s = time.perf_counter() - t0
+        return res
     # spline error at the mid-points, then the mid-points join the grid (error of the final spline
     # ~ 1/16 of the measured one asymptotically for cubic splines at halved spacing; reported as 1/4)
     um = 0.5 * (u[1:] + u[:-1])
@@ -550,7 +623,7 @@ def _with_linear_piece(res: OriginBranch, n: int = 40) -> OriginBranch:
 
 def origin_branch(sigma: float, w: float, pore: float, f_max: float, u_min: float = -30.0, tol: float = 1e-10,
                   guess: OriginBranch | None = None, dt: float = DEFAULT_DT, refine: bool = True,
-                  method: str = "auto", homotopy: tuple = (1, 4, 16)) -> OriginBranch:
+                  method: str = "auto", homotopy: tuple = (1, 4, 16), interp_tol: float | None = None) -> OriginBranch:
     """The branch connected to the origin from c = e^u_min up to f̃ = ``f_max`` (see module doc).
 
     ``refine``: on a cold start, add the mid-points (where the spline error was measured) to the grid —
@@ -563,16 +636,22 @@ def origin_branch(sigma: float, w: float, pore: float, f_max: float, u_min: floa
     ``homotopy``: the numbers of homotopy steps a warm start tries, in turn, before it falls back to the cold start
     (a failed attempt costs about its steps' Newton solves: at R_pore/λ 30 a 16-step homotopy took 4× a cold start,
     and the three failed attempts before a refusal 2× the cold start that then refuses; the adhesive fit passes
-    (1, 4))."""
+    (1, 4)).
+    ``interp_tol`` (f̃; None: off): a cold start's grid gets exact points where its splines miss the branch by more
+    than this (:func:`refine_grid`, instead of ``refine``'s doubling); its ``interpolation_error`` is then the
+    largest measured mid-point error.  A warm start keeps its guess's grid."""
     homotopy = tuple(int(n) for n in homotopy)
     if not homotopy or min(homotopy) < 1:
         raise InputError(f"homotopy: expected positive step counts, got {homotopy!r}")
-    res = _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine, method, homotopy)
+    if interp_tol is not None and not interp_tol > 0:
+        raise InputError(f"interp_tol: expected a positive spline tolerance or None, got {interp_tol!r}")
+    res = _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine, method, homotopy, interp_tol)
     res.dt = float(dt)
     return _with_linear_piece(res)
 
 
-def _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine=True, method="auto", homotopy=(1, 4, 16)):
+def _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine=True, method="auto", homotopy=(1, 4, 16),
+                   interp_tol=None):
     sigma, w, pore = check_problem(sigma, w, pore)
     f_max = check_positive("f_max", f_max)
     u_min = check_finite("u_min", u_min)
@@ -598,10 +677,10 @@ def _origin_branch(sigma, w, pore, f_max, u_min, tol, guess, dt, refine=True, me
         if isinstance(res, OriginBranch):
             return res
         if isinstance(res, str):  # the warm answer was another branch's: the cold start decides, and says so
-            cold = _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine, solver)
+            cold = _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine, solver, interp_tol)
             cold.message += f" ({res})"
             return cold
-    return _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine, solver)
+    return _cold(sigma, w, pore, f_max, u_min, tol, dt, t0, refine, solver, interp_tol)
 
 
 def _take(b, n):

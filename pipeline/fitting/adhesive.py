@@ -85,7 +85,7 @@ import numpy as np
 import lmfit
 from scipy import optimize
 
-from nanodrum.origin import MAX_PORE_OVER_LAMBDA, origin_branch, instrument_path
+from nanodrum.origin import MAX_PORE_OVER_LAMBDA, origin_branch, instrument_path, refine_grid
 from nanodrum.scaling import Scales
 
 from ..errors import MissingMetadataError, PipelineError
@@ -320,6 +320,18 @@ FIT_HOMOTOPY = (1, 4, 16)
 BRANCH_HEADROOM = 1.1
 #: branches kept for reuse at the same (σ̃, w̃) (a Jacobian visits the centre again after each σ, w column)
 BRANCH_CACHE_SIZE = 4
+#: a cold branch's grid is refined until its cubic splines miss no measured mid-point by more than this fraction of
+#: the data noise (nanodrum.origin.refine_grid; the fit's warm starts inherit the grid).  Why: the march spaces its
+#: nodes by a relative predictor error; at R_pore/λ 30 (adhesive_fit_speed's large-pore case, seed 1) the cold grid
+#: at the fit's result missed the adhesive plateau (f̃ ≈ −35) by 0.67 noise and its χ² was 2883.45 against 2835.05 on
+#: a 15x finer grid, while the warm chain the fit inherited gave 2835.09: the result depended on the grid's history.
+#: At 0.02 the cold grid there gets 6 points more (178 -> 184) and its forces are within 0.005 noise of the fine grid's.
+SPLINE_TOL_NOISE = 0.02
+
+
+def spline_tolerance(noise_N: float, tip_radius_m: float, kappa_J: float) -> float:
+    """SPLINE_TOL_NOISE of the noise ``noise_N`` in scaled force (the ``interp_tol`` of the fit's branches)."""
+    return SPLINE_TOL_NOISE * noise_N / Scales(tip_radius_m, kappa_J).force_unit_N
 
 
 #: status of nanodrum.origin's refusal "the branch turns back in contact radius" (strong adhesion beyond the branch
@@ -396,7 +408,8 @@ class AdhesiveModel:
         if hit is not None:
             self.last_message = RefusalMemo.message(sigma, w, pore, hit)
             raise BranchRefused(self.last_message)
-        br = origin_branch(sigma, w, pore, f_max, guess=g, refine=False, dt=self.dt, homotopy=FIT_HOMOTOPY)
+        br = origin_branch(sigma, w, pore, f_max, guess=g, refine=False, dt=self.dt, homotopy=FIT_HOMOTOPY,
+                           interp_tol=self.interp_tol(kappa_J))
         self.n_branches += 1
         self.n_cold += br.start == "cold"
         self.last_message = br.message
@@ -406,6 +419,10 @@ class AdhesiveModel:
         self.guess = br
         self._remember(sigma, w, pore, f_max, br)
         return br
+
+    def interp_tol(self, kappa_J):
+        """The spline tolerance of this curve's cold branches (scaled force, :func:`spline_tolerance`)."""
+        return spline_tolerance(self.data.noise_N, self.data.tip_radius_m, kappa_J)
 
     def warm_state(self):
         """What the next evaluation starts from: the warm-start branch and the reusable branches (a race keeps one
@@ -432,7 +449,8 @@ class AdhesiveModel:
             # deeper than f_max: one retry with a branch to twice the force
             self.guess = None
             key, f_max = (br.sigma, br.w, br.pore), 2.0 * float(br.f[-1]) + 5.0
-            br = origin_branch(br.sigma, br.w, br.pore, f_max, refine=False, dt=self.dt, homotopy=FIT_HOMOTOPY)
+            br = origin_branch(br.sigma, br.w, br.pore, f_max, refine=False, dt=self.dt, homotopy=FIT_HOMOTOPY,
+                               interp_tol=self.interp_tol(kappa_J))
             self.n_branches += 1
             self.n_cold += br.start == "cold"
             if not br.success:
@@ -1206,14 +1224,41 @@ def _solver_check(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData, at) 
         out["message"] = f"reference solve refused: {exc}"
         return out
     err = float(np.max(np.abs(np.concatenate([Fa - Ra, Fr - Rr])))) / data.noise_N
-    fu = Scales(data.tip_radius_m, kappa).force_unit_N
-    spl = float(model.guess.interpolation_error) * fu / data.noise_N
-    out.update(max_path_error_over_noise=err, spline_error_over_noise=spl if math.isfinite(spl) else None)
-    worst = max(err, spl if math.isfinite(spl) else 0.0)
+    spl, (spl_path,) = _spline_check(model.guess, [(data, hc, Fa, Fr)], kappa)
+    out.update(max_path_error_over_noise=err, spline_error_over_noise=spl, spline_path_error_over_noise=spl_path)
+    worst = max(err, spl_path if spl_path is not None else math.inf)
     if worst > 0.05:
         rec.message = (rec.message + "; " if rec.message and rec.message != "ok" else "") + (
             f"solver error {worst:.2g} noise at the result (dt={model.dt}, spline); the fit's numbers carry it")
     return out
+
+
+def _spline_check(g, curves, kappa_J):
+    """The spline error of a result's branch ``g`` (shared by ``curves`` = [(data, contact height, F_approach,
+    F_retract at the result)]), measured at the result's parameters — a warm branch's own ``interpolation_error``
+    is the one measured where its grid was made, elsewhere.  Returns (the largest mid-point miss of g's splines in
+    f̃ over the whole branch, in units of the strictest noise; per curve, its effect on the path forces at the data:
+    max |F on g − F on g refined to a quarter of the fit's tolerance| / noise, or the mid-point miss itself when no
+    interval needed refining — a bound; None when a mid-point did not converge)."""
+    if g is None:
+        return None, [None] * len(curves)
+    noise = min(d.noise_N for d, *_ in curves)
+    fu = Scales(curves[0][0].tip_radius_m, kappa_J).force_unit_N
+    grid = float(refine_grid(g, math.inf, max_rounds=1).interpolation_error) * fu / noise
+    if not math.isfinite(grid):
+        return None, [None] * len(curves)
+    fine = refine_grid(g, 0.25 * spline_tolerance(noise, curves[0][0].tip_radius_m, kappa_J))
+    if fine.u.size == g.u.size:
+        return grid, [grid * noise / d.noise_N for d, *_ in curves]
+    paths = []
+    for d, hc, Fa, Fr in curves:
+        try:
+            Ga, Gr, _ = path_force_N(d.height_approach_m, d.height_retract_m, fine, hc, d.tip_radius_m, kappa_J,
+                                     d.spring_constant_N_per_m)
+            paths.append(float(np.max(np.abs(np.concatenate([Fa - Ga, Fr - Gr])))) / d.noise_N)
+        except BranchRefused:
+            paths.append(None)
+    return grid, paths
 
 
 def _pull_off_fields(data: AdhesiveData) -> dict:
@@ -1387,7 +1432,9 @@ class JointAdhesiveModel:
         hit = self.refusals.implied(sigma, w, pore, f_max)
         if hit is not None:
             raise BranchRefused(RefusalMemo.message(sigma, w, pore, hit))
-        br = origin_branch(sigma, w, pore, f_max, guess=g, refine=False, dt=self.dt, homotopy=FIT_HOMOTOPY)
+        noise = min(self.datas[i].noise_N for i in self.groups[key])  # the group's strictest tolerance
+        br = origin_branch(sigma, w, pore, f_max, guess=g, refine=False, dt=self.dt, homotopy=FIT_HOMOTOPY,
+                           interp_tol=spline_tolerance(noise, tip, kappa_J))
         self.n_branches += 1
         self.n_cold += br.start == "cold"
         if not br.success:
@@ -2379,19 +2426,23 @@ def _joint_solver_check(model: JointAdhesiveModel, rec: FitRecord, datas, hc, at
     except BranchRefused as exc:
         out["message"] = f"reference solve refused: {exc}"
         return out
-    worst_path, worst_spl = 0.0, 0.0
-    for i, d in enumerate(datas):
-        Fa, Fr, _ = at[i]
-        Ra, Rr, _ = R[i]
-        err = float(np.max(np.abs(np.concatenate([Fa - Ra, Fr - Rr])))) / d.noise_N
-        g = model.guess.get(_geometry_key(d))
-        spl = float(g.interpolation_error) * Scales(d.tip_radius_m, kappa).force_unit_N / d.noise_N if g else math.nan
-        out["per_curve"].append({"curve_id": d.curve_id, "path_error_over_noise": err,
-                                 "spline_error_over_noise": spl if math.isfinite(spl) else None})
-        worst_path = max(worst_path, err)
-        worst_spl = max(worst_spl, spl if math.isfinite(spl) else 0.0)
-    out.update(max_path_error_over_noise=worst_path, spline_error_over_noise=worst_spl)
-    worst = max(worst_path, worst_spl)
+    worst_path, worst_spl, worst_spl_path = 0.0, 0.0, 0.0
+    for key, idx in model.groups.items():
+        g = model.guess.get(key)
+        spl, spl_paths = _spline_check(g, [(datas[i], hc[i], at[i][0], at[i][1]) for i in idx], kappa)
+        for i, spl_path in zip(idx, spl_paths):
+            d = datas[i]
+            Fa, Fr, _ = at[i]
+            Ra, Rr, _ = R[i]
+            err = float(np.max(np.abs(np.concatenate([Fa - Ra, Fr - Rr])))) / d.noise_N
+            out["per_curve"].append({"curve_id": d.curve_id, "path_error_over_noise": err,
+                                     "spline_error_over_noise": spl, "spline_path_error_over_noise": spl_path})
+            worst_path = max(worst_path, err)
+            worst_spl = max(worst_spl, spl if spl is not None else math.inf)
+            worst_spl_path = max(worst_spl_path, spl_path if spl_path is not None else math.inf)
+    out.update(max_path_error_over_noise=worst_path, spline_error_over_noise=worst_spl,
+               spline_path_error_over_noise=worst_spl_path)
+    worst = max(worst_path, worst_spl_path)
     if worst > 0.05:
         rec.message = (rec.message + "; " if rec.message and rec.message != "ok" else "") + (
             f"solver error {worst:.2g} noise at the result (dt={model.dt}, spline); the fit's numbers carry it")
