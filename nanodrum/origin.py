@@ -89,7 +89,9 @@ class OriginBranch:
     time_s: float
     interpolation_error: float = math.nan  # spline error bound in f̃ (cold start: measured at mid-points
     # of the traced grid before they were added, divided by 4 for the halved spacing: the asymptotic 1/16
-    # of a cubic spline with a margin of 4 — measured true/estimate before division 1/9 at σ̃ 0.97, w̃ 3.89)
+    # of a cubic spline with a margin of 4 — measured true/estimate before division 1/9 at σ̃ 0.97, w̃ 3.89;
+    # with interp_tol: the largest measured mid-point miss of the final grid, refine_grid; a warm start carries
+    # its guess's value, measured where the grid was made — not at its own σ̃, w̃)
     joint_error: float = math.nan  # |f̃_linear − f̃| at u_min, where the linear-theory piece takes over
     u_lin: np.ndarray = field(default_factory=lambda: np.empty(0))  # linear theory below u_min (c → 0)
     h0_lin: np.ndarray = field(default_factory=lambda: np.empty(0))
