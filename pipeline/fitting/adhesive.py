@@ -313,8 +313,12 @@ def soften_jumps(Z, F, jumps, rising: bool):
 
 #: homotopy steps a warm start of the fit's branches tries before the cold start (nanodrum.origin.origin_branch):
 #: measured at R_pore/λ 30, a 16-step homotopy took 4× the cold start (9.6 vs 2.2 s, loaded machine) and the failed
-#: attempts before a refusal twice the cold start that then refused
-FIT_HOMOTOPY = (1, 4, 16)
+#: attempts before a refusal twice the cold start that then refused.  No 16-step attempt since the cold grids meet
+#: SPLINE_TOL_NOISE (before, a cold start instead of a 16-step warm one moved the large-pore fit's χ² 2835.09 ->
+#: 2866.14 through its grid): adhesive_fit_speed's large-pore search fit 37.2 -> 30.7 s CPU (same period, load 3.1),
+#: 64 evaluations both, σ and w 0.005 stderr apart, χ² +0.056 (both 2835.054 on an 8x finer grid); adhesive_recovery
+#: seeds 0-2 of its four cases: same statuses, |Δσ|, |Δw| <= 0.029 stderr, |Δχ²| <= 0.0022 (8 of 12 unchanged)
+FIT_HOMOTOPY = (1, 4)
 #: a branch is solved to this factor above the force it needs, so that the Jacobian's contact-height step (a
 #: slightly deeper path, same σ, w) reuses it
 BRANCH_HEADROOM = 1.1
