@@ -87,8 +87,15 @@ def test_ctrl_c_during_the_run(tmp_path, to_group, delay):
     import subprocess
     import sys
     import time
+    import shutil
     cfg = small_session(tmp_path, {90: ["sim_0000", "sim_0001", "sim_0002", "sim_0003"],
                                    150: ["sim_0000", "sim_0001", "sim_0002", "sim_0003"]}, FITS)
+    # ten copies of every curve (80 in all): the run must still be going when the signal comes, also on a fast
+    # idle machine (8 curves took < 1.5 s there, and the run ended before the 1.5 s signal); it is killed anyway
+    for csv_path in sorted(tmp_path.glob("pore*/*.csv")):
+        for k in range(1, 10):
+            for suf in (".csv", ".json"):
+                shutil.copy(csv_path.with_suffix(suf), csv_path.with_name(f"{csv_path.stem}_copy{k}{suf}"))
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     proc = subprocess.Popen([sys.executable, "-c", "import sys; from pipeline.analyze import analyze_main; "
                              f"sys.exit(analyze_main([{str(cfg)!r}, '--workers', '2']))"],
