@@ -250,7 +250,7 @@ def summarise(rows, comps, effects) -> dict:
     names = [c["name"] for c in comps]
     by = {c["name"]: c for c in comps}
     counts = [sum(1 for r in rows if r["component"] == nm) for nm in names]
-    size = 2 * BASE["n_approach"] if BASE["n_approach"] == BASE["n_retract"] else BASE["n_approach"] + BASE["n_retract"]
+    size = BASE["n_approach"] + BASE["n_retract"]
     noises = np.array([sample_noise(r["seed"], size, by[r["component"]]) for r in rows])
     lw = log_weights(noises, comps, counts)
     W = np.exp(lw)
