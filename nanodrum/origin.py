@@ -706,13 +706,22 @@ def _t_flat(rho, c, sigma, beta=3.0):
 
 
 def _rho_flat(t, c, sigma, beta=3.0):
-    """Inverse of :func:`_t_flat` (bisection in ln ρ, vectorised)."""
-    lo, hi = np.log(c) + 0.0 * t, np.log(np.maximum(c, 1.0)) + np.maximum(t, 0.0) * beta + 1.0
-    for _ in range(80):
-        mid = 0.5 * (lo + hi)
-        below = _t_flat(np.exp(mid), c, sigma, beta) < t
-        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
-    return np.exp(0.5 * (lo + hi))
+    """Inverse of :func:`_t_flat` for t ≥ 0 (vectorised): Newton in x = ln ρ.  t(x) = (x − ln c)/β + (eˣ − c)/ℓ is
+    increasing and convex, so Newton from a point right of the root decreases monotonically onto it; the start is
+    the smaller of the two upper bounds each term alone gives, x ≤ ln c + βt and x ≤ ln(c + ℓt).  To the last digits
+    (steps below 4 ulp of x) in ≤ 8 iterations where the 80-step bisection before it took 80 (measured against it:
+    relative differences ≤ 1e-14 over c = e⁻³⁰…10, t = 0…10³, σ̃ = 0…10⁴, tests/core/test_rho_flat.py)."""
+    ell = step_scale(sigma)
+    lc = np.log(c) + 0.0 * np.asarray(t, float)
+    tt = np.maximum(np.asarray(t, float) + 0.0 * lc, 0.0)
+    x = np.minimum(lc + beta * tt, np.log(np.exp(lc) + ell * tt))
+    for _ in range(60):
+        ex = np.exp(x)
+        step = ((x - lc) / beta + (ex - np.exp(lc)) / ell - tt) / (1.0 / beta + ex / ell)
+        x = np.maximum(x - np.maximum(step, 0.0), lc)
+        if not np.any(step > 4.0 * np.spacing(np.maximum(np.abs(x), 1.0))):
+            break
+    return np.exp(x)
 
 
 def _lu_solve(A, b):

@@ -83,7 +83,7 @@ import time
 
 import numpy as np
 import lmfit
-from scipy import optimize
+from scipy import linalg, optimize
 
 from nanodrum.origin import MAX_PORE_OVER_LAMBDA, origin_branch, instrument_path, refine_grid
 from nanodrum.scaling import Scales
@@ -108,6 +108,14 @@ MAX_FIT_PORE_OVER_LAMBDA = MAX_PORE_OVER_LAMBDA
 # measures its own error against REFERENCE_DT at the result (record settings "solver")
 FIT_DT = 0.2
 REFERENCE_DT = 0.05
+#: fits called with dt=None are staged (:func:`_staged`): the whole fit (start search, race, restarts) at COARSE_DT,
+#: then its solver error at the result (against REFERENCE_DT) carried to the parameters by the fit's own Jacobian
+#: (:func:`solver_shift`); when that moves no free σ, κ, w by more than SOLVER_SHIFT_MAX of its stderr the coarse
+#: result is the fit's, else one least-squares run at FIT_DT from it ("polish": no search, no probes) is.  A coarse
+#: branch costs 0.3–0.6× a FIT_DT one at R_pore/λ 30 (cold 0.47 vs 0.98 s, warm 0.06 vs 0.15 s: the per-point
+#: overhead of the march, not the RK4 steps, bounds it below); its path error there is 0.04 noise (dt⁴: 2e-4 at 0.2)
+COARSE_DT = 0.8
+SOLVER_SHIFT_MAX = 0.05
 UNITS = {"tension": 1e-3, "kappa": 1e-21, "adhesion": 1e-3, "contact": 1e-9}  # mN/m, zJ, mJ/m², nm
 _SI = {"tension": "tension_N_per_m", "kappa": "bending_rigidity_J", "adhesion": "adhesion_J_per_m2"}
 
@@ -594,6 +602,7 @@ def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=Non
     table = []
     depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
     row_start = None  # the branch at the first solved w̃ of the previous σ̃ row
+    model.grid_branches = {}  # (σ̃, w̃) -> the grid point's branch (a raced start begins from it: _raced_starts)
     for st in np.sort(np.asarray(sigma_grid, float)):
         if row_start is not None:
             model.guess = row_start
@@ -603,6 +612,7 @@ def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=Non
             try:
                 br = model.branch(sc.tension_N_per_m(st), kappa_J, sc.adhesion_J_per_m2(wt), 1.3 * depth)
                 row_start = br if row_start is None else row_start
+                model.grid_branches[(float(st), float(wt))] = model.warm_state()
                 row["chi2"], row["contact_height_m"] = _chi2_profile_contact(model, br, kappa_J)
             except BranchRefused as exc:
                 row["message"] = str(exc)
@@ -904,8 +914,11 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     prior residual t / stderr(slope) of the baseline fit (its offset error is in f0), so that the stderrs of σ, κ,
     w include the baseline's uncertainty (measured without it: σ coverage 75 % with the fitted baseline vs 100 %
     with the true one, reports/adhesion_choice.md); settings["baseline_tilt"] says whether and why.
-    ``dt``: the RK4 step of the branch solves (default FIT_DT); the record's settings["solver"] gives the
-    path error it caused at the result, measured against REFERENCE_DT.
+    ``dt``: the RK4 step of the branch solves; the record's settings["solver"] gives the path error it caused at
+    the result, measured against REFERENCE_DT, and (``shift_over_stderr``) how far that error moves each free σ, κ,
+    w in units of its stderr (:func:`solver_shift`).  None (default): staged (:func:`_staged`) — the fit at
+    COARSE_DT, then a polish at FIT_DT when the coarse solver error moves a parameter by more than SOLVER_SHIFT_MAX
+    stderr; settings["stages"] lists the stages, settings["solver"] is the reported stage's.
     ``restarts``: rounds of probes around the result and restarts from a lower probe (:func:`_fit_with_restarts`;
     0: one least-squares run).  settings["runs"] lists every run (start, χ², evaluations, result),
     settings["chosen_run"] the one reported (lowest χ²), settings["probe_rounds"] the probes' χ²; the record's
@@ -915,6 +928,29 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     restart loop from the lowest until one is not poor (redchi_check)), the lowest χ² is reported;
     settings["search_starts"] lists the starts (grid σ̃, w̃, contact, race χ² and evaluations, final χ², redchi,
     continued, chosen).  With one local minimum the fit runs from it as without the race."""
+    kw = dict(bending_rigidity_J=bending_rigidity_J, tension_N_per_m=tension_N_per_m,
+              adhesion_J_per_m2=adhesion_J_per_m2, free=free, max_nfev=max_nfev, strategy=strategy,
+              fit_force_offset=fit_force_offset, fit_baseline_tilt=fit_baseline_tilt)
+    if dt is not None:
+        return _fit_adhesive_at(data, search=search, dt=dt, restarts=restarts, **kw)
+    t0 = time.perf_counter()
+    coarse = _fit_adhesive_at(data, search=search, dt=COARSE_DT, restarts=restarts, **kw)
+
+    def polish(rec):
+        nu = rec.nuisance.get(data.curve_id, {})
+        start = dict(kw, bending_rigidity_J=rec.bending_rigidity_J, tension_N_per_m=rec.tension_N_per_m,
+                     adhesion_J_per_m2=rec.adhesion_J_per_m2)
+        return _fit_adhesive_at(data, search=False, dt=FIT_DT, restarts=0, _nuisance=nu, **start)
+    return _staged(coarse, polish, t0)
+
+
+def _fit_adhesive_at(data: AdhesiveData, bending_rigidity_J: float | None = None, tension_N_per_m: float | None = None,
+                 adhesion_J_per_m2: float | None = None, free=("tension", "adhesion"), max_nfev: int = 200,
+                 strategy: str = "adhesive", search: bool | None = None, fit_force_offset: bool = True,
+                 dt: float | None = None, restarts: int = MAX_RESTARTS, fit_baseline_tilt: bool = True, _nuisance: dict | None = None) -> FitRecord:
+    """:func:`fit_adhesive` at one RK4 step ``dt`` (not None).  ``_nuisance`` (the polish of :func:`_staged`): the
+    contact height, force offset and baseline tilt to start from (a record's nuisance entry) instead of profiling the
+    contact height at the start values."""
     t0 = time.perf_counter()
     free = tuple(free)
     bad = set(free) - {"tension", "kappa", "adhesion"}
@@ -943,16 +979,27 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
         sigma0, w0 = tension_N_per_m, adhesion_J_per_m2
     model = model or AdhesiveModel(data, dt=dt)
     contact_start = "start search" if search else "profiled at the start values"
-    if not search:  # the contact height at the start values, profiled (a branch is cheap to reuse)
+    if not search and _nuisance is not None and _nuisance.get("contact_height_m") is not None:
+        hc0, contact_start = _nuisance["contact_height_m"], "the coarse stage's result"
+    elif not search:  # the contact height at the start values, profiled (a branch is cheap to reuse)
         depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
         try:
             _, hc0 = _chi2_profile_contact(model, model.branch(sigma0, kappa0, w0, 1.3 * depth), kappa0)
         except BranchRefused as exc:  # said in the record's settings; the fit starts from the first deviation
             contact_start = f"first deviation of the approach (the start branch was refused: {exc})"
     p = _start_parameters(data, free, kappa0, sigma0, w0, hc0, fit_force_offset, fit_baseline_tilt)
+    if _nuisance is not None:  # the coarse stage's force offset and tilt (pN, pN/nm)
+        if p["f0"].vary and _nuisance.get("force_offset_N") is not None:
+            p["f0"].set(value=_nuisance["force_offset_N"] / 1e-12)
+        if p["tilt"].vary and _nuisance.get("baseline_tilt_N_per_m") is not None:
+            p["tilt"].set(value=_nuisance["baseline_tilt_N_per_m"] / TILT_UNIT)
     others = ([r for r in _grid_local_minima(table) if r is not best][:MAX_SEARCH_STARTS]
               if search and tension_N_per_m is None and adhesion_J_per_m2 is None else [])
+    grid = getattr(model, "grid_branches", {})
+    grid_state = lambda row: grid.get((row["sigma"], row["w"]))  # a grid point's branch(es) of the start search
     if not others:
+        if search and tension_N_per_m is None and adhesion_J_per_m2 is None:
+            model.set_warm_state(grid_state(best))  # from the best grid point's own branch (else the search's last)
         res, failures, runs, rounds, chosen, nfev, n_probe = _fit_with_restarts(
             data, model, p, free, kappa0, max_nfev, "start search" if search else "given start values", restarts)
         starts = [_start_entry(best, hc0, res, chosen=True)] if search else []
@@ -961,6 +1008,7 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
             data, free, kappa0, sc.tension_N_per_m(r["sigma"]), sc.adhesion_J_per_m2(r["w"]), r["contact_height_m"],
             fit_force_offset, fit_baseline_tilt)) for r in others]
         n_data = int(sum(m.sum() for m in data.jump_masks())) + len(data.jumps)
+        model.set_warm_state(grid_state(best))
         out, starts, nfev, n_probe = _searched_fit(
             cands, lambda p_, n_, cap=None: _least_squares(data, model, p_, n_, keep_lowest=True, max_refused=cap),
             lambda p_, origin, first: _fit_with_restarts(data, model, p_, free, kappa0, max_nfev, origin, restarts,
@@ -968,7 +1016,7 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
             lambda o, r_: _run_row(o, r_, data),
             lambda p_: _least_squares(data, model, p_, max_nfev, gate=(RACE_FIRST_NFEV, _race_gate(n_data)),
                                       max_refused=RACE_MAX_REFUSED),
-            state=(model.warm_state, model.set_warm_state))
+            state=(model.warm_state, model.set_warm_state, grid_state))
         res, failures, runs, rounds, chosen = out
         row = next(st for st in starts if st["chosen"])
         sigma0, w0, hc0 = sc.tension_N_per_m(row["sigma"]), sc.adhesion_J_per_m2(row["w"]), row["contact_height_m"]
@@ -978,7 +1026,7 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     if rec.status == "poor_fit":
         rec.message += "; " + _tried(table, runs, rounds, starts)
     at = _at_result(model, rec, data)
-    solver = _solver_check(model, rec, data, at)
+    solver = _solver_check(model, rec, data, at, res)
     jumps = [dict(j) for j in data.jumps]
     if jumps:
         terms = [None] * len(jumps)
@@ -1125,17 +1173,19 @@ def _raced_starts(cands, short_run, full_run, run_row, first=None, state=None):
     evaluations and rounds, the final χ² and redchi (None when it was not continued), continued, and chosen — the
     lowest final χ² (the one reported).  The chosen start's runs begin with its race runs.  ``first``: the (result,
     refusals) of the first start's first round when it was already run.  A start's parameters may be a function
-    returning (contact height(s), parameters), called when the start is raced.  ``state`` = (get, put): the model's
-    warm-start branch(es); every round after a start's first (its continuation, its full run) begins from the branch
-    that start's previous round ended on, not from another start's, and the first round of every start but the
-    first when ``first`` is given (its gated run) begins with a cold start at its grid point — warm from another start's branch,
-    several grid steps away in σ̃ and w̃, the homotopies mostly fail and cost up to the cold start once more before it
-    (measured at R_pore/λ 30) — so a start's fit does not depend on which starts were raced before it."""
-    get, put = state if state is not None else (lambda: None, lambda g: None)
+    returning (contact height(s), parameters), called when the start is raced.  ``state`` = (get, put[, at_grid]):
+    the model's warm-start branch(es); every round after a start's first (its continuation, its full run) begins from
+    the branch that start's previous round ended on, not from another start's, and the first round of every start
+    but the first when ``first`` is given (its gated run) begins from its grid point's own branch of the start search
+    (``at_grid(row)``; without it, or None there, a cold start at its grid point) — warm from another start's
+    branch, several grid steps away in σ̃ and w̃, the homotopies mostly fail and cost up to the cold start once more
+    before it (measured at R_pore/λ 30) — so a start's fit does not depend on which starts were raced before it."""
+    get, put = (state[0], state[1]) if state is not None else (lambda: None, lambda g: None)
+    at_grid = state[2] if state is not None and len(state) > 2 else (lambda row: None)
     starts, races, saved, nfev, n_probe = [], [], [], 0, 0
     for k, (row, hc, params) in enumerate(cands):
         if k or first is None:
-            put(None)   # cold at its grid point (see above)
+            put(at_grid(row))   # its grid point's branch, else cold there (see above)
         if callable(params):   # made when needed (the joint fit profiles every curve's contact for it)
             hc, params = params()
         r_ = short_run(params, RACE_FIRST_NFEV, RACE_MAX_REFUSED)[0] if (k or first is None) else first[0]
@@ -1209,12 +1259,14 @@ def _at_result(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData):
         return f"model at the result refused: {exc}"
 
 
-def _solver_check(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData, at) -> dict:
+def _solver_check(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData, at, res=None) -> dict:
     """The fit's solver error at its result (``at`` from :func:`_at_result`): the path forces at
     ``model.dt`` against a branch at REFERENCE_DT (warm from the result's branch), and the branch
-    spline's error, both in noise units.  An error above 0.05 noise goes into the record's message."""
+    spline's error, both in noise units.  An error above 0.05 noise goes into the record's message.
+    With ``res`` (the reported least-squares run): ``shift_over_stderr``, the move of each free σ, κ, w that the
+    residual change from dt to REFERENCE_DT makes (:func:`solver_shift`; None when it cannot be computed)."""
     out = {"dt": model.dt, "reference_dt": REFERENCE_DT, "max_path_error_over_noise": None,
-           "spline_error_over_noise": None}
+           "spline_error_over_noise": None, "shift_over_stderr": None}
     if not isinstance(at, tuple):
         out["message"] = at
         return out
@@ -1223,11 +1275,17 @@ def _solver_check(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData, at) 
     try:
         ref = AdhesiveModel(data, dt=REFERENCE_DT)
         ref.guess = model.guess
-        Ra, Rr, _ = ref.forces(rec.tension_N_per_m, kappa, rec.adhesion_J_per_m2, hc)
+        Ra, Rr, ref_path = ref.forces(rec.tension_N_per_m, kappa, rec.adhesion_J_per_m2, hc)
     except BranchRefused as exc:
         out["message"] = f"reference solve refused: {exc}"
         return out
     err = float(np.max(np.abs(np.concatenate([Fa - Ra, Fr - Rr])))) / data.noise_N
+    if res is not None:
+        v = res.params.valuesdict()
+        f0, tilt = v["f0"] * 1e-12, (v["tilt"] * TILT_UNIT if res.params["tilt"].vary else None)
+        delta = (residual(data, Ra, Rr, ref_path, hc, kappa, f0, tilt)
+                 - residual(data, Fa, Fr, at[3], hc, kappa, f0, tilt))
+        out["shift_over_stderr"] = solver_shift(getattr(res, "jac", None), list(res.var_names), delta)
     spl, (spl_path,) = _spline_check(model.guess, [(data, hc, Fa, Fr)], kappa)
     out.update(max_path_error_over_noise=err, spline_error_over_noise=spl, spline_path_error_over_noise=spl_path)
     worst = max(err, spl_path if spl_path is not None else math.inf)
@@ -1235,6 +1293,80 @@ def _solver_check(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData, at) 
         rec.message = (rec.message + "; " if rec.message and rec.message != "ok" else "") + (
             f"solver error {worst:.2g} noise at the result (dt={model.dt}, spline); the fit's numbers carry it")
     return out
+
+
+def solver_shift(jac, var_names, delta, names=("tension", "kappa", "adhesion")) -> dict | None:
+    """How far a change ``delta`` of the residual vector (the solver error: the residuals at REFERENCE_DT minus those
+    at the fit's dt, same parameters) moves the least-squares minimum, per parameter in ``names`` among
+    ``var_names``, in units of its stderr: the Gauss–Newton step δ = −(JᵀJ)⁻¹Jᵀ·delta over sqrt((JᵀJ)⁻¹_kk), with
+    ``jac`` the fit's Jacobian J of the residuals at its solution (columns: ``var_names``, fit units; the stderr is
+    the unscaled one, ≤ the reported one when redchi > 1).  Linear in delta: exact for a small solver error on a
+    locally linear model.  None when there is no Jacobian, its shape does not match or it is rank deficient."""
+    if jac is None:
+        return None
+    J, d = np.asarray(jac, float), np.asarray(delta, float)
+    if J.ndim != 2 or J.shape != (d.size, len(var_names)) or not (np.all(np.isfinite(J)) and np.all(np.isfinite(d))):
+        return None
+    Q, R = np.linalg.qr(J)
+    diag = np.abs(np.diag(R))
+    if diag.size == 0 or not diag.min() > 1e-12 * diag.max():
+        return None
+    step = -linalg.solve_triangular(R, Q.T @ d)
+    se = np.sqrt(np.sum(linalg.solve_triangular(R, np.eye(R.shape[0])) ** 2, axis=1))
+    return {n: float(step[k] / se[k]) for k, n in enumerate(var_names) if n in names}
+
+
+def _stage_row(rec: FitRecord, dt: float) -> dict:
+    """One entry of settings["stages"]: the stage's dt, status, χ², evaluations, branch solves, time, values and
+    its solver check (path error, shift of the parameters in stderr)."""
+    sol = (rec.settings or {}).get("solver") or {}
+    return {"dt": dt, "status": rec.status, "chisqr": rec.chisqr, "nfev": rec.nfev, "elapsed_s": rec.elapsed_s,
+            "n_branches": (rec.settings or {}).get("n_branches"), "tension_N_per_m": rec.tension_N_per_m,
+            "bending_rigidity_J": rec.bending_rigidity_J, "adhesion_J_per_m2": rec.adhesion_J_per_m2,
+            "max_path_error_over_noise": sol.get("max_path_error_over_noise"),
+            "shift_over_stderr": sol.get("shift_over_stderr")}
+
+
+def _staged(coarse: FitRecord, polish, t0: float) -> FitRecord:
+    """The staged fit (dt=None, see COARSE_DT): ``coarse`` is the fit at COARSE_DT; it is the result when its solver
+    error moves every free σ, κ, w by at most SOLVER_SHIFT_MAX stderr (settings["solver"]["shift_over_stderr"]),
+    else ``polish(coarse)`` (the least-squares run at FIT_DT from it) is — also when the shift could not be
+    computed.  A coarse fit without values (status failed) is returned as it is.  The reported record's
+    settings["stages"] lists both stages (:func:`_stage_row`, with "kept" and why), its settings["start_search"],
+    ["search_starts"], ["runs"] and ["probe_rounds"] hold the coarse stage's search and runs before the polish's;
+    nfev and the branch counts are totals; elapsed_s is the whole time."""
+    row = _stage_row(coarse, COARSE_DT)
+    sh = row["shift_over_stderr"]
+    small = sh is not None and all(abs(x) <= SOLVER_SHIFT_MAX for x in sh.values())
+    if coarse.tension_N_per_m is None or coarse.status == "failed" or small:
+        why = ("no values to polish" if coarse.tension_N_per_m is None or coarse.status == "failed" else
+               f"its solver error moves no free parameter by more than {SOLVER_SHIFT_MAX:g} stderr")
+        coarse.settings = dict(coarse.settings or {}, stages=[dict(row, kept=True, why=why)])
+        coarse.elapsed_s = time.perf_counter() - t0
+        return coarse
+    fine = polish(coarse)
+    why = ("the shift could not be computed" if sh is None else
+           f"its solver error moves {max(sh, key=lambda k: abs(sh[k]))} by {max(abs(x) for x in sh.values()):.3g} "
+           f"stderr (> {SOLVER_SHIFT_MAX:g})")
+    cs, fs = coarse.settings or {}, dict(fine.settings or {})
+    fs["stages"] = [dict(row, kept=False, why=why), dict(_stage_row(fine, FIT_DT), kept=True,
+                                                        why="the polish of the coarse stage's result")]
+    for k in ("start_search", "search_starts", "race"):
+        if k in cs:
+            fs[k] = cs[k]
+    fs["start"] = dict(cs.get("start") or {}, polish_start="the coarse stage's result")
+    fs["runs"] = [dict(r, dt=COARSE_DT) for r in cs.get("runs", [])] + [dict(r, dt=FIT_DT) for r in fs.get("runs", [])]
+    fs["chosen_run"] = len(cs.get("runs", [])) + (fs.get("chosen_run") or 0)
+    fs["probe_rounds"] = list(cs.get("probe_rounds", [])) + list(fs.get("probe_rounds", []))
+    for k in ("n_branches", "n_cold_starts", "n_reused_branches", "n_probe_branches"):
+        if k in cs and k in fs:
+            fs[k] = cs[k] + fs[k]
+    fine.settings = fs
+    fine.nfev = (coarse.nfev or 0) + (fine.nfev or 0)
+    if fine.status == "poor_fit":
+        fine.message += f"; the coarse stage (dt={COARSE_DT:g}) before it: {coarse.message}"
+    fine.elapsed_s = time.perf_counter() - t0
+    return fine
 
 
 def _spline_check(g, curves, kappa_J):
