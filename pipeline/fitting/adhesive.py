@@ -1333,7 +1333,8 @@ def _staged(coarse: FitRecord, polish, t0: float) -> FitRecord:
     else ``polish(coarse)`` (the least-squares run at FIT_DT from it) is — also when the shift could not be
     computed.  A coarse fit without values (status failed) is returned as it is.  The reported record's
     settings["stages"] lists both stages (:func:`_stage_row`, with "kept" and why), its settings["start_search"],
-    ["search_starts"], ["runs"] and ["probe_rounds"] hold the coarse stage's search and runs before the polish's;
+    ["search_starts"], ["runs"] and ["probe_rounds"] hold the coarse stage's search and runs before the polish's
+    (every run and probe round says its "dt"; a χ² compares only with those of the same dt);
     nfev and the branch counts are totals; elapsed_s is the whole time."""
     row = _stage_row(coarse, COARSE_DT)
     sh = row["shift_over_stderr"]
@@ -1341,7 +1342,10 @@ def _staged(coarse: FitRecord, polish, t0: float) -> FitRecord:
     if coarse.tension_N_per_m is None or coarse.status == "failed" or small:
         why = ("no values to polish" if coarse.tension_N_per_m is None or coarse.status == "failed" else
                f"its solver error moves no free parameter by more than {SOLVER_SHIFT_MAX:g} stderr")
-        coarse.settings = dict(coarse.settings or {}, stages=[dict(row, kept=True, why=why)])
+        cs = dict(coarse.settings or {}, stages=[dict(row, kept=True, why=why)])
+        cs["runs"] = [dict(r, dt=COARSE_DT) for r in cs.get("runs", [])]
+        cs["probe_rounds"] = [dict(r, dt=COARSE_DT) for r in cs.get("probe_rounds", [])]
+        coarse.settings = cs
         coarse.elapsed_s = time.perf_counter() - t0
         return coarse
     fine = polish(coarse)
@@ -1357,7 +1361,8 @@ def _staged(coarse: FitRecord, polish, t0: float) -> FitRecord:
     fs["start"] = dict(cs.get("start") or {}, polish_start="the coarse stage's result")
     fs["runs"] = [dict(r, dt=COARSE_DT) for r in cs.get("runs", [])] + [dict(r, dt=FIT_DT) for r in fs.get("runs", [])]
     fs["chosen_run"] = len(cs.get("runs", [])) + (fs.get("chosen_run") or 0)
-    fs["probe_rounds"] = list(cs.get("probe_rounds", [])) + list(fs.get("probe_rounds", []))
+    fs["probe_rounds"] = ([dict(r, dt=COARSE_DT) for r in cs.get("probe_rounds", [])]
+                          + [dict(r, dt=FIT_DT) for r in fs.get("probe_rounds", [])])
     for k in ("n_branches", "n_cold_starts", "n_reused_branches", "n_probe_branches"):
         if k in cs and k in fs:
             fs[k] = cs[k] + fs[k]
@@ -1639,13 +1644,46 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     ``model_selection`` states the decision, the statistics and the fits tried.
     The record: shared values with stderr, per-curve nuisances (contact height, force offset, pull-off) in
     ``nuisance``, settings["per_curve"] (points, χ², observed jumps and their model offsets),
-    settings["solver"] (path error at the result against REFERENCE_DT, worst over the curves).
+    settings["solver"] (path error at the result against REFERENCE_DT, worst over the curves, and the shift of σ, κ, w
+    it makes).  ``dt`` None (default): staged as :func:`fit_adhesive` (COARSE_DT, a polish at FIT_DT when the shift
+    exceeds SOLVER_SHIFT_MAX stderr; settings["stages"]) — except ``adhesion="auto"`` without a significant pull-off,
+    whose likelihood-ratio choice (two fits, the w-direction rotation, the model interval) runs at FIT_DT, where its
+    false-inclusion level was measured (reports/adhesion_level.md).
     ``restarts``: as :func:`fit_adhesive`'s — rounds of probes ±PROBE_STEP_STDERR stderr around the result (one
     branch per geometry, every curve's contact height profiled: :func:`_joint_probes`) and a new run from a probe
     lower by more than PROBE_MIN_DROP; settings["runs"], ["chosen_run"], ["probe_rounds"]; ``nfev`` counts all runs.
     ``_state`` (internal, for ``auto``): a dict that receives the fit's model, the chosen run's lmfit result (its
     Jacobian at the solution: :func:`w_direction_rotation`), the residual function and its refusal list
     (:func:`_profile_point`)."""
+    kw = dict(bending_rigidity_J=bending_rigidity_J, tension_N_per_m=tension_N_per_m,
+              adhesion_J_per_m2=adhesion_J_per_m2, free=free, max_nfev=max_nfev, strategy=strategy,
+              fit_force_offset=fit_force_offset, adhesion=adhesion, adhesion_threshold=adhesion_threshold,
+              fit_baseline_tilt=fit_baseline_tilt)
+    if dt is not None or _state is not None:
+        return _fit_adhesive_joint_at(datas, search=search, dt=dt, restarts=restarts, _state=_state, **kw)
+    datas = list(datas)
+    if adhesion == "auto" and datas and not adhesion_decision(datas, adhesion_threshold)["include"]:
+        return _fit_adhesive_joint_at(datas, search=search, dt=FIT_DT, restarts=restarts, **kw)
+    t0 = time.perf_counter()
+    coarse = _fit_adhesive_joint_at(datas, search=search, dt=COARSE_DT, restarts=restarts, **kw)
+
+    def polish(rec):
+        start = dict(kw, bending_rigidity_J=rec.bending_rigidity_J, tension_N_per_m=rec.tension_N_per_m,
+                     adhesion_J_per_m2=rec.adhesion_J_per_m2)
+        return _fit_adhesive_joint_at(datas, search=False, dt=FIT_DT, restarts=0, _nuisance=rec.nuisance, **start)
+    return _staged(coarse, polish, t0)
+
+
+def _fit_adhesive_joint_at(datas, bending_rigidity_J: float | None = None, tension_N_per_m: float | None = None,
+                       adhesion_J_per_m2: float | None = None, free=("tension", "adhesion"), max_nfev: int = 300,
+                       strategy: str = "adhesive_joint", search: bool | None = None, fit_force_offset: bool = True,
+                       dt: float | None = None, adhesion: str = "fit",
+                       adhesion_threshold: float = ADHESION_Z_MIN, fit_baseline_tilt: bool = True,
+                       restarts: int = MAX_RESTARTS, _state: dict | None = None,
+                           _nuisance: dict | None = None) -> FitRecord:
+    """:func:`fit_adhesive_joint` at one RK4 step ``dt`` (None: FIT_DT).  ``_nuisance`` (the polish of
+    :func:`_staged`): per curve id the contact height, force offset and baseline tilt to start from (a record's
+    nuisance) instead of profiling every curve's contact height at the start values."""
     t0 = time.perf_counter()
     datas = list(datas)
     if not datas:
@@ -1737,8 +1775,17 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
         return q
 
     # every curve's contact height profiled at the start values (one branch per geometry)
-    contacts0, contact_from = profile_contacts(sigma0, w0)
+    nus = [(_nuisance or {}).get(d.curve_id) or {} for d in datas]
+    if _nuisance is not None and all(nu.get("contact_height_m") is not None for nu in nus):
+        contacts0, contact_from = [nu["contact_height_m"] for nu in nus], ["the coarse stage's result"] * len(datas)
+    else:
+        contacts0, contact_from = profile_contacts(sigma0, w0)
     p = make_params(sigma0, w0, contacts0)
+    for i, nu in enumerate(nus):  # the coarse stage's force offsets and tilts (pN, pN/nm)
+        if p[f"f0_{i}"].vary and nu.get("force_offset_N") is not None:
+            p[f"f0_{i}"].set(value=nu["force_offset_N"] / 1e-12)
+        if p[f"tilt_{i}"].vary and nu.get("baseline_tilt_N_per_m") is not None:
+            p[f"tilt_{i}"].set(value=nu["baseline_tilt_N_per_m"] / TILT_UNIT)
     curves = [(d, f"contact_{i}", f"f0_{i}", f"tilt_{i}") for i, d in enumerate(datas)]
     masks = [d.jump_masks() for d in datas]
     tilts = [p[f"tilt_{i}"].vary for i in range(len(datas))]
@@ -1859,7 +1906,7 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
                 for j, t in zip(row["observed_jumps"], r[-len(d.jumps):]):
                     j["model_offset_over_stderr"] = float(t)
         per_curve.append(row)
-    solver = _joint_solver_check(model, rec, datas, hc, at)
+    solver = _joint_solver_check(model, rec, datas, hc, at, res, tilts)
     rec.model_selection = decision
     rec.settings = {"free": list(free), "max_nfev": max_nfev, "fit_force_offset": fit_force_offset,
                     "baseline_tilt": _tilt_settings(datas, fit_force_offset, fit_baseline_tilt),
@@ -2545,12 +2592,13 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
     return rec
 
 
-def _joint_solver_check(model: JointAdhesiveModel, rec: FitRecord, datas, hc, at) -> dict:
+def _joint_solver_check(model: JointAdhesiveModel, rec: FitRecord, datas, hc, at, res=None, tilts=None) -> dict:
     """As :func:`_solver_check`, over every curve of a joint fit: the path forces at ``model.dt`` against
     branches at REFERENCE_DT (warm from the result's), and the branch splines' errors, in noise units
-    (worst over the curves; per curve in ``per_curve``)."""
+    (worst over the curves; per curve in ``per_curve``); with ``res`` (the reported run) and ``tilts`` (per curve:
+    is its tilt free) the parameters' shift from the stacked residual change (:func:`solver_shift`)."""
     out = {"dt": model.dt, "reference_dt": REFERENCE_DT, "max_path_error_over_noise": None,
-           "spline_error_over_noise": None, "per_curve": []}
+           "spline_error_over_noise": None, "shift_over_stderr": None, "per_curve": []}
     if not isinstance(at, list):
         out["message"] = at if isinstance(at, str) else "no model at the result"
         return out
@@ -2578,6 +2626,14 @@ def _joint_solver_check(model: JointAdhesiveModel, rec: FitRecord, datas, hc, at
             worst_spl_path = max(worst_spl_path, spl_path if spl_path is not None else math.inf)
     out.update(max_path_error_over_noise=worst_path, spline_error_over_noise=worst_spl,
                spline_path_error_over_noise=worst_spl_path)
+    if res is not None and tilts is not None:
+        v = res.params.valuesdict()
+        delta = []
+        for i, d in enumerate(datas):
+            f0, tilt = v[f"f0_{i}"] * 1e-12, (v[f"tilt_{i}"] * TILT_UNIT if tilts[i] else None)
+            delta.append(residual(d, R[i][0], R[i][1], R[i][2], hc[i], kappa, f0, tilt)
+                         - residual(d, at[i][0], at[i][1], at[i][2], hc[i], kappa, f0, tilt))
+        out["shift_over_stderr"] = solver_shift(getattr(res, "jac", None), list(res.var_names), np.concatenate(delta))
     worst = max(worst_path, worst_spl_path)
     if worst > 0.05:
         rec.message = (rec.message + "; " if rec.message and rec.message != "ok" else "") + (

@@ -233,9 +233,11 @@ def test_fit_adhesive_at_high_tension(tmp_path, tension, adhesion, ratio):
     assert abs(rec.adhesion_J_per_m2 - p["adhesion_J_per_m2"]) < 3 * rec.adhesion_J_per_m2_stderr
     runs = rec.settings["runs"]
     chosen = runs[rec.settings["chosen_run"]]
-    assert chosen["chisqr"] == pytest.approx(rec.chisqr, rel=1e-12)
-    assert all(rec.chisqr <= r["chisqr"] for r in runs)
+    dt = rec.settings["solver"]["dt"]
+    assert chosen["chisqr"] == pytest.approx(rec.chisqr, rel=1e-12) and chosen["dt"] == dt
+    assert all(rec.chisqr <= r["chisqr"] for r in runs if r["dt"] == dt)  # χ² compare at the same dt
     assert rec.nfev == sum(r["nfev"] for r in runs)
-    # the last probe round found nothing lower than the reported minimum by more than the restart threshold
+    # the last probe round found nothing lower than its stage's minimum by more than the restart threshold
     last = rec.settings["probe_rounds"][-1]
-    assert not last["restart"] and all(q["chi2"] > rec.chisqr - PROBE_MIN_DROP for q in last["probes"])
+    stage_chi2 = next(st["chisqr"] for st in rec.settings["stages"] if st["dt"] == last["dt"])
+    assert not last["restart"] and all(q["chi2"] > stage_chi2 - PROBE_MIN_DROP for q in last["probes"])

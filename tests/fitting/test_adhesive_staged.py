@@ -1,0 +1,106 @@
+"""The staged adhesive fit (dt=None): the fit at COARSE_DT, its solver error carried to the parameters by the fit's
+Jacobian (solver_shift), a polish at FIT_DT only when that shift exceeds SOLVER_SHIFT_MAX stderr."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import pipeline.fitting.adhesive as A
+from nanodrum.scaling import kappa_from_kT
+from pipeline.simulate import SimulationParameters, process_simulated, write_simulated
+
+KAPPA = kappa_from_kT(20.0)
+# σ̃ 0.97, w̃ 3.4, R̃_pore 3 (as tests/fitting/test_adhesive.py)
+ADHESIVE = dict(tip_radius_m=20e-9, pore_radius_m=60e-9, bending_rigidity_J=KAPPA, tension_N_per_m=0.2e-3,
+                adhesion_J_per_m2=0.35e-3, spring_constant_N_per_m=0.02, approach_distance_m=100e-9,
+                max_indentation_m=80e-9, max_force_N=150e-12, n_approach=500, n_retract=500)
+START = dict(bending_rigidity_J=KAPPA, tension_N_per_m=0.26e-3, adhesion_J_per_m2=0.25e-3)
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    csv, _ = write_simulated(tmp_path_factory.mktemp("staged") / "adh.csv", SimulationParameters(seed=3, **ADHESIVE))
+    pc, _ = process_simulated(csv)
+    return A.adhesive_data_from_processed(pc)
+
+
+@pytest.fixture(scope="module")
+def direct(data):
+    """The fit at FIT_DT throughout (the reference of the staged one)."""
+    return A.fit_adhesive(data, dt=A.FIT_DT, **START)
+
+
+def test_solver_shift_known_answers():
+    rng = np.random.default_rng(0)
+    J = rng.standard_normal((50, 4))
+    names = ["tension", "contact", "adhesion", "f0"]
+    se = np.sqrt(np.diag(np.linalg.inv(J.T @ J)))
+    # a residual change along a column moves only that parameter, by minus the coefficient
+    sh = A.solver_shift(J, names, 0.3 * J[:, 2])
+    assert set(sh) == {"tension", "adhesion"}
+    assert sh["adhesion"] == pytest.approx(-0.3 / se[2], rel=1e-12)
+    assert abs(sh["tension"]) < 1e-12
+    # orthogonal to every column: no move; linear in the change
+    q, _ = np.linalg.qr(np.column_stack([J, rng.standard_normal(50)]))
+    assert max(abs(v) for v in A.solver_shift(J, names, q[:, -1]).values()) < 1e-12
+    d = rng.standard_normal(50)
+    a, b = A.solver_shift(J, names, d), A.solver_shift(J, names, -2.0 * d)
+    assert b["tension"] == pytest.approx(-2.0 * a["tension"], rel=1e-12)
+    # no answer without a usable Jacobian
+    assert A.solver_shift(None, names, d) is None
+    assert A.solver_shift(J[:, :3], names, d) is None
+    assert A.solver_shift(np.column_stack([J[:, :3], J[:, 0]]), names, d) is None
+
+
+def test_solver_shift_predicts_the_refit(data):
+    """The shift is what a refit does: a change of the approach forces by Δ (data − Δ is the same residual change
+    as a model + Δ) moves the least-squares minimum as solver_shift says, to the optimizer's tolerance."""
+    model = A.AdhesiveModel(data, dt=A.FIT_DT)
+    p = A._start_parameters(data, ("tension", "adhesion"), KAPPA, 0.2e-3, 0.35e-3, data.contact_height_m, True)
+    r1, _ = A._least_squares(data, model, p, 200)
+    ma, mr = data.jump_masks()
+    x = data.height_approach_m
+    bump = np.exp(-0.5 * ((x - (data.contact_height_m - 40e-9)) / 15e-9) ** 2)  # where the tip indents
+    dF = 0.6 * data.noise_N * bump
+    delta = np.zeros(r1.residual.size)
+    delta[:int(ma.sum())] = dF[ma] / data.noise_N
+    pred = A.solver_shift(r1.jac, list(r1.var_names), delta)
+    moved = dataclasses.replace(data, force_approach_N=data.force_approach_N - dF)
+    r2, _ = A._least_squares(moved, A.AdhesiveModel(moved, dt=A.FIT_DT), r1.params, 200)
+    se = np.sqrt(np.sum(np.linalg.inv(np.linalg.qr(r1.jac)[1]) ** 2, axis=1))
+    for k, name in enumerate(r1.var_names):
+        if name in pred:
+            actual = (r2.params[name].value - r1.params[name].value) / se[k]
+            assert abs(pred[name]) > 0.3  # a move well above the optimizer's tolerance (~0.01 stderr)
+            assert actual == pytest.approx(pred[name], rel=0.1, abs=0.02), name
+
+
+def test_staged_fit_keeps_the_coarse_stage_when_its_error_is_small(data, direct):
+    rec = A.fit_adhesive(data, **START)
+    assert rec.success, rec.message
+    (stage,) = rec.settings["stages"]
+    assert stage["kept"] and stage["dt"] == A.COARSE_DT == rec.settings["solver"]["dt"]
+    sh = rec.settings["solver"]["shift_over_stderr"]
+    assert set(sh) == {"tension", "adhesion"} and max(abs(v) for v in sh.values()) <= A.SOLVER_SHIFT_MAX
+    assert all(r["dt"] == A.COARSE_DT for r in rec.settings["runs"])
+    # the bound holds against the fit at FIT_DT (plus the optimizer's tolerance)
+    for name in ("tension_N_per_m", "adhesion_J_per_m2"):
+        e = getattr(direct, name + "_stderr")
+        assert abs(getattr(rec, name) - getattr(direct, name)) <= (A.SOLVER_SHIFT_MAX + 0.02) * e, name
+
+
+def test_staged_fit_polishes_when_the_shift_is_too_large(data, direct, monkeypatch):
+    monkeypatch.setattr(A, "SOLVER_SHIFT_MAX", 0.0)
+    rec = A.fit_adhesive(data, **START)
+    assert rec.success, rec.message
+    coarse, fine = rec.settings["stages"]
+    assert not coarse["kept"] and fine["kept"] and "stderr (> 0)" in coarse["why"]
+    assert coarse["dt"] == A.COARSE_DT and fine["dt"] == A.FIT_DT == rec.settings["solver"]["dt"]
+    assert rec.nfev == coarse["nfev"] + fine["nfev"] == sum(r["nfev"] for r in rec.settings["runs"])
+    assert [r["dt"] for r in rec.settings["runs"]][-1] == A.FIT_DT
+    assert rec.settings["runs"][rec.settings["chosen_run"]]["dt"] == A.FIT_DT
+    assert rec.settings["start"]["polish_start"] == "the coarse stage's result"
+    for name in ("tension_N_per_m", "adhesion_J_per_m2"):
+        e = getattr(direct, name + "_stderr")
+        assert abs(getattr(rec, name) - getattr(direct, name)) <= 0.03 * e, name
