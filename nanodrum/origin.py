@@ -524,7 +524,11 @@ def _warm(sigma, w, pore, f_max, tol, guess, dt, t0, homotopy=(1, 4, 16)):
                                   nfev)
         m = int(above[0]) + 1
         m = m + int(np.argmin(np.concatenate([conv[m:], [False]])))
-        off, n_ = _off_branch(sol, u[:m], f_cur[:m], None if a_cur is None else a_cur[:m], tol)
+        # an answer within SAME_BRANCH_TOL of the guess at every point (a Jacobian column's step) is the guess's
+        # branch by the check's own measure: not checked again (the other branches lie 10⁴× farther, see there)
+        moved = np.abs(f_cur[:m] - guess.f[:m]) > SAME_BRANCH_TOL * (1.0 + np.abs(guess.f[:m]))
+        off, n_ = (_off_branch(sol, u[:m], f_cur[:m], None if a_cur is None else a_cur[:m], tol) if moved.any()
+                   else ("", 0))
         nfev += n_
         if off:  # a solution of another branch at some u: not the one the cold start traces (it decides)
             return f"warm start ({n_steps} homotopy step(s)) dropped: {off}"

@@ -9,7 +9,9 @@ then one task per fit (per curve for the single-curve strategies, one global
 fit for ``multi_pore`` and for ``adhesive_tip`` with ``adhesive_fit: joint`` —
 the default, since all curves then enter one likelihood with σ, w (and κ)
 shared; ``per_curve`` fits each adhesive curve alone and combines σ, w by an
-inverse-variance weighted mean, to look at curve-to-curve scatter).  A file, curve or fit that fails is recorded with its
+inverse-variance weighted mean, to look at curve-to-curve scatter).  When there is only one fit (the joint adhesive
+fit), it runs in this process and its start search's rows use the run's workers (the same numbers as with one:
+:func:`pipeline.fitting.adhesive.start_search`).  A file, curve or fit that fails is recorded with its
 reason (exception type and message) and the run goes on.  Input files are only
 read.
 
@@ -197,7 +199,7 @@ def fit_task(task: dict) -> dict:
     spec, datas = task["spec"], task["datas"]
     model = None
     try:
-        rec = _fit(spec, datas, task["uncertainty"])
+        rec = _fit(spec, datas, task["uncertainty"], task.get("search_workers", 1))
     except Exception as exc:  # recorded, the run goes on
         rec = FitRecord(strategy=spec["strategy"], model=spec["model"], status="failed", n_curves=len(datas),
                         curve_ids=[d.curve_id for d in datas], message=f"fit raised {type(exc).__name__}: "
@@ -213,7 +215,7 @@ def fit_task(task: dict) -> dict:
     return {"record": d, "model": model, "elapsed_s": el}
 
 
-def _fit(spec, datas, unc):
+def _fit(spec, datas, unc, search_workers: int = 1):
     from ..fitting.selection import choose_model
     from ..fitting.strategies import fit_curves
     from ..fitting.uncertainty import systematic_mc
@@ -230,7 +232,8 @@ def _fit(spec, datas, unc):
                                  adhesion_J_per_m2=spec["start_adhesion_J_per_m2"],
                                  free=("tension", "kappa", "adhesion") if kappa_free else ("tension", "adhesion"),
                                  strategy="adhesive_tip:joint" if joint else "single:adhesive_tip",
-                                 adhesion=spec["adhesion"], fit_force_offset=spec["fit_force_offset"])
+                                 adhesion=spec["adhesion"], fit_force_offset=spec["fit_force_offset"],
+                                 workers=search_workers)
         if spec["systematic_draws"] > 0:
             _adhesive_systematic_mc(rec, spec, datas, unc, free=("tension", "kappa", "adhesion") if kappa_free
                                     else ("tension", "adhesion"))
@@ -525,6 +528,8 @@ def run_analysis(cfg, workers=None, progress=None, log=None) -> AnalysisResult:
     ftasks, meta = [ftasks[i] for i in keep], [meta[i] for i in keep]
     t1 = time.perf_counter()
     nwf = _n_workers(cfg, len(ftasks), workers)
+    if len(ftasks) == 1:  # one fit runs in this process: an adhesive fit's start search may use the run's workers
+        ftasks[0]["search_workers"] = _n_workers(cfg, 1 << 20, workers)
     log(f"nanodrum analyze: {sum(c['used'] for c in curves)} of {len(curves)} curve(s) used; "
         f"{len(ftasks)} fit(s), {nwf} worker(s)")
     bar = Progress(len(ftasks), "fits", show)

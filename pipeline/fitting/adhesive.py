@@ -570,12 +570,17 @@ def _chi2_profile_contact(model, br, kappa_J, n_grid=41, force_offset_N=0.0, til
     return (float(r.fun), float(r.x)) if r.fun < vals[i] else (float(vals[i]), float(grid[i]))
 
 
-def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=None, refine=False, dt=None):
+def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=None, refine=False, dt=None,
+                 workers: int = 1):
     """Coarse search for start values: χ² (contact height profiled out) on a (σ̃, w̃) grid at fixed κ.
-    Rows of increasing σ̃, each visited in increasing w̃: every branch is a warm start from its w̃ neighbour, a row's
-    first from the previous row's first; a w̃ above one whose branch turned back (the branch splitting) is refused
-    at once (:class:`RefusalMemo`: measured at R_pore/λ 30, 12 of the default grid's 15 refusals, 2–5 s each).
-    Returns the table (list of dicts), the best entry and the model.
+    Rows of increasing σ̃, each row on its own (:func:`_search_row`): its first w̃ a cold start, every further one a
+    warm start from its w̃ neighbour; a w̃ above one whose branch turned back (the branch splitting) is refused at
+    once (:class:`RefusalMemo`: measured at R_pore/λ 30, 12 of the default grid's 15 refusals, 2–5 s each).
+    ``workers`` > 1: the rows on that many forked processes (the rows do not depend on each other, so the table, the
+    branches and the refusals are the same as with one; no pool where fork is unavailable).
+    Returns the table (list of dicts, rows in σ̃ then w̃ order), the best entry and the model (its ``grid_branches``:
+    the branch of every grid point that is the lowest of its row's w̃ neighbours, the race's starts begin there;
+    its refusal memo holds every refusal of the search).
 
     Default grids: σ̃ from 0.05 to 30 (5 points) and w̃ 0.5–6, each extended upwards when the curve's own
     rough estimates lie beyond — σ̃ from the approach's stiffness (:func:`_initial_tension`, w = 0 linear
@@ -599,26 +604,60 @@ def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=Non
             w_grid = np.unique(np.concatenate([w_grid, np.geomspace(w_grid[-1], 3.0 * w_est, max(2, int(np.ceil(
                 np.log(3.0 * w_est / w_grid[-1]) / np.log(2.0))) + 1))]))
     model = AdhesiveModel(data, dt=dt)
-    table = []
-    depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
-    row_start = None  # the branch at the first solved w̃ of the previous σ̃ row
-    model.grid_branches = {}  # (σ̃, w̃) -> the grid point's branch (a raced start begins from it: _raced_starts)
-    for st in np.sort(np.asarray(sigma_grid, float)):
-        if row_start is not None:
-            model.guess = row_start
-        row_start = None
-        for wt in np.sort(np.asarray(w_grid, float)):
-            row = {"sigma": float(st), "w": float(wt), "chi2": math.inf, "contact_height_m": None, "message": ""}
-            try:
-                br = model.branch(sc.tension_N_per_m(st), kappa_J, sc.adhesion_J_per_m2(wt), 1.3 * depth)
-                row_start = br if row_start is None else row_start
-                model.grid_branches[(float(st), float(wt))] = model.warm_state()
-                row["chi2"], row["contact_height_m"] = _chi2_profile_contact(model, br, kappa_J)
-            except BranchRefused as exc:
-                row["message"] = str(exc)
-            table.append(row)
+    rows = [float(x) for x in np.sort(np.asarray(sigma_grid, float))]
+    ws = [float(x) for x in np.sort(np.asarray(w_grid, float))]
+    task = functools.partial(_search_row, data, kappa_J, ws, dt)
+    outs = _map_rows(task, rows, workers)
+    table, model.grid_branches = [], {}
+    for part, grid, refused, counts in outs:
+        table += part
+        model.grid_branches.update(grid)
+        for br_sigma, br_w, f_r, msg in refused:
+            model.refusals._refused.setdefault(sc.length(data.pore_radius_m), []).append((br_sigma, br_w, f_r, msg))
+        model.n_branches += counts[0]
+        model.n_cold += counts[1]
+        model.n_reused += counts[2]
     best = min(table, key=lambda r: r["chi2"])
     return table, best, model
+
+
+def _search_row(data: AdhesiveData, kappa_J: float, w_grid, dt, sigma_t: float):
+    """One σ̃ row of :func:`start_search` on its own model (picklable: a pool's task): (table rows, {(σ̃, w̃):
+    warm state} of its grid points whose χ² is not above a w̃ neighbour's, refusals [(σ̃, w̃, f̃ at the turn,
+    message)], (branch solves, cold starts, reused))."""
+    sc = Scales(data.tip_radius_m, kappa_J)
+    model = AdhesiveModel(data, dt=dt)
+    depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
+    rows, states = [], []
+    for wt in w_grid:
+        row = {"sigma": sigma_t, "w": wt, "chi2": math.inf, "contact_height_m": None, "message": ""}
+        state = None
+        try:
+            br = model.branch(sc.tension_N_per_m(sigma_t), kappa_J, sc.adhesion_J_per_m2(wt), 1.3 * depth)
+            state = (br, {})
+            row["chi2"], row["contact_height_m"] = _chi2_profile_contact(model, br, kappa_J)
+        except BranchRefused as exc:
+            row["message"] = str(exc)
+        rows.append(row)
+        states.append(state)
+    grid = {}
+    for k, (row, state) in enumerate(zip(rows, states)):
+        nb = [rows[q]["chi2"] for q in (k - 1, k + 1) if 0 <= q < len(rows)]
+        if state is not None and math.isfinite(row["chi2"]) and all(not c < row["chi2"] for c in nb):
+            grid[(sigma_t, row["w"])] = state
+    refused = [x for v in model.refusals._refused.values() for x in v]
+    return rows, grid, refused, (model.n_branches, model.n_cold, model.n_reused)
+
+
+def _map_rows(fn, items, workers: int):
+    """[fn(x) for x in items], on ``workers`` forked processes when > 1 (in order; serial without fork)."""
+    import multiprocessing as mp
+    n = max(1, min(int(workers), len(items)))
+    if n <= 1 or "fork" not in mp.get_all_start_methods():
+        return [fn(x) for x in items]
+    from concurrent.futures import ProcessPoolExecutor
+    with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork")) as ex:
+        return list(ex.map(fn, items))
 
 
 #: unit of the baseline-tilt nuisance parameters (pN/nm)
@@ -899,7 +938,8 @@ def _fit_with_restarts(data: AdhesiveData, model: AdhesiveModel, params, free, k
 def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, tension_N_per_m: float | None = None,
                  adhesion_J_per_m2: float | None = None, free=("tension", "adhesion"), max_nfev: int = 200,
                  strategy: str = "adhesive", search: bool | None = None, fit_force_offset: bool = True,
-                 dt: float | None = None, restarts: int = MAX_RESTARTS, fit_baseline_tilt: bool = True) -> FitRecord:
+                 dt: float | None = None, restarts: int = MAX_RESTARTS, fit_baseline_tilt: bool = True,
+                 workers: int = 1) -> FitRecord:
     """Fit the adhesive-tip path model; ``free`` ⊆ {tension, kappa, adhesion} (contact is always free).
 
     Start values: κ = ``bending_rigidity_J`` (required when κ is fixed; default 20 k_BT when free);
@@ -932,9 +972,9 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
               adhesion_J_per_m2=adhesion_J_per_m2, free=free, max_nfev=max_nfev, strategy=strategy,
               fit_force_offset=fit_force_offset, fit_baseline_tilt=fit_baseline_tilt)
     if dt is not None:
-        return _fit_adhesive_at(data, search=search, dt=dt, restarts=restarts, **kw)
+        return _fit_adhesive_at(data, search=search, dt=dt, restarts=restarts, workers=workers, **kw)
     t0 = time.perf_counter()
-    coarse = _fit_adhesive_at(data, search=search, dt=COARSE_DT, restarts=restarts, **kw)
+    coarse = _fit_adhesive_at(data, search=search, dt=COARSE_DT, restarts=restarts, workers=workers, **kw)
 
     def polish(rec):
         nu = rec.nuisance.get(data.curve_id, {})
@@ -947,7 +987,8 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
 def _fit_adhesive_at(data: AdhesiveData, bending_rigidity_J: float | None = None, tension_N_per_m: float | None = None,
                  adhesion_J_per_m2: float | None = None, free=("tension", "adhesion"), max_nfev: int = 200,
                  strategy: str = "adhesive", search: bool | None = None, fit_force_offset: bool = True,
-                 dt: float | None = None, restarts: int = MAX_RESTARTS, fit_baseline_tilt: bool = True, _nuisance: dict | None = None) -> FitRecord:
+                 dt: float | None = None, restarts: int = MAX_RESTARTS, fit_baseline_tilt: bool = True,
+                 workers: int = 1, _nuisance: dict | None = None) -> FitRecord:
     """:func:`fit_adhesive` at one RK4 step ``dt`` (not None).  ``_nuisance`` (the polish of :func:`_staged`): the
     contact height, force offset and baseline tilt to start from (a record's nuisance entry) instead of profiling the
     contact height at the start values."""
@@ -965,7 +1006,7 @@ def _fit_adhesive_at(data: AdhesiveData, bending_rigidity_J: float | None = None
     hc0, table = data.contact_height_m, []
     model = None
     if search:
-        table, best, model = start_search(data, kappa0, dt=dt)
+        table, best, model = start_search(data, kappa0, dt=dt, workers=workers)
         if not math.isfinite(best["chi2"]):
             rec = FitRecord(strategy=strategy, model="nonlinear-origin-branch", n_curves=1, curve_ids=[data.curve_id],
                             status="failed", message="no start value: the branch solver refused every grid point, "
@@ -1628,7 +1669,7 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
                        strategy: str = "adhesive_joint", search: bool | None = None, fit_force_offset: bool = True,
                        dt: float | None = None, adhesion: str = "fit",
                        adhesion_threshold: float = ADHESION_Z_MIN, fit_baseline_tilt: bool = True,
-                       restarts: int = MAX_RESTARTS, _state: dict | None = None) -> FitRecord:
+                       restarts: int = MAX_RESTARTS, _state: dict | None = None, workers: int = 1) -> FitRecord:
     """One least-squares fit of several adhesive curves (possibly of different pore and tip radii) sharing
     σ, w and κ (each shared parameter free when in ``free``), each curve with its own contact height
     ``contact_i`` (nm), force offset ``f0_i`` (pN, with ``fit_force_offset``) and baseline tilt ``tilt_i`` (pN/nm, with
@@ -1658,7 +1699,7 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     kw = dict(bending_rigidity_J=bending_rigidity_J, tension_N_per_m=tension_N_per_m,
               adhesion_J_per_m2=adhesion_J_per_m2, free=free, max_nfev=max_nfev, strategy=strategy,
               fit_force_offset=fit_force_offset, adhesion=adhesion, adhesion_threshold=adhesion_threshold,
-              fit_baseline_tilt=fit_baseline_tilt)
+              fit_baseline_tilt=fit_baseline_tilt, workers=workers)
     if dt is not None or _state is not None:
         return _fit_adhesive_joint_at(datas, search=search, dt=dt, restarts=restarts, _state=_state, **kw)
     datas = list(datas)
@@ -1679,7 +1720,7 @@ def _fit_adhesive_joint_at(datas, bending_rigidity_J: float | None = None, tensi
                        strategy: str = "adhesive_joint", search: bool | None = None, fit_force_offset: bool = True,
                        dt: float | None = None, adhesion: str = "fit",
                        adhesion_threshold: float = ADHESION_Z_MIN, fit_baseline_tilt: bool = True,
-                       restarts: int = MAX_RESTARTS, _state: dict | None = None,
+                       restarts: int = MAX_RESTARTS, _state: dict | None = None, workers: int = 1,
                            _nuisance: dict | None = None) -> FitRecord:
     """:func:`fit_adhesive_joint` at one RK4 step ``dt`` (None: FIT_DT).  ``_nuisance`` (the polish of
     :func:`_staged`): per curve id the contact height, force offset and baseline tilt to start from (a record's
@@ -1708,7 +1749,7 @@ def _fit_adhesive_joint_at(datas, bending_rigidity_J: float | None = None, tensi
                 decision, datas, bending_rigidity_J=bending_rigidity_J, tension_N_per_m=tension_N_per_m,
                 adhesion_J_per_m2=adhesion_J_per_m2, free=free, max_nfev=max_nfev, strategy=strategy, search=search,
                 fit_force_offset=fit_force_offset, dt=dt, t0=t0, fit_baseline_tilt=fit_baseline_tilt,
-                restarts=restarts)
+                restarts=restarts, workers=workers)
     else:
         with_w = adhesion == "fit"
         decision["reason"] = ("adhesion fitted (set in the config)" if with_w else
@@ -1728,7 +1769,7 @@ def _fit_adhesive_joint_at(datas, bending_rigidity_J: float | None = None, tensi
     if search:
         sc = Scales(datas[i0].tip_radius_m, kappa0)
         w_grid = None if with_w else np.array([0.0])
-        table, best, _ = start_search(datas[i0], kappa0, w_grid=w_grid, dt=dt)
+        table, best, search_model = start_search(datas[i0], kappa0, w_grid=w_grid, dt=dt, workers=workers)
         if not math.isfinite(best["chi2"]):
             rec = FitRecord(**rec0, status="failed", message="no start value: the branch solver refused every grid "
                             f"point of the start search on {ids[i0]}, e.g. {table[-1]['message']}",
@@ -1740,6 +1781,18 @@ def _fit_adhesive_joint_at(datas, bending_rigidity_J: float | None = None, tensi
         w0 = adhesion_J_per_m2 if adhesion_J_per_m2 is not None else sc.adhesion_J_per_m2(best["w"])
     else:
         sigma0, w0 = tension_N_per_m, adhesion_J_per_m2
+    # a start begins from its grid point's branch of the search (on the searched curve's geometry) when that
+    # geometry's spline tolerance is the search's (its strictest noise is the searched curve's), else cold
+    key0 = _geometry_key(datas[i0])
+    same_tol = search and min(datas[i].noise_N for i in model.groups[key0]) == datas[i0].noise_N
+    grid = getattr(search_model, "grid_branches", {}) if same_tol else {}
+
+    def grid_state(row):
+        st = grid.get((row["sigma"], row["w"]))
+        return None if st is None else ({key0: st[0]}, {})
+    if search and tension_N_per_m is None and adhesion_J_per_m2 is None:
+        model.set_warm_state(grid_state(best))
+
     def profile_contacts(sigma, w):
         """Every curve's contact height profiled at (σ, w) (one branch per geometry): (heights, where from)."""
         heights, why = [d.contact_height_m for d in datas], []
@@ -1871,7 +1924,7 @@ def _fit_adhesive_joint_at(datas, bending_rigidity_J: float | None = None, tensi
             lambda p_, origin, first: _restart_loop(run, joint_run_row, probes, set_contacts, p_, origin, max_nfev,
                                                     restarts, first), joint_run_row,
             lambda p_: run(p_, gate=(RACE_FIRST_NFEV, _race_gate(n_data)), max_refused=RACE_MAX_REFUSED),
-            state=(model.warm_state, model.set_warm_state))
+            state=(model.warm_state, model.set_warm_state, grid_state))
         res, run_failures, runs, rounds, chosen = out
         row = next(st for st in starts if st["chosen"])
         sigma0, w0, contacts0 = sc.tension_N_per_m(row["sigma"]), sc.adhesion_J_per_m2(row["w"]), row["contact_height_m"]

@@ -104,3 +104,19 @@ def test_staged_fit_polishes_when_the_shift_is_too_large(data, direct, monkeypat
     for name in ("tension_N_per_m", "adhesion_J_per_m2"):
         e = getattr(direct, name + "_stderr")
         assert abs(getattr(rec, name) - getattr(direct, name)) <= 0.03 * e, name
+
+
+def test_start_search_rows_on_two_processes_are_the_rows_on_one(data):
+    """The search's rows are independent (each begins cold): on two forked processes the table, the grid branches
+    and the refusals are the same numbers as on one."""
+    one = A.start_search(data, KAPPA, dt=A.COARSE_DT, workers=1)
+    two = A.start_search(data, KAPPA, dt=A.COARSE_DT, workers=2)
+    assert one[0] == two[0] and one[1] == two[1]
+    g1, g2 = one[2].grid_branches, two[2].grid_branches
+    assert g1 and set(g1) == set(g2)
+    for k in g1:
+        assert np.array_equal(g1[k][0].f, g2[k][0].f) and np.array_equal(g1[k][0].u, g2[k][0].u)
+    assert one[2].refusals._refused == two[2].refusals._refused
+    assert (one[2].n_branches, one[2].n_cold) == (two[2].n_branches, two[2].n_cold)
+    # every grid point that is a local minimum of the table (a race start) has its branch
+    assert all((r["sigma"], r["w"]) in g1 for r in A._grid_local_minima(one[0]))
