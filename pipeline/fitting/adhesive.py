@@ -105,11 +105,18 @@ __all__ = ["AdhesiveData", "adhesive_data_from_processed", "AdhesiveModel", "Bra
 MAX_FIT_PORE_OVER_LAMBDA = MAX_PORE_OVER_LAMBDA
 # RK4 step of the fit's branches (nanodrum.batchshoot; error ∝ dt⁴): 0.2 puts the path force within
 # 3e-5 noise (σ̃ 1, w̃ 3.4) to 7e-4 noise (σ̃ 0.24, w̃ 7.8) of dt = 0.05 at 2–3× less cost; every fit
-# measures its own error against REFERENCE_DT at the result (record settings "solver")
+# measures its own error against reference_dt(dt) at the result (record settings "solver")
 FIT_DT = 0.2
 REFERENCE_DT = 0.05
+
+
+def reference_dt(dt: float) -> float:
+    """The step a fit's solver error is measured against: REFERENCE_DT, or a quarter of ``dt`` when that is larger
+    (RK4: the reference's own error is then ≤ 1/256 of the fit's, so the measured error is the fit's to 0.4 %; the
+    coarse stage's check at dt 0.8 against 0.2 instead of 0.05 costs a quarter)."""
+    return max(REFERENCE_DT, 0.25 * float(dt))
 #: fits called with dt=None are staged (:func:`_staged`): the whole fit (start search, race, restarts) at COARSE_DT,
-#: then its solver error at the result (against REFERENCE_DT) carried to the parameters by the fit's own Jacobian
+#: then its solver error at the result (against :func:`reference_dt`) carried to the parameters by the fit's own Jacobian
 #: (:func:`solver_shift`); when that moves no free σ, κ, w by more than SOLVER_SHIFT_MAX of its stderr the coarse
 #: result is the fit's, else one least-squares run at FIT_DT from it ("polish": no search, no probes) is.  A coarse
 #: branch costs 0.3–0.6× a FIT_DT one at R_pore/λ 30 (cold 0.47 vs 0.98 s, warm 0.06 vs 0.15 s: the per-point
@@ -573,8 +580,9 @@ def _chi2_profile_contact(model, br, kappa_J, n_grid=41, force_offset_N=0.0, til
 def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=None, refine=False, dt=None,
                  workers: int = 1):
     """Coarse search for start values: χ² (contact height profiled out) on a (σ̃, w̃) grid at fixed κ.
-    Rows of increasing σ̃, each row on its own (:func:`_search_row`): its first w̃ a cold start, every further one a
-    warm start from its w̃ neighbour; a w̃ above one whose branch turned back (the branch splitting) is refused at
+    Rows of increasing σ̃, each row on its own (:func:`_search_rows`): its first w̃ a cold start, every further one a
+    warm start from its w̃ neighbour (a one-column grid, the w = 0 search, is one chain: each σ̃ warm from the one
+    below); a w̃ above one whose branch turned back (the branch splitting) is refused at
     once (:class:`RefusalMemo`: measured at R_pore/λ 30, 12 of the default grid's 15 refusals, 2–5 s each).
     ``workers`` > 1: the rows on that many forked processes (the rows do not depend on each other, so the table, the
     branches and the refusals are the same as with one; no pool where fork is unavailable).
@@ -606,8 +614,9 @@ def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=Non
     model = AdhesiveModel(data, dt=dt)
     rows = [float(x) for x in np.sort(np.asarray(sigma_grid, float))]
     ws = [float(x) for x in np.sort(np.asarray(w_grid, float))]
-    task = functools.partial(_search_row, data, kappa_J, ws, dt)
-    outs = _map_rows(task, rows, workers)
+    task = functools.partial(_search_rows, data, kappa_J, ws, dt)
+    # one task per σ̃ row; a grid of one w̃ column (the w = 0 search) is one task, each point warm from the one below
+    outs = _map_rows(task, [[r] for r in rows] if len(ws) > 1 else [rows], workers)
     table, model.grid_branches = [], {}
     for part, grid, refused, counts in outs:
         table += part
@@ -621,31 +630,39 @@ def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=Non
     return table, best, model
 
 
-def _search_row(data: AdhesiveData, kappa_J: float, w_grid, dt, sigma_t: float):
-    """One σ̃ row of :func:`start_search` on its own model (picklable: a pool's task): (table rows, {(σ̃, w̃):
-    warm state} of its grid points whose χ² is not above a w̃ neighbour's, refusals [(σ̃, w̃, f̃ at the turn,
-    message)], (branch solves, cold starts, reused))."""
+def _search_rows(data: AdhesiveData, kappa_J: float, w_grid, dt, sigmas):
+    """σ̃ rows of :func:`start_search` in turn on one model (picklable: a pool's task), each row in increasing w̃,
+    every point warm from its w̃ neighbour, a row's first from the previous row's first: (table rows, {(σ̃, w̃):
+    warm state} of the grid points whose χ² is not above a w̃ neighbour's (every point of a one-column grid),
+    refusals [(σ̃, w̃, f̃ at the turn, message)], (branch solves, cold starts, reused))."""
     sc = Scales(data.tip_radius_m, kappa_J)
     model = AdhesiveModel(data, dt=dt)
     depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
-    rows, states = [], []
-    for wt in w_grid:
-        row = {"sigma": sigma_t, "w": wt, "chi2": math.inf, "contact_height_m": None, "message": ""}
-        state = None
-        try:
-            br = model.branch(sc.tension_N_per_m(sigma_t), kappa_J, sc.adhesion_J_per_m2(wt), 1.3 * depth)
-            state = (br, {})
-            row["chi2"], row["contact_height_m"] = _chi2_profile_contact(model, br, kappa_J)
-        except BranchRefused as exc:
-            row["message"] = str(exc)
-        rows.append(row)
-        states.append(state)
-    grid = {}
-    for k, (row, state) in enumerate(zip(rows, states)):
-        nb = [rows[q]["chi2"] for q in (k - 1, k + 1) if 0 <= q < len(rows)]
-        if state is not None and math.isfinite(row["chi2"]) and all(not c < row["chi2"] for c in nb):
-            grid[(sigma_t, row["w"])] = state
+    out, grid, row_start = [], {}, None
+    for sigma_t in sigmas:
+        if row_start is not None:
+            model.guess = row_start
+        row_start = None
+        rows, states = [], []
+        for wt in w_grid:
+            row = {"sigma": sigma_t, "w": wt, "chi2": math.inf, "contact_height_m": None, "message": ""}
+            state = None
+            try:
+                br = model.branch(sc.tension_N_per_m(sigma_t), kappa_J, sc.adhesion_J_per_m2(wt), 1.3 * depth)
+                row_start = br if row_start is None else row_start
+                state = (br, {})
+                row["chi2"], row["contact_height_m"] = _chi2_profile_contact(model, br, kappa_J)
+            except BranchRefused as exc:
+                row["message"] = str(exc)
+            rows.append(row)
+            states.append(state)
+        for k, (row, state) in enumerate(zip(rows, states)):
+            nb = [rows[q]["chi2"] for q in (k - 1, k + 1) if 0 <= q < len(rows)]
+            if state is not None and math.isfinite(row["chi2"]) and all(not c < row["chi2"] for c in nb):
+                grid[(sigma_t, row["w"])] = state
+        out += rows
     refused = [x for v in model.refusals._refused.values() for x in v]
+    rows = out
     return rows, grid, refused, (model.n_branches, model.n_cold, model.n_reused)
 
 
@@ -955,7 +972,7 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     w include the baseline's uncertainty (measured without it: σ coverage 75 % with the fitted baseline vs 100 %
     with the true one, reports/adhesion_choice.md); settings["baseline_tilt"] says whether and why.
     ``dt``: the RK4 step of the branch solves; the record's settings["solver"] gives the path error it caused at
-    the result, measured against REFERENCE_DT, and (``shift_over_stderr``) how far that error moves each free σ, κ,
+    the result, measured against :func:`reference_dt`, and (``shift_over_stderr``) how far that error moves each free σ, κ,
     w in units of its stderr (:func:`solver_shift`).  None (default): staged (:func:`_staged`) — the fit at
     COARSE_DT, then a polish at FIT_DT when the coarse solver error moves a parameter by more than SOLVER_SHIFT_MAX
     stderr; settings["stages"] lists the stages, settings["solver"] is the reported stage's.
@@ -1302,11 +1319,11 @@ def _at_result(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData):
 
 def _solver_check(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData, at, res=None) -> dict:
     """The fit's solver error at its result (``at`` from :func:`_at_result`): the path forces at
-    ``model.dt`` against a branch at REFERENCE_DT (warm from the result's branch), and the branch
+    ``model.dt`` against a branch at :func:`reference_dt` (warm from the result's branch), and the branch
     spline's error, both in noise units.  An error above 0.05 noise goes into the record's message.
     With ``res`` (the reported least-squares run): ``shift_over_stderr``, the move of each free σ, κ, w that the
-    residual change from dt to REFERENCE_DT makes (:func:`solver_shift`; None when it cannot be computed)."""
-    out = {"dt": model.dt, "reference_dt": REFERENCE_DT, "max_path_error_over_noise": None,
+    residual change from dt to the reference step makes (:func:`solver_shift`; None when it cannot be computed)."""
+    out = {"dt": model.dt, "reference_dt": reference_dt(model.dt), "max_path_error_over_noise": None,
            "spline_error_over_noise": None, "shift_over_stderr": None}
     if not isinstance(at, tuple):
         out["message"] = at
@@ -1314,7 +1331,7 @@ def _solver_check(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData, at, 
     hc, Fa, Fr, _ = at
     kappa = rec.bending_rigidity_J
     try:
-        ref = AdhesiveModel(data, dt=REFERENCE_DT)
+        ref = AdhesiveModel(data, dt=out["reference_dt"])
         ref.guess = model.guess
         Ra, Rr, ref_path = ref.forces(rec.tension_N_per_m, kappa, rec.adhesion_J_per_m2, hc)
     except BranchRefused as exc:
@@ -1337,7 +1354,7 @@ def _solver_check(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData, at, 
 
 
 def solver_shift(jac, var_names, delta, names=("tension", "kappa", "adhesion")) -> dict | None:
-    """How far a change ``delta`` of the residual vector (the solver error: the residuals at REFERENCE_DT minus those
+    """How far a change ``delta`` of the residual vector (the solver error: the residuals at the reference step minus those
     at the fit's dt, same parameters) moves the least-squares minimum, per parameter in ``names`` among
     ``var_names``, in units of its stderr: the Gauss–Newton step δ = −(JᵀJ)⁻¹Jᵀ·delta over sqrt((JᵀJ)⁻¹_kk), with
     ``jac`` the fit's Jacobian J of the residuals at its solution (columns: ``var_names``, fit units; the stderr is
@@ -1685,7 +1702,7 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     ``model_selection`` states the decision, the statistics and the fits tried.
     The record: shared values with stderr, per-curve nuisances (contact height, force offset, pull-off) in
     ``nuisance``, settings["per_curve"] (points, χ², observed jumps and their model offsets),
-    settings["solver"] (path error at the result against REFERENCE_DT, worst over the curves, and the shift of σ, κ, w
+    settings["solver"] (path error at the result against reference_dt(dt), worst over the curves, and the shift of σ, κ, w
     it makes).  ``dt`` None (default): staged as :func:`fit_adhesive` (COARSE_DT, a polish at FIT_DT when the shift
     exceeds SOLVER_SHIFT_MAX stderr; settings["stages"]) — except ``adhesion="auto"`` without a significant pull-off,
     whose likelihood-ratio choice (two fits, the w-direction rotation, the model interval) runs at FIT_DT, where its
@@ -2647,16 +2664,16 @@ def _auto_by_likelihood_ratio(decision, datas, *, bending_rigidity_J, tension_N_
 
 def _joint_solver_check(model: JointAdhesiveModel, rec: FitRecord, datas, hc, at, res=None, tilts=None) -> dict:
     """As :func:`_solver_check`, over every curve of a joint fit: the path forces at ``model.dt`` against
-    branches at REFERENCE_DT (warm from the result's), and the branch splines' errors, in noise units
+    branches at reference_dt(dt) (warm from the result's), and the branch splines' errors, in noise units
     (worst over the curves; per curve in ``per_curve``); with ``res`` (the reported run) and ``tilts`` (per curve:
     is its tilt free) the parameters' shift from the stacked residual change (:func:`solver_shift`)."""
-    out = {"dt": model.dt, "reference_dt": REFERENCE_DT, "max_path_error_over_noise": None,
+    out = {"dt": model.dt, "reference_dt": reference_dt(model.dt), "max_path_error_over_noise": None,
            "spline_error_over_noise": None, "shift_over_stderr": None, "per_curve": []}
     if not isinstance(at, list):
         out["message"] = at if isinstance(at, str) else "no model at the result"
         return out
     kappa = rec.bending_rigidity_J
-    ref = JointAdhesiveModel(datas, dt=REFERENCE_DT)
+    ref = JointAdhesiveModel(datas, dt=out["reference_dt"])
     ref.guess = dict(model.guess)
     try:
         R = ref.forces(rec.tension_N_per_m, kappa, rec.adhesion_J_per_m2, hc)
