@@ -978,11 +978,12 @@ class _Multi:
                     need, used_old = revert, np.zeros(n, bool)
                     continue
                 break
-            A = Jac / row[:, :, None] * col[:, None, :]
             rhs_ = -(r / row)
             step = np.zeros((n, m))
             gi = np.flatnonzero(go)
-            step[gi] = _solve_many(A[gi], rhs_[gi]) * col[gi]
+            # the equilibrated systems of the points still to be corrected only (the same elementwise operations)
+            A = Jac[gi] / row[gi, :, None] * col[gi, None, :]
+            step[gi] = _solve_many(A, rhs_[gi]) * col[gi]
             bad = ~np.isfinite(step).all(axis=1)
             ok &= ~bad
             step[bad | ~go] = 0.0

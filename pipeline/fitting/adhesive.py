@@ -116,9 +116,13 @@ def reference_dt(dt: float) -> float:
     coarse stage's check at dt 0.8 against 0.2 instead of 0.05 costs a quarter)."""
     return max(REFERENCE_DT, 0.25 * float(dt))
 #: fits called with dt=None are staged (:func:`_staged`): the whole fit (start search, race, restarts) at COARSE_DT,
-#: then its solver error at the result (against :func:`reference_dt`) carried to the parameters by the fit's own Jacobian
-#: (:func:`solver_shift`); when that moves no free σ, κ, w by more than SOLVER_SHIFT_MAX of its stderr the coarse
-#: result is the fit's, else one least-squares run at FIT_DT from it ("polish": no search, no probes) is.  A coarse
+#: then its numerical error at the result — against :func:`reference_dt` and against its branch's spline grid refined
+#: (:func:`_solver_check`) — carried to the parameters by the fit's own Jacobian (:func:`solver_shift`); when that moves
+#: no free σ, κ, w by more than SOLVER_SHIFT_MAX of its stderr the coarse result is the fit's, else one least-squares
+#: run at FIT_DT from it ("polish": no search, no probes; its first branch a cold start, on a grid made there) is.
+#: Why the spline part: at σ̃ 100, R_pore/λ 30 a branch warm-chained from its search row's first w̃ had a spline
+#: path error of 0.045 noise (below the 0.05 message limit) that moved σ by 0.27 stderr (benchmarks/adhesive_recovery,
+#: seed 5: the dt part 0.007).  A coarse
 #: branch costs 0.3–0.6× a FIT_DT one at R_pore/λ 30 (cold 0.47 vs 0.98 s, warm 0.06 vs 0.15 s: the per-point
 #: overhead of the march, not the RK4 steps, bounds it below); its path error there is 0.04 noise (dt⁴: 2e-4 at 0.2)
 COARSE_DT = 0.8
@@ -976,6 +980,7 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     w in units of its stderr (:func:`solver_shift`).  None (default): staged (:func:`_staged`) — the fit at
     COARSE_DT, then a polish at FIT_DT when the coarse solver error moves a parameter by more than SOLVER_SHIFT_MAX
     stderr; settings["stages"] lists the stages, settings["solver"] is the reported stage's.
+    ``workers``: processes for the start search's rows (:func:`start_search`; the same numbers with any count).
     ``restarts``: rounds of probes around the result and restarts from a lower probe (:func:`_fit_with_restarts`;
     0: one least-squares run).  settings["runs"] lists every run (start, χ², evaluations, result),
     settings["chosen_run"] the one reported (lowest χ²), settings["probe_rounds"] the probes' χ²; the record's
@@ -1320,11 +1325,14 @@ def _at_result(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData):
 def _solver_check(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData, at, res=None) -> dict:
     """The fit's solver error at its result (``at`` from :func:`_at_result`): the path forces at
     ``model.dt`` against a branch at :func:`reference_dt` (warm from the result's branch), and the branch
-    spline's error, both in noise units.  An error above 0.05 noise goes into the record's message.
-    With ``res`` (the reported least-squares run): ``shift_over_stderr``, the move of each free σ, κ, w that the
-    residual change from dt to the reference step makes (:func:`solver_shift`; None when it cannot be computed)."""
+    spline's error, both in noise units.
+    With ``res`` (the reported least-squares run): ``shift_over_stderr``, the move of each free σ, κ, w, in its
+    stderr, that the numerical error makes — the residual change from dt to the reference step plus that from the
+    branch's spline grid to the grid refined to a quarter of the fit's tolerance (:func:`solver_shift`; None when it
+    cannot be computed); ``shift_parts`` the two alone ("dt", "spline").  In the record's message: a shift above
+    SOLVER_SHIFT_MAX, or without a shift a path error above 0.05 noise."""
     out = {"dt": model.dt, "reference_dt": reference_dt(model.dt), "max_path_error_over_noise": None,
-           "spline_error_over_noise": None, "shift_over_stderr": None}
+           "spline_error_over_noise": None, "shift_over_stderr": None, "shift_parts": None}
     if not isinstance(at, tuple):
         out["message"] = at
         return out
@@ -1338,19 +1346,44 @@ def _solver_check(model: AdhesiveModel, rec: FitRecord, data: AdhesiveData, at, 
         out["message"] = f"reference solve refused: {exc}"
         return out
     err = float(np.max(np.abs(np.concatenate([Fa - Ra, Fr - Rr])))) / data.noise_N
+    spl, (spl_path,), (fine,) = _spline_check(model.guess, [(data, hc, Fa, Fr)], kappa)
+    out.update(max_path_error_over_noise=err, spline_error_over_noise=spl, spline_path_error_over_noise=spl_path)
     if res is not None:
         v = res.params.valuesdict()
         f0, tilt = v["f0"] * 1e-12, (v["tilt"] * TILT_UNIT if res.params["tilt"].vary else None)
-        delta = (residual(data, Ra, Rr, ref_path, hc, kappa, f0, tilt)
-                 - residual(data, Fa, Fr, at[3], hc, kappa, f0, tilt))
-        out["shift_over_stderr"] = solver_shift(getattr(res, "jac", None), list(res.var_names), delta)
-    spl, (spl_path,) = _spline_check(model.guess, [(data, hc, Fa, Fr)], kappa)
-    out.update(max_path_error_over_noise=err, spline_error_over_noise=spl, spline_path_error_over_noise=spl_path)
-    worst = max(err, spl_path if spl_path is not None else math.inf)
-    if worst > 0.05:
-        rec.message = (rec.message + "; " if rec.message and rec.message != "ok" else "") + (
-            f"solver error {worst:.2g} noise at the result (dt={model.dt}, spline); the fit's numbers carry it")
+        r0 = residual(data, Fa, Fr, at[3], hc, kappa, f0, tilt)
+        d_dt = residual(data, Ra, Rr, ref_path, hc, kappa, f0, tilt) - r0
+        d_spl = np.zeros_like(r0) if fine is None else residual(data, *fine, hc, kappa, f0, tilt) - r0
+        _set_shifts(out, res, d_dt, d_spl)
+    _solver_message(rec, out, model.dt)
     return out
+
+
+def _set_shifts(out: dict, res, d_dt, d_spl) -> None:
+    """out["shift_over_stderr"] (the dt and spline residual changes together) and out["shift_parts"] from the
+    reported run ``res``'s Jacobian (:func:`solver_shift`)."""
+    jac, names = getattr(res, "jac", None), list(res.var_names)
+    out["shift_over_stderr"] = solver_shift(jac, names, d_dt + d_spl)
+    out["shift_parts"] = {"dt": solver_shift(jac, names, d_dt), "spline": solver_shift(jac, names, d_spl)}
+
+
+def _solver_message(rec: FitRecord, out: dict, dt: float) -> None:
+    """Say in the record's message when the numerical error matters: a shift above SOLVER_SHIFT_MAX stderr, or
+    (no shift known) a path or spline error above 0.05 noise."""
+    sh = out.get("shift_over_stderr")
+    add = None
+    if sh:
+        k = max(sh, key=lambda q: abs(sh[q]))
+        if abs(sh[k]) > SOLVER_SHIFT_MAX:
+            add = (f"numerical error at the result (dt={dt:g}, spline grid) moves {k} by {sh[k]:+.2g} stderr; "
+                   "the fit's numbers carry it")
+    else:
+        worst = max(out.get("max_path_error_over_noise") or 0.0, out.get("spline_path_error_over_noise")
+                    if out.get("spline_path_error_over_noise") is not None else math.inf)
+        if worst > 0.05:
+            add = f"solver error {worst:.2g} noise at the result (dt={dt:g}, spline); the fit's numbers carry it"
+    if add:
+        rec.message = (rec.message + "; " if rec.message and rec.message != "ok" else "") + add
 
 
 def solver_shift(jac, var_names, delta, names=("tension", "kappa", "adhesion")) -> dict | None:
@@ -1386,7 +1419,7 @@ def _stage_row(rec: FitRecord, dt: float) -> dict:
 
 
 def _staged(coarse: FitRecord, polish, t0: float) -> FitRecord:
-    """The staged fit (dt=None, see COARSE_DT): ``coarse`` is the fit at COARSE_DT; it is the result when its solver
+    """The staged fit (dt=None, see COARSE_DT): ``coarse`` is the fit at COARSE_DT; it is the result when its numerical
     error moves every free σ, κ, w by at most SOLVER_SHIFT_MAX stderr (settings["solver"]["shift_over_stderr"]),
     else ``polish(coarse)`` (the least-squares run at FIT_DT from it) is — also when the shift could not be
     computed.  A coarse fit without values (status failed) is returned as it is.  The reported record's
@@ -1399,7 +1432,7 @@ def _staged(coarse: FitRecord, polish, t0: float) -> FitRecord:
     small = sh is not None and all(abs(x) <= SOLVER_SHIFT_MAX for x in sh.values())
     if coarse.tension_N_per_m is None or coarse.status == "failed" or small:
         why = ("no values to polish" if coarse.tension_N_per_m is None or coarse.status == "failed" else
-               f"its solver error moves no free parameter by more than {SOLVER_SHIFT_MAX:g} stderr")
+               f"its numerical error moves no free parameter by more than {SOLVER_SHIFT_MAX:g} stderr")
         cs = dict(coarse.settings or {}, stages=[dict(row, kept=True, why=why)])
         cs["runs"] = [dict(r, dt=COARSE_DT) for r in cs.get("runs", [])]
         cs["probe_rounds"] = [dict(r, dt=COARSE_DT) for r in cs.get("probe_rounds", [])]
@@ -1408,7 +1441,7 @@ def _staged(coarse: FitRecord, polish, t0: float) -> FitRecord:
         return coarse
     fine = polish(coarse)
     why = ("the shift could not be computed" if sh is None else
-           f"its solver error moves {max(sh, key=lambda k: abs(sh[k]))} by {max(abs(x) for x in sh.values()):.3g} "
+           f"its numerical error moves {max(sh, key=lambda k: abs(sh[k]))} by {max(abs(x) for x in sh.values()):.3g} "
            f"stderr (> {SOLVER_SHIFT_MAX:g})")
     cs, fs = coarse.settings or {}, dict(fine.settings or {})
     fs["stages"] = [dict(row, kept=False, why=why), dict(_stage_row(fine, FIT_DT), kept=True,
@@ -1438,26 +1471,29 @@ def _spline_check(g, curves, kappa_J):
     is the one measured where its grid was made, elsewhere.  Returns (the largest mid-point miss of g's splines in
     f̃ over the whole branch, in units of the strictest noise; per curve, its effect on the path forces at the data:
     max |F on g − F on g refined to a quarter of the fit's tolerance| / noise, or the mid-point miss itself when no
-    interval needed refining — a bound; None when a mid-point did not converge)."""
+    interval needed refining — a bound; None when a mid-point did not converge); per curve the path on the refined
+    grid (forces approach, retraction, path; None where no interval needed refining or it was refused)."""
     if g is None:
-        return None, [None] * len(curves)
+        return None, [None] * len(curves), [None] * len(curves)
     noise = min(d.noise_N for d, *_ in curves)
     fu = Scales(curves[0][0].tip_radius_m, kappa_J).force_unit_N
     grid = float(refine_grid(g, math.inf, max_rounds=1).interpolation_error) * fu / noise
     if not math.isfinite(grid):
-        return None, [None] * len(curves)
+        return None, [None] * len(curves), [None] * len(curves)
     fine = refine_grid(g, 0.25 * spline_tolerance(noise, curves[0][0].tip_radius_m, kappa_J))
     if fine.u.size == g.u.size:
-        return grid, [grid * noise / d.noise_N for d, *_ in curves]
-    paths = []
+        return grid, [grid * noise / d.noise_N for d, *_ in curves], [None] * len(curves)
+    paths, fines = [], []
     for d, hc, Fa, Fr in curves:
         try:
-            Ga, Gr, _ = path_force_N(d.height_approach_m, d.height_retract_m, fine, hc, d.tip_radius_m, kappa_J,
-                                     d.spring_constant_N_per_m)
+            Ga, Gr, gp = path_force_N(d.height_approach_m, d.height_retract_m, fine, hc, d.tip_radius_m, kappa_J,
+                                      d.spring_constant_N_per_m)
             paths.append(float(np.max(np.abs(np.concatenate([Fa - Ga, Fr - Gr])))) / d.noise_N)
+            fines.append((Ga, Gr, gp))
         except BranchRefused:
             paths.append(None)
-    return grid, paths
+            fines.append(None)
+    return grid, paths, fines
 
 
 def _pull_off_fields(data: AdhesiveData) -> dict:
@@ -1706,7 +1742,8 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     it makes).  ``dt`` None (default): staged as :func:`fit_adhesive` (COARSE_DT, a polish at FIT_DT when the shift
     exceeds SOLVER_SHIFT_MAX stderr; settings["stages"]) — except ``adhesion="auto"`` without a significant pull-off,
     whose likelihood-ratio choice (two fits, the w-direction rotation, the model interval) runs at FIT_DT, where its
-    false-inclusion level was measured (reports/adhesion_level.md).
+    false-inclusion level was measured (reports/adhesion_level.md).  ``workers``: processes for the start search's
+    rows (:func:`start_search`; the same numbers with any count).
     ``restarts``: as :func:`fit_adhesive`'s — rounds of probes ±PROBE_STEP_STDERR stderr around the result (one
     branch per geometry, every curve's contact height profiled: :func:`_joint_probes`) and a new run from a probe
     lower by more than PROBE_MIN_DROP; settings["runs"], ["chosen_run"], ["probe_rounds"]; ``nfev`` counts all runs.
@@ -2668,7 +2705,7 @@ def _joint_solver_check(model: JointAdhesiveModel, rec: FitRecord, datas, hc, at
     (worst over the curves; per curve in ``per_curve``); with ``res`` (the reported run) and ``tilts`` (per curve:
     is its tilt free) the parameters' shift from the stacked residual change (:func:`solver_shift`)."""
     out = {"dt": model.dt, "reference_dt": reference_dt(model.dt), "max_path_error_over_noise": None,
-           "spline_error_over_noise": None, "shift_over_stderr": None, "per_curve": []}
+           "spline_error_over_noise": None, "shift_over_stderr": None, "shift_parts": None, "per_curve": []}
     if not isinstance(at, list):
         out["message"] = at if isinstance(at, str) else "no model at the result"
         return out
@@ -2681,9 +2718,12 @@ def _joint_solver_check(model: JointAdhesiveModel, rec: FitRecord, datas, hc, at
         out["message"] = f"reference solve refused: {exc}"
         return out
     worst_path, worst_spl, worst_spl_path = 0.0, 0.0, 0.0
+    fines = [None] * len(datas)
     for key, idx in model.groups.items():
         g = model.guess.get(key)
-        spl, spl_paths = _spline_check(g, [(datas[i], hc[i], at[i][0], at[i][1]) for i in idx], kappa)
+        spl, spl_paths, fine = _spline_check(g, [(datas[i], hc[i], at[i][0], at[i][1]) for i in idx], kappa)
+        for i, fi in zip(idx, fine):
+            fines[i] = fi
         for i, spl_path in zip(idx, spl_paths):
             d = datas[i]
             Fa, Fr, _ = at[i]
@@ -2698,16 +2738,15 @@ def _joint_solver_check(model: JointAdhesiveModel, rec: FitRecord, datas, hc, at
                spline_path_error_over_noise=worst_spl_path)
     if res is not None and tilts is not None:
         v = res.params.valuesdict()
-        delta = []
+        d_dt, d_spl = [], []
         for i, d in enumerate(datas):
             f0, tilt = v[f"f0_{i}"] * 1e-12, (v[f"tilt_{i}"] * TILT_UNIT if tilts[i] else None)
-            delta.append(residual(d, R[i][0], R[i][1], R[i][2], hc[i], kappa, f0, tilt)
-                         - residual(d, at[i][0], at[i][1], at[i][2], hc[i], kappa, f0, tilt))
-        out["shift_over_stderr"] = solver_shift(getattr(res, "jac", None), list(res.var_names), np.concatenate(delta))
-    worst = max(worst_path, worst_spl_path)
-    if worst > 0.05:
-        rec.message = (rec.message + "; " if rec.message and rec.message != "ok" else "") + (
-            f"solver error {worst:.2g} noise at the result (dt={model.dt}, spline); the fit's numbers carry it")
+            r0 = residual(d, at[i][0], at[i][1], at[i][2], hc[i], kappa, f0, tilt)
+            d_dt.append(residual(d, R[i][0], R[i][1], R[i][2], hc[i], kappa, f0, tilt) - r0)
+            d_spl.append(np.zeros_like(r0) if fines[i] is None else
+                         residual(d, *fines[i], hc[i], kappa, f0, tilt) - r0)
+        _set_shifts(out, res, np.concatenate(d_dt), np.concatenate(d_spl))
+    _solver_message(rec, out, model.dt)
     return out
 
 

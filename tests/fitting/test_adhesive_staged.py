@@ -83,6 +83,10 @@ def test_staged_fit_keeps_the_coarse_stage_when_its_error_is_small(data, direct)
     assert stage["kept"] and stage["dt"] == A.COARSE_DT == rec.settings["solver"]["dt"]
     sh = rec.settings["solver"]["shift_over_stderr"]
     assert set(sh) == {"tension", "adhesion"} and max(abs(v) for v in sh.values()) <= A.SOLVER_SHIFT_MAX
+    # the shift is that of the dt error and the spline-grid error together (linear in the residual change)
+    parts = rec.settings["solver"]["shift_parts"]
+    for k in sh:
+        assert sh[k] == pytest.approx(parts["dt"][k] + parts["spline"][k], rel=1e-9, abs=1e-12)
     assert all(r["dt"] == A.COARSE_DT for r in rec.settings["runs"])
     # the bound holds against the fit at FIT_DT (plus the optimizer's tolerance)
     for name in ("tension_N_per_m", "adhesion_J_per_m2"):
