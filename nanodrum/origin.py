@@ -713,8 +713,8 @@ def _rho_flat(t, c, sigma, beta=3.0):
     """Inverse of :func:`_t_flat` for t ≥ 0 (vectorised): Newton in x = ln ρ.  t(x) = (x − ln c)/β + (eˣ − c)/ℓ is
     increasing and convex, so Newton from a point right of the root decreases monotonically onto it; the start is
     the smaller of the two upper bounds each term alone gives, x ≤ ln c + βt and x ≤ ln(c + ℓt).  To the last digits
-    (steps below 4 ulp of x) in ≤ 8 iterations where the 80-step bisection before it took 80 (measured against it:
-    relative differences ≤ 1e-14 over c = e⁻³⁰…10, t = 0…10³, σ̃ = 0…10⁴, tests/core/test_rho_flat.py)."""
+    (steps below 4 ulp of x) in ≤ 10 iterations over c = e⁻³⁰…10, t = 0…10³, σ̃ = 0…10⁴ (the bisection before it
+    took 80); relative differences to that bisection ≤ 1e-14 there (tests/core/test_rho_flat.py)."""
     ell = step_scale(sigma)
     lc = np.log(c) + 0.0 * np.asarray(t, float)
     tt = np.maximum(np.asarray(t, float) + 0.0 * lc, 0.0)

@@ -115,6 +115,8 @@ def reference_dt(dt: float) -> float:
     (RK4: the reference's own error is then ≤ 1/256 of the fit's, so the measured error is the fit's to 0.4 %; the
     coarse stage's check at dt 0.8 against 0.2 instead of 0.05 costs a quarter)."""
     return max(REFERENCE_DT, 0.25 * float(dt))
+
+
 #: fits called with dt=None are staged (:func:`_staged`): the whole fit (start search, race, restarts) at COARSE_DT,
 #: then its numerical error at the result — against :func:`reference_dt` and against its branch's spline grid refined
 #: (:func:`_solver_check`) — carried to the parameters by the fit's own Jacobian (:func:`solver_shift`); when that moves
@@ -122,9 +124,9 @@ def reference_dt(dt: float) -> float:
 #: run at FIT_DT from it ("polish": no search, no probes; its first branch a cold start, on a grid made there) is.
 #: Why the spline part: at σ̃ 100, R_pore/λ 30 a branch warm-chained from its search row's first w̃ had a spline
 #: path error of 0.045 noise (below the 0.05 message limit) that moved σ by 0.27 stderr (benchmarks/adhesive_recovery,
-#: seed 5: the dt part 0.007).  A coarse
-#: branch costs 0.3–0.6× a FIT_DT one at R_pore/λ 30 (cold 0.47 vs 0.98 s, warm 0.06 vs 0.15 s: the per-point
-#: overhead of the march, not the RK4 steps, bounds it below); its path error there is 0.04 noise (dt⁴: 2e-4 at 0.2)
+#: seed 5: the dt part 0.007).  A coarse branch costs 0.3–0.6× a FIT_DT one at R_pore/λ 30 (cold 0.47 vs 0.98 s,
+#: warm 0.06 vs 0.15 s: the per-point overhead of the march, not the RK4 steps, bounds it below); its path error
+#: there is 0.04 noise (dt⁴: 2e-4 at 0.2)
 COARSE_DT = 0.8
 SOLVER_SHIFT_MAX = 0.05
 UNITS = {"tension": 1e-3, "kappa": 1e-21, "adhesion": 1e-3, "contact": 1e-9}  # mN/m, zJ, mJ/m², nm
@@ -380,6 +382,15 @@ class RefusalMemo:
         if br.status == TURNS_BACK_STATUS and br.f.size:
             self._refused.setdefault(pore, []).append((br.sigma, br.w, float(np.max(br.f)), br.message))
 
+    def entries(self) -> list:
+        """Every refusal as (R̃_pore, σ̃, w̃, f̃ at the turn, message) (picklable: :func:`_search_rows`)."""
+        return [(pore, *x) for pore, v in self._refused.items() for x in v]
+
+    def merge(self, entries) -> None:
+        """Add refusals from :meth:`entries` of another memo."""
+        for pore, *x in entries:
+            self._refused.setdefault(pore, []).append(tuple(x))
+
     def implied(self, sigma, w, pore, f_max):
         """The refusal (σ̃_r, w̃_r, message) that implies (σ̃, w̃) turns back, or None."""
         for s_r, w_r, f_r, msg in self._refused.get(pore, ()):
@@ -625,8 +636,7 @@ def start_search(data: AdhesiveData, kappa_J: float, sigma_grid=None, w_grid=Non
     for part, grid, refused, counts in outs:
         table += part
         model.grid_branches.update(grid)
-        for br_sigma, br_w, f_r, msg in refused:
-            model.refusals._refused.setdefault(sc.length(data.pore_radius_m), []).append((br_sigma, br_w, f_r, msg))
+        model.refusals.merge(refused)
         model.n_branches += counts[0]
         model.n_cold += counts[1]
         model.n_reused += counts[2]
@@ -638,7 +648,7 @@ def _search_rows(data: AdhesiveData, kappa_J: float, w_grid, dt, sigmas):
     """σ̃ rows of :func:`start_search` in turn on one model (picklable: a pool's task), each row in increasing w̃,
     every point warm from its w̃ neighbour, a row's first from the previous row's first: (table rows, {(σ̃, w̃):
     warm state} of the grid points whose χ² is not above a w̃ neighbour's (every point of a one-column grid),
-    refusals [(σ̃, w̃, f̃ at the turn, message)], (branch solves, cold starts, reused))."""
+    refusals (:meth:`RefusalMemo.entries`), (branch solves, cold starts, reused))."""
     sc = Scales(data.tip_radius_m, kappa_J)
     model = AdhesiveModel(data, dt=dt)
     depth = data.contact_height_m - min(data.height_approach_m.min(), data.height_retract_m.min())
@@ -665,9 +675,7 @@ def _search_rows(data: AdhesiveData, kappa_J: float, w_grid, dt, sigmas):
             if state is not None and math.isfinite(row["chi2"]) and all(not c < row["chi2"] for c in nb):
                 grid[(sigma_t, row["w"])] = state
         out += rows
-    refused = [x for v in model.refusals._refused.values() for x in v]
-    rows = out
-    return rows, grid, refused, (model.n_branches, model.n_cold, model.n_reused)
+    return out, grid, model.refusals.entries(), (model.n_branches, model.n_cold, model.n_reused)
 
 
 def _map_rows(fn, items, workers: int):
