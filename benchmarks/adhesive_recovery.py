@@ -83,6 +83,9 @@ def one(args):
                    redchi=rec.redchi, corr=rec.correlations.get("tension:adhesion"), chisqr=rec.chisqr,
                    nfev=rec.nfev, runs_chisqr=[r["chisqr"] for r in rec.settings.get("runs", [])],
                    chosen_run=rec.settings.get("chosen_run"),
+                   probe_restarts=sum(bool(q.get("restart")) for q in rec.settings.get("probe_rounds", [])),
+                   stages=[{k: st.get(k) for k in ("dt", "kept", "shift_over_stderr", "chisqr")}
+                           for st in rec.settings.get("stages", [])],
                    true_pull_off_N=side["derived"]["pull_off_force_N"], data_pull_off_N=data.pull_off_force_N)
         t2 = time.perf_counter()
         if not math.isfinite(data.pull_off_force_N):   # no adhesion minimum in the retraction (weak adhesion)
@@ -206,9 +209,13 @@ def main(argv=None):
     L += ["", "Statuses of the fits per case: " + "; ".join(f"{c}: {s['statuses']}" for c, s in summary.items()),
           "", "Pull-off inversion statuses: " + "; ".join(f"{c}: {s['pull_off_statuses']}" for c, s in summary.items()),
           ""]
-    restarted = {c: sum(1 for r in rows if r["case"] == c and (r.get("chosen_run") or 0) > 0) for c in a.cases}
-    L += ["Seeds whose reported fit came from a restart (a probe lower than the first run's minimum, "
-          "pipeline.fitting.adhesive._fit_with_restarts): " + "; ".join(f"{c}: {n}" for c, n in restarted.items()), ""]
+    restarted = {c: sum(1 for r in rows if r["case"] == c and (r.get("probe_restarts") or 0) > 0) for c in a.cases}
+    polished = {c: sum(1 for r in rows if r["case"] == c and len(r.get("stages") or []) > 1) for c in a.cases}
+    L += ["Seeds whose fit restarted from a probe lower than a run's minimum (pipeline.fitting.adhesive."
+          "_fit_with_restarts): " + "; ".join(f"{c}: {n}" for c, n in restarted.items()), "",
+          "Seeds whose coarse stage (dt COARSE_DT) was polished at FIT_DT because its numerical error moved σ or w by "
+          "more than SOLVER_SHIFT_MAX stderr (pipeline.fitting.adhesive._staged; the others report the coarse stage): "
+          + "; ".join(f"{c}: {n}" for c, n in polished.items()), ""]
     fails = [(c, q) for c, s in summary.items() for q in ("tension", "adhesion", "pull_off_inversion")
              if s[q]["verdict"] == "FAIL"]
     L += ["Verdict: " + ("every asserted row passes" if not fails else
