@@ -124,3 +124,25 @@ def test_start_search_rows_on_two_processes_are_the_rows_on_one(data):
     assert (one[2].n_branches, one[2].n_cold) == (two[2].n_branches, two[2].n_cold)
     # every grid point that is a local minimum of the table (a race start) has its branch
     assert all((r["sigma"], r["w"]) in g1 for r in A._grid_local_minima(one[0]))
+
+
+def test_staged_fit_at_high_tension_keeps_its_bound(tmp_path):
+    """R_pore/λ ≈ 30 (σ̃ 100, w̃ 60, multiple shooting; the hard case of the fast path): from start values at the
+    truth the staged fit (coarse stage, polished when its numerical error moves σ or w by more than
+    SOLVER_SHIFT_MAX stderr) lands within SOLVER_SHIFT_MAX (+ the optimizer's tolerance) of the fit at FIT_DT
+    throughout, whichever stage it reports."""
+    p = dict(ADHESIVE, tension_N_per_m=20.6e-3, adhesion_J_per_m2=6e-3, max_force_N=400e-12)
+    csv, _ = write_simulated(tmp_path / "ht.csv", SimulationParameters(seed=5, **p))
+    pc, _ = process_simulated(csv)
+    d = A.adhesive_data_from_processed(pc)
+    start = dict(bending_rigidity_J=KAPPA, tension_N_per_m=p["tension_N_per_m"], adhesion_J_per_m2=6e-3)
+    staged = A.fit_adhesive(d, **start)
+    fine = A.fit_adhesive(d, dt=A.FIT_DT, **start)
+    assert staged.status == fine.status == "ok", (staged.message, fine.message)
+    kept = [st for st in staged.settings["stages"] if st["kept"]]
+    assert len(kept) == 1 and kept[0]["dt"] == staged.settings["solver"]["dt"]
+    assert max(abs(v) for v in staged.settings["solver"]["shift_over_stderr"].values()) <= max(
+        A.SOLVER_SHIFT_MAX, max(abs(v) for v in fine.settings["solver"]["shift_over_stderr"].values()))
+    for name in ("tension_N_per_m", "adhesion_J_per_m2"):
+        e = getattr(fine, name + "_stderr")
+        assert abs(getattr(staged, name) - getattr(fine, name)) <= (A.SOLVER_SHIFT_MAX + 0.02) * e, name
