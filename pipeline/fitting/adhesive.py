@@ -121,7 +121,8 @@ def reference_dt(dt: float) -> float:
 #: then its numerical error at the result — against :func:`reference_dt` and against its branch's spline grid refined
 #: (:func:`_solver_check`) — carried to the parameters by the fit's own Jacobian (:func:`solver_shift`); when that moves
 #: no free σ, κ, w by more than SOLVER_SHIFT_MAX of its stderr the coarse result is the fit's, else one least-squares
-#: run at FIT_DT from it ("polish": no search, no probes; its first branch a cold start, on a grid made there) is.
+#: run from it ("polish": no search, no probes; its first branch a cold start, on a grid made there) is — at COARSE_DT
+#: when the dt part alone is within the bound (a new grid suffices), else, or when that is still above it, at FIT_DT.
 #: Why the spline part: at σ̃ 100, R_pore/λ 30 a branch warm-chained from its search row's first w̃ had a spline
 #: path error of 0.045 noise (below the 0.05 message limit) that moved σ by 0.27 stderr (benchmarks/adhesive_recovery,
 #: seed 5: the dt part 0.007).  A coarse branch costs 0.3–0.6× a FIT_DT one at R_pore/λ 30 (cold 0.47 vs 0.98 s,
@@ -986,7 +987,7 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     ``dt``: the RK4 step of the branch solves; the record's settings["solver"] gives the path error it caused at
     the result, measured against :func:`reference_dt`, and (``shift_over_stderr``) how far that error moves each free σ, κ,
     w in units of its stderr (:func:`solver_shift`).  None (default): staged (:func:`_staged`) — the fit at
-    COARSE_DT, then a polish at FIT_DT when the coarse solver error moves a parameter by more than SOLVER_SHIFT_MAX
+    COARSE_DT, then a polish when the coarse numerical error moves a parameter by more than SOLVER_SHIFT_MAX
     stderr; settings["stages"] lists the stages, settings["solver"] is the reported stage's.
     ``workers``: processes for the start search's rows (:func:`start_search`; the same numbers with any count).
     ``restarts``: rounds of probes around the result and restarts from a lower probe (:func:`_fit_with_restarts`;
@@ -1006,11 +1007,11 @@ def fit_adhesive(data: AdhesiveData, bending_rigidity_J: float | None = None, te
     t0 = time.perf_counter()
     coarse = _fit_adhesive_at(data, search=search, dt=COARSE_DT, restarts=restarts, workers=workers, **kw)
 
-    def polish(rec):
+    def polish(rec, dt_):
         nu = rec.nuisance.get(data.curve_id, {})
         start = dict(kw, bending_rigidity_J=rec.bending_rigidity_J, tension_N_per_m=rec.tension_N_per_m,
                      adhesion_J_per_m2=rec.adhesion_J_per_m2)
-        return _fit_adhesive_at(data, search=False, dt=FIT_DT, restarts=0, _nuisance=nu, **start)
+        return _fit_adhesive_at(data, search=False, dt=dt_, restarts=0, _nuisance=nu, **start)
     return _staged(coarse, polish, t0)
 
 
@@ -1426,51 +1427,67 @@ def _stage_row(rec: FitRecord, dt: float) -> dict:
             "shift_over_stderr": sol.get("shift_over_stderr")}
 
 
+def _small_shift(sh) -> bool:
+    return sh is not None and all(abs(x) <= SOLVER_SHIFT_MAX for x in sh.values())
+
+
 def _staged(coarse: FitRecord, polish, t0: float) -> FitRecord:
     """The staged fit (dt=None, see COARSE_DT): ``coarse`` is the fit at COARSE_DT; it is the result when its numerical
-    error moves every free σ, κ, w by at most SOLVER_SHIFT_MAX stderr (settings["solver"]["shift_over_stderr"]),
-    else ``polish(coarse)`` (the least-squares run at FIT_DT from it) is — also when the shift could not be
-    computed.  A coarse fit without values (status failed) is returned as it is.  The reported record's
-    settings["stages"] lists both stages (:func:`_stage_row`, with "kept" and why), its settings["start_search"],
-    ["search_starts"], ["runs"] and ["probe_rounds"] hold the coarse stage's search and runs before the polish's
-    (every run and probe round says its "dt"; a χ² compares only with those of the same dt);
-    nfev and the branch counts are totals; elapsed_s is the whole time."""
-    row = _stage_row(coarse, COARSE_DT)
-    sh = row["shift_over_stderr"]
-    small = sh is not None and all(abs(x) <= SOLVER_SHIFT_MAX for x in sh.values())
-    if coarse.tension_N_per_m is None or coarse.status == "failed" or small:
-        why = ("no values to polish" if coarse.tension_N_per_m is None or coarse.status == "failed" else
-               f"its numerical error moves no free parameter by more than {SOLVER_SHIFT_MAX:g} stderr")
-        cs = dict(coarse.settings or {}, stages=[dict(row, kept=True, why=why)])
-        cs["runs"] = [dict(r, dt=COARSE_DT) for r in cs.get("runs", [])]
-        cs["probe_rounds"] = [dict(r, dt=COARSE_DT) for r in cs.get("probe_rounds", [])]
-        coarse.settings = cs
-        coarse.elapsed_s = time.perf_counter() - t0
-        return coarse
-    fine = polish(coarse)
-    why = ("the shift could not be computed" if sh is None else
-           f"its numerical error moves {max(sh, key=lambda k: abs(sh[k]))} by {max(abs(x) for x in sh.values()):.3g} "
-           f"stderr (> {SOLVER_SHIFT_MAX:g})")
-    cs, fs = coarse.settings or {}, dict(fine.settings or {})
-    fs["stages"] = [dict(row, kept=False, why=why), dict(_stage_row(fine, FIT_DT), kept=True,
-                                                        why="the polish of the coarse stage's result")]
-    for k in ("start_search", "search_starts", "race"):
-        if k in cs:
-            fs[k] = cs[k]
-    fs["start"] = dict(cs.get("start") or {}, polish_start="the coarse stage's result")
-    fs["runs"] = [dict(r, dt=COARSE_DT) for r in cs.get("runs", [])] + [dict(r, dt=FIT_DT) for r in fs.get("runs", [])]
-    fs["chosen_run"] = len(cs.get("runs", [])) + (fs.get("chosen_run") or 0)
-    fs["probe_rounds"] = ([dict(r, dt=COARSE_DT) for r in cs.get("probe_rounds", [])]
-                          + [dict(r, dt=FIT_DT) for r in fs.get("probe_rounds", [])])
+    error moves every free σ, κ, w by at most SOLVER_SHIFT_MAX stderr (settings["solver"]["shift_over_stderr"]).
+    Else a polish, ``polish(record, dt)`` (one least-squares run from the record's values, its first branch a cold
+    start on a grid made there): at COARSE_DT when the dt part of the shift alone is within the bound (the spline grid
+    was the problem: a new grid suffices), and at FIT_DT when that is not, or when the polish at COARSE_DT is still
+    above the bound (or a shift could not be computed).  A coarse fit without values (status failed) is returned as
+    it is.  The reported record's settings["stages"] lists every stage (:func:`_stage_row`, with "kept" and why), its
+    settings["start_search"], ["search_starts"], ["runs"] and ["probe_rounds"] hold the coarse stage's search and
+    runs, then the polishes' (every run and probe round says its "dt"; a χ² compares only with those of the same dt
+    and grid); nfev and the branch counts are totals; elapsed_s is the whole time."""
+    def sol(rec):
+        return (rec.settings or {}).get("solver") or {}
+    stages = [(coarse, COARSE_DT)]
+    whys = []
+    while coarse.tension_N_per_m is not None and coarse.status != "failed":
+        rec, dt = stages[-1]
+        sh = sol(rec).get("shift_over_stderr")
+        if _small_shift(sh) or dt == FIT_DT:
+            whys.append(f"its numerical error moves no free parameter by more than {SOLVER_SHIFT_MAX:g} stderr"
+                        if _small_shift(sh) else "the finest stage (its shift is in settings['solver'])")
+            break
+        dt_part = (sol(rec).get("shift_parts") or {}).get("dt")
+        nxt = COARSE_DT if len(stages) == 1 and _small_shift(dt_part) else FIT_DT
+        whys.append("the shift could not be computed" if sh is None else
+                    f"its numerical error moves {max(sh, key=lambda k: abs(sh[k]))} by "
+                    f"{max(abs(x) for x in sh.values()):.3g} stderr (> {SOLVER_SHIFT_MAX:g}); polished at dt {nxt:g}"
+                    + (" on a new grid (the dt part alone is within the bound)" if nxt == COARSE_DT else ""))
+        stages.append((polish(rec, nxt), nxt))
+    rows = [dict(_stage_row(r, dt), kept=(k == len(stages) - 1), why=(whys[k] if k < len(whys) else "no values to polish"))
+            for k, (r, dt) in enumerate(stages)]
+    final, fdt = stages[-1]
+    cs, fs = coarse.settings or {}, dict(final.settings or {})
+    fs["stages"] = rows
+    if len(stages) > 1:
+        for k in ("start_search", "search_starts", "race"):
+            if k in cs:
+                fs[k] = cs[k]
+        fs["start"] = dict(cs.get("start") or {}, polish_start="the previous stage's result")
+    runs, rounds, off = [], [], 0
+    for r, dt in stages:
+        st = r.settings or {}
+        runs += [dict(x, dt=dt) for x in st.get("runs", [])]
+        rounds += [dict(x, dt=dt) for x in st.get("probe_rounds", [])]
+        if r is not final:
+            off += len(st.get("runs", []))
+    fs["runs"], fs["probe_rounds"] = runs, rounds
+    fs["chosen_run"] = off + ((final.settings or {}).get("chosen_run") or 0)
     for k in ("n_branches", "n_cold_starts", "n_reused_branches", "n_probe_branches"):
-        if k in cs and k in fs:
-            fs[k] = cs[k] + fs[k]
-    fine.settings = fs
-    fine.nfev = (coarse.nfev or 0) + (fine.nfev or 0)
-    if fine.status == "poor_fit":
-        fine.message += f"; the coarse stage (dt={COARSE_DT:g}) before it: {coarse.message}"
-    fine.elapsed_s = time.perf_counter() - t0
-    return fine
+        if all(k in (r.settings or {}) for r, _ in stages):
+            fs[k] = sum((r.settings or {})[k] for r, _ in stages)
+    final.settings = fs
+    final.nfev = sum((r.nfev or 0) for r, _ in stages)
+    if len(stages) > 1 and final.status == "poor_fit":
+        final.message += f"; the coarse stage (dt={COARSE_DT:g}) before it: {coarse.message}"
+    final.elapsed_s = time.perf_counter() - t0
+    return final
 
 
 def _spline_check(g, curves, kappa_J):
@@ -1747,7 +1764,7 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     The record: shared values with stderr, per-curve nuisances (contact height, force offset, pull-off) in
     ``nuisance``, settings["per_curve"] (points, χ², observed jumps and their model offsets),
     settings["solver"] (path error at the result against reference_dt(dt), worst over the curves, and the shift of σ, κ, w
-    it makes).  ``dt`` None (default): staged as :func:`fit_adhesive` (COARSE_DT, a polish at FIT_DT when the shift
+    it makes).  ``dt`` None (default): staged as :func:`fit_adhesive` (COARSE_DT, a polish when the shift
     exceeds SOLVER_SHIFT_MAX stderr; settings["stages"]) — except ``adhesion="auto"`` without a significant pull-off,
     whose likelihood-ratio choice (two fits, the w-direction rotation, the model interval) runs at FIT_DT, where its
     false-inclusion level was measured (reports/adhesion_level.md).  ``workers``: processes for the start search's
@@ -1770,10 +1787,10 @@ def fit_adhesive_joint(datas, bending_rigidity_J: float | None = None, tension_N
     t0 = time.perf_counter()
     coarse = _fit_adhesive_joint_at(datas, search=search, dt=COARSE_DT, restarts=restarts, **kw)
 
-    def polish(rec):
+    def polish(rec, dt_):
         start = dict(kw, bending_rigidity_J=rec.bending_rigidity_J, tension_N_per_m=rec.tension_N_per_m,
                      adhesion_J_per_m2=rec.adhesion_J_per_m2)
-        return _fit_adhesive_joint_at(datas, search=False, dt=FIT_DT, restarts=0, _nuisance=rec.nuisance, **start)
+        return _fit_adhesive_joint_at(datas, search=False, dt=dt_, restarts=0, _nuisance=rec.nuisance, **start)
     return _staged(coarse, polish, t0)
 
 

@@ -104,7 +104,7 @@ def test_staged_fit_polishes_when_the_shift_is_too_large(data, direct, monkeypat
     assert rec.nfev == coarse["nfev"] + fine["nfev"] == sum(r["nfev"] for r in rec.settings["runs"])
     assert [r["dt"] for r in rec.settings["runs"]][-1] == A.FIT_DT
     assert rec.settings["runs"][rec.settings["chosen_run"]]["dt"] == A.FIT_DT
-    assert rec.settings["start"]["polish_start"] == "the coarse stage's result"
+    assert rec.settings["start"]["polish_start"] == "the previous stage's result"
     for name in ("tension_N_per_m", "adhesion_J_per_m2"):
         e = getattr(direct, name + "_stderr")
         assert abs(getattr(rec, name) - getattr(direct, name)) <= 0.03 * e, name
@@ -146,3 +146,33 @@ def test_staged_fit_at_high_tension_keeps_its_bound(tmp_path):
     for name in ("tension_N_per_m", "adhesion_J_per_m2"):
         e = getattr(fine, name + "_stderr")
         assert abs(getattr(staged, name) - getattr(fine, name)) <= (A.SOLVER_SHIFT_MAX + 0.02) * e, name
+
+
+def _record(shift, dt_part, chisqr=1.0):
+    from pipeline.fitting.records import FitRecord
+    rec = FitRecord(strategy="adhesive", model="nonlinear-origin-branch", status="ok", tension_N_per_m=1e-3,
+                    adhesion_J_per_m2=1e-3, chisqr=chisqr, nfev=5)
+    rec.settings = {"solver": {"shift_over_stderr": {"tension": shift}, "shift_parts": {"dt": {"tension": dt_part}}},
+                    "runs": [{"chisqr": chisqr, "nfev": 5}], "chosen_run": 0, "probe_rounds": []}
+    return rec
+
+
+@pytest.mark.parametrize("coarse, polishes, chain", [
+    ((0.01, 0.01), [], [A.COARSE_DT]),                                       # kept
+    ((0.3, 0.01), [(0.01, 0.01)], [A.COARSE_DT, A.COARSE_DT]),               # the grid was the problem: new grid
+    ((0.3, 0.01), [(0.2, 0.01), (0.001, 0.001)], [A.COARSE_DT, A.COARSE_DT, A.FIT_DT]),  # still above: FIT_DT
+    ((0.3, 0.2), [(0.001, 0.001)], [A.COARSE_DT, A.FIT_DT]),                 # the dt part itself: FIT_DT
+    ((0.3, 0.2), [(0.2, 0.2)], [A.COARSE_DT, A.FIT_DT]),                     # FIT_DT is the last stage
+])
+def test_staged_chain_of_polishes(coarse, polishes, chain):
+    asked = []
+    todo = list(polishes)
+
+    def polish(rec, dt):
+        asked.append(dt)
+        return _record(*todo.pop(0))
+    rec = A._staged(_record(*coarse), polish, 0.0)
+    assert [A.COARSE_DT] + asked == chain == [st["dt"] for st in rec.settings["stages"]]
+    assert [st["kept"] for st in rec.settings["stages"]] == [False] * (len(chain) - 1) + [True]
+    assert rec.nfev == 5 * len(chain) and len(rec.settings["runs"]) == len(chain)
+    assert rec.settings["chosen_run"] == len(chain) - 1
