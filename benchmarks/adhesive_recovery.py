@@ -211,11 +211,14 @@ def main(argv=None):
           ""]
     restarted = {c: sum(1 for r in rows if r["case"] == c and (r.get("probe_restarts") or 0) > 0) for c in a.cases}
     polished = {c: sum(1 for r in rows if r["case"] == c and len(r.get("stages") or []) > 1) for c in a.cases}
+    at_fit_dt = {c: sum(1 for r in rows if r["case"] == c and len(r.get("stages") or []) > 1
+                        and r["stages"][-1]["dt"] != r["stages"][0]["dt"]) for c in a.cases}
     L += ["Seeds whose fit restarted from a probe lower than a run's minimum (pipeline.fitting.adhesive."
           "_fit_with_restarts): " + "; ".join(f"{c}: {n}" for c, n in restarted.items()), "",
-          "Seeds whose coarse stage (dt COARSE_DT) was polished at FIT_DT because its numerical error moved σ or w by "
-          "more than SOLVER_SHIFT_MAX stderr (pipeline.fitting.adhesive._staged; the others report the coarse stage): "
-          + "; ".join(f"{c}: {n}" for c, n in polished.items()), ""]
+          "Seeds whose coarse stage (dt COARSE_DT) was polished because its numerical error moved σ or w by more than "
+          "SOLVER_SHIFT_MAX stderr (pipeline.fitting.adhesive._staged: on a new grid at COARSE_DT, or at FIT_DT; the "
+          "others report the coarse stage): " + "; ".join(f"{c}: {n} ({at_fit_dt[c]} at FIT_DT)"
+                                                          for c, n in polished.items()), ""]
     fails = [(c, q) for c, s in summary.items() for q in ("tension", "adhesion", "pull_off_inversion")
              if s[q]["verdict"] == "FAIL"]
     L += ["Verdict: " + ("every asserted row passes" if not fails else
