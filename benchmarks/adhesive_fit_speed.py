@@ -38,7 +38,11 @@ BASE = dict(tip_radius_m=20e-9, pore_radius_m=60e-9, bending_rigidity_J=KT20, sp
 CASES = {"moderate adhesion (σ̃ 0.97, w̃ 3.4, R_pore/λ 2.9)": dict(tension_N_per_m=0.2e-3, adhesion_J_per_m2=0.35e-3),
          "higher tension (σ̃ 4.9, w̃ 4.9, R_pore/λ 6.6)": dict(tension_N_per_m=1.0e-3, adhesion_J_per_m2=0.5e-3),
          "high tension, large pore (σ̃ 8.8, w̃ 9.8, R_pore/λ 30)": dict(tension_N_per_m=1.8e-3, adhesion_J_per_m2=2.0e-3,
-                                                                       pore_radius_m=200e-9, max_force_N=400e-12)}
+                                                                       pore_radius_m=200e-9, max_force_N=400e-12),
+         # the recovery's R_pore/λ 30 case (benchmarks/adhesive_recovery.py): its start search is extended to 8 × 9
+         # grid points by the curve's own estimates
+         "high tension, small pore (σ̃ 100, w̃ 58, R_pore/λ 30)": dict(tension_N_per_m=20.6e-3,
+                                                                      adhesion_J_per_m2=6.0e-3, max_force_N=400e-12)}
 BRANCH_CASES = [(0.97, 3.4, 3.0, 6.0), (4.9, 4.9, 3.0, 20.0), (100.0, 130.0, 3.0, 100.0)]
 
 
