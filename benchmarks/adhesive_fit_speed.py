@@ -2,10 +2,11 @@
 
 One simulated raw curve per case (written once by this checkout's ``pipeline.simulate``; both sides read the
 same file): ``fit_adhesive`` from fixed start values (30 % off; best of ``--repeats``) and with its start
-search (once), at the fit's RK4 step (FIT_DT).  Each side runs in its own subprocess (``PYTHONPATH`` = the
+search (best of ``--search-repeats``; on a checkout with ``workers`` also with the search's rows on 2 processes),
+each side's default step (staged where the checkout has COARSE_DT, else FIT_DT).  Each side runs in its own subprocess (``PYTHONPATH`` = the
 checkout), one after the other, never in parallel.  Ratios, not absolute times, are what this loaded 2-core
 machine can quote.  Accuracy: the difference of the fitted σ and w between the two sides in units of their
-stderr, and the path error each fit measured at its result against REFERENCE_DT (settings["solver"]).
+stderr, and the path error each fit measured at its result against its reference step (settings["solver"]).
 
 The high-tension case (R_pore/λ ≈ 30) runs with the fit's bound on σ at ``nanodrum.origin.MAX_PORE_OVER_LAMBDA``
 (the value of ``pipeline.fitting.adhesive.MAX_FIT_PORE_OVER_LAMBDA`` since the fit accepts the multiple-shooting

@@ -80,7 +80,7 @@ def main(argv=None):
         models.append(self)
     A.AdhesiveModel.__init__ = record
     c0 = time.process_time()
-    rec = A.fit_adhesive(data, bending_rigidity_J=S.KT20)
+    rec = A.fit_adhesive(data, bending_rigidity_J=S.KT20, dt=A.FIT_DT)  # at FIT_DT throughout (not staged)
     cpu = time.process_time() - c0
     A.AdhesiveModel.__init__ = init
     kappa = rec.bending_rigidity_J

@@ -718,10 +718,11 @@ def _rho_flat(t, c, sigma, beta=3.0):
     ell = step_scale(sigma)
     lc = np.log(c) + 0.0 * np.asarray(t, float)
     tt = np.maximum(np.asarray(t, float) + 0.0 * lc, 0.0)
-    x = np.minimum(lc + beta * tt, np.log(np.exp(lc) + ell * tt))
+    cc = np.exp(lc)
+    x = np.minimum(lc + beta * tt, np.log(cc + ell * tt))
     for _ in range(60):
         ex = np.exp(x)
-        step = ((x - lc) / beta + (ex - np.exp(lc)) / ell - tt) / (1.0 / beta + ex / ell)
+        step = ((x - lc) / beta + (ex - cc) / ell - tt) / (1.0 / beta + ex / ell)
         x = np.maximum(x - np.maximum(step, 0.0), lc)
         if not np.any(step > 4.0 * np.spacing(np.maximum(np.abs(x), 1.0))):
             break

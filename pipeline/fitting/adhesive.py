@@ -730,6 +730,14 @@ def _start_parameters(data: AdhesiveData, free, kappa0, sigma0, w0, hc0, fit_for
     return p
 
 
+def _start_nuisances(p: lmfit.Parameters, f0_name: str, tilt_name: str, nuisance: dict) -> None:
+    """Start the free force offset (pN) and baseline tilt (pN/nm) parameters at a record's nuisance entry (the
+    polish of :func:`_staged`); a fixed one, or one the entry lacks, keeps its value."""
+    for name, key, unit in ((f0_name, "force_offset_N", 1e-12), (tilt_name, "baseline_tilt_N_per_m", TILT_UNIT)):
+        if p[name].vary and nuisance.get(key) is not None:
+            p[name].set(value=nuisance[key] / unit)
+
+
 def _least_squares(data: AdhesiveData, model: AdhesiveModel, params: lmfit.Parameters, max_nfev: int,
                    jac: str = "2-point", keep_lowest: bool = False, gate=None, max_refused: int | None = None):
     """One weighted least-squares run of the path model from ``params``: (lmfit result, refusal messages).
@@ -1060,11 +1068,8 @@ def _fit_adhesive_at(data: AdhesiveData, bending_rigidity_J: float | None = None
         except BranchRefused as exc:  # said in the record's settings; the fit starts from the first deviation
             contact_start = f"first deviation of the approach (the start branch was refused: {exc})"
     p = _start_parameters(data, free, kappa0, sigma0, w0, hc0, fit_force_offset, fit_baseline_tilt)
-    if _nuisance is not None:  # the coarse stage's force offset and tilt (pN, pN/nm)
-        if p["f0"].vary and _nuisance.get("force_offset_N") is not None:
-            p["f0"].set(value=_nuisance["force_offset_N"] / 1e-12)
-        if p["tilt"].vary and _nuisance.get("baseline_tilt_N_per_m") is not None:
-            p["tilt"].set(value=_nuisance["baseline_tilt_N_per_m"] / TILT_UNIT)
+    if _nuisance is not None:  # the coarse stage's force offset and tilt
+        _start_nuisances(p, "f0", "tilt", _nuisance)
     others = ([r for r in _grid_local_minima(table) if r is not best][:MAX_SEARCH_STARTS]
               if search and tension_N_per_m is None and adhesion_J_per_m2 is None else [])
     grid = getattr(model, "grid_branches", {})
@@ -1913,11 +1918,8 @@ def _fit_adhesive_joint_at(datas, bending_rigidity_J: float | None = None, tensi
     else:
         contacts0, contact_from = profile_contacts(sigma0, w0)
     p = make_params(sigma0, w0, contacts0)
-    for i, nu in enumerate(nus):  # the coarse stage's force offsets and tilts (pN, pN/nm)
-        if p[f"f0_{i}"].vary and nu.get("force_offset_N") is not None:
-            p[f"f0_{i}"].set(value=nu["force_offset_N"] / 1e-12)
-        if p[f"tilt_{i}"].vary and nu.get("baseline_tilt_N_per_m") is not None:
-            p[f"tilt_{i}"].set(value=nu["baseline_tilt_N_per_m"] / TILT_UNIT)
+    for i, nu in enumerate(nus):  # the coarse stage's force offsets and tilts
+        _start_nuisances(p, f"f0_{i}", f"tilt_{i}", nu)
     curves = [(d, f"contact_{i}", f"f0_{i}", f"tilt_{i}") for i, d in enumerate(datas)]
     masks = [d.jump_masks() for d in datas]
     tilts = [p[f"tilt_{i}"].vary for i in range(len(datas))]

@@ -68,7 +68,7 @@ def test_solver_shift_predicts_the_refit(data):
     pred = A.solver_shift(r1.jac, list(r1.var_names), delta)
     moved = dataclasses.replace(data, force_approach_N=data.force_approach_N - dF)
     r2, _ = A._least_squares(moved, A.AdhesiveModel(moved, dt=A.FIT_DT), r1.params, 200)
-    se = np.sqrt(np.sum(np.linalg.inv(np.linalg.qr(r1.jac)[1]) ** 2, axis=1))
+    se = np.sqrt(np.diag(np.linalg.inv(r1.jac.T @ r1.jac)))  # the unscaled stderr, computed apart
     for k, name in enumerate(r1.var_names):
         if name in pred:
             actual = (r2.params[name].value - r1.params[name].value) / se[k]
